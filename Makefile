@@ -1,0 +1,42 @@
+# manipipe: the commands in README.md. Every target creates/updates .venv first.
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+TORCH_PIN := torch==2.13.0
+STAMP := $(VENV)/.installed
+PIP := $(BIN)/python -m pip --disable-pip-version-check
+
+.PHONY: venv test demo bench lint clean
+
+# (Re)install when the project metadata changes; an editable strict install maps core/, registry/
+# and plugins/ into the manipipe.* namespace (new files need a re-install: `make venv`).
+$(STAMP): pyproject.toml Makefile
+	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(PIP) install -q --upgrade pip setuptools wheel
+	$(PIP) install -q $(TORCH_PIN)
+	$(PIP) install -q --config-settings editable_mode=strict -e '.[all,dev]'
+	@touch $(STAMP)
+
+venv: $(STAMP)
+	@# refresh the strict editable mapping so files added since the last install are importable
+	$(PIP) install -q --no-deps --no-build-isolation --config-settings editable_mode=strict -e .
+
+test: venv
+	$(BIN)/pytest -q
+
+lint: venv
+	$(BIN)/ruff check .
+	$(BIN)/mypy core registry plugins
+
+demo: venv
+	@echo "manipipe demo: the closed reshaping loop arrives with the MuJoCo backend;"
+	@echo "until then the demo validates every example spec and lists the plugins."
+	$(BIN)/manipipe validate examples/*.yaml
+	$(BIN)/manipipe plugins
+
+bench: venv
+	$(BIN)/python benchmarks/run.py --out bench-results
+
+clean:
+	rm -rf $(VENV) build *.egg-info .pytest_cache .mypy_cache .ruff_cache

@@ -1,0 +1,171 @@
+"""The ``manipipe`` command line.
+
+Exit codes: 0 success, 2 bad input (spec, override, params, file), 1 anything else.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any, NoReturn
+
+from . import __version__
+from .errors import InputError, ManipipeError
+
+EXIT_OK = 0
+EXIT_FAILURE = 1
+EXIT_BAD_INPUT = 2
+
+
+class _Parser(argparse.ArgumentParser):
+    """An argparse parser whose usage errors exit with code 2 on one line (argparse's own convention)."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message}\n")
+
+
+
+def _build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="manipipe", description="Compose, validate and run robot-learning manipulation pipelines.")
+    parser.add_argument("--version", action="version", version=f"manipipe {__version__}")
+    parser.add_argument(
+        "-p", dest="block", action="append", default=[], metavar="no:NAME",
+        help="leave out a plugin, a component or kind:name (like pytest's -p no:NAME); repeatable",
+    )
+    commands = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    plugins = commands.add_parser("plugins", help="list every component the installed plugins provide")
+    plugins.add_argument("--json", action="store_true", help="print a JSON list of objects")
+
+    validate = commands.add_parser("validate", help="check pipeline specs; prints one line per problem")
+    validate.add_argument("specs", nargs="+", metavar="SPEC")
+    validate.add_argument("-o", dest="overrides", action="append", default=[], metavar="dotted.key=value")
+
+    schema = commands.add_parser("schema", help="print the JSON Schema of specs (plugin params included)")
+    schema.add_argument("--output", type=Path, help="write it to a file instead")
+
+    run = commands.add_parser("run", help="build a pipeline from a spec and run its train/evaluate protocols")
+    run.add_argument("spec", metavar="SPEC")
+    run.add_argument("-o", dest="overrides", action="append", default=[], metavar="dotted.key=value")
+    run.add_argument("--out", type=Path, default=Path("runs"), help="parent folder of run directories")
+    return parser
+
+
+def _block_list(args: argparse.Namespace) -> list[str]:
+    return [item.removeprefix("no:") for item in args.block]
+
+
+def _cmd_plugins(args: argparse.Namespace) -> int:
+    from manipipe.registry import get_plugins
+
+    loaded = get_plugins(block=_block_list(args))
+    rows: list[dict[str, Any]] = []
+    for entry in loaded.registry.entries():
+        origin = entry.origin
+        rows.append({
+            "kind": entry.kind,
+            "name": entry.name.split("@")[0],
+            "origin": "built-in" if origin is not None and origin.builtin else "third-party",
+            "plugin": origin.plugin if origin else None,
+            "distribution": origin.distribution if origin else None,
+            "version": origin.version if origin else None,
+            "status": entry.status,
+            "error": entry.error,
+            "description": entry.description,
+        })
+    for failure in loaded.failures:
+        rows.append({
+            "kind": None, "name": None, "origin": "built-in" if failure.distribution == "manipipe" else "third-party",
+            "plugin": failure.plugin, "distribution": failure.distribution, "version": failure.version,
+            "status": "failed", "error": failure.error, "description": "",
+        })
+    if args.json:
+        print(json.dumps(rows, indent=2))
+        return EXIT_OK
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title="manipipe components", show_lines=False)
+    for column in ("kind", "name", "status", "origin", "description / error"):
+        table.add_column(column)
+    for row in rows:
+        origin = f"{row['distribution']} {row['version']}"
+        detail = row["error"] or row["description"]
+        style = None if row["status"] == "available" else "red"
+        table.add_row(row["kind"] or "-", row["name"] or f"(plugin {row['plugin']})", row["status"], origin,
+                      detail, style=style)
+    Console(width=max(120, Console().width)).print(table)
+    return EXIT_OK
+
+
+def _cmd_validate(args: argparse.Namespace) -> int:
+    from .errors import SpecError
+    from .spec import load_spec
+
+    failed = False
+    for path in args.specs:
+        try:
+            resolved = load_spec(path, overrides=args.overrides, block=_block_list(args))
+        except SpecError as error:
+            failed = True
+            for problem in error.problems:
+                print(problem, file=sys.stderr)
+            continue
+        sections = ", ".join(resolved.configs) or "no components"
+        print(f"{path}: ok ({resolved.spec.name}: {sections})")
+    return EXIT_BAD_INPUT if failed else EXIT_OK
+
+
+def _cmd_schema(args: argparse.Namespace) -> int:
+    from .spec import spec_json_schema
+
+    text = json.dumps(spec_json_schema(block=_block_list(args)), indent=2)
+    if args.output is not None:
+        args.output.write_text(text + "\n", encoding="utf-8")
+        print(f"wrote {args.output}")
+    else:
+        print(text)
+    return EXIT_OK
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from .runner import run_spec
+
+    return run_spec(Path(args.spec), overrides=args.overrides, out=args.out, block=_block_list(args))
+
+
+COMMANDS = {"plugins": _cmd_plugins, "validate": _cmd_validate, "schema": _cmd_schema, "run": _cmd_run}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``manipipe`` command; returns the exit code."""
+    parser = _build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return EXIT_BAD_INPUT
+    try:
+        return COMMANDS[args.command](args)
+    except InputError as error:
+        print(f"manipipe: error: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except ManipipeError as error:
+        print(f"manipipe: error: {error}", file=sys.stderr)
+        return EXIT_FAILURE
+    except KeyboardInterrupt:
+        print("manipipe: interrupted", file=sys.stderr)
+        return 130
+    except Exception as error:
+        if os.environ.get("MANIPIPE_DEBUG"):
+            raise
+        print(f"manipipe: internal error: {type(error).__name__}: {error} (set MANIPIPE_DEBUG=1 for a traceback)",
+              file=sys.stderr)
+        return EXIT_FAILURE
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

@@ -1,0 +1,165 @@
+"""Key-point paths (paper Sec. V-B.1): sorted lists of 2-D points along a DLO.
+
+A path is an ``(n, 2)`` float array, ``n >= 2``, in any unit (pixels or metres). The first point
+is the end point ``A`` and the last one ``B``.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..errors import InvalidInputError
+
+__all__ = [
+    "as_path",
+    "nearest_path_index",
+    "orient_like",
+    "path_endpoints",
+    "path_length",
+    "path_tangent",
+    "resample_path",
+    "scale_to_length",
+]
+
+
+def as_path(points: ArrayLike, *, name: str = "points") -> NDArray[np.float64]:
+    """Validate and convert a path to a new float64 ``(n, 2)`` array.
+
+    Raises:
+        InvalidInputError: Unless ``points`` is an (n, 2) array of finite numbers with n >= 2.
+    """
+    try:
+        arr = np.array(points, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(f"{name}: expected an (n, 2) array of finite numbers") from exc
+    if arr.ndim != 2 or arr.shape[1] != 2:
+        raise InvalidInputError(f"{name}: expected an (n, 2) array of points, got shape {arr.shape}")
+    if arr.shape[0] < 2:
+        raise InvalidInputError(f"{name}: expected at least 2 points, got {arr.shape[0]}")
+    if not np.all(np.isfinite(arr)):
+        raise InvalidInputError(f"{name}: expected finite values, found NaN or infinity")
+    return arr
+
+
+def _point(value: ArrayLike, name: str) -> NDArray[np.float64]:
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(f"{name}: expected 2 finite numbers") from exc
+    if arr.shape != (2,) or not np.all(np.isfinite(arr)):
+        raise InvalidInputError(f"{name}: expected 2 finite numbers, got shape {arr.shape}")
+    return arr
+
+
+def _segment_lengths(path: NDArray[np.float64]) -> NDArray[np.float64]:
+    d = np.diff(path, axis=0)
+    return np.hypot(d[:, 0], d[:, 1])
+
+
+def path_length(points: ArrayLike) -> float:
+    """Total length of the polyline (sum of segment lengths)."""
+    return float(np.sum(_segment_lengths(as_path(points))))
+
+
+def resample_path(points: ArrayLike, n: int) -> NDArray[np.float64]:
+    """Resample a polyline to ``n`` points uniformly spaced in arc length along it.
+
+    Both end points are kept exactly. Zero-length segments are ignored.
+
+    Raises:
+        InvalidInputError: On a bad path, ``n < 2`` or a path of zero length.
+    """
+    path = as_path(points)
+    if isinstance(n, bool) or not isinstance(n, numbers.Integral) or int(n) < 2:
+        raise InvalidInputError(f"n: expected an integer >= 2, got {n!r}")
+    count = int(n)
+    seg = _segment_lengths(path)
+    keep = np.concatenate([[True], seg > 0.0])
+    path_k = path[keep]
+    s = np.concatenate([[0.0], np.cumsum(seg[seg > 0.0])])
+    total = float(s[-1])
+    if total <= 0.0:
+        raise InvalidInputError("points: expected a path of positive length, all points coincide")
+    targets = np.linspace(0.0, total, count)
+    out = np.stack([np.interp(targets, s, path_k[:, 0]), np.interp(targets, s, path_k[:, 1])], axis=1)
+    out[0] = path[0]
+    out[-1] = path[-1]
+    return out
+
+
+def path_endpoints(points: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The end points ``(A, B)`` = (first point, last point), as copies."""
+    path = as_path(points)
+    return path[0].copy(), path[-1].copy()
+
+
+def orient_like(target: ArrayLike, current: ArrayLike) -> NDArray[np.float64]:
+    """Order the target path so that its first point is ``A*``, the target end closest to ``A``.
+
+    ``A = current[0]`` (paper Sec. V-C). On a tie the original order is kept.
+
+    Returns:
+        A copy of ``target``, reversed when its last point is strictly closer to ``A``.
+    """
+    tgt = as_path(target, name="target")
+    cur = as_path(current, name="current")
+    a = cur[0]
+    d_first = float(np.hypot(*(tgt[0] - a)))
+    d_last = float(np.hypot(*(tgt[-1] - a)))
+    if d_last < d_first:
+        return tgt[::-1].copy()
+    return tgt
+
+
+def nearest_path_index(path: ArrayLike, point: ArrayLike) -> int:
+    """Index of the path vertex closest to ``point`` (the first one on a tie)."""
+    p = as_path(path, name="path")
+    q = _point(point, "point")
+    d = p - q
+    return int(np.argmin(d[:, 0] ** 2 + d[:, 1] ** 2))
+
+
+def path_tangent(path: ArrayLike, index: int) -> NDArray[np.float64]:
+    """Unit tangent at vertex ``index``, pointing along the path order (from A to B).
+
+    Uses ``p[index+1] - p[index-1]`` (one-sided at the end points). When that difference is
+    zero, the nearest neighbours with a non-zero difference are used.
+
+    Raises:
+        InvalidInputError: On a bad index, or when the path has zero length.
+    """
+    p = as_path(path, name="path")
+    n = len(p)
+    if isinstance(index, bool) or not isinstance(index, numbers.Integral) or not 0 <= int(index) < n:
+        raise InvalidInputError(f"index: expected an integer in [0, {n}), got {index!r}")
+    k = int(index)
+    for reach in range(1, n):
+        lo = max(k - reach, 0)
+        hi = min(k + reach, n - 1)
+        d = p[hi] - p[lo]
+        norm = math.hypot(float(d[0]), float(d[1]))
+        if norm > 0.0:
+            return d / norm
+    raise InvalidInputError("path: expected a path of positive length, all points coincide")
+
+
+def scale_to_length(points: ArrayLike, length: float) -> NDArray[np.float64]:
+    """Scale a path about its first point so that its polyline length is ``length``.
+
+    Raises:
+        InvalidInputError: On a bad path, a non-positive length or a zero-length path.
+    """
+    path = as_path(points)
+    if isinstance(length, bool) or not isinstance(length, numbers.Real):
+        raise InvalidInputError(f"length: expected a positive finite number, got {length!r}")
+    target = float(length)
+    if not (math.isfinite(target) and target > 0.0):
+        raise InvalidInputError(f"length: expected a positive finite number, got {length!r}")
+    current = float(np.sum(_segment_lengths(path)))
+    if current <= 0.0:
+        raise InvalidInputError("points: expected a path of positive length, all points coincide")
+    return path[0] + (path - path[0]) * (target / current)

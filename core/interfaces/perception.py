@@ -1,0 +1,51 @@
+"""Perception: an observation in, a percept (mask + ordered key points, or features) out."""
+
+from __future__ import annotations
+
+import abc
+from typing import ClassVar
+
+import numpy as np
+
+from ..errors import InvalidInputError
+from ..types import Observation, Percept
+from .component import Component
+
+
+def check_rgb_image(rgb: object, *, owner: str) -> None:
+    """Raise :class:`InvalidInputError` unless ``rgb`` is an ``(H, W, 3)`` uint8 array with H, W >= 2."""
+    if not isinstance(rgb, np.ndarray):
+        raise InvalidInputError(f"{owner}: image must be a numpy array, got {type(rgb).__name__}")
+    if rgb.dtype != np.uint8:
+        raise InvalidInputError(f"{owner}: image must be uint8 RGB, got dtype {rgb.dtype}")
+    if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.shape[0] < 2 or rgb.shape[1] < 2:
+        raise InvalidInputError(f"{owner}: image must have shape (H, W, 3) with H, W >= 2, got {rgb.shape}")
+
+
+class Perception(Component):
+    """Turns an :class:`Observation` into a :class:`Percept`.
+
+    ``needs_image`` says whether the component reads the camera image (validated before
+    ``_perceive`` is called). A scene in which nothing is found gives ``Percept(found=False,
+    reason=...)``, never an exception; malformed input raises :class:`InvalidInputError`.
+    """
+
+    role: ClassVar[str] = "perception"
+    needs_image: ClassVar[bool] = True
+
+    def perceive(self, observation: Observation, *, rng: np.random.Generator) -> Percept:
+        """Perceive ``observation``; ``rng`` seeds any randomness (e.g. random walks)."""
+        if not isinstance(observation, Observation):
+            raise InvalidInputError(
+                f"{self.registry_name}: perceive() takes an Observation, got {type(observation).__name__}"
+            )
+        if self.needs_image:
+            check_rgb_image(observation.image().rgb, owner=self.registry_name)
+        percept = self._perceive(observation, rng=rng)
+        if percept.found and percept.path is not None and (percept.path.ndim != 2 or percept.path.shape[1] != 2):
+            raise InvalidInputError(f"{self.registry_name}: percept path must be (n, 2), got {percept.path.shape}")
+        return percept
+
+    @abc.abstractmethod
+    def _perceive(self, observation: Observation, *, rng: np.random.Generator) -> Percept:
+        """Do the work on an already validated observation."""

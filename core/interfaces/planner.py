@@ -1,0 +1,50 @@
+"""Planners: a start configuration and a goal in, a joint-space path (or a structured failure) out."""
+
+from __future__ import annotations
+
+import abc
+from typing import ClassVar
+
+import numpy as np
+
+from ..errors import InvalidInputError
+from ..types import FloatArray, PlanResult, Pose
+from .component import Component
+from .robot import Robot
+
+
+class Planner(Component):
+    """Plans joint-space motion for a scene's :class:`Robot`.
+
+    The goal is a grasp-frame :class:`Pose` (the planner solves IK) or a goal configuration. A plan
+    that cannot be made is a :class:`PlanResult` with a status (no IK solution, start or goal
+    invalid, timeout), never an exception.
+    """
+
+    role: ClassVar[str] = "planner"
+
+    def plan(
+        self, *, robot: Robot, start: FloatArray, goal: Pose | FloatArray, time_limit: float | None = None
+    ) -> PlanResult:
+        """Plan from ``start`` to ``goal`` within ``time_limit`` seconds (the config's default when None)."""
+        start = np.asarray(start, dtype=float)
+        if start.shape != (robot.dof,) or not np.all(np.isfinite(start)):
+            raise InvalidInputError(
+                f"{self.registry_name}: start must be {robot.dof} finite joint values, got shape {start.shape}"
+            )
+        if not isinstance(goal, Pose):
+            goal = np.asarray(goal, dtype=float)
+            if goal.shape != (robot.dof,) or not np.all(np.isfinite(goal)):
+                raise InvalidInputError(
+                    f"{self.registry_name}: goal must be a Pose or {robot.dof} finite joint values, "
+                    f"got shape {goal.shape}"
+                )
+        if time_limit is not None and not (np.isfinite(time_limit) and time_limit > 0):
+            raise InvalidInputError(f"{self.registry_name}: time_limit must be a positive number, got {time_limit}")
+        return self._plan(robot=robot, start=start, goal=goal, time_limit=time_limit)
+
+    @abc.abstractmethod
+    def _plan(
+        self, *, robot: Robot, start: FloatArray, goal: Pose | FloatArray, time_limit: float | None
+    ) -> PlanResult:
+        """Plan on validated inputs."""

@@ -1,0 +1,106 @@
+"""Grasp policies: a state in, the action (grasp cell or discrete choice) out; learners learn."""
+
+from __future__ import annotations
+
+import abc
+import os
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+
+from ..config import ComponentConfig
+from ..errors import InvalidInputError
+from ..spaces import DiscreteSpace
+from ..types import State, Transition
+from .component import Component
+
+
+class GraspPolicy(Component):
+    """Chooses where to grasp.
+
+    A policy is built for one action space (the representation's). ``learns`` says whether
+    :meth:`learn` changes it; heuristic policies do not learn. The learnable state round-trips
+    through :meth:`state_dict` / :meth:`load_state_dict` and :meth:`save` / :meth:`load`.
+    """
+
+    role: ClassVar[str] = "policy"
+    learns: ClassVar[bool] = False
+
+    def __init__(
+        self, config: ComponentConfig | Mapping[str, Any] | None = None, *, action_space: DiscreteSpace
+    ) -> None:
+        super().__init__(config)
+        if not isinstance(action_space, DiscreteSpace):
+            raise InvalidInputError(
+                f"{type(self).__name__}: action_space must be a DiscreteSpace, got {type(action_space).__name__}"
+            )
+        self.action_space = action_space
+
+    def act(self, state: State, *, rng: np.random.Generator, explore: bool = True) -> int:
+        """Choose an action in ``state`` (never mutating it); ``explore=False`` is the greedy policy."""
+        if not isinstance(state, State):
+            raise InvalidInputError(f"{self.registry_name}: act() takes a State, got {type(state).__name__}")
+        action = self._act(state, rng=rng, explore=explore)
+        return self.action_space.check(action, owner=self.registry_name)
+
+    def learn(self, transition: Transition) -> dict[str, float]:
+        """Learn from one transition; returns metrics (e.g. ``td_error``, ``epsilon``). No-op unless ``learns``."""
+        if not isinstance(transition, Transition):
+            raise InvalidInputError(
+                f"{self.registry_name}: learn() takes a Transition, got {type(transition).__name__}"
+            )
+        self.action_space.check(transition.action, owner=f"{self.registry_name}.learn (transition.action)")
+        if not self.learns:
+            return {}
+        return self._learn(transition)
+
+    def state_dict(self) -> dict[str, Any]:
+        """Everything needed to restore this policy's learned state (empty for heuristics)."""
+        return {}
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:  # noqa: B027 - heuristics hold no state
+        """Restore what :meth:`state_dict` returned."""
+
+    def save(self, path: str | os.PathLike[str]) -> Path:
+        """Write the learned state to ``path`` atomically (temporary file, then rename)."""
+        target = Path(path)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        tmp = target.with_name(f".{target.name}.tmp")
+        self._save(tmp)
+        os.replace(tmp, target)
+        return target
+
+    def load(self, path: str | os.PathLike[str]) -> None:
+        """Restore the learned state written by :meth:`save`; a missing or foreign file is an InvalidInputError."""
+        source = Path(path)
+        if not source.is_file():
+            raise InvalidInputError(f"{source}: no such checkpoint file")
+        self._load(source)
+
+    def _save(self, path: Path) -> None:
+        """Serialise the learned state to ``path`` (a JSON header by default)."""
+        import json
+
+        path.write_text(json.dumps({"policy": self.registry_name, "state": self.state_dict()}), encoding="utf-8")
+
+    def _load(self, path: Path) -> None:
+        """Read what :meth:`_save` wrote."""
+        import json
+
+        try:
+            payload = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+            raise InvalidInputError(f"{path}: not a {self.registry_name} checkpoint ({error})") from None
+        if not isinstance(payload, dict) or "state" not in payload:
+            raise InvalidInputError(f"{path}: not a {self.registry_name} checkpoint (no 'state' entry)")
+        self.load_state_dict(payload["state"])
+
+    @abc.abstractmethod
+    def _act(self, state: State, *, rng: np.random.Generator, explore: bool) -> int:
+        """Choose an action for a validated state."""
+
+    def _learn(self, transition: Transition) -> dict[str, float]:
+        """Learning step; policies that set ``learns = True`` override it (the contract kit checks)."""
+        return {}

@@ -1,0 +1,62 @@
+"""Simulators and the live scenes they build from backend-neutral scene configs."""
+
+from __future__ import annotations
+
+import abc
+from typing import ClassVar
+
+from ..config import ComponentConfig
+from ..types import Observation, Scenario, SceneHealth
+from .component import Component
+from .robot import Robot
+
+
+class SceneConfig(ComponentConfig):
+    """A backend-neutral scene description (``rope_on_table``, ``conveyor``); every backend reads the same one."""
+
+    kind: str
+
+
+class Scene(abc.ABC):
+    """A live simulated world: reset it to a scenario, look at it, move its robot, check its health."""
+
+    config: SceneConfig
+
+    @abc.abstractmethod
+    def reset(self, *, seed: int, scenario: Scenario | None = None) -> Observation:
+        """Put the world into the scenario's initial configuration (a seeded random one when None)."""
+
+    @abc.abstractmethod
+    def observe(self) -> Observation:
+        """Render the cameras and read the sensors (with the robot out of view)."""
+
+    @property
+    @abc.abstractmethod
+    def robot(self) -> Robot:
+        """The robot primitives drive."""
+
+    @abc.abstractmethod
+    def settle(self, *, max_time: float) -> float:
+        """Step physics until the scene is still or ``max_time`` simulated seconds pass; return the time taken."""
+
+    @abc.abstractmethod
+    def health(self) -> SceneHealth:
+        """Whether the state is finite and not exploding."""
+
+    @abc.abstractmethod
+    def close(self) -> None:
+        """Free the engine; calling it again does nothing."""
+
+
+class Simulator(Component):
+    """A physics backend (MuJoCo, PyBullet) that builds :class:`Scene` s from backend-neutral configs."""
+
+    role: ClassVar[str] = "simulator"
+
+    def create_scene(self, config: SceneConfig | None = None, *, seed: int) -> Scene:
+        """Build a scene from ``config`` (the simulator's configured scene when None)."""
+        return self._create_scene(config, seed=seed)
+
+    @abc.abstractmethod
+    def _create_scene(self, config: SceneConfig | None, *, seed: int) -> Scene:
+        """Build the scene."""

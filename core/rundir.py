@@ -1,0 +1,61 @@
+"""Run directories: where a run's resolved spec, versions, metrics and reports land."""
+
+from __future__ import annotations
+
+import datetime as dt
+import importlib.metadata as metadata
+import json
+import os
+import platform
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from .spec import ResolvedSpec
+
+VERSIONED_PACKAGES = (
+    "manipipe", "numpy", "pydantic", "pluggy", "gymnasium", "mujoco", "pybullet", "torch", "torchrl",
+    "tensordict", "ompl", "opencv-python-headless", "scikit-image", "trimesh",
+)
+
+
+def package_versions() -> dict[str, str | None]:
+    """Installed versions of the packages that can change a run's numbers (None when missing)."""
+    versions: dict[str, str | None] = {"python": platform.python_version()}
+    for name in VERSIONED_PACKAGES:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = None
+    return versions
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file and a rename, so readers never see half a file."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text, encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def create_run_dir(resolved: ResolvedSpec, *, parent: Path) -> Path:
+    """Make ``parent/<name>-<UTC time>-seed<seed>`` holding the resolved spec, versions and seed."""
+    stamp = dt.datetime.now(dt.UTC).strftime("%Y%m%d-%H%M%S")
+    base = parent / f"{resolved.spec.name}-{stamp}-seed{resolved.spec.seed}"
+    run_dir = base
+    counter = 1
+    while run_dir.exists():
+        counter += 1
+        run_dir = base.with_name(f"{base.name}-{counter}")
+    run_dir.mkdir(parents=True)
+    spec_data: dict[str, Any] = resolved.spec.model_dump(mode="json")
+    atomic_write_text(run_dir / "spec.yaml", yaml.safe_dump(spec_data, sort_keys=False))
+    meta = {
+        "spec_file": resolved.file,
+        "overrides": list(resolved.overrides),
+        "blocked": list(resolved.block),
+        "seed": resolved.spec.seed,
+        "versions": package_versions(),
+    }
+    atomic_write_text(run_dir / "run.json", json.dumps(meta, indent=2) + "\n")
+    return run_dir

@@ -1,0 +1,373 @@
+"""Pipeline specs: YAML loaded safely, validated by pydantic and by each plugin's ``Config``.
+
+Every problem becomes one :class:`~manipipe.core.errors.SpecProblem` line
+``FILE:LINE:COL: section.params.field: message`` naming the valid choices; all problems of a spec
+are reported together in one :class:`~manipipe.core.errors.SpecError`.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import os
+import types
+import typing
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from .config import ComponentConfig
+from .errors import SourceLocation, SpecError, SpecProblem
+from .yaml_loader import LoadedYaml, load_yaml_file, load_yaml_text, parse_override, set_by_path
+
+COMPONENT_SECTIONS: dict[str, str] = {
+    "simulator": "simulator",
+    "perception": "perception",
+    "representation": "representation",
+    "policy": "policy",
+    "release": "release",
+    "planner": "planner",
+    "task": "task",
+}
+"""Spec sections holding one component, and the registry kind of that component."""
+
+LIST_SECTIONS: dict[str, str] = {"primitives": "primitive"}
+"""Spec sections holding a list of components, and their kind."""
+
+
+class SpecModel(BaseModel):
+    """Base of the spec's own models: unknown keys and non-finite numbers are refused."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+
+class ComponentSpec(SpecModel):
+    """A component chosen by registry name, with its params (validated by that plugin's ``Config``)."""
+
+    plugin: str = Field(description="Registry name of the component (see `manipipe plugins`).")
+    params: dict[str, Any] = Field(default_factory=dict, description="The component's parameters.")
+
+
+class PluginsSpec(SpecModel):
+    """Which plugins to leave out for this spec."""
+
+    block: list[str] = Field(
+        default_factory=list,
+        description="Plugin (entry-point) names, component names or kind:name pairs to leave out, "
+        "like pytest's -p no:NAME.",
+    )
+
+
+class TrainSpec(SpecModel):
+    """The training protocol (the DLO paper's defaults, section V-F)."""
+
+    demonstrations: int = Field(200, ge=0, description="Phase 1: transitions recorded while the demonstrator acts.")
+    autonomous: int = Field(300, ge=0, description="Phase 2: transitions while the learner acts.")
+    demonstrator: str = Field("oracle", description="Policy that acts during phase 1.")
+    targets: int = Field(30, ge=1, description="Number of target shapes drawn from the library.")
+    change_target_every: int = Field(15, ge=1, description="Change target after this many transitions.")
+    threshold_start: float = Field(0.5, gt=0.0, le=1.0, description="Initial overlap threshold rho_Th.")
+    threshold_end: float = Field(0.8, gt=0.0, le=1.0, description="Final overlap threshold.")
+    threshold_step: float = Field(0.1, ge=0.0, le=1.0, description="Threshold increment (delta rho).")
+    threshold_every: int = Field(50, ge=1, description="Raise the threshold every this many transitions.")
+    updates_per_transition: int = Field(1, ge=0, description="Gradient updates per recorded transition.")
+    checkpoint_every: int = Field(50, ge=1, description="Checkpoint every this many transitions.")
+    max_episode_steps: int = Field(30, ge=1, description="Reset the scene after this many steps on one rope.")
+
+    @model_validator(mode="after")
+    def _threshold_order(self) -> TrainSpec:
+        if self.threshold_end < self.threshold_start:
+            raise ValueError(
+                f"threshold_end ({self.threshold_end}) must be >= threshold_start ({self.threshold_start})"
+            )
+        return self
+
+
+class EvaluateSpec(SpecModel):
+    """The evaluation protocol (section VI): held-out scenarios and success milestones."""
+
+    scenarios: int = Field(30, ge=1, description="Number of held-out (initial shape, target) scenarios.")
+    seed: int = Field(10_000, ge=0, description="Seed of the held-out scenarios (separate from training).")
+    success_threshold: float = Field(0.9, gt=0.0, le=1.0, description="Success when rho exceeds this.")
+    max_steps: int = Field(18, ge=1, description="Steps per scenario before it counts as a failure.")
+    milestones: list[int] = Field(default_factory=lambda: [12, 18], description="Report success within N steps.")
+    baselines: list[str] = Field(default_factory=list, description="Policies evaluated on the same scenarios.")
+
+
+class AblateSpec(SpecModel):
+    """Variants to run: component swaps and parameter values, crossed with seeds."""
+
+    components: dict[str, list[str]] = Field(default_factory=dict, description="section -> plugin names.")
+    params: dict[str, list[Any]] = Field(default_factory=dict, description="dotted.key -> values.")
+    seeds: list[int] = Field(default_factory=list, description="Seeds each variant runs with.")
+
+
+class PipelineSpec(SpecModel):
+    """A whole pipeline: each stage a component chosen by name, plus the protocols to run."""
+
+    name: str = Field(min_length=1, description="Name of the pipeline (used in run directories).")
+    seed: int = Field(0, ge=0, description="Master seed: same spec + same seed -> same numbers.")
+    description: str = Field("", description="Free text for reports.")
+    simulator: ComponentSpec | None = None
+    perception: ComponentSpec | None = None
+    representation: ComponentSpec | None = None
+    policy: ComponentSpec | None = None
+    release: ComponentSpec | None = None
+    primitives: list[ComponentSpec] = Field(default_factory=list)
+    planner: ComponentSpec | None = None
+    task: ComponentSpec | None = None
+    train: TrainSpec | None = None
+    evaluate: EvaluateSpec | None = None
+    ablate: AblateSpec | None = None
+    plugins: PluginsSpec = Field(default_factory=PluginsSpec)
+
+
+@dataclass
+class ResolvedSpec:
+    """A validated spec: the model, each component's validated ``Config`` and where it came from."""
+
+    spec: PipelineSpec
+    configs: dict[str, ComponentConfig]
+    file: str
+    data: dict[str, Any]
+    block: tuple[str, ...] = ()
+    overrides: tuple[str, ...] = field(default_factory=tuple)
+
+    def component_config(self, section: str) -> ComponentConfig:
+        """The validated config of ``section`` (``primitives.0`` for list entries)."""
+        return self.configs[section]
+
+
+def _describe_input(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _model_fields_at(model: type[BaseModel], loc: Sequence[str | int]) -> list[str] | None:
+    """Field names of the model reached by ``loc`` from ``model`` (None when it is not a model)."""
+    current: Any = model
+    for part in loc:
+        if isinstance(current, type) and issubclass(current, BaseModel):
+            info = current.model_fields.get(str(part))
+            if info is None:
+                return None
+            current = info.annotation
+        else:
+            current = _unwrap_container(current, part)
+        current = _unwrap_optional(current)
+        if current is None:
+            return None
+    if isinstance(current, type) and issubclass(current, BaseModel):
+        return list(current.model_fields)
+    return None
+
+
+def _unwrap_optional(annotation: Any) -> Any:
+    origin = typing.get_origin(annotation)
+    if origin in (typing.Union, types.UnionType):
+        args = [a for a in typing.get_args(annotation) if a is not type(None)]
+        return args[0] if len(args) == 1 else None
+    return annotation
+
+
+def _unwrap_container(annotation: Any, part: str | int) -> Any:
+    origin = typing.get_origin(annotation)
+    args = typing.get_args(annotation)
+    if origin in (list, tuple, Sequence) and args and isinstance(part, int):
+        return args[0]
+    if origin in (dict, Mapping) and len(args) == 2:
+        return args[1]
+    return None
+
+
+def _pydantic_problems(
+    error: ValidationError,
+    *,
+    model: type[BaseModel],
+    base: tuple[str | int, ...],
+    locate: typing.Callable[[tuple[str | int, ...], bool], SourceLocation],
+) -> list[SpecProblem]:
+    """Turn a pydantic error into one SpecProblem per item, with valid choices where known."""
+    problems: list[SpecProblem] = []
+    for item in error.errors():
+        loc = tuple(item["loc"])
+        full = base + loc
+        dotted = ".".join(str(p) for p in full)
+        kind = item["type"]
+        if kind == "extra_forbidden":
+            known = _model_fields_at(model, loc[:-1]) or []
+            from manipipe.registry.components import did_you_mean
+
+            key = str(loc[-1])
+            message = f"unknown key {key!r}{did_you_mean(key, known)} valid keys: {', '.join(known) or '(none)'}"
+            problems.append(SpecProblem(locate(full, True), dotted, message))
+            continue
+        message = item["msg"]
+        if kind == "missing":
+            known = _model_fields_at(model, loc[:-1])
+            message = "required field is missing" + (f" (fields: {', '.join(known)})" if known else "")
+            location = locate(full[:-1], False)
+        else:
+            location = locate(full, False)
+            value = item.get("input")
+            if not isinstance(value, dict | list) and kind not in ("value_error", "assertion_error"):
+                message = f"{message} (got {_describe_input(value)})"
+        if kind == "value_error":
+            message = message.removeprefix("Value error, ")
+        if isinstance(item.get("input"), float) and math.isnan(item["input"]):
+            message = "NaN is not allowed here: give a finite number"
+        problems.append(SpecProblem(location, dotted, message))
+    return problems
+
+
+def _choose_locator(
+    loaded: LoadedYaml, override_locations: dict[tuple[str | int, ...], SourceLocation]
+) -> typing.Callable[[tuple[str | int, ...], bool], SourceLocation]:
+    def locate(path: tuple[str | int, ...], prefer_key: bool) -> SourceLocation:
+        for prefix, location in sorted(override_locations.items(), key=lambda kv: -len(kv[0])):
+            if path[: len(prefix)] == prefix:
+                return location
+        return loaded.locate(path, prefer_key=prefer_key)
+
+    return locate
+
+
+def resolve_spec(
+    loaded: LoadedYaml,
+    *,
+    overrides: Iterable[str] = (),
+    block: Iterable[str] = (),
+) -> ResolvedSpec:
+    """Validate a loaded spec (and ``-o`` overrides) against the spec model and every plugin's ``Config``.
+
+    Raises:
+        SpecError: with one line per problem.
+    """
+    problems: list[SpecProblem] = []
+    data = copy.deepcopy(loaded.data)
+    if not isinstance(data, dict):
+        raise SpecError([SpecProblem(loaded.locate(()), "", "a spec must be a mapping of sections "
+                                     f"(name, seed, simulator, ...), got {type(data).__name__}")])
+    override_locations: dict[tuple[str | int, ...], SourceLocation] = {}
+    override_texts = tuple(overrides)
+    for index, text in enumerate(override_texts, start=1):
+        try:
+            path, value, location = parse_override(text, index=index)
+        except SpecError as error:
+            problems.extend(error.problems)
+            continue
+        message = set_by_path(data, path, value)
+        if message:
+            problems.append(SpecProblem(location, ".".join(str(p) for p in path), message))
+            continue
+        override_locations[tuple(path)] = location
+    locate = _choose_locator(loaded, override_locations)
+    if problems:
+        raise SpecError(problems)
+
+    try:
+        spec = PipelineSpec.model_validate(data)
+    except ValidationError as error:
+        raise SpecError(_pydantic_problems(error, model=PipelineSpec, base=(), locate=locate)) from None
+
+    from manipipe.registry import get_registry
+
+    block_list = tuple(block) + tuple(spec.plugins.block)
+    registry = get_registry(block=block_list)
+    configs: dict[str, ComponentConfig] = {}
+    sections: list[tuple[tuple[str | int, ...], str, ComponentSpec]] = []
+    for section, kind in COMPONENT_SECTIONS.items():
+        component = getattr(spec, section)
+        if component is not None:
+            sections.append(((section,), kind, component))
+    for section, kind in LIST_SECTIONS.items():
+        for index, component in enumerate(getattr(spec, section)):
+            sections.append(((section, index), kind, component))
+
+    from .errors import UnknownPluginError
+
+    for path, kind, component in sections:
+        dotted = ".".join(str(p) for p in path)
+        try:
+            entry = registry.get(kind, component.plugin)
+        except UnknownPluginError as error:
+            problems.append(SpecProblem(locate((*path, "plugin"), False), f"{dotted}.plugin", str(error)))
+            continue
+        if entry.error is not None:
+            problems.append(SpecProblem(locate((*path, "plugin"), False), f"{dotted}.plugin",
+                                        f"{kind} {component.plugin!r} is unavailable: {entry.error}"))
+            continue
+        try:
+            configs[dotted] = entry.config.model_validate(component.params)
+        except ValidationError as error:
+            problems.extend(
+                _pydantic_problems(error, model=entry.config, base=(*path, "params"), locate=locate)
+            )
+
+    policy_names = registry.names("policy")
+    named_policies: list[tuple[tuple[str | int, ...], str]] = []
+    if spec.train is not None:
+        named_policies.append((("train", "demonstrator"), spec.train.demonstrator))
+    if spec.evaluate is not None:
+        named_policies.extend((("evaluate", "baselines", i), name) for i, name in enumerate(spec.evaluate.baselines))
+    from manipipe.registry.components import did_you_mean
+
+    for path, name in named_policies:
+        if name not in policy_names:
+            problems.append(SpecProblem(
+                locate(path, False), ".".join(str(p) for p in path),
+                f"no policy named {name!r}{did_you_mean(name, policy_names)} known: {', '.join(policy_names)}",
+            ))
+    if problems:
+        raise SpecError(problems)
+    return ResolvedSpec(spec=spec, configs=configs, file=loaded.file, data=data, block=block_list,
+                        overrides=override_texts)
+
+
+def load_spec(
+    source: str | os.PathLike[str], *, overrides: Iterable[str] = (), block: Iterable[str] = ()
+) -> ResolvedSpec:
+    """Load and validate the spec file ``source``; raises :class:`SpecError` listing every problem."""
+    return resolve_spec(load_yaml_file(source), overrides=overrides, block=block)
+
+
+def load_spec_text(
+    text: str | bytes, *, file: str = "<string>", overrides: Iterable[str] = (), block: Iterable[str] = ()
+) -> ResolvedSpec:
+    """Like :func:`load_spec` for spec text (tests, notebooks)."""
+    return resolve_spec(load_yaml_text(text, file=file), overrides=overrides, block=block)
+
+
+def spec_json_schema(*, block: Iterable[str] = ()) -> dict[str, Any]:
+    """The JSON Schema of a spec, with each section's ``params`` checked against its plugin's ``Config``."""
+    from manipipe.registry import get_registry
+
+    registry = get_registry(block=block)
+    schema = PipelineSpec.model_json_schema()
+    defs: dict[str, Any] = schema.setdefault("$defs", {})
+    kinds = {**COMPONENT_SECTIONS, **LIST_SECTIONS}
+    for section, kind in kinds.items():
+        variants = []
+        for entry in registry.entries(kind):
+            if "@" in entry.name:
+                continue
+            prefix = f"{kind}.{entry.name}."
+            params_schema = entry.config.model_json_schema(ref_template=f"#/$defs/{prefix}{{model}}")
+            for def_name, definition in params_schema.pop("$defs", {}).items():
+                defs[prefix + def_name] = definition
+            variants.append({
+                "type": "object",
+                "title": f"{kind} {entry.name}",
+                "description": entry.description,
+                "properties": {"plugin": {"const": entry.name}, "params": params_schema},
+                "required": ["plugin"],
+                "additionalProperties": False,
+            })
+        component_schema: dict[str, Any] = {"oneOf": variants} if variants else {"$ref": "#/$defs/ComponentSpec"}
+        if section in LIST_SECTIONS:
+            schema["properties"][section] = {"type": "array", "items": component_schema}
+        else:
+            schema["properties"][section] = {"anyOf": [component_schema, {"type": "null"}]}
+    return schema

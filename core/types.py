@@ -1,0 +1,318 @@
+"""The data that flows between components: observations, percepts, states, actions, results.
+
+All containers are frozen dataclasses holding numpy arrays. Pixel coordinates are ``(u, v)``
+(column, row) floats; world coordinates are metres in the simulator's world frame, whose table
+plane is horizontal at ``z = table_height``.
+"""
+
+from __future__ import annotations
+
+import enum
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from .camera import CameraModel
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+
+
+@dataclass(frozen=True, kw_only=True)
+class Pose:
+    """A position (metres) and an orientation as a unit quaternion ``(w, x, y, z)``."""
+
+    position: FloatArray
+    quaternion: FloatArray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0, 0.0]))
+
+    @classmethod
+    def from_xyz_yaw(cls, x: float, y: float, z: float, yaw: float = 0.0) -> Pose:
+        """A pose at ``(x, y, z)`` rotated by ``yaw`` radians about the world z axis."""
+        half = 0.5 * yaw
+        return cls(position=np.array([x, y, z], dtype=float),
+                   quaternion=np.array([np.cos(half), 0.0, 0.0, np.sin(half)]))
+
+    @property
+    def yaw(self) -> float:
+        """Rotation about the world z axis (radians), exact for pure-yaw poses."""
+        w, x, y, z = (float(c) for c in self.quaternion)
+        return float(np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))
+
+
+@dataclass(frozen=True, kw_only=True)
+class CameraImage:
+    """One rendered or captured camera frame with the camera that took it."""
+
+    rgb: NDArray[np.uint8]
+    camera: CameraModel
+    depth: FloatArray | None = None
+
+
+@dataclass(frozen=True, kw_only=True)
+class GroundTruth:
+    """Privileged simulator state: for oracles, demonstrators and evaluation, never a learner's state.
+
+    Attributes:
+        rope_vertices: ``(N, 3)`` world positions of the rope's vertices, in order along the rope.
+        rope_mask: ``(H, W)`` ground-truth rope mask of the default camera (segmentation render).
+        object_poses: poses of named rigid objects (conveyor task).
+        extras: anything else a backend exposes (contacts, velocities, ...).
+    """
+
+    rope_vertices: FloatArray | None = None
+    rope_mask: BoolArray | None = None
+    object_poses: Mapping[str, Pose] = field(default_factory=dict)
+    extras: Mapping[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Observation:
+    """What a scene shows after a step: camera frames, sensor readings and privileged ground truth.
+
+    ``table_height`` is z*, the height of the work plane in the world frame (pixel <-> plane).
+    """
+
+    images: Mapping[str, CameraImage] = field(default_factory=dict)
+    sensors: Mapping[str, FloatArray] = field(default_factory=dict)
+    ground_truth: GroundTruth | None = None
+    table_height: float = 0.0
+    time: float = 0.0
+
+    def image(self, name: str | None = None) -> CameraImage:
+        """The frame of camera ``name``, or of the first camera when ``name`` is None."""
+        from .errors import InvalidInputError
+
+        if not self.images:
+            raise InvalidInputError("the observation has no camera image")
+        if name is None:
+            return next(iter(self.images.values()))
+        if name not in self.images:
+            raise InvalidInputError(f"no camera named {name!r}; cameras: {', '.join(self.images)}")
+        return self.images[name]
+
+
+@dataclass(frozen=True, kw_only=True)
+class Percept:
+    """The result of perception.
+
+    For images: the object's binary mask and its ordered key-point path in pixels, whose first and
+    last points are the end points (A and B). For proximity sensors: named ``features`` (object
+    speed, lateral alignment, shape class). ``found`` is False, with a ``reason``, when perception
+    saw nothing usable; that is a result, not an exception.
+    """
+
+    found: bool
+    reason: str = ""
+    mask: BoolArray | None = None
+    path: FloatArray | None = None
+    image_size: tuple[int, int] | None = None
+    features: Mapping[str, float | int | str] = field(default_factory=dict)
+
+    @property
+    def endpoints(self) -> tuple[FloatArray, FloatArray] | None:
+        """The two end points ``(A, B)`` of the path, or None without a path."""
+        if self.path is None or len(self.path) == 0:
+            return None
+        return self.path[0], self.path[-1]
+
+
+@dataclass(frozen=True, kw_only=True)
+class Goal:
+    """What a task asks for; ``name`` identifies it in reports."""
+
+    name: str
+
+
+@dataclass(frozen=True, kw_only=True)
+class ShapeGoal(Goal):
+    """A target rope shape as an ordered key-point path on the table plane (metres)."""
+
+    points: FloatArray
+    family: str = ""
+
+
+@dataclass(frozen=True, kw_only=True)
+class GoalContext:
+    """What a task needs from the scene to make goals that are reachable in it."""
+
+    rope_length: float | None = None
+    workspace: tuple[float, float, float, float] | None = None
+    camera: CameraModel | None = None
+    table_height: float = 0.0
+    perception: Any = None
+    """The pipeline's Perception component, for goals given as images (None when there is none)."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class State:
+    """A decision state.
+
+    Attributes:
+        values: the learner's whole view (the Eq. 1 grid for the rope task, a small integer array
+            for a discrete task); learners must use nothing else.
+        valid_actions: optional flat boolean mask over the action space (True where an action is
+            not known to be void), for heuristics and masked exploration.
+    """
+
+    values: NDArray[Any]
+    valid_actions: BoolArray | None = None
+
+
+@dataclass(frozen=True, kw_only=True)
+class RopeState(State):
+    """The rope task's state: ``values`` is ``s = 2 M_t + M*`` plus what the decision process needs.
+
+    Attributes:
+        current_grid: ``M_t``, the current shape's spatial grid (0/1).
+        target_grid: ``M*``, the target's spatial grid (0/1).
+        current_path: ordered key points of the current shape in pixels (None if perception failed).
+        target_path: ordered key points of the target in pixels, oriented so that its first point
+            A* is the target end closest to A, the current path's first point.
+        current_mask / target_mask: full-resolution masks in the camera image.
+        camera: the camera that took the image (pixel <-> table plane).
+        table_height: ``z*``, the height of the table plane.
+        goal: the goal the target came from.
+        ground_truth: privileged simulator state (oracle and evaluation only).
+        target_world: the target path on the table plane (metres), oriented like ``target_path``.
+    """
+
+    current_grid: NDArray[np.uint8]
+    target_grid: NDArray[np.uint8]
+    current_path: FloatArray | None
+    target_path: FloatArray
+    current_mask: BoolArray | None = None
+    target_mask: BoolArray | None = None
+    camera: CameraModel | None = None
+    table_height: float = 0.0
+    goal: ShapeGoal | None = None
+    ground_truth: GroundTruth | None = None
+    target_world: FloatArray | None = None
+
+    @property
+    def overlap(self) -> float:
+        """The overlap score rho of this state."""
+        from .dlo.state import overlap_score
+
+        return overlap_score(self.values)
+
+
+@dataclass(frozen=True, kw_only=True)
+class GraspTarget:
+    """Where to grasp: the chosen action and the point it maps to.
+
+    ``void`` is True when the action points at no part of the object (a void grasp, reward 0).
+    """
+
+    action: int
+    cell: tuple[int, ...]
+    pixel: FloatArray | None = None
+    world: FloatArray | None = None
+    angle: float = 0.0
+    path_index: int | None = None
+    void: bool = False
+
+
+@dataclass(frozen=True, kw_only=True)
+class ReleaseTarget:
+    """Where (and at which gripper rotation) to let go."""
+
+    pixel: FloatArray | None = None
+    world: FloatArray | None = None
+    angle: float = 0.0
+    rotation: float = 0.0
+    path_index: int | None = None
+
+
+@dataclass(frozen=True, kw_only=True)
+class Transition:
+    """One decision step as a learner sees it.
+
+    ``next_action`` is the action chosen in ``next_state`` (on-policy learners such as SARSA need
+    it; None at the end of an episode). ``info`` carries what happened (void grasp, perception or
+    simulator failure, rho before and after).
+    """
+
+    state: State
+    action: int
+    reward: float
+    next_state: State
+    terminated: bool = False
+    truncated: bool = False
+    next_action: int | None = None
+    info: Mapping[str, Any] = field(default_factory=dict)
+
+
+class PlanStatus(enum.Enum):
+    """Outcome of a planning request."""
+
+    SOLVED = "solved"
+    NO_IK_SOLUTION = "no_ik_solution"
+    START_INVALID = "start_invalid"
+    GOAL_INVALID = "goal_invalid"
+    TIMEOUT = "timeout"
+    FAILED = "failed"
+
+
+@dataclass(frozen=True, kw_only=True)
+class PlanResult:
+    """A joint-space path from start to goal, or why there is none."""
+
+    status: PlanStatus
+    path: FloatArray | None = None
+    planning_time: float = 0.0
+    message: str = ""
+
+    @property
+    def solved(self) -> bool:
+        """Whether a path was found."""
+        return self.status is PlanStatus.SOLVED
+
+
+@dataclass(frozen=True, kw_only=True)
+class GripperResult:
+    """What closing the gripper caught: ``attached`` names the body or rope vertex, or None."""
+
+    attached: str | None
+    message: str = ""
+
+
+@dataclass(frozen=True, kw_only=True)
+class PrimitiveResult:
+    """Outcome of a motion primitive.
+
+    Attributes:
+        success: whether the primitive did what it is for (a pick that caught nothing fails).
+        failure: a short machine-readable reason when it did not (``void_grasp``, ``no_path``,
+            ``simulator_fault``, ...), with detail in ``message``.
+        trajectory: the executed joint (or end-effector) waypoints, ``(K, dof)``.
+        sim_time: simulated seconds the primitive took.
+    """
+
+    success: bool
+    failure: str | None = None
+    message: str = ""
+    trajectory: FloatArray | None = None
+    sim_time: float = 0.0
+    info: Mapping[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True, kw_only=True)
+class SceneHealth:
+    """Whether the simulated state is sound (finite, not exploding); ``reason`` says why not."""
+
+    ok: bool
+    reason: str = ""
+
+
+@dataclass(frozen=True, kw_only=True)
+class Scenario:
+    """An episode's set-up: an initial configuration and a goal, with the seed that made them."""
+
+    name: str
+    goal: Goal
+    initial: Goal | None = None
+    seed: int = 0

@@ -1,0 +1,66 @@
+"""Parameters of the heuristic grasp policies (pydantic only)."""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import Field
+
+from manipipe.core.config import ComponentConfig
+
+__all__ = [
+    "ImageSize",
+    "OracleConfig",
+    "PathOrderConfig",
+    "RandomConfig",
+    "RandomFreePointConfig",
+]
+
+ImageSize = tuple[Annotated[int, Field(ge=1)], Annotated[int, Field(ge=1)]]
+"""An image size ``(width, height)`` in pixels."""
+
+
+class RandomConfig(ComponentConfig):
+    """The ``random`` baseline has no parameters: it grasps a uniformly random cell."""
+
+
+class RandomFreePointConfig(ComponentConfig):
+    """The ``random_free_point`` baseline has no parameters: it grasps a random cell with s == 2."""
+
+
+class PathOrderConfig(ComponentConfig):
+    """Parameters of the ``path_order`` baseline."""
+
+    image_size: ImageSize | None = Field(
+        default=None,
+        description="(width, height) of the image the key points are in, used only when the state has "
+        "neither a camera nor a mask to take it from.",
+    )
+
+
+class OracleConfig(ComponentConfig):
+    """Parameters of the ``oracle`` demonstrator."""
+
+    source: Literal["ground_truth", "perception"] = Field(
+        default="ground_truth",
+        description="ground_truth: simulator rope vertices vs the target on the table (metres); "
+        "perception: the current key-point path vs the target path (pixels). ground_truth falls back "
+        "to perception when the state carries no ground truth, target_world or camera.",
+    )
+    tolerance_m: float = Field(
+        default=0.005,
+        ge=0.0,
+        description="ground_truth: a vertex this close (metres, on the table plane) to its projected "
+        "target point counts as placed.",
+    )
+    tolerance_px: float = Field(
+        default=2.0,
+        ge=0.0,
+        description="perception: a key point this close (pixels) to its projected target point counts "
+        "as placed.",
+    )
+    image_size: ImageSize | None = Field(
+        default=None,
+        description="perception: (width, height) of the key points' image, used only when the state has "
+        "neither a camera nor a mask to take it from.",
+    )

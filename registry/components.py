@@ -1,0 +1,222 @@
+"""The (kind, name) -> component table that plugins fill."""
+
+from __future__ import annotations
+
+import difflib
+import importlib
+import importlib.util
+import inspect
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from pydantic import ValidationError
+
+from manipipe.core.config import ComponentConfig
+from manipipe.core.errors import InputError, PluginError, UnknownPluginError
+from manipipe.core.interfaces import ROLES, Component
+from manipipe.core.interfaces.component import format_validation_error
+
+KINDS: tuple[str, ...] = tuple(ROLES)
+"""Component kinds, one per role: the spec sections name components of these kinds."""
+
+
+@dataclass(frozen=True)
+class Origin:
+    """Where a component comes from: the plugin (entry point) name and its distribution."""
+
+    plugin: str
+    distribution: str
+    version: str
+    builtin: bool
+
+    def __str__(self) -> str:
+        kind = "built-in" if self.builtin else "third-party"
+        return f"{self.distribution} {self.version} ({kind}, plugin {self.plugin!r})"
+
+
+@dataclass
+class ComponentEntry:
+    """One registered component.
+
+    Attributes:
+        kind: the role (``policy``, ``perception``, ...).
+        name: the name specs use.
+        factory: ``"module:attribute"`` of the component class (imported only when built) or the class.
+        config: its params model (from a light module, so schemas need no heavy import).
+        requires: importable modules it needs; missing ones make it unavailable.
+        extra: the ``pip install manipipe[EXTRA]`` that provides ``requires``.
+        description: one line for ``manipipe plugins``.
+        contract_params: params used when the contract-test kit builds it (defaults otherwise).
+        origin: the plugin that registered it.
+        error: why it is unavailable (missing dependency, name clash), or None.
+    """
+
+    kind: str
+    name: str
+    factory: str | type[Component]
+    config: type[ComponentConfig]
+    requires: tuple[str, ...] = ()
+    extra: str | None = None
+    description: str = ""
+    contract_params: Mapping[str, Any] = field(default_factory=dict)
+    origin: Origin | None = None
+    error: str | None = None
+
+    @property
+    def status(self) -> str:
+        """``available``, ``unavailable`` (missing dependency) or ``conflict`` (name clash)."""
+        if self.error is None:
+            return "available"
+        return "conflict" if self.error.startswith("name clash") else "unavailable"
+
+    @property
+    def available(self) -> bool:
+        """Whether the component can be built."""
+        return self.error is None
+
+    def install_hint(self) -> str:
+        """The pip command that provides the missing dependencies."""
+        if self.extra:
+            return f"pip install 'manipipe[{self.extra}]'"
+        return "pip install " + " ".join(self.requires)
+
+    def resolve(self) -> type[Component]:
+        """Import and return the component class."""
+        if not isinstance(self.factory, str):
+            return self.factory
+        module_name, _, attribute = self.factory.partition(":")
+        try:
+            module = importlib.import_module(module_name)
+            cls = getattr(module, attribute)
+        except (ImportError, AttributeError) as error:
+            raise PluginError(f"{self.kind} {self.name!r}: cannot import {self.factory} ({error})") from error
+        if not (inspect.isclass(cls) and issubclass(cls, ROLES[self.kind])):
+            raise PluginError(
+                f"{self.kind} {self.name!r}: {self.factory} is not a {ROLES[self.kind].__name__} subclass"
+            )
+        return cls
+
+
+def did_you_mean(name: str, known: Iterable[str]) -> str:
+    """``"; did you mean 'x'?"`` when a known name is close to ``name``, else ``""``."""
+    matches = difflib.get_close_matches(name, list(known), n=1, cutoff=0.6)
+    return f"; did you mean {matches[0]!r}?" if matches else ""
+
+
+class ComponentRegistry:
+    """All components the loaded plugins provide, by kind and name."""
+
+    def __init__(self) -> None:
+        self._entries: dict[tuple[str, str], ComponentEntry] = {}
+        self._current_origin: Origin | None = None
+        self.hidden: set[tuple[str, str]] = set()
+
+    def add(
+        self,
+        kind: str,
+        name: str,
+        *,
+        factory: str | type[Component],
+        config: type[ComponentConfig],
+        requires: Iterable[str] = (),
+        extra: str | None = None,
+        description: str = "",
+        contract_params: Mapping[str, Any] | None = None,
+    ) -> None:
+        """Register a component; called from a plugin's ``manipipe_register`` hook."""
+        if kind not in KINDS:
+            raise PluginError(f"unknown component kind {kind!r}{did_you_mean(kind, KINDS)} known: {', '.join(KINDS)}")
+        if not name.isidentifier():
+            raise PluginError(f"component name {name!r} must be an identifier (letters, digits, '_')")
+        if not (inspect.isclass(config) and issubclass(config, ComponentConfig)):
+            raise PluginError(f"{kind} {name!r}: config must be a ComponentConfig subclass")
+        entry = ComponentEntry(
+            kind=kind,
+            name=name,
+            factory=factory,
+            config=config,
+            requires=tuple(requires),
+            extra=extra,
+            description=description,
+            contract_params=dict(contract_params or {}),
+            origin=self._current_origin,
+        )
+        missing = [module for module in entry.requires if importlib.util.find_spec(module) is None]
+        if missing:
+            entry.error = f"missing {', '.join(missing)}: {entry.install_hint()}"
+        key = (kind, name)
+        previous = self._entries.get(key)
+        if previous is not None:
+            message = f"name clash: {kind} {name!r} is registered by {previous.origin} and by {entry.origin}"
+            previous.error = message
+            entry.error = message
+            self._entries[(kind, f"{name}@{entry.origin.plugin if entry.origin else '?'}")] = entry
+            return
+        self._entries[key] = entry
+
+    def entries(self, kind: str | None = None) -> list[ComponentEntry]:
+        """Registered entries (of ``kind``), sorted by kind then name, hidden ones left out."""
+        rows = [
+            e for k, e in self._entries.items() if (kind is None or e.kind == kind) and k not in self.hidden
+        ]
+        return sorted(rows, key=lambda e: (KINDS.index(e.kind), e.name, str(e.origin)))
+
+    def names(self, kind: str) -> list[str]:
+        """Names specs may use for ``kind``."""
+        return sorted(name for (k, name) in self._entries if k == kind and (k, name) not in self.hidden
+                      and "@" not in name)
+
+    def get(self, kind: str, name: str) -> ComponentEntry:
+        """The entry for ``(kind, name)``; an :class:`UnknownPluginError` names the valid choices."""
+        if kind not in KINDS:
+            raise UnknownPluginError(f"unknown component kind {kind!r}{did_you_mean(kind, KINDS)}")
+        key = (kind, name)
+        if key not in self._entries or key in self.hidden:
+            known = self.names(kind)
+            hint = did_you_mean(name, known)
+            blocked = " (it is blocked)" if key in self.hidden else ""
+            raise UnknownPluginError(
+                f"no {kind} named {name!r}{blocked}{hint} known: {', '.join(known) or '(none)'}"
+            )
+        return self._entries[key]
+
+    def validate_params(self, kind: str, name: str, params: Mapping[str, Any]) -> ComponentConfig:
+        """Validate ``params`` with the component's ``Config`` (raises pydantic's ValidationError)."""
+        return self.get(kind, name).config.model_validate(dict(params))
+
+    def build(self, kind: str, name: str, params: Mapping[str, Any] | ComponentConfig | None = None,
+              **context: Any) -> Component:
+        """Build component ``name`` of ``kind`` with ``params`` and constructor keywords ``context``.
+
+        Keywords the component's constructor does not accept are dropped, so the pipeline can offer
+        the same context (``action_space``, ...) to every component.
+        """
+        entry = self.get(kind, name)
+        if entry.error is not None:
+            raise PluginError(f"{kind} {name!r} is unavailable: {entry.error}")
+        cls = entry.resolve()
+        if isinstance(params, ComponentConfig):
+            config = params
+        else:
+            try:
+                config = entry.config.model_validate(dict(params or {}))
+            except ValidationError as error:
+                raise InputError(format_validation_error(error, prefix=f"{kind}.params")) from None
+        accepted = inspect.signature(cls.__init__).parameters
+        takes_any = any(p.kind is inspect.Parameter.VAR_KEYWORD for p in accepted.values())
+        kwargs = {k: v for k, v in context.items() if takes_any or k in accepted}
+        component = cls(config, **kwargs)
+        component.registry_name = name
+        return component
+
+    def hide(self, kind: str, name: str) -> None:
+        """Hide one component (the block list)."""
+        self.hidden.add((kind, name))
+
+    def set_origin(self, origin: Origin | None) -> None:
+        """Attribute the following ``add`` calls to ``origin`` (used by the plugin manager)."""
+        self._current_origin = origin
+
+
+CallableHook = Callable[[ComponentRegistry], None]
