@@ -83,9 +83,7 @@ def _rigid_transform(name: str, value: ArrayLike) -> NDArray[np.float64]:
         raise InvalidInputError(f"{name}: expected last row [0, 0, 0, 1], got {arr[3].tolist()}")
     rot = arr[:3, :3]
     if not np.allclose(rot.T @ rot, np.eye(3), atol=_ROTATION_TOL, rtol=0.0) or np.linalg.det(rot) <= 0:
-        raise InvalidInputError(
-            f"{name}: expected a rotation (orthonormal, det +1) in the upper-left 3x3 block"
-        )
+        raise InvalidInputError(f"{name}: expected a rotation (orthonormal, det +1) in the upper-left 3x3 block")
     arr[3] = (0.0, 0.0, 0.0, 1.0)
     arr.setflags(write=False)
     return arr
@@ -120,9 +118,7 @@ class CameraModel:
         object.__setattr__(self, "fy", _finite_float("fy", self.fy, positive=True))
         object.__setattr__(self, "cx", _finite_float("cx", self.cx))
         object.__setattr__(self, "cy", _finite_float("cy", self.cy))
-        object.__setattr__(
-            self, "world_from_camera", _rigid_transform("world_from_camera", self.world_from_camera)
-        )
+        object.__setattr__(self, "world_from_camera", _rigid_transform("world_from_camera", self.world_from_camera))
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, CameraModel):
@@ -133,9 +129,7 @@ class CameraModel:
         ) and bool(np.array_equal(self.world_from_camera, other.world_from_camera))
 
     def __hash__(self) -> int:
-        return hash(
-            (self.width, self.height, self.fx, self.fy, self.cx, self.cy, self.world_from_camera.tobytes())
-        )
+        return hash((self.width, self.height, self.fx, self.fy, self.cx, self.cy, self.world_from_camera.tobytes()))
 
     @classmethod
     def look_at(
@@ -185,8 +179,7 @@ class CameraModel:
         x_norm = float(np.linalg.norm(x_axis))
         if x_norm <= 1e-9 * max(float(np.linalg.norm(up_w)), 1e-300):
             raise InvalidInputError(
-                f"up: expected a direction not parallel to the viewing direction {z_axis.tolist()}, "
-                f"got {up_w.tolist()}"
+                f"up: expected a direction not parallel to the viewing direction {z_axis.tolist()}, got {up_w.tolist()}"
             )
         x_axis = x_axis / x_norm
         y_axis = np.cross(z_axis, x_axis)
@@ -261,9 +254,7 @@ class CameraModel:
         """
         px = _points("pixels", pixels, 2)
         z = _finite_float("plane_z", plane_z)
-        rays_cam = np.stack(
-            [(px[:, 0] - self.cx) / self.fx, (px[:, 1] - self.cy) / self.fy, np.ones(len(px))], axis=1
-        )
+        rays_cam = np.stack([(px[:, 0] - self.cx) / self.fx, (px[:, 1] - self.cy) / self.fy, np.ones(len(px))], axis=1)
         rot = self.world_from_camera[:3, :3]
         origin = self.world_from_camera[:3, 3]
         rays = rays_cam @ rot.T

@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from . import __version__
-from .errors import InputError, ManipipeError
+from .errors import InputError, ManipipeError, SpecError
 
 EXIT_OK = 0
 EXIT_FAILURE = 1
@@ -93,10 +93,10 @@ def _cmd_plugins(args: argparse.Namespace) -> int:
     for column in ("kind", "name", "status", "origin", "description / error"):
         table.add_column(column)
     for row in rows:
-        origin = f"{row['distribution']} {row['version']}"
+        source = f"{row['distribution']} {row['version']}"
         detail = row["error"] or row["description"]
         style = None if row["status"] == "available" else "red"
-        table.add_row(row["kind"] or "-", row["name"] or f"(plugin {row['plugin']})", row["status"], origin,
+        table.add_row(row["kind"] or "-", row["name"] or f"(plugin {row['plugin']})", row["status"], source,
                       detail, style=style)
     Console(width=max(120, Console().width)).print(table)
     return EXIT_OK
@@ -150,6 +150,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_BAD_INPUT
     try:
         return COMMANDS[args.command](args)
+    except SpecError as error:
+        for problem in error.problems:
+            print(problem, file=sys.stderr)
+        return EXIT_BAD_INPUT
     except InputError as error:
         print(f"manipipe: error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT

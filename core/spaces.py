@@ -39,7 +39,7 @@ class DiscreteSpace:
         """Return ``action`` as an ``int`` or raise an error naming ``owner`` when it is out of range."""
         if not self.contains(action):
             raise InvalidInputError(f"{owner} returned action {action!r}, outside the action space [0, {self.n})")
-        return int(action)  # type: ignore[call-overload]
+        return int(action)  # type: ignore[call-overload,no-any-return]
 
     def unravel(self, action: int) -> tuple[int, ...]:
         """The grid coordinates of ``action`` (``(i, j)`` for a grid space)."""

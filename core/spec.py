@@ -140,6 +140,10 @@ class ResolvedSpec:
         return self.configs[section]
 
 
+def _problem_order(problem: SpecProblem) -> tuple[str, int, int]:
+    return (problem.location.file, problem.location.line, problem.location.column)
+
+
 def _describe_input(value: Any) -> str:
     text = repr(value)
     return text if len(text) <= 60 else text[:57] + "..."
@@ -197,11 +201,11 @@ def _pydantic_problems(
         dotted = ".".join(str(p) for p in full)
         kind = item["type"]
         if kind == "extra_forbidden":
-            known = _model_fields_at(model, loc[:-1]) or []
+            fields = _model_fields_at(model, loc[:-1]) or []
             from manipipe.registry.components import did_you_mean
 
             key = str(loc[-1])
-            message = f"unknown key {key!r}{did_you_mean(key, known)} valid keys: {', '.join(known) or '(none)'}"
+            message = f"unknown key {key!r}{did_you_mean(key, fields)} valid keys: {', '.join(fields) or '(none)'}"
             problems.append(SpecProblem(locate(full, True), dotted, message))
             continue
         message = item["msg"]
@@ -270,7 +274,8 @@ def resolve_spec(
     try:
         spec = PipelineSpec.model_validate(data)
     except ValidationError as error:
-        raise SpecError(_pydantic_problems(error, model=PipelineSpec, base=(), locate=locate)) from None
+        problems = _pydantic_problems(error, model=PipelineSpec, base=(), locate=locate)
+        raise SpecError(sorted(problems, key=_problem_order)) from None
 
     from manipipe.registry import get_registry
 
@@ -321,7 +326,7 @@ def resolve_spec(
                 f"no policy named {name!r}{did_you_mean(name, policy_names)} known: {', '.join(policy_names)}",
             ))
     if problems:
-        raise SpecError(problems)
+        raise SpecError(sorted(problems, key=_problem_order))
     return ResolvedSpec(spec=spec, configs=configs, file=loaded.file, data=data, block=block_list,
                         overrides=override_texts)
 

@@ -17,7 +17,7 @@ hookimpl = pluggy.HookimplMarker(PROJECT)
 
 
 @hookspec
-def manipipe_register(registry: ComponentRegistry) -> None:  # type: ignore[empty-body]
+def manipipe_register(registry: ComponentRegistry) -> None:
     """Add this plugin's components to ``registry`` (one ``registry.add`` per component).
 
     The module implementing this hook must import nothing heavy (no mujoco, torch, ompl): pass the

@@ -76,7 +76,8 @@ def load_plugins(*, block: Iterable[str] = (), extra_plugins: Iterable[tuple[str
 
     candidates: list[tuple[str, str, str, ModuleType | None, metadata.EntryPoint | None]] = []
     seen: set[tuple[str, str]] = set()
-    for ep in metadata.entry_points(group=hookspecs.ENTRY_POINT_GROUP):
+    for found in metadata.entry_points(group=hookspecs.ENTRY_POINT_GROUP):
+        ep = found
         dist = ep.dist
         dist_name = dist.metadata["Name"] if dist is not None else "unknown"
         version = dist.version if dist is not None else "?"
@@ -87,16 +88,20 @@ def load_plugins(*, block: Iterable[str] = (), extra_plugins: Iterable[tuple[str
     for name, module in extra_plugins:
         candidates.append((name, getattr(module, "__name__", name), "local", module, None))
 
-    for name, dist_name, version, module, ep in candidates:
+    for name, dist_name, version, given, entry_point in candidates:
         if name in blocked_plugins:
             manager.set_blocked(name)
             continue
         origin = Origin(plugin=name, distribution=dist_name, version=version,
                         builtin=dist_name == BUILTIN_DISTRIBUTION)
         try:
-            plugin = module if module is not None else ep.load()  # type: ignore[union-attr]
+            if given is not None:
+                plugin: ModuleType = given
+            else:
+                assert entry_point is not None
+                plugin = entry_point.load()
             manager.register(plugin, name=name)
-        except Exception as error:  # noqa: BLE001 - one broken plugin must not take the others down
+        except Exception as error:
             failures.append(PluginFailure(name, dist_name, version, f"{type(error).__name__}: {error}"))
             log.warning("plugin %r (%s %s) failed to load: %s", name, dist_name, version, error)
             continue
@@ -106,7 +111,7 @@ def load_plugins(*, block: Iterable[str] = (), extra_plugins: Iterable[tuple[str
             if hook is None:
                 raise TypeError("it has no manipipe_register hook")
             hook(registry=registry)
-        except Exception as error:  # noqa: BLE001
+        except Exception as error:
             failures.append(PluginFailure(name, dist_name, version, f"{type(error).__name__}: {error}"))
             log.warning("plugin %r failed to register: %s", name, error)
         finally:

@@ -18,7 +18,8 @@ class GridPathConfig(ComponentConfig):
         0.1, gt=0.0, le=1.0, description="g_Th: a cell is 1 when the mean of the mask in its window is >= this."
     )
     target_width_m: float = Field(
-        0.012, gt=0.0, le=0.2, description="Width (m) a target path is drawn with to make its mask (the rope's diameter)."
+        0.012, gt=0.0, le=0.2,
+        description="Width (m) a target path is drawn with to make its mask (the rope's diameter).",
     )
 
 

@@ -8,10 +8,9 @@ import numpy as np
 
 from ..camera import CameraModel
 from ..dlo.grid import cell_bounds, cell_center, spatial_grid
-from ..dlo.path import orient_like
+from ..dlo.path import orient_like, path_tangent
 from ..dlo.raster import rasterize_path
 from ..dlo.release import oriented_angle, window_line_angle
-from ..dlo.path import path_tangent
 from ..dlo.state import combine_state
 from ..errors import InvalidInputError
 from ..interfaces.representation import ShapeRepresentation
@@ -132,7 +131,9 @@ class GridPathRepresentation(ShapeRepresentation):
 
     def _grasp_target(self, state: State, action: int) -> GraspTarget:
         if not isinstance(state, RopeState):
-            raise InvalidInputError(f"{self.registry_name}: grasp_target() needs a RopeState, got {type(state).__name__}")
+            raise InvalidInputError(
+                f"{self.registry_name}: grasp_target() needs a RopeState, got {type(state).__name__}"
+            )
         i, j = self._space.unravel(action)
         camera = state.camera
         if camera is None:

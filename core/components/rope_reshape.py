@@ -61,8 +61,10 @@ def goal_from_image(
         raise InvalidInputError(f"{file}: no such target image")
     bgr = cv2.imread(str(file), cv2.IMREAD_COLOR)
     if bgr is None:
-        raise InvalidInputError(f"{file}: cannot read the target image (valid: PNG, JPEG or another format OpenCV reads)")
-    rgb = np.ascontiguousarray(bgr[:, :, ::-1])
+        raise InvalidInputError(
+            f"{file}: cannot read the target image (valid: PNG, JPEG or another format OpenCV reads)"
+        )
+    rgb = np.ascontiguousarray(bgr[:, :, ::-1]).astype(np.uint8, copy=False)
     if rgb.shape[:2] != (camera.height, camera.width):
         raise InvalidInputError(
             f"{file}: target image is {rgb.shape[1]}x{rgb.shape[0]} but the camera is {camera.width}x{camera.height}"

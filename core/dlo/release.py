@@ -146,9 +146,7 @@ def window_line_angle(mask: ArrayLike, bounds: Sequence[int]) -> float | None:
     return _window_line_angle(mask, bounds, "mask", "bounds")
 
 
-def _window_line_angle(
-    mask: ArrayLike, bounds: Sequence[int], mask_name: str, bounds_name: str
-) -> float | None:
+def _window_line_angle(mask: ArrayLike, bounds: Sequence[int], mask_name: str, bounds_name: str) -> float | None:
     m = _mask(mask_name, mask)
     v0, v1, u0, u1 = _bounds(bounds, m.shape, bounds_name)
     rows, cols = np.nonzero(m[v0:v1, u0:u1])
@@ -273,12 +271,8 @@ def plan_projection_release(
     tgt = orient_like(as_path(target_path, name="target_path"), cur)
     k = _grasp_index(grasp_index, len(cur))
     s = projection_index(k, n=len(cur), m=len(tgt))
-    grasp_angle = _direction_angle(
-        current_mask, grasp_bounds, path_tangent(cur, k), "current_mask", "grasp_bounds"
-    )
-    release_angle = _direction_angle(
-        target_mask, release_bounds, path_tangent(tgt, s), "target_mask", "release_bounds"
-    )
+    grasp_angle = _direction_angle(current_mask, grasp_bounds, path_tangent(cur, k), "current_mask", "grasp_bounds")
+    release_angle = _direction_angle(target_mask, release_bounds, path_tangent(tgt, s), "target_mask", "release_bounds")
     return ReleasePlan(
         release_index=s,
         release_point=tgt[s].copy(),

@@ -66,9 +66,7 @@ def combine_state(current_grid: ArrayLike, target_grid: ArrayLike) -> NDArray[np
     cur = _binary_grid("current_grid", current_grid)
     tgt = _binary_grid("target_grid", target_grid)
     if cur.shape != tgt.shape:
-        raise InvalidInputError(
-            f"target_grid: expected the shape of current_grid {cur.shape}, got {tgt.shape}"
-        )
+        raise InvalidInputError(f"target_grid: expected the shape of current_grid {cur.shape}, got {tgt.shape}")
     return (2 * cur + tgt).astype(np.uint8)
 
 

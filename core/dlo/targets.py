@@ -76,9 +76,7 @@ class TargetShape:
         if not isinstance(other, TargetShape):
             return NotImplemented
         return (
-            self.name == other.name
-            and self.family == other.family
-            and bool(np.array_equal(self.points, other.points))
+            self.name == other.name and self.family == other.family and bool(np.array_equal(self.points, other.points))
         )
 
     def __hash__(self) -> int:
@@ -137,9 +135,7 @@ def _turtle(pieces: Sequence[Piece], heading_deg: float = 0.0) -> FloatArray:
         steps = max(8, math.ceil(abs(math.degrees(turn))))
         for s in np.linspace(0.0, 1.0, steps + 1)[1:]:
             phi = th + turn * float(s)
-            pts.append(
-                (x + radius * (math.sin(phi) - math.sin(th)), y - radius * (math.cos(phi) - math.cos(th)))
-            )
+            pts.append((x + radius * (math.sin(phi) - math.sin(th)), y - radius * (math.cos(phi) - math.cos(th))))
         x, y = pts[-1]
         th += turn
     return np.array(pts, dtype=np.float64)
@@ -328,13 +324,9 @@ def _workspace(workspace: Sequence[float], margin: float) -> tuple[FloatArray, F
     try:
         values = [float(v) for v in workspace]
     except (TypeError, ValueError) as exc:
-        raise InvalidInputError(
-            f"workspace: expected (x_min, x_max, y_min, y_max) numbers, got {workspace!r}"
-        ) from exc
+        raise InvalidInputError(f"workspace: expected (x_min, x_max, y_min, y_max) numbers, got {workspace!r}") from exc
     if len(values) != 4 or not all(math.isfinite(v) for v in values):
-        raise InvalidInputError(
-            f"workspace: expected 4 finite numbers (x_min, x_max, y_min, y_max), got {workspace!r}"
-        )
+        raise InvalidInputError(f"workspace: expected 4 finite numbers (x_min, x_max, y_min, y_max), got {workspace!r}")
     x_min, x_max, y_min, y_max = values
     if not (x_min < x_max and y_min < y_max):
         raise InvalidInputError(f"workspace: expected x_min < x_max and y_min < y_max, got {workspace!r}")
@@ -351,7 +343,7 @@ def _workspace(workspace: Sequence[float], margin: float) -> tuple[FloatArray, F
 
 
 def _place(
-    points: FloatArray, lo: FloatArray, hi: FloatArray, rng: np.random.Generator, name: str, workspace: object
+    points: FloatArray, lo: FloatArray, hi: FloatArray, rng: np.random.Generator, name: str, where: str
 ) -> FloatArray:
     room = hi - lo
 
@@ -370,7 +362,7 @@ def _place(
         fitting = [float(a) for a in sweep if np.all(extent(float(a)) <= room)]
         if not fitting:
             raise InvalidInputError(
-                f"shape {name!r} does not fit inside workspace {workspace} (less margin) at any rotation; "
+                f"workspace: shape {name!r} does not fit inside {where} at any rotation; "
                 "use a larger workspace, a smaller margin or a shorter rope"
             )
         chosen = fitting[int(rng.integers(len(fitting)))]
@@ -410,14 +402,14 @@ def target_library(
     n = _int_at_least("n_points", n_points, 2)
     total = _int_at_least("count", count, 1)
     lo, hi = _workspace(workspace, margin)
-    ws = tuple(float(v) for v in workspace)
+    where = f"workspace {tuple(float(v) for v in workspace)} shrunk by margin {float(margin):g}"
     names = list(SHAPES)
     library: list[TargetShape] = []
     for idx in range(total):
         cycle, pos = divmod(idx, len(names))
         spec = SHAPES[names[pos]]
         base = _normalised(spec.build(), length, n)
-        placed = _place(base, lo, hi, rng, spec.name, ws)
+        placed = _place(base, lo, hi, rng, spec.name, where)
         label = spec.name if cycle == 0 else f"{spec.name}#{cycle + 1}"
         library.append(TargetShape(name=label, points=placed, family=spec.family))
     return library
@@ -425,9 +417,7 @@ def target_library(
 
 # --- target files -----------------------------------------------------------------------------
 
-_VALID_CONTENT = (
-    'valid: JSON {"points": [[x, y], ...]} or a bare list [[x, y], ...], or a .npy (n, 2) float array'
-)
+_VALID_CONTENT = 'valid: JSON {"points": [[x, y], ...]} or a bare list [[x, y], ...], or a .npy (n, 2) float array'
 
 
 def _one_line(text: str) -> str:
@@ -442,9 +432,7 @@ def _json_points(path: Path, raw: bytes) -> tuple[Any, str | None]:
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise _file_error(
-            path, f"not valid UTF-8 text (byte {exc.start}); JSON target files must be UTF-8"
-        ) from exc
+        raise _file_error(path, f"not valid UTF-8 text (byte {exc.start}); JSON target files must be UTF-8") from exc
     try:
         data = json.loads(text)
     except json.JSONDecodeError as exc:
@@ -459,9 +447,7 @@ def _json_points(path: Path, raw: bytes) -> tuple[Any, str | None]:
             name = data["name"].strip()
         data = data["points"]
     if not isinstance(data, list) or not all(
-        isinstance(p, list)
-        and len(p) == 2
-        and all(isinstance(c, int | float) and not isinstance(c, bool) for c in p)
+        isinstance(p, list) and len(p) == 2 and all(isinstance(c, int | float) and not isinstance(c, bool) for c in p)
         for p in data
     ):
         raise _file_error(path, f"points must be a list of [x, y] number pairs; {_VALID_CONTENT}")
@@ -477,9 +463,7 @@ def _npy_points(path: Path, raw: bytes) -> FloatArray:
         raise _file_error(path, f"cannot load the .npy array ({exc}); {_VALID_CONTENT}") from exc
     if not isinstance(arr, np.ndarray) or arr.dtype.kind not in "iuf":
         kind = arr.dtype if isinstance(arr, np.ndarray) else type(arr).__name__
-        raise _file_error(
-            path, f"expected a numeric (int or float) array, got dtype {kind}; {_VALID_CONTENT}"
-        )
+        raise _file_error(path, f"expected a numeric (int or float) array, got dtype {kind}; {_VALID_CONTENT}")
     return np.asarray(arr, dtype=np.float64)
 
 
@@ -528,9 +512,7 @@ def load_target_file(
     if arr.ndim != 2 or arr.shape[1] != 2:
         raise _file_error(p, f"expected points of shape (n, 2), got shape {arr.shape}; {_VALID_CONTENT}")
     if arr.shape[0] < 2:
-        raise _file_error(
-            p, f"expected at least 2 points, got {arr.shape[0]}; a target path needs both end points"
-        )
+        raise _file_error(p, f"expected at least 2 points, got {arr.shape[0]}; a target path needs both end points")
     if not np.all(np.isfinite(arr)):
         raise _file_error(p, "points contain NaN or infinity; expected finite coordinates in metres")
     found = path_length(arr)

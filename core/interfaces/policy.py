@@ -60,7 +60,7 @@ class GraspPolicy(Component):
         """Everything needed to restore this policy's learned state (empty for heuristics)."""
         return {}
 
-    def load_state_dict(self, state: Mapping[str, Any]) -> None:  # noqa: B027 - heuristics hold no state
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
         """Restore what :meth:`state_dict` returned."""
 
     def save(self, path: str | os.PathLike[str]) -> Path:
@@ -69,7 +69,7 @@ class GraspPolicy(Component):
         target.parent.mkdir(parents=True, exist_ok=True)
         tmp = target.with_name(f".{target.name}.tmp")
         self._save(tmp)
-        os.replace(tmp, target)
+        tmp.replace(target)
         return target
 
     def load(self, path: str | os.PathLike[str]) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import abc
+import itertools
 from typing import Literal
 
 import numpy as np
@@ -73,7 +74,7 @@ class Robot(abc.ABC):
 
     def is_path_valid(self, path: FloatArray, *, resolution: float) -> bool:
         """Re-check a joint path densely: every ``resolution`` (joint-space distance) along each segment."""
-        for a, b in zip(path[:-1], path[1:], strict=True):
+        for a, b in itertools.pairwise(path):
             steps = max(1, int(np.ceil(float(np.linalg.norm(b - a)) / resolution)))
             for t in np.linspace(0.0, 1.0, steps + 1):
                 if not self.is_state_valid(a + t * (b - a)):

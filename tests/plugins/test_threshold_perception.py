@@ -10,7 +10,7 @@ from pydantic import ValidationError
 from manipipe.core.errors import InputError, InvalidInputError
 from manipipe.core.types import CameraImage, Observation, Percept
 from manipipe.plugins.perception.threshold import ThresholdConfig, manipipe_register
-from manipipe.plugins.perception.threshold.segmenter import ThresholdPerception
+from manipipe.plugins.perception.threshold.segmenter import ThresholdPerception, longest_skeleton_path
 
 try:
     from manipipe.core.camera import CameraModel
@@ -59,7 +59,7 @@ def iou(a: np.ndarray, b: np.ndarray) -> float:
     return float((a & b).sum() / (a | b).sum())
 
 
-def check_rope(percept: Percept, drawn: np.ndarray, centre: np.ndarray, *, n=64, end_tol=3.0, len_tol=0.08):
+def check_rope(percept: Percept, drawn: np.ndarray, centre: np.ndarray, *, n=64, end_tol=2.0, len_tol=0.05):
     assert percept.found, percept.reason
     height, width = drawn.shape
     assert percept.image_size == (width, height)
@@ -108,6 +108,7 @@ def test_registers_lazily() -> None:
     assert kwargs["factory"] == "manipipe.plugins.perception.threshold.segmenter:ThresholdPerception"
     assert kwargs["config"] is ThresholdConfig
     assert tuple(kwargs["requires"]) == ("cv2", "skimage")
+    ThresholdConfig.model_validate(kwargs["contract_params"])
 
 
 # ----------------------------------------------------------------------------------------- shapes
@@ -165,8 +166,7 @@ def test_color_rope_on_textured_background_with_distractor() -> None:
     cv2.circle(distractors, (130, 85), 9, 1, -1)
     cv2.rectangle(distractors, (5, 5), (25, 20), 1, -1)
     assert not (percept.mask & distractors.astype(bool)).any()
-    # the same scene thresholded on gray would pick the dark square too
-    assert percept.features["components"] == 1
+    assert percept.features["components"] == 1  # keep="all": the distractors fail the colour test
 
 
 def test_keep_largest_drops_the_smaller_piece() -> None:
@@ -183,12 +183,49 @@ def test_keep_largest_drops_the_smaller_piece() -> None:
 
 
 def test_spurs_are_ignored() -> None:
-    img, drawn, centre = draw([(10, 50), (150, 50)], thickness=5)
-    cv2.line(img, (80, 50), (84, 44), DARK, 3)  # a short bump on the rope
+    img, _, centre = draw([(10, 50), (150, 50)], thickness=5)
+    cv2.line(img, (80, 50), (86, 40), DARK, 3)  # a short branch off the rope
     percept = perceive(img)
-    assert percept.found
+    assert percept.found and percept.features["free_ends"] == 2
     ends = sorted([percept.path[0], percept.path[-1]], key=lambda p: p[0])
-    assert np.linalg.norm(ends[0] - centre[0]) < 3 and np.linalg.norm(ends[1] - centre[1]) < 3
+    assert np.linalg.norm(ends[0] - centre[0]) < 2 and np.linalg.norm(ends[1] - centre[1]) < 2
+    assert np.allclose(percept.path[:, 1], 50.5, atol=1.0)  # the path does not wander up the branch
+
+
+def test_self_crossing_loop() -> None:
+    s = np.linspace(-2.1, 2.1, 120)
+    alpha = np.column_stack([80 + 18 * (s**2 - 2.2), 50 + 6 * (s**3 - 3 * s)]).round()  # an alpha loop
+    img, drawn, centre = draw(alpha, thickness=5)
+    percept = perceive(img)
+    check_rope(percept, drawn, centre, len_tol=0.08)  # the walk goes round the loop, end to end
+    assert percept.features["free_ends"] == 2
+
+
+def test_closed_ring() -> None:
+    img = np.full((100, 160, 3), LIGHT, np.uint8)
+    cv2.circle(img, (80, 50), 30, DARK, 5)
+    percept = perceive(img)
+    assert percept.found and percept.features["free_ends"] == 0
+    radii = np.linalg.norm(percept.path - 80.5 * np.array([1.0, 0.0]) - np.array([0.0, 50.5]), axis=1)
+    assert np.allclose(radii, 30.0, atol=1.5)
+    assert abs(polyline_length(percept.path) - 2 * np.pi * 30) < 0.05 * 2 * np.pi * 30
+
+
+def test_longest_skeleton_path_on_a_tree() -> None:
+    skeleton = np.zeros((20, 40), bool)
+    skeleton[10, 2:38] = True  # the rope
+    skeleton[4:10, 20] = True  # a spur
+    walk = longest_skeleton_path(skeleton)
+    assert walk.free_ends == (True, True)
+    assert {tuple(walk.pixels[0]), tuple(walk.pixels[-1])} == {(10, 2), (10, 37)}
+    assert len(walk.pixels) == 36 and walk.length == pytest.approx(35.0)
+    assert len(longest_skeleton_path(np.zeros((5, 5), bool)).pixels) == 0
+
+
+def test_rope_leaving_the_image_ends_at_its_edge() -> None:
+    img, _, _ = draw([(-20, 50), (100, 50)], thickness=5)
+    path = perceive(img).path
+    assert abs(path[0][0] - 0.0) < 1.0 and abs(path[-1][0] - 100.5) < 1.5
 
 
 def test_path_orientation_is_canonical() -> None:

@@ -55,7 +55,9 @@ def pixel_points(name: str, points: ArrayLike, *, owner: str) -> FloatArray:
     """``points`` as a float ``(n, 2)`` array of finite pixel coordinates (``n`` may be 0)."""
     arr = np.asarray(points, dtype=np.float64)
     if arr.ndim != 2 or arr.shape[1] != 2 or not np.all(np.isfinite(arr)):
-        raise InvalidInputError(f"{owner}: {name} must be an (n, 2) array of finite pixels, got shape {arr.shape}")
+        raise InvalidInputError(
+            f"{owner}: {name} must be an (n, 2) array of finite pixels, got shape {arr.shape}"
+        )
     return arr
 
 

@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any, ClassVar, cast
 
 import numpy as np
+
 from manipipe.core.config import ComponentConfig
 from manipipe.core.errors import InvalidInputError
 from manipipe.core.interfaces.policy import GraspPolicy

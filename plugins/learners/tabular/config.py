@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+from pydantic import Field
+
 from manipipe.core.config import ComponentConfig
 from manipipe.core.schedules import EpsilonSchedule
-from pydantic import Field
 
 __all__ = ["TabularConfig"]
 

@@ -20,8 +20,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from manipipe.core.errors import InvalidInputError
 from numpy.typing import ArrayLike, NDArray
+
+from manipipe.core.errors import InvalidInputError
 
 __all__ = [
     "FORMAT",
@@ -61,11 +62,11 @@ def state_key(values: ArrayLike) -> bytes:
         raise InvalidInputError("state values of dtype object cannot be used as a Q-table key")
     if arr.dtype.kind in "fc":
         arr = arr + arr.dtype.type(0)  # -0.0 + 0 == +0.0: equal values, equal bytes
-    arr = np.ascontiguousarray(arr.astype(arr.dtype.newbyteorder("="), copy=False))
+    arr = arr.astype(arr.dtype.newbyteorder("="), copy=False)
     digest = hashlib.blake2b(digest_size=_KEY_BYTES)
     digest.update(repr((np.lib.format.dtype_to_descr(arr.dtype), arr.shape)).encode("ascii"))
     digest.update(b"\0")
-    digest.update(arr.tobytes())
+    digest.update(arr.tobytes(order="C"))
     return digest.digest()
 
 
@@ -277,7 +278,9 @@ def read_checkpoint(path: Path, *, algorithm: str, n_actions: int) -> dict[str, 
 
     try:
         loaded = np.load(path, allow_pickle=False)
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as error:
+    except ValueError:  # neither .npz nor .npy: numpy would only try pickle, which is never allowed
+        raise fail("not a numpy .npz archive (unrecognised content)") from None
+    except (OSError, EOFError, zipfile.BadZipFile, zlib.error) as error:
         raise fail(f"unreadable ({type(error).__name__}: {error})") from None
     if not isinstance(loaded, np.lib.npyio.NpzFile):
         raise fail(f"not an .npz archive (found a {type(loaded).__name__})")
@@ -286,6 +289,8 @@ def read_checkpoint(path: Path, *, algorithm: str, n_actions: int) -> dict[str, 
         if missing:
             raise fail(f"missing entries {missing} (found {sorted(loaded.files)})")
         arrays = {m: loaded[m] for m in _MEMBERS}
+    except InvalidInputError:
+        raise
     except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as error:
         raise fail(f"unreadable ({type(error).__name__}: {error})") from None
     finally:

@@ -28,4 +28,6 @@ def manipipe_register(registry: ComponentRegistry) -> None:
         config=ThresholdConfig,
         requires=("cv2", "skimage"),
         description="OpenCV colour/Otsu thresholding + morphology -> rope mask and ordered key-point path",
+        # the kit's example rope is 2 px thick on a 32x20 image: a 3 px opening would erase it
+        contract_params={"open_kernel": 0, "min_area_px": 10},
     )

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from manipipe.core.config import ComponentConfig
 from pydantic import Field, field_validator, model_validator
+
+from manipipe.core.config import ComponentConfig
 
 __all__ = ["HsvTriple", "ThresholdConfig"]
 

@@ -7,9 +7,12 @@ from one end point to the other):
 2. morphological opening (removes specks) then closing (fills small gaps);
 3. connected components: drop those under ``min_area_px``, keep the largest or all;
 4. skeletonize the mask, build the 8-connected graph of skeleton pixels (edge weights 1 and
-   sqrt(2)) and take its longest geodesic path by a double Dijkstra sweep (exact on a tree, so short
-   spurs are ignored; through a self-crossing it joins the two ends by the shorter branch);
-5. smooth the pixel staircase and resample the path to ``n_keypoints`` at uniform arc length.
+   sqrt(2)) and take its longest trail from a free end (see :func:`longest_skeleton_path`): the
+   tree diameter when the skeleton has no loop, so short spurs are ignored, and a walk round the
+   loop when the rope crosses itself;
+5. smooth the pixel staircase, move each free end of the walk to the centre of the rope's end cap
+   (a skeleton stops short of, or runs into, the tip) and resample the path to ``n_keypoints``
+   points at uniform arc length.
 
 Pixel coordinates follow :mod:`manipipe.core.camera`: ``(u, v)`` floats where the pixel in column
 ``c`` and row ``r`` has its centre at ``(c + 0.5, r + 0.5)``. The path starts at the end point whose
@@ -20,19 +23,22 @@ deterministic.
 from __future__ import annotations
 
 import heapq
+import itertools
 import math
+from dataclasses import dataclass
 from typing import ClassVar
 
 import cv2
 import numpy as np
-from manipipe.core.interfaces.perception import Perception
-from manipipe.core.types import BoolArray, FloatArray, Observation, Percept
 from numpy.typing import NDArray
 from skimage.morphology import skeletonize
 
+from manipipe.core.interfaces.perception import Perception
+from manipipe.core.types import BoolArray, FloatArray, Observation, Percept
+
 from .config import ThresholdConfig
 
-__all__ = ["ThresholdPerception", "longest_skeleton_path", "resample_uniform"]
+__all__ = ["SkeletonWalk", "ThresholdPerception", "longest_skeleton_path", "resample_uniform"]
 
 _SQRT2 = math.sqrt(2.0)
 _OFFSETS: tuple[tuple[int, int, float], ...] = (
@@ -61,23 +67,30 @@ class ThresholdPerception(Perception):
         try:
             mask, features = self._segment(rgb)
             skeleton = np.asarray(skeletonize(mask), dtype=np.bool_)  # type: ignore[no-untyped-call]
-            pixels = longest_skeleton_path(skeleton)
-            if len(pixels) < self.config.min_skeleton_px:
+            distance = cv2.distanceTransform(mask.astype(np.uint8), cv2.DIST_L2, 5)
+            width_px = 2.0 * float(np.median(distance[skeleton])) if skeleton.any() else 0.0
+            walk = longest_skeleton_path(skeleton, max_reuse_px=3.0 * width_px)
+            if len(walk.pixels) < self.config.min_skeleton_px:
                 raise _NoRopeError(
-                    f"skeleton too short ({len(pixels)} px < min_skeleton_px={self.config.min_skeleton_px})"
+                    f"skeleton too short ({len(walk.pixels)} px < min_skeleton_px="
+                    f"{self.config.min_skeleton_px})"
                 )
         except _NoRopeError as why:
             return Percept(found=False, reason=f"no rope found: {why}", image_size=size)
-        if (pixels[0, 0], pixels[0, 1]) > (pixels[-1, 0], pixels[-1, 1]):
-            pixels = pixels[::-1]
+        if tuple(walk.pixels[0]) > tuple(walk.pixels[-1]):
+            walk = walk.reversed()
+        pixels = walk.pixels
         points = pixels[:, ::-1].astype(np.float64) + 0.5
         points = _smooth(points, self.config.smooth_px)
-        distance = cv2.distanceTransform(mask.astype(np.uint8), cv2.DIST_L2, 5)
         half_width = max(float(np.median(distance[pixels[:, 0], pixels[:, 1]])) - 0.5, 0.5)
-        points = _fit_end(points, mask, half_width)
-        points = _fit_end(points[::-1], mask, half_width)[::-1]
+        if walk.free_ends[1]:
+            points = _fit_end(points, mask, half_width)
+        if walk.free_ends[0]:
+            points = _fit_end(points[::-1], mask, half_width)[::-1]
         path, length = resample_uniform(points, self.config.n_keypoints)
-        features.update(skeleton_px=len(pixels), length_px=length, half_width_px=half_width)
+        features.update(
+            skeleton_px=len(pixels), length_px=length, half_width_px=half_width, free_ends=sum(walk.free_ends)
+        )
         return Percept(found=True, mask=mask, path=path, image_size=size, features=features)
 
     def _segment(self, rgb: NDArray[np.uint8]) -> tuple[BoolArray, dict[str, float | int | str]]:
@@ -137,7 +150,7 @@ class ThresholdPerception(Perception):
         spread = int(gray.max()) - int(gray.min())
         if spread < cfg.min_contrast or spread == 0:
             raise _NoRopeError(
-                f"the image has no contrast (gray range {spread} < min_contrast={cfg.min_contrast})"
+                f"the image has no contrast (gray range {spread}, min_contrast={cfg.min_contrast})"
             )
         if cfg.method == "otsu":
             level, _ = cv2.threshold(gray, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
@@ -158,23 +171,67 @@ def _ellipse(size: int) -> NDArray[np.uint8]:
     return np.asarray(cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size)), dtype=np.uint8)
 
 
-def longest_skeleton_path(skeleton: NDArray[np.bool_]) -> NDArray[np.intp]:
-    """The longest geodesic path through the 8-connected skeleton pixels, as ``(row, col)`` rows.
+@dataclass(frozen=True)
+class SkeletonWalk:
+    """An ordered walk through skeleton pixels.
 
-    Each connected part of the skeleton gets a double Dijkstra sweep (farthest pixel from any
-    pixel, then farthest pixel from that one; steps weigh 1 or sqrt(2)); the longest of the parts'
-    paths wins. Ties are broken by raster order, so the result is deterministic.
+    Attributes:
+        pixels: ``(K, 2)`` ``(row, col)`` pixel indices in walk order.
+        length: geodesic length of the walk in pixels (steps weigh 1 or sqrt(2)).
+        free_ends: whether the first / last pixel is a free end of the skeleton (one neighbour);
+            False where the walk stops at a junction or opens a closed ring.
+    """
+
+    pixels: NDArray[np.intp]
+    length: float
+    free_ends: tuple[bool, bool]
+
+    def reversed(self) -> SkeletonWalk:
+        """The same walk in the other direction."""
+        return SkeletonWalk(self.pixels[::-1], self.length, (self.free_ends[1], self.free_ends[0]))
+
+
+@dataclass(frozen=True)
+class _Branch:
+    start: int  # node (cluster) ids
+    stop: int
+    pixels: list[int]  # pixel ids, start node pixel to stop node pixel
+    length: float
+
+
+class _SearchBudgetError(Exception):
+    """Internal signal: the longest-trail search is too big; use the double sweep instead."""
+
+
+_MAX_BRANCHES = 48
+_MAX_SEARCH_STEPS = 20_000
+
+
+def longest_skeleton_path(skeleton: NDArray[np.bool_], *, max_reuse_px: float = 0.0) -> SkeletonWalk:
+    """The walk along a skeleton's 8-connected pixel graph that covers most of it, from a free end.
+
+    Each connected part of the skeleton is reduced to nodes (free ends and clusters of junction
+    pixels) and branches between them. The walk starts at a free end, never turns back on the
+    branch it just took, and uses each branch once, except that a branch between two junctions no
+    longer than ``max_reuse_px`` may be used twice (where a rope crosses itself at a shallow angle
+    the two strands merge into such a bar). It maximises the length of skeleton covered, then
+    prefers ending at a free end, then a shorter walk. On a tree this is the diameter, so short
+    spurs are ignored; through a self-crossing the walk goes round the loop, as the rope does; a
+    closed ring is opened at its first pixel in raster order. A part with too many branches falls
+    back to a double Dijkstra sweep (the geodesic diameter). The longest part's walk wins; ties are
+    broken by raster order, so the result is deterministic.
 
     Args:
         skeleton: ``(H, W)`` boolean skeleton.
+        max_reuse_px: longest junction-to-junction branch the walk may take twice.
 
     Returns:
-        ``(K, 2)`` pixel indices in path order (``K = 0`` for an empty skeleton).
+        The walk (no pixels for an empty skeleton).
     """
     coords = np.argwhere(skeleton)
     n = len(coords)
     if n == 0:
-        return np.zeros((0, 2), dtype=np.intp)
+        return SkeletonWalk(np.zeros((0, 2), dtype=np.intp), 0.0, (False, False))
     height, width = skeleton.shape
     index = np.full((height + 2, width + 2), -1, dtype=np.int64)
     rows, cols = coords[:, 0] + 1, coords[:, 1] + 1
@@ -184,22 +241,192 @@ def longest_skeleton_path(skeleton: NDArray[np.bool_]) -> NDArray[np.intp]:
         other = index[rows + dr, cols + dc]
         for i in np.flatnonzero(other >= 0).tolist():
             neighbours[i].append((int(other[i]), weight))
-    visited = np.zeros(n, dtype=bool)
-    best: list[int] = []
-    best_length = -1.0
+    seen = np.zeros(n, dtype=bool)
+    best: tuple[list[int], float, tuple[bool, bool]] = ([], -1.0, (False, False))
     for start in range(n):
-        if visited[start]:
+        if seen[start]:
             continue
-        dist, _ = _dijkstra(neighbours, start)
-        reached = np.isfinite(dist)
-        visited |= reached
-        first = int(np.argmax(np.where(reached, dist, -1.0)))
-        dist, parent = _dijkstra(neighbours, first)
-        last = int(np.argmax(np.where(np.isfinite(dist), dist, -1.0)))
-        if dist[last] > best_length:
-            best_length = float(dist[last])
-            best = _walk_back(parent, last)
-    return coords[np.asarray(best, dtype=np.intp)]
+        part = _flood(neighbours, start)
+        seen[part] = True
+        walk = _walk_part(neighbours, part, max_reuse_px)
+        if walk[1] > best[1]:
+            best = walk
+    pixels, length, free_ends = best
+    return SkeletonWalk(coords[np.asarray(pixels, dtype=np.intp)], length, free_ends)
+
+
+def _flood(neighbours: list[list[tuple[int, float]]], start: int) -> list[int]:
+    part, stack, seen = [], [start], {start}
+    while stack:
+        node = stack.pop()
+        part.append(node)
+        for other, _ in neighbours[node]:
+            if other not in seen:
+                seen.add(other)
+                stack.append(other)
+    return sorted(part)
+
+
+def _walk_part(
+    neighbours: list[list[tuple[int, float]]], part: list[int], max_reuse_px: float
+) -> tuple[list[int], float, tuple[bool, bool]]:
+    """The longest walk of one connected part of the skeleton: pixel ids, length, free ends."""
+    degree = {i: len(neighbours[i]) for i in part}
+    if len(part) > 2 and all(d == 2 for d in degree.values()):
+        return _open_ring(neighbours, part)
+    try:
+        return _longest_trail(neighbours, part, degree, max_reuse_px)
+    except _SearchBudgetError:
+        return _double_sweep(neighbours, part[0], degree)
+
+
+def _open_ring(
+    neighbours: list[list[tuple[int, float]]], part: list[int]
+) -> tuple[list[int], float, tuple[bool, bool]]:
+    start = part[0]
+    walk, length = [start], 0.0
+    previous, current = -1, start
+    while True:
+        options = [(other, w) for other, w in neighbours[current] if other != previous]
+        following, weight = options[0]
+        if following == start:
+            return walk, length, (False, False)
+        walk.append(following)
+        length += weight
+        previous, current = current, following
+
+
+def _longest_trail(
+    neighbours: list[list[tuple[int, float]]], part: list[int], degree: dict[int, int], max_reuse_px: float
+) -> tuple[list[int], float, tuple[bool, bool]]:
+    # nodes: every free end (degree <= 1) alone, and each 8-connected cluster of junction pixels
+    node_of: dict[int, int] = {}
+    node_pixel: list[int] = []
+    for pixel in part:
+        if degree[pixel] == 2 or pixel in node_of:
+            continue
+        node = len(node_pixel)
+        node_pixel.append(pixel)
+        node_of[pixel] = node
+        stack = [pixel] if degree[pixel] >= 3 else []
+        while stack:
+            current = stack.pop()
+            for other, _ in neighbours[current]:
+                if degree[other] >= 3 and other not in node_of:
+                    node_of[other] = node
+                    stack.append(other)
+    free = [degree[p] <= 1 for p in node_pixel]
+    branches: list[_Branch] = []
+    traced: set[int] = set()
+    for pixel in part:
+        if pixel not in node_of:
+            continue
+        for other, weight in neighbours[pixel]:
+            if other in node_of:
+                if node_of[other] != node_of[pixel] and pixel < other:
+                    branches.append(_Branch(node_of[pixel], node_of[other], [pixel, other], weight))
+                continue
+            if other in traced:
+                continue
+            pixels, length = [pixel, other], weight
+            previous, current = pixel, other
+            while current not in node_of:
+                traced.add(current)
+                following, step = next((o, w) for o, w in neighbours[current] if o != previous)
+                pixels.append(following)
+                length += step
+                previous, current = current, following
+            if node_of[current] != node_of[pixel] or length >= 4.0:  # drop tiny loops inside a junction
+                branches.append(_Branch(node_of[pixel], node_of[current], pixels, length))
+            if len(branches) > _MAX_BRANCHES:
+                raise _SearchBudgetError
+    incident: list[list[tuple[int, int, bool]]] = [[] for _ in node_pixel]
+    for b, branch in enumerate(branches):
+        incident[branch.start].append((b, branch.stop, True))
+        if branch.stop != branch.start:
+            incident[branch.stop].append((b, branch.start, False))
+        else:
+            incident[branch.start].append((b, branch.start, False))
+    allowed = [
+        2 if (b.start != b.stop and not free[b.start] and not free[b.stop] and b.length <= max_reuse_px) else 1
+        for b in branches
+    ]
+    starts = [node for node, is_free in enumerate(free) if is_free] or [0]
+    uses = [0] * len(branches)
+    trail: list[tuple[int, bool]] = []
+    best_key: tuple[float, bool, float] = (-1.0, False, 0.0)
+    best: tuple[int, list[tuple[int, bool]], int] = (0, [], 0)
+    steps = 0
+
+    def search(node: int, covered: float, walked: float, origin: int, last: int) -> None:
+        nonlocal best_key, best, steps
+        steps += 1
+        if steps > _MAX_SEARCH_STEPS:
+            raise _SearchBudgetError
+        key = (covered, free[node] and bool(trail), -walked)
+        if key > best_key:
+            best_key, best = key, (origin, list(trail), node)
+        for b, other, forward in incident[node]:
+            if uses[b] < allowed[b] and b != last:
+                uses[b] += 1
+                trail.append((b, forward))
+                gain = branches[b].length if uses[b] == 1 else 0.0
+                search(other, covered + gain, walked + branches[b].length, origin, b)
+                trail.pop()
+                uses[b] -= 1
+
+    for origin in starts:
+        search(origin, 0.0, 0.0, origin, -1)
+    origin, best_trail, last = best
+    walk = [node_pixel[origin]]
+    for b, forward in best_trail:
+        pixels = branches[b].pixels if forward else branches[b].pixels[::-1]
+        if pixels[0] != walk[-1]:  # enter and leave a junction cluster by different pixels
+            walk.extend(_inside_cluster(neighbours, node_of, walk[-1], pixels[0])[1:])
+        walk.extend(pixels[1:])
+    steps_of = {(a, o): w for a in walk for o, w in neighbours[a]}
+    length = float(sum(steps_of[pair] for pair in itertools.pairwise(walk)))
+    return walk, length, (free[origin], free[last] and bool(best_trail))
+
+
+def _inside_cluster(
+    neighbours: list[list[tuple[int, float]]], node_of: dict[int, int], a: int, b: int
+) -> list[int]:
+    """The shortest pixel path from ``a`` to ``b`` through their junction cluster."""
+    cluster = node_of[a]
+    dist = {a: 0.0}
+    parent = {a: a}
+    heap: list[tuple[float, int]] = [(0.0, a)]
+    while heap:
+        d, current = heapq.heappop(heap)
+        if current == b:
+            break
+        if d > dist[current]:
+            continue
+        for other, weight in neighbours[current]:
+            if node_of.get(other) == cluster and d + weight < dist.get(other, math.inf):
+                dist[other] = d + weight
+                parent[other] = current
+                heapq.heappush(heap, (d + weight, other))
+    path = [b]
+    while path[-1] != a:
+        path.append(parent[path[-1]])
+    return path[::-1]
+
+
+def _double_sweep(
+    neighbours: list[list[tuple[int, float]]], start: int, degree: dict[int, int]
+) -> tuple[list[int], float, tuple[bool, bool]]:
+    """The farthest pixel from ``start``, then the geodesic path to the pixel farthest from that one."""
+    dist, _ = _dijkstra(neighbours, start)
+    first = int(np.argmax(np.where(np.isfinite(dist), dist, -1.0)))
+    dist, parent = _dijkstra(neighbours, first)
+    last = int(np.argmax(np.where(np.isfinite(dist), dist, -1.0)))
+    path = [last]
+    while parent[path[-1]] >= 0:
+        path.append(int(parent[path[-1]]))
+    path.reverse()
+    return path, float(dist[last]), (degree[first] <= 1, degree[last] <= 1)
 
 
 def _dijkstra(
@@ -222,14 +449,6 @@ def _dijkstra(
     return dist, parent
 
 
-def _walk_back(parent: NDArray[np.int64], last: int) -> list[int]:
-    path = [last]
-    while parent[path[-1]] >= 0:
-        path.append(int(parent[path[-1]]))
-    path.reverse()
-    return path
-
-
 def _smooth(points: FloatArray, half_width: int) -> FloatArray:
     """Centred moving average whose window shrinks near the ends, so the end points stay fixed."""
     n = len(points)
@@ -247,8 +466,9 @@ def _fit_end(points: FloatArray, mask: BoolArray, half_width: float) -> FloatArr
 
     A skeleton stops short of (or runs into) the rope's tip depending on the end's shape. March
     from the last point along the path's end direction to the mask's edge, then step back by the
-    rope's half-width: extend the path when that lies beyond its end (by at most about twice the
-    half-width), trim it when before (by at most half the path's length).
+    rope's half-width (not where the rope leaves the image: its end there is the image's edge):
+    extend the path when that lies beyond its end (by at most about twice the half-width), trim it
+    when before (by at most half the path's length).
     """
     arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
     length = float(arc[-1])
@@ -263,14 +483,17 @@ def _fit_end(points: FloatArray, mask: BoolArray, half_width: float) -> FloatArr
         return points
     direction = direction / norm
     height, width = mask.shape
-    step, reach = 0.25, 0.0
+    step, reach, cut_off = 0.25, 0.0, False
     while reach < 3.0 * half_width + 2.0:  # a skeleton end is never far from the tip
         u, v = end + (reach + step) * direction
         col, row = math.floor(u), math.floor(v)
-        if not (0 <= col < width and 0 <= row < height and mask[row, col]):
+        if not (0 <= col < width and 0 <= row < height):
+            cut_off = True
+            break
+        if not mask[row, col]:
             break
         reach += step
-    shift = reach - half_width
+    shift = reach if cut_off else reach - half_width  # a rope cut off by the image ends at its edge
     if shift > step:
         return np.vstack([points, end + shift * direction])
     trim = min(-shift, 0.5 * length)

@@ -1,0 +1,182 @@
+"""The ``oracle`` demonstrator: grasp the rope where it is farthest from where it should be.
+
+Rule (the demonstrator of the paper's Sec. V-F, made greedy and repeatable):
+
+1. Pair every rope point with its target point by the paper's projection (Sec. V-C): point ``k`` of
+   ``n`` goes to target point ``s = projection_index(k, n=n, m=m)`` of the target path oriented
+   like the rope (``orient_like``: its first point is the target end closest to the rope's first).
+   With equal counts this pairs point ``k`` with target point ``k``.
+2. Measure each point's displacement to its paired target point.
+3. Grasp the grid cell of the point with the largest displacement (the first in rope order on a
+   tie). Moving that point to its target is what the pipeline's projection release then does.
+
+The points are, with ``source="ground_truth"`` (default), the simulator's rope vertices
+(``state.ground_truth.rope_vertices``) against ``state.target_world``, compared on the table plane
+(x, y, metres) and mapped to cells with ``state.camera.project`` and ``cell_of_pixel``; vertices
+projecting outside the image are skipped. With ``source="perception"``, or when the state lacks
+ground truth, ``target_world`` or a camera, they are the current key-point path against the target
+path, in pixels. Without a current path either, the ``random_free_point`` rule applies.
+
+A point within the tolerance (``tolerance_m`` / ``tolerance_px``) of its target counts as placed;
+when every point is placed the rope already matches the target, and the oracle still grasps the
+farthest point (a valid action is always returned); :meth:`OraclePolicy.decide` reports this as
+``settled``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar, Literal, cast
+
+import numpy as np
+from numpy.typing import NDArray
+
+from manipipe.core.config import ComponentConfig
+from manipipe.core.dlo.path import orient_like
+from manipipe.core.dlo.release import projection_index
+from manipipe.core.errors import InvalidInputError
+from manipipe.core.interfaces.policy import GraspPolicy
+from manipipe.core.types import RopeState, State
+
+from .config import OracleConfig
+from .path_order import image_size_of, pixel_actions, pixel_points
+from .random_free_point import free_point_action, grid_values
+
+__all__ = ["OracleDecision", "OraclePolicy", "displacements"]
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class OracleDecision:
+    """What the oracle chose and why.
+
+    Attributes:
+        action: the row-major grasp cell.
+        source: ``ground_truth`` (rope vertices, metres), ``perception`` (key points, pixels) or
+            ``free_point`` (no rope points to compare: the random_free_point rule).
+        index: the chosen rope point's index in rope order (None for ``free_point``).
+        distance: its displacement to its projected target point (metres or pixels).
+        settled: whether every compared point was within the tolerance of its target.
+    """
+
+    action: int
+    source: Literal["ground_truth", "perception", "free_point"]
+    index: int | None = None
+    distance: float | None = None
+    settled: bool = False
+
+
+def displacements(current: FloatArray, target: FloatArray) -> FloatArray:
+    """Distance of each current point to its projected target point (target oriented like ``current``).
+
+    Args:
+        current: ``(n, 2)`` points in rope order, ``n >= 1``.
+        target: ``(m, 2)`` target points, ``m >= 1``.
+    """
+    if len(current) >= 2 and len(target) >= 2:
+        target = orient_like(target, current)
+    n, m = len(current), len(target)
+    paired = target[[projection_index(k, n=n, m=m) for k in range(n)]]
+    return cast(FloatArray, np.linalg.norm(current - paired, axis=1))
+
+
+class OraclePolicy(GraspPolicy):
+    """Greedy demonstrator: grasps the cell of the rope point farthest from its projected target point.
+
+    See the module docstring for the full rule. It never explores (``explore`` is ignored) and
+    uses ``rng`` only in the ``random_free_point`` fallback.
+    """
+
+    Config: ClassVar[type[ComponentConfig]] = OracleConfig
+    learns: ClassVar[bool] = False
+
+    @property
+    def settings(self) -> OracleConfig:
+        """The validated config."""
+        return cast(OracleConfig, self.config)
+
+    def decide(self, state: State, *, rng: np.random.Generator) -> OracleDecision:
+        """The oracle's choice in ``state`` with its reason (``act`` returns its ``action``)."""
+        owner = self.registry_name
+        values = grid_values(state, self.action_space, owner=owner)
+        if isinstance(state, RopeState):
+            if self.settings.source == "ground_truth":
+                decision = self._ground_truth(state)
+                if decision is not None:
+                    return decision
+            decision = self._perception(state)
+            if decision is not None:
+                return decision
+        return OracleDecision(action=free_point_action(values, rng), source="free_point")
+
+    def _act(self, state: State, *, rng: np.random.Generator, explore: bool) -> int:
+        return self.decide(state, rng=rng).action
+
+    def _ground_truth(self, state: RopeState) -> OracleDecision | None:
+        truth = state.ground_truth
+        camera = state.camera
+        if truth is None or truth.rope_vertices is None or state.target_world is None or camera is None:
+            return None
+        owner = self.registry_name
+        vertices = np.asarray(truth.rope_vertices, dtype=np.float64)
+        target = np.asarray(state.target_world, dtype=np.float64)
+        if vertices.ndim != 2 or vertices.shape[1] != 3 or not np.all(np.isfinite(vertices)):
+            raise InvalidInputError(
+                f"{owner}: ground_truth.rope_vertices must be an (N, 3) finite array, "
+                f"got shape {vertices.shape}"
+            )
+        if target.ndim != 2 or target.shape[1] not in (2, 3) or not np.all(np.isfinite(target)):
+            raise InvalidInputError(
+                f"{owner}: target_world must be an (M, 2) or (M, 3) finite array, got shape {target.shape}"
+            )
+        if len(vertices) == 0 or len(target) == 0:
+            return None
+        distance = displacements(vertices[:, :2], target[:, :2])
+        pixels = camera.project(vertices)
+        inside = (
+            (pixels[:, 0] >= 0.0) & (pixels[:, 0] < camera.width)
+            & (pixels[:, 1] >= 0.0) & (pixels[:, 1] < camera.height)
+        )
+        if not inside.any():
+            return None
+        return self._pick(
+            pixels, distance, inside, height=camera.height, width=camera.width,
+            tolerance=self.settings.tolerance_m, source="ground_truth",
+        )
+
+    def _perception(self, state: RopeState) -> OracleDecision | None:
+        if state.current_path is None or len(state.current_path) == 0 or len(state.target_path) == 0:
+            return None
+        owner = self.registry_name
+        current = pixel_points("current_path", state.current_path, owner=owner)
+        target = pixel_points("target_path", state.target_path, owner=owner)
+        height, width = image_size_of(state, self.settings.image_size, owner=owner)
+        distance = displacements(current, target)
+        inside = np.ones(len(current), dtype=bool)
+        return self._pick(
+            current, distance, inside, height=height, width=width,
+            tolerance=self.settings.tolerance_px, source="perception",
+        )
+
+    def _pick(
+        self,
+        pixels: FloatArray,
+        distance: FloatArray,
+        inside: NDArray[np.bool_],
+        *,
+        height: int,
+        width: int,
+        tolerance: float,
+        source: Literal["ground_truth", "perception"],
+    ) -> OracleDecision:
+        ranked = np.where(inside, distance, -np.inf)
+        index = int(np.argmax(ranked))
+        action = pixel_actions(pixels[index : index + 1], height=height, width=width, space=self.action_space)
+        return OracleDecision(
+            action=int(action[0]),
+            source=source,
+            index=index,
+            distance=float(distance[index]),
+            settled=bool(np.all(distance[inside] <= tolerance)),
+        )

@@ -1,0 +1,58 @@
+"""Shared fixtures: the repository root, the CLI in-process and the console script in a subprocess.
+
+Tests import nothing from this folder: with ``--import-mode=importlib`` helpers are fixtures.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+MANIPIPE = Path(sys.executable).with_name("manipipe")
+
+ONE_PROBLEM_LINE = r"^(?P<file>[^:\n]+):(?P<line>\d+):(?P<col>\d+): (?:(?P<field>[\w.\-]+): )?(?P<message>.+)$"
+"""The one-line error format: ``FILE:LINE:COL: dotted.field: message``."""
+
+
+@pytest.fixture(scope="session")
+def repo() -> Path:
+    """The repository root."""
+    return REPO
+
+
+@pytest.fixture(scope="session")
+def problem_line() -> str:
+    """The regular expression of one spec problem line."""
+    return ONE_PROBLEM_LINE
+
+
+@pytest.fixture
+def cli(capsys: pytest.CaptureFixture[str]) -> Callable[..., tuple[int, str, str]]:
+    """Run ``manipipe ARGS`` in-process; returns (exit code, stdout, stderr)."""
+    from manipipe.core.cli import main
+
+    def run(*args: str) -> tuple[int, str, str]:
+        code = main(list(args))
+        out = capsys.readouterr()
+        return code, out.out, out.err
+
+    return run
+
+
+@pytest.fixture(scope="session")
+def manipipe_cmd() -> Callable[..., subprocess.CompletedProcess[str]]:
+    """Run the installed ``manipipe`` console script in a subprocess."""
+
+    def run(*args: str, env: dict[str, str] | None = None, cwd: Path | None = None,
+            ) -> subprocess.CompletedProcess[str]:
+        full_env = {**os.environ, **(env or {})}
+        return subprocess.run([str(MANIPIPE), *args], capture_output=True, text=True, env=full_env,
+                              cwd=cwd or REPO, timeout=300, check=False)
+
+    return run

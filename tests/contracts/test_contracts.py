@@ -1,0 +1,69 @@
+"""Every registered component passes the contract-test kit for its role (third-party ones included)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from manipipe.core.interfaces import GraspPolicy, Perception
+from manipipe.core.spaces import DiscreteSpace
+from manipipe.core.testing import ContractError, check_component, parametrize_with_checks
+from manipipe.core.types import Observation, Percept, State
+from manipipe.registry import get_registry
+
+SPACE = DiscreteSpace.grid(10, 16)
+
+
+def registered_components():
+    registry = get_registry()
+    built = []
+    for entry in registry.entries():
+        if not entry.available:
+            continue
+        built.append(registry.build(entry.kind, entry.name, entry.contract_params, action_space=SPACE))
+    return built
+
+
+COMPONENTS = registered_components()
+
+
+def test_every_role_of_the_foundation_is_covered():
+    roles = {c.role for c in COMPONENTS}
+    assert {"perception", "representation", "policy", "release", "task"} <= roles
+
+
+@parametrize_with_checks(COMPONENTS)
+def test_registered_component_contract(component, check):
+    check(component)
+
+
+class SloppyPolicy(GraspPolicy):
+    def _act(self, state: State, *, rng: np.random.Generator, explore: bool) -> int:
+        state.values[0, 0] = 3  # mutates its input
+        return int(np.random.randint(self.action_space.n))  # global RNG  # noqa: NPY002
+
+
+class RaisingPerception(Perception):
+    """Raises on an empty scene instead of reporting it."""
+
+    def _perceive(self, observation: Observation, *, rng: np.random.Generator) -> Percept:
+        if observation.image().rgb.std() == 0:
+            raise RuntimeError("nothing there")
+        return Percept(found=False, reason="never finds anything")
+
+
+def test_the_kit_fails_a_sloppy_policy_with_reasons():
+    with pytest.raises(ContractError) as info:
+        check_component(SloppyPolicy(action_space=SPACE))
+    message = str(info.value)
+    assert "check_has_docstring" in message
+    assert "check_policy_deterministic" in message
+    assert "check_policy_does_not_mutate_state" in message
+
+
+def test_the_kit_fails_a_perception_that_raises():
+    with pytest.raises(ContractError) as info:
+        check_component(RaisingPerception())
+    message = str(info.value)
+    assert "check_perception_reports_nothing_found" in message and "return Percept(found=False" in message
+    assert "check_perception_finds_object" in message

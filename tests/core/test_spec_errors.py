@@ -1,0 +1,243 @@
+"""Each class of bad spec input gives one line FILE:LINE:COL: field: message, exit code 2, no traceback."""
+
+from __future__ import annotations
+
+import re
+import time
+
+import pytest
+
+GOOD = """\
+name: demo
+seed: 1
+perception:
+  plugin: threshold
+  params:
+    method: otsu
+representation:
+  plugin: grid_path
+policy:
+  plugin: q_learning
+  params:
+    alpha: 0.2
+release:
+  plugin: projection
+task:
+  plugin: rope_reshape
+train:
+  demonstrations: 10
+  autonomous: 10
+"""
+
+
+def write(tmp_path, text: str | bytes, name: str = "spec.yaml"):
+    path = tmp_path / name
+    if isinstance(text, bytes):
+        path.write_bytes(text)
+    else:
+        path.write_text(text, encoding="utf-8")
+    return path
+
+
+def one_problem(cli, problem_line, *args):
+    code, out, err = cli("validate", *args)
+    assert code == 2, (out, err)
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert "Traceback" not in err
+    match = re.match(problem_line, lines[0])
+    assert match, lines[0]
+    return match
+
+
+def test_good_spec_validates(cli, tmp_path):
+    code, out, err = cli("validate", str(write(tmp_path, GOOD)))
+    assert code == 0, err
+    assert "ok" in out
+
+
+def test_yaml_syntax_error(cli, problem_line, tmp_path):
+    path = write(tmp_path, "name: demo\npolicy:\n  plugin: [oracle\n")
+    m = one_problem(cli, problem_line, str(path))
+    assert m["file"] == str(path) and int(m["line"]) >= 3
+
+
+def test_duplicate_key(cli, problem_line, tmp_path):
+    path = write(tmp_path, GOOD.replace("seed: 1\n", "seed: 1\nseed: 2\n"))
+    m = one_problem(cli, problem_line, str(path))
+    assert (m["line"], m["field"]) == ("3", "seed")
+    assert "duplicate key 'seed'" in m["message"] and "line 2" in m["message"]
+
+
+def test_unknown_top_level_key_with_suggestion(cli, problem_line, tmp_path):
+    path = write(tmp_path, GOOD + "evaluat:\n  scenarios: 3\n")
+    m = one_problem(cli, problem_line, str(path))
+    assert (m["line"], m["col"], m["field"]) == ("20", "1", "evaluat")
+    assert "did you mean 'evaluate'?" in m["message"] and "valid keys:" in m["message"]
+
+
+def test_unknown_plugin_param_with_valid_keys(cli, problem_line, tmp_path):
+    path = write(tmp_path, GOOD.replace("    alpha: 0.2\n", "    alpha: 0.2\n    gama: 0.5\n"))
+    m = one_problem(cli, problem_line, str(path))
+    assert (m["line"], m["col"], m["field"]) == ("13", "5", "policy.params.gama")
+    assert "did you mean 'gamma'?" in m["message"] and "epsilon" in m["message"]
+
+
+def test_unknown_plugin_did_you_mean_and_choices(cli, problem_line, tmp_path):
+    path = write(tmp_path, GOOD.replace("plugin: q_learning", "plugin: q_learnin"))
+    m = one_problem(cli, problem_line, str(path))
+    assert (m["line"], m["col"], m["field"]) == ("10", "11", "policy.plugin")
+    assert "no policy named 'q_learnin'; did you mean 'q_learning'?" in m["message"]
+    assert "known: " in m["message"] and "sarsa" in m["message"]
+
+
+def test_wrong_type(cli, problem_line, tmp_path):
+    path = write(tmp_path, GOOD.replace("alpha: 0.2", "alpha: fast"))
+    m = one_problem(cli, problem_line, str(path))
+    assert (m["line"], m["field"]) == ("12", "policy.params.alpha")
+    assert "valid number" in m["message"] and "'fast'" in m["message"]
+
+
+def test_out_of_range(cli, problem_line, tmp_path):
+    path = write(tmp_path, GOOD.replace("demonstrations: 10", "demonstrations: -3"))
+    m = one_problem(cli, problem_line, str(path))
+    assert m["field"] == "train.demonstrations" and "greater than or equal to 0" in m["message"]
+
+
+def test_literal_choices_are_named(cli, problem_line, tmp_path):
+    path = write(tmp_path, GOOD.replace("method: otsu", "method: otsuu"))
+    m = one_problem(cli, problem_line, str(path))
+    assert m["field"] == "perception.params.method"
+    assert "'otsu', 'color' or 'fixed'" in m["message"]
+
+
+@pytest.mark.parametrize("nan", [".nan", ".NaN", ".inf"])
+def test_nan_and_inf_refused(cli, problem_line, tmp_path, nan):
+    path = write(tmp_path, GOOD.replace("alpha: 0.2", f"alpha: {nan}"))
+    m = one_problem(cli, problem_line, str(path))
+    assert m["field"] == "policy.params.alpha" and ("NaN" in m["message"] or "finite" in m["message"])
+
+
+def test_missing_required_field(cli, problem_line, tmp_path):
+    path = write(tmp_path, GOOD.replace("name: demo\n", ""))
+    m = one_problem(cli, problem_line, str(path))
+    assert m["field"] == "name" and "required" in m["message"]
+
+
+def test_missing_file(cli, problem_line, tmp_path):
+    m = one_problem(cli, problem_line, str(tmp_path / "nope.yaml"))
+    assert "cannot read" in m["message"]
+
+
+def test_unreadable_file(cli, problem_line, tmp_path):
+    m = one_problem(cli, problem_line, str(tmp_path))  # a directory is not a readable spec
+    assert "cannot read" in m["message"]
+
+
+def test_non_utf8(cli, problem_line, tmp_path):
+    path = write(tmp_path, GOOD.encode() + b"description: caf\xe9\n")
+    m = one_problem(cli, problem_line, str(path))
+    assert m["line"] == "20" and "UTF-8" in m["message"]
+
+
+def test_python_tags_refused_and_never_run(cli, problem_line, tmp_path):
+    marker = tmp_path / "pwned"
+    path = write(tmp_path, f"name: !!python/object/apply:os.system ['touch {marker}']\n")
+    m = one_problem(cli, problem_line, str(path))
+    assert "not allowed" in m["message"]
+    assert not marker.exists()
+
+
+def test_alias_bomb_is_bounded(cli, problem_line, tmp_path):
+    lines = ['a0: &a0 ["lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol"]']
+    for i in range(1, 10):
+        refs = ", ".join([f"*a{i - 1}"] * 9)
+        lines.append(f"a{i}: &a{i} [{refs}]")
+    path = write(tmp_path, "name: bomb\n" + "\n".join(lines) + "\n")
+    start = time.perf_counter()
+    m = one_problem(cli, problem_line, str(path))
+    assert time.perf_counter() - start < 30  # bounded: the full expansion would be 9**10 nodes
+    assert "alias" in m["message"] or "nodes" in m["message"]
+
+
+def test_spec_that_is_not_a_mapping(cli, problem_line, tmp_path):
+    m = one_problem(cli, problem_line, str(write(tmp_path, "- just\n- a list\n")))
+    assert "mapping" in m["message"]
+
+
+def test_unavailable_plugin_names_the_install(tmp_path):
+    from pydantic import Field
+
+    from manipipe.core.config import ComponentConfig
+    from manipipe.core.errors import SpecError
+    from manipipe.core.spec import resolve_spec
+    from manipipe.core.yaml_loader import load_yaml_text
+    from manipipe.registry import manager
+
+    class NeedsEngine(ComponentConfig):
+        steps: int = Field(1, ge=1)
+
+    loaded = manager.get_plugins()
+    loaded.registry.add("simulator", "needs_engine", factory="nowhere:Nothing", config=NeedsEngine,
+                        requires=("definitely_not_installed_engine",), extra="mujoco")
+    try:
+        text = "name: x\nsimulator:\n  plugin: needs_engine\n"
+        with pytest.raises(SpecError) as info:
+            resolve_spec(load_yaml_text(text, file="s.yaml"))
+        (problem,) = info.value.problems
+        assert str(problem).startswith("s.yaml:3:11: simulator.plugin: simulator 'needs_engine' is unavailable")
+        assert "pip install 'manipipe[mujoco]'" in str(problem)
+    finally:
+        loaded.registry._entries.pop(("simulator", "needs_engine"))
+
+
+def test_every_problem_is_reported_sorted_by_line(cli, problem_line, tmp_path):
+    text = GOOD.replace("alpha: 0.2", "alpha: 2").replace("method: otsu", "method: nope")
+    code, _, err = cli("validate", str(write(tmp_path, text)))
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert [re.match(problem_line, line)["field"] for line in lines] == ["perception.params.method",
+                                                                         "policy.params.alpha"]
+
+
+class TestOverrides:
+    def test_override_applies(self, tmp_path):
+        from manipipe.core.spec import load_spec
+
+        resolved = load_spec(write(tmp_path, GOOD), overrides=["policy.params.alpha=0.5", "seed=9"])
+        assert resolved.spec.seed == 9
+        assert resolved.configs["policy"].alpha == 0.5  # type: ignore[attr-defined]
+
+    def test_bad_override_value(self, cli, problem_line, tmp_path):
+        m = one_problem(cli, problem_line, str(write(tmp_path, GOOD)), "-o", "policy.params.alpha=abc")
+        assert m["file"] == "<override -o #1>" and m["field"] == "policy.params.alpha"
+
+    def test_override_without_equals(self, cli, problem_line, tmp_path):
+        m = one_problem(cli, problem_line, str(write(tmp_path, GOOD)), "-o", "policy.params.alpha")
+        assert "dotted.key=value" in m["message"]
+
+    def test_override_unknown_key(self, cli, problem_line, tmp_path):
+        m = one_problem(cli, problem_line, str(write(tmp_path, GOOD)), "-o", "policy.params.alhpa=0.3")
+        assert m["file"] == "<override -o #1>" and "did you mean 'alpha'?" in m["message"]
+
+    def test_override_through_a_scalar(self, cli, problem_line, tmp_path):
+        m = one_problem(cli, problem_line, str(write(tmp_path, GOOD)), "-o", "seed.x=1")
+        assert m["file"] == "<override -o #1>"
+
+    def test_override_nan(self, cli, problem_line, tmp_path):
+        m = one_problem(cli, problem_line, str(write(tmp_path, GOOD)), "-o", "train.threshold_start=.nan")
+        assert m["field"] == "train.threshold_start"
+
+
+def test_schema_includes_plugin_params(cli):
+    import json
+
+    code, out, _ = cli("schema")
+    assert code == 0
+    schema = json.loads(out)
+    variants = schema["properties"]["perception"]["anyOf"][0]["oneOf"]
+    threshold = next(v for v in variants if v["properties"]["plugin"]["const"] == "threshold")
+    assert "method" in threshold["properties"]["params"]["properties"]
+    assert threshold["properties"]["params"]["additionalProperties"] is False
+    policy_names = {v["properties"]["plugin"]["const"] for v in schema["properties"]["policy"]["anyOf"][0]["oneOf"]}
+    assert {"q_learning", "sarsa", "oracle", "random"} <= policy_names
