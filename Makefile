@@ -25,9 +25,11 @@ venv: $(STAMP)
 test: venv
 	$(BIN)/pytest -q
 
+# mypy checks the installed manipipe.* namespace through the strict editable link tree, so that
+# core/ and manipipe.core are one package to it (see docs/ARCHITECTURE.md).
 lint: venv
 	$(BIN)/ruff check .
-	$(BIN)/mypy core registry plugins
+	cd build/__editable__.manipipe-*/ && MYPYPATH=. $(abspath $(BIN))/mypy --config-file $(abspath pyproject.toml) -p manipipe
 
 demo: venv
 	@echo "manipipe demo: the closed reshaping loop arrives with the MuJoCo backend;"

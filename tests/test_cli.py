@@ -18,7 +18,7 @@ def test_plugins_json_fields(cli):
     code, out, _ = cli("plugins", "--json")
     assert code == 0
     rows = json.loads(out)
-    assert REQUIRED <= {row["name"] for row in rows}
+    assert {row["name"] for row in rows} >= REQUIRED
     for row in rows:
         assert {"kind", "name", "origin", "distribution", "version", "status", "error"} <= set(row)
     oracle = next(row for row in rows if row["name"] == "oracle")

@@ -40,7 +40,7 @@ def test_registered_component_contract(component, check):
 class SloppyPolicy(GraspPolicy):
     def _act(self, state: State, *, rng: np.random.Generator, explore: bool) -> int:
         state.values[0, 0] = 3  # mutates its input
-        return int(np.random.randint(self.action_space.n))  # global RNG  # noqa: NPY002
+        return int(np.random.randint(self.action_space.n))  # global RNG
 
 
 class RaisingPerception(Perception):

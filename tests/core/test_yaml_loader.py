@@ -6,6 +6,7 @@ import time
 from pathlib import Path
 
 import pytest
+
 from manipipe.core.errors import InputError, SourceLocation, SpecError
 from manipipe.core.yaml_loader import (
     MAX_DEPTH,

@@ -2,27 +2,23 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import cv2
 import numpy as np
 import pytest
 from pydantic import ValidationError
 
+from manipipe.core.camera import CameraModel
 from manipipe.core.errors import InputError, InvalidInputError
 from manipipe.core.types import CameraImage, Observation, Percept
 from manipipe.plugins.perception.threshold import ThresholdConfig, manipipe_register
 from manipipe.plugins.perception.threshold.segmenter import ThresholdPerception, longest_skeleton_path
 
-try:
-    from manipipe.core.camera import CameraModel
-except ImportError:  # pragma: no cover - the camera module is optional for these tests
-    CameraModel = None  # type: ignore[assignment,misc]
-
 LIGHT, DARK = (225, 220, 210), (40, 35, 30)
 
 
-def camera(width: int, height: int):
-    if CameraModel is None:  # pragma: no cover
-        return object()
+def camera(width: int, height: int) -> CameraModel:
     return CameraModel(width=width, height=height, fx=100.0, fy=100.0, cx=width / 2, cy=height / 2,
                        world_from_camera=np.eye(4))
 
@@ -35,7 +31,16 @@ def perceive(img: np.ndarray, **params) -> Percept:
     return ThresholdPerception(params).perceive(observe(img), rng=np.random.default_rng(0))
 
 
-def draw(points, *, size=(160, 100), thickness=5, table=LIGHT, rope=DARK, noise=0.0, seed=0):
+def draw(
+    points: Any,
+    *,
+    size: tuple[int, int] = (160, 100),
+    thickness: int = 5,
+    table: tuple[int, int, int] = LIGHT,
+    rope: tuple[int, int, int] = DARK,
+    noise: float = 0.0,
+    seed: int = 0,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """An RGB image with a polyline rope, the drawn mask and the drawn centre line in (u, v)."""
     width, height = size
     img = np.empty((height, width, 3), np.uint8)
@@ -49,6 +54,16 @@ def draw(points, *, size=(160, 100), thickness=5, table=LIGHT, rope=DARK, noise=
         img = np.clip(img + jitter, 0, 255).astype(np.uint8)
     centre = np.asarray(points, float) + 0.5  # pixel centres, as manipipe.core.camera defines them
     return img, drawn.astype(bool), centre
+
+
+def path_of(percept: Percept) -> np.ndarray:
+    assert percept.found and percept.path is not None, percept.reason
+    return percept.path
+
+
+def mask_of(percept: Percept) -> np.ndarray:
+    assert percept.found and percept.mask is not None, percept.reason
+    return percept.mask
 
 
 def polyline_length(points: np.ndarray) -> float:
@@ -102,7 +117,7 @@ def test_registers_lazily() -> None:
         def add(self, kind, name, **kwargs):
             calls.append((kind, name, kwargs))
 
-    manipipe_register(Recorder())
+    manipipe_register(Recorder())  # type: ignore[arg-type]
     [(kind, name, kwargs)] = calls
     assert (kind, name) == ("perception", "threshold")
     assert kwargs["factory"] == "manipipe.plugins.perception.threshold.segmenter:ThresholdPerception"
@@ -118,7 +133,7 @@ def test_straight_rope_small_image() -> None:
     img, drawn, centre = draw([(4, 10), (27, 10)], size=(32, 20), thickness=3)
     percept = perceive(img, n_keypoints=16)
     check_rope(percept, drawn, centre, n=16, end_tol=2.0, len_tol=0.1)
-    assert np.allclose(percept.path[:, 1], 10.5, atol=0.6)
+    assert np.allclose(path_of(percept)[:, 1], 10.5, atol=0.6)
 
 
 def test_diagonal_rope() -> None:
@@ -165,7 +180,7 @@ def test_color_rope_on_textured_background_with_distractor() -> None:
     distractors = np.zeros_like(drawn)
     cv2.circle(distractors, (130, 85), 9, 1, -1)
     cv2.rectangle(distractors, (5, 5), (25, 20), 1, -1)
-    assert not (percept.mask & distractors.astype(bool)).any()
+    assert not (mask_of(percept) & distractors.astype(bool)).any()
     assert percept.features["components"] == 1  # keep="all": the distractors fail the colour test
 
 
@@ -176,7 +191,7 @@ def test_keep_largest_drops_the_smaller_piece() -> None:
     cv2.line(piece, (40, 75), (70, 75), 1, 5)
     largest = perceive(img)
     check_rope(largest, drawn, centre)
-    assert not (largest.mask & piece.astype(bool)).any()
+    assert not (mask_of(largest) & piece.astype(bool)).any()
     both = perceive(img, keep="all")
     assert both.features["components"] == 2
     check_rope(both, drawn | piece.astype(bool), centre)  # the path follows the longest piece
@@ -187,9 +202,9 @@ def test_spurs_are_ignored() -> None:
     cv2.line(img, (80, 50), (86, 40), DARK, 3)  # a short branch off the rope
     percept = perceive(img)
     assert percept.found and percept.features["free_ends"] == 2
-    ends = sorted([percept.path[0], percept.path[-1]], key=lambda p: p[0])
+    ends = sorted([path_of(percept)[0], path_of(percept)[-1]], key=lambda p: p[0])
     assert np.linalg.norm(ends[0] - centre[0]) < 2 and np.linalg.norm(ends[1] - centre[1]) < 2
-    assert np.allclose(percept.path[:, 1], 50.5, atol=1.0)  # the path does not wander up the branch
+    assert np.allclose(path_of(percept)[:, 1], 50.5, atol=1.0)  # the path does not wander up the branch
 
 
 def test_self_crossing_loop() -> None:
@@ -206,9 +221,9 @@ def test_closed_ring() -> None:
     cv2.circle(img, (80, 50), 30, DARK, 5)
     percept = perceive(img)
     assert percept.found and percept.features["free_ends"] == 0
-    radii = np.linalg.norm(percept.path - 80.5 * np.array([1.0, 0.0]) - np.array([0.0, 50.5]), axis=1)
+    radii = np.linalg.norm(path_of(percept) - np.array([80.5, 50.5]), axis=1)
     assert np.allclose(radii, 30.0, atol=1.5)
-    assert abs(polyline_length(percept.path) - 2 * np.pi * 30) < 0.05 * 2 * np.pi * 30
+    assert abs(polyline_length(path_of(percept)) - 2 * np.pi * 30) < 0.05 * 2 * np.pi * 30
 
 
 def test_longest_skeleton_path_on_a_tree() -> None:
@@ -224,13 +239,13 @@ def test_longest_skeleton_path_on_a_tree() -> None:
 
 def test_rope_leaving_the_image_ends_at_its_edge() -> None:
     img, _, _ = draw([(-20, 50), (100, 50)], thickness=5)
-    path = perceive(img).path
+    path = path_of(perceive(img))
     assert abs(path[0][0] - 0.0) < 1.0 and abs(path[-1][0] - 100.5) < 1.5
 
 
 def test_path_orientation_is_canonical() -> None:
     img, _, _ = draw([(150, 80), (10, 20)], thickness=5)
-    path = perceive(img).path
+    path = path_of(perceive(img))
     assert path[0][1] < path[-1][1]  # starts at the end point that comes first in raster order
 
 
@@ -328,7 +343,7 @@ def test_observation_without_image_raises() -> None:
         {"hsv_lower": (0, 0, 90), "hsv_upper": (179, 255, 80)},
     ],
 )
-def test_config_rejects(params: dict) -> None:
+def test_config_rejects(params: dict[str, Any]) -> None:
     with pytest.raises(ValidationError):
         ThresholdConfig(**params)
     with pytest.raises(InputError):
@@ -340,7 +355,7 @@ def test_config_defaults_and_frozen() -> None:
     assert config.method == "otsu" and config.n_keypoints == 64 and config.max_area_fraction == 0.5
     assert ThresholdConfig(hsv_lower=(170, 0, 0), hsv_upper=(10, 255, 255)).hsv_lower == (170, 0, 0)
     with pytest.raises(ValidationError):
-        config.method = "color"  # type: ignore[misc]
+        config.method = "color"
     component = ThresholdPerception(ThresholdConfig(n_keypoints=8))
     assert component.config.n_keypoints == 8
 
@@ -350,5 +365,5 @@ def test_deterministic() -> None:
     component = ThresholdPerception()
     first = component.perceive(observe(img), rng=np.random.default_rng(0))
     second = component.perceive(observe(img.copy()), rng=np.random.default_rng(123))
-    assert np.array_equal(first.path, second.path) and np.array_equal(first.mask, second.mask)
+    assert np.array_equal(path_of(first), path_of(second)) and np.array_equal(mask_of(first), mask_of(second))
     assert first.features == second.features

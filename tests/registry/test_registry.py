@@ -40,7 +40,7 @@ def plugin_module(name: str, register) -> types.ModuleType:
 def test_builtins_load_through_entry_points():
     loaded = load_plugins()
     names = {(e.kind, e.name) for e in loaded.registry.entries()}
-    assert EXPECTED <= names
+    assert names >= EXPECTED
     assert loaded.failures == []
     for entry in loaded.registry.entries():
         assert entry.origin is not None and entry.origin.builtin and entry.origin.distribution == "manipipe"
@@ -54,7 +54,7 @@ def test_a_plugin_that_raises_is_reported_and_others_load():
     loaded = load_plugins(extra_plugins=[("broken", plugin_module("broken_plugin", register))])
     (failure,) = loaded.failures
     assert failure.plugin == "broken" and "boom while registering" in failure.error
-    assert EXPECTED <= {(e.kind, e.name) for e in loaded.registry.entries()}
+    assert {(e.kind, e.name) for e in loaded.registry.entries()} >= EXPECTED
 
 
 def test_plugin_failing_on_import_is_reported_by_name(manipipe_cmd, tmp_path):
@@ -113,7 +113,7 @@ def test_block_list(block):
     names = registry.names("policy")
     assert "q_learning" not in names and "sarsa" not in names
     assert "oracle" in names
-    with pytest.raises(UnknownPluginError, match="blocked|no policy"):
+    with pytest.raises(UnknownPluginError, match=r"blocked|no policy"):
         registry.get("policy", "q_learning")
 
 

@@ -30,79 +30,79 @@ class ThresholdConfig(ComponentConfig):
     """
 
     method: Literal["otsu", "color", "fixed"] = Field(
-        "otsu",
+        default="otsu",
         description="otsu: Otsu threshold on the blurred grayscale image; color: HSV range "
         "(hsv_lower..hsv_upper); fixed: grayscale threshold at fixed_level.",
     )
     polarity: Literal["dark", "light"] = Field(
-        "dark",
+        default="dark",
         description="For otsu/fixed: whether the rope is darker or lighter than the table.",
     )
     fixed_level: int = Field(
-        100,
+        default=100,
         ge=0,
         le=_CHANNEL_MAX,
         description="For fixed: rope pixels are gray <= level (dark) or gray > level (light).",
     )
     hsv_lower: HsvTriple = Field(
-        (0, 0, 0),
+        default=(0, 0, 0),
         description="For color: lower OpenCV HSV bound (H 0..179, S/V 0..255), inclusive.",
     )
     hsv_upper: HsvTriple = Field(
-        (_HUE_MAX, _CHANNEL_MAX, 80),
+        default=(_HUE_MAX, _CHANNEL_MAX, 80),
         description="For color: upper OpenCV HSV bound (H 0..179, S/V 0..255), inclusive; "
         "a hue below hsv_lower's wraps around through 0.",
     )
     blur_kernel: int = Field(
-        3,
+        default=3,
         ge=1,
         description="Odd side of the Gaussian blur kernel applied before thresholding (1: no blur).",
     )
     open_kernel: int = Field(
-        3,
+        default=3,
         ge=0,
         description="Side of the elliptical morphological opening kernel (removes specks; 0 disables).",
     )
     close_kernel: int = Field(
-        5,
+        default=5,
         ge=0,
         description="Side of the elliptical morphological closing kernel (fills gaps; 0 disables).",
     )
     min_area_px: int = Field(
-        30,
+        default=30,
         ge=1,
         description="Connected components smaller than this many pixels are dropped.",
     )
     keep: Literal["largest", "all"] = Field(
-        "largest",
+        default="largest",
         description="Keep only the largest connected component, or all that pass min_area_px.",
     )
     max_area_fraction: float = Field(
-        0.5,
+        default=0.5,
         gt=0.0,
         le=1.0,
         description="A foreground covering more than this fraction of the image is no rope "
         "(a uniform image, or the wrong polarity).",
     )
     min_contrast: float = Field(
-        20.0,
+        default=20.0,
         ge=0.0,
         le=255.0,
         description="For otsu/fixed: the mean gray levels of rope and table must differ by at least "
         "this much, else the image has no contrast and no rope is found.",
     )
     n_keypoints: int = Field(
-        64,
+        default=64,
         ge=2,
         description="Number of key points of the path, resampled at uniform arc length.",
     )
     min_skeleton_px: int = Field(
-        5,
+        default=5,
         ge=2,
         description="A longest skeleton path with fewer pixels than this is no rope.",
     )
     smooth_px: int = Field(
-        2,
+        default=2,
         ge=0,
         description="Half-width (in skeleton pixels) of the moving average that smooths the pixel "
         "staircase of the skeleton path before resampling; end points stay fixed; 0 disables.",
