@@ -22,71 +22,13 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .errors import InvalidInputError
+from .validation import finite_array, finite_float, integer, rigid_transform
 
 __all__ = ["CameraModel"]
 
-_ROTATION_TOL = 1e-6
 _PARALLEL_TOL = 1e-12
 
 _DICT_KEYS = ("width", "height", "fx", "fy", "cx", "cy", "world_from_camera")
-
-
-def _positive_int(name: str, value: object) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or int(value) <= 0:
-        raise InvalidInputError(f"{name}: expected a positive integer, got {value!r}")
-    return int(value)
-
-
-def _finite_float(name: str, value: object, *, positive: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise InvalidInputError(f"{name}: expected a finite number, got {value!r}")
-    out = float(value)
-    if not math.isfinite(out):
-        raise InvalidInputError(f"{name}: expected a finite number, got {value!r}")
-    if positive and out <= 0.0:
-        raise InvalidInputError(f"{name}: expected a positive number, got {value!r}")
-    return out
-
-
-def _vector3(name: str, value: ArrayLike) -> NDArray[np.float64]:
-    try:
-        arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInputError(f"{name}: expected 3 finite numbers, got {value!r}") from exc
-    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
-        raise InvalidInputError(f"{name}: expected 3 finite numbers, got {value!r}")
-    return arr
-
-
-def _points(name: str, value: ArrayLike, dim: int) -> NDArray[np.float64]:
-    try:
-        arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInputError(f"{name}: expected an (N, {dim}) array of finite numbers") from exc
-    if arr.ndim != 2 or arr.shape[1] != dim:
-        raise InvalidInputError(f"{name}: expected an (N, {dim}) array, got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise InvalidInputError(f"{name}: expected finite values, found NaN or infinity")
-    return arr
-
-
-def _rigid_transform(name: str, value: ArrayLike) -> NDArray[np.float64]:
-    try:
-        arr = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInputError(f"{name}: expected a 4x4 array of finite numbers") from exc
-    if arr.shape != (4, 4):
-        raise InvalidInputError(f"{name}: expected a 4x4 array, got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise InvalidInputError(f"{name}: expected finite values, found NaN or infinity")
-    if not np.allclose(arr[3], [0.0, 0.0, 0.0, 1.0], atol=_ROTATION_TOL, rtol=0.0):
-        raise InvalidInputError(f"{name}: expected last row [0, 0, 0, 1], got {arr[3].tolist()}")
-    rot = arr[:3, :3]
-    if not np.allclose(rot.T @ rot, np.eye(3), atol=_ROTATION_TOL, rtol=0.0) or np.linalg.det(rot) <= 0:
-        raise InvalidInputError(f"{name}: expected a rotation (orthonormal, det +1) in the upper-left 3x3 block")
-    arr[3] = (0.0, 0.0, 0.0, 1.0)
-    arr.setflags(write=False)
-    return arr
 
 
 @dataclass(frozen=True, eq=False)
@@ -112,13 +54,13 @@ class CameraModel:
     world_from_camera: NDArray[np.float64]
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "width", _positive_int("width", self.width))
-        object.__setattr__(self, "height", _positive_int("height", self.height))
-        object.__setattr__(self, "fx", _finite_float("fx", self.fx, positive=True))
-        object.__setattr__(self, "fy", _finite_float("fy", self.fy, positive=True))
-        object.__setattr__(self, "cx", _finite_float("cx", self.cx))
-        object.__setattr__(self, "cy", _finite_float("cy", self.cy))
-        object.__setattr__(self, "world_from_camera", _rigid_transform("world_from_camera", self.world_from_camera))
+        object.__setattr__(self, "width", integer("width", self.width, minimum=1))
+        object.__setattr__(self, "height", integer("height", self.height, minimum=1))
+        object.__setattr__(self, "fx", finite_float("fx", self.fx, positive=True))
+        object.__setattr__(self, "fy", finite_float("fy", self.fy, positive=True))
+        object.__setattr__(self, "cx", finite_float("cx", self.cx))
+        object.__setattr__(self, "cy", finite_float("cy", self.cy))
+        object.__setattr__(self, "world_from_camera", rigid_transform("world_from_camera", self.world_from_camera))
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, CameraModel):
@@ -162,12 +104,12 @@ class CameraModel:
         Raises:
             InvalidInputError: On bad shapes, ``eye == target``, ``up`` parallel to the view or a bad fov.
         """
-        eye_w = _vector3("eye", eye)
-        target_w = _vector3("target", target)
-        up_w = _vector3("up", up)
-        width_i = _positive_int("width", width)
-        height_i = _positive_int("height", height)
-        fovy = _finite_float("fovy_deg", fovy_deg)
+        eye_w = finite_array("eye", eye, shape=(3,))
+        target_w = finite_array("target", target, shape=(3,))
+        up_w = finite_array("up", up, shape=(3,))
+        width_i = integer("width", width, minimum=1)
+        height_i = integer("height", height, minimum=1)
+        fovy = finite_float("fovy_deg", fovy_deg)
         if not 0.0 < fovy < 180.0:
             raise InvalidInputError(f"fovy_deg: expected a value in (0, 180) degrees, got {fovy_deg!r}")
         forward = target_w - eye_w
@@ -225,7 +167,7 @@ class CameraModel:
         Raises:
             InvalidInputError: On a bad shape, non-finite values or a point not in front of the camera.
         """
-        pts = _points("points_world", points_world, 3)
+        pts = finite_array("points_world", points_world, shape=("N", 3))
         cam = self.camera_from_world
         pc = pts @ cam[:3, :3].T + cam[:3, 3]
         behind = np.flatnonzero(pc[:, 2] <= 0.0)
@@ -252,8 +194,8 @@ class CameraModel:
             InvalidInputError: On bad input, when a ray is parallel to the plane or the plane
                 is behind the camera along a ray.
         """
-        px = _points("pixels", pixels, 2)
-        z = _finite_float("plane_z", plane_z)
+        px = finite_array("pixels", pixels, shape=("N", 2))
+        z = finite_float("plane_z", plane_z)
         rays_cam = np.stack([(px[:, 0] - self.cx) / self.fx, (px[:, 1] - self.cy) / self.fy, np.ones(len(px))], axis=1)
         rot = self.world_from_camera[:3, :3]
         origin = self.world_from_camera[:3, 3]

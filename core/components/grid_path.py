@@ -52,7 +52,7 @@ class GridPathRepresentation(ShapeRepresentation):
         super().__init__(config)
         self._space = DiscreteSpace.grid(self.config.rows, self.config.cols)
         self._state_space = IntegerBoxSpace((self.config.rows, self.config.cols), 0, 3)
-        self._targets: dict[tuple[str, int, int], tuple[FloatArray, np.ndarray, np.ndarray]] = {}
+        self._targets: dict[tuple[int, int, int], tuple[FloatArray, np.ndarray, np.ndarray]] = {}
 
     @property
     def action_space(self) -> DiscreteSpace:
@@ -67,10 +67,10 @@ class GridPathRepresentation(ShapeRepresentation):
     def target_view(self, goal: ShapeGoal, *, camera: CameraModel, table_height: float) -> tuple[
         FloatArray, np.ndarray, np.ndarray
     ]:
-        """The target's pixel path, mask and grid ``M*`` in ``camera`` (cached per goal and camera)."""
-        key = (goal.name, hash(camera), hash(float(table_height)))
+        """The target's pixel path, mask and grid ``M*`` in ``camera`` (cached per goal points and camera)."""
+        points = np.ascontiguousarray(goal.points, dtype=float)
+        key = (hash(points.tobytes()), hash(camera), hash(float(table_height)))
         if key not in self._targets:
-            points = np.asarray(goal.points, dtype=float)
             world = np.column_stack([points, np.full(len(points), table_height)])
             path_px = camera.project(world)
             width_px = max(1.0, metres_to_pixels(camera, at=world[len(world) // 2], length=self.config.target_width_m))

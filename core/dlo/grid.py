@@ -13,12 +13,12 @@ continuous (u along columns, v along rows): pixel ``mask[r, c]`` covers ``u in [
 from __future__ import annotations
 
 import math
-import numbers
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import InvalidInputError
+from ..validation import binary_mask, finite_float, integer
 
 __all__ = [
     "cell_bounds",
@@ -34,17 +34,11 @@ DEFAULT_ROWS = 10
 DEFAULT_COLS = 16
 
 
-def _int(name: str, value: object, *, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or int(value) < minimum:
-        raise InvalidInputError(f"{name}: expected an integer >= {minimum}, got {value!r}")
-    return int(value)
-
-
 def _check_grid_size(height: int, width: int, rows: int, cols: int) -> tuple[int, int, int, int]:
-    h = _int("height", height, minimum=1)
-    w = _int("width", width, minimum=1)
-    r = _int("rows", rows, minimum=1)
-    c = _int("cols", cols, minimum=1)
+    h = integer("height", height, minimum=1)
+    w = integer("width", width, minimum=1)
+    r = integer("rows", rows, minimum=1)
+    c = integer("cols", cols, minimum=1)
     if r > h:
         raise InvalidInputError(f"rows: expected at most the image height {h} (1+ pixel per cell), got {r}")
     if c > w:
@@ -88,37 +82,19 @@ def spatial_grid(
     Raises:
         InvalidInputError: On a non-2-D or non-finite mask, bad grid sizes or threshold.
     """
-    try:
-        arr = np.asarray(mask)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInputError("mask: expected a 2-D array") from exc
-    if arr.ndim != 2:
-        raise InvalidInputError(f"mask: expected a 2-D (height, width) array, got shape {arr.shape}")
-    if arr.dtype.kind not in "biuf":
-        raise InvalidInputError(f"mask: expected a bool or numeric array, got dtype {arr.dtype}")
-    if arr.dtype.kind == "f" and not np.all(np.isfinite(arr)):
-        raise InvalidInputError("mask: expected finite values, found NaN or infinity")
-    if isinstance(threshold, bool) or not isinstance(threshold, numbers.Real):
+    binary = binary_mask("mask", mask).astype(np.int64)
+    thr = finite_float("threshold", threshold)
+    if not 0.0 < thr <= 1.0:
         raise InvalidInputError(f"threshold: expected a number in (0, 1], got {threshold!r}")
-    thr = float(threshold)
-    if not (math.isfinite(thr) and 0.0 < thr <= 1.0):
-        raise InvalidInputError(f"threshold: expected a number in (0, 1], got {threshold!r}")
-    row_edges, col_edges = grid_edges(height=arr.shape[0], width=arr.shape[1], rows=rows, cols=cols)
-    binary = (arr != 0).astype(np.int64)
+    row_edges, col_edges = grid_edges(height=binary.shape[0], width=binary.shape[1], rows=rows, cols=cols)
     sums = np.add.reduceat(np.add.reduceat(binary, row_edges[:-1], axis=0), col_edges[:-1], axis=1)
     counts = np.outer(np.diff(row_edges), np.diff(col_edges))
     means = sums / counts
-    return (means >= thr).astype(np.uint8)
+    return np.asarray(means >= thr, dtype=np.uint8)
 
 
 def _check_cell(i: int, j: int, rows: int, cols: int) -> tuple[int, int]:
-    ii = _int("i", i, minimum=0)
-    jj = _int("j", j, minimum=0)
-    if ii >= rows:
-        raise InvalidInputError(f"i: expected a row index in [0, {rows}), got {ii}")
-    if jj >= cols:
-        raise InvalidInputError(f"j: expected a column index in [0, {cols}), got {jj}")
-    return ii, jj
+    return integer("i", i, minimum=0, below=rows), integer("j", j, minimum=0, below=cols)
 
 
 def cell_bounds(
@@ -153,12 +129,11 @@ def cell_of_pixel(
 
     Points outside the image are clipped to the nearest border pixel first.
     """
-    for name, value in (("u", u), ("v", v)):
-        if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(float(value)):
-            raise InvalidInputError(f"{name}: expected a finite number, got {value!r}")
+    uu = finite_float("u", u)
+    vv = finite_float("v", v)
     row_edges, col_edges = grid_edges(height=height, width=width, rows=rows, cols=cols)
-    c = min(max(math.floor(float(u)), 0), int(col_edges[-1]) - 1)
-    r = min(max(math.floor(float(v)), 0), int(row_edges[-1]) - 1)
+    c = min(max(math.floor(uu), 0), int(col_edges[-1]) - 1)
+    r = min(max(math.floor(vv), 0), int(row_edges[-1]) - 1)
     i = int(np.searchsorted(row_edges, r, side="right")) - 1
     j = int(np.searchsorted(col_edges, c, side="right")) - 1
     return i, j
@@ -166,17 +141,12 @@ def cell_of_pixel(
 
 def cell_index(i: int, j: int, cols: int) -> int:
     """Flat (row-major) action index ``a = i * cols + j`` of cell ``(i, j)``."""
-    c = _int("cols", cols, minimum=1)
-    ii = _int("i", i, minimum=0)
-    jj = _int("j", j, minimum=0)
-    if jj >= c:
-        raise InvalidInputError(f"j: expected a column index in [0, {c}), got {jj}")
-    return ii * c + jj
+    c = integer("cols", cols, minimum=1)
+    return integer("i", i, minimum=0) * c + integer("j", j, minimum=0, below=c)
 
 
 def cell_from_index(a: int, cols: int) -> tuple[int, int]:
     """Cell ``(i, j)`` of the flat row-major index ``a`` (inverse of :func:`cell_index`)."""
-    c = _int("cols", cols, minimum=1)
-    aa = _int("a", a, minimum=0)
-    i, j = divmod(aa, c)
+    c = integer("cols", cols, minimum=1)
+    i, j = divmod(integer("a", a, minimum=0), c)
     return i, j

@@ -7,12 +7,12 @@ is the end point ``A`` and the last one ``B``.
 from __future__ import annotations
 
 import math
-import numbers
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import InvalidInputError
+from ..validation import finite_array, finite_float, integer
 
 __all__ = [
     "as_path",
@@ -32,27 +32,7 @@ def as_path(points: ArrayLike, *, name: str = "points") -> NDArray[np.float64]:
     Raises:
         InvalidInputError: Unless ``points`` is an (n, 2) array of finite numbers with n >= 2.
     """
-    try:
-        arr = np.array(points, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInputError(f"{name}: expected an (n, 2) array of finite numbers") from exc
-    if arr.ndim != 2 or arr.shape[1] != 2:
-        raise InvalidInputError(f"{name}: expected an (n, 2) array of points, got shape {arr.shape}")
-    if arr.shape[0] < 2:
-        raise InvalidInputError(f"{name}: expected at least 2 points, got {arr.shape[0]}")
-    if not np.all(np.isfinite(arr)):
-        raise InvalidInputError(f"{name}: expected finite values, found NaN or infinity")
-    return arr
-
-
-def _point(value: ArrayLike, name: str) -> NDArray[np.float64]:
-    try:
-        arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInputError(f"{name}: expected 2 finite numbers") from exc
-    if arr.shape != (2,) or not np.all(np.isfinite(arr)):
-        raise InvalidInputError(f"{name}: expected 2 finite numbers, got shape {arr.shape}")
-    return arr
+    return finite_array(name, points, shape=(None, 2), min_rows=2)
 
 
 def _segment_lengths(path: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -74,9 +54,7 @@ def resample_path(points: ArrayLike, n: int) -> NDArray[np.float64]:
         InvalidInputError: On a bad path, ``n < 2`` or a path of zero length.
     """
     path = as_path(points)
-    if isinstance(n, bool) or not isinstance(n, numbers.Integral) or int(n) < 2:
-        raise InvalidInputError(f"n: expected an integer >= 2, got {n!r}")
-    count = int(n)
+    count = integer("n", n, minimum=2)
     seg = _segment_lengths(path)
     keep = np.concatenate([[True], seg > 0.0])
     path_k = path[keep]
@@ -118,7 +96,7 @@ def orient_like(target: ArrayLike, current: ArrayLike) -> NDArray[np.float64]:
 def nearest_path_index(path: ArrayLike, point: ArrayLike) -> int:
     """Index of the path vertex closest to ``point`` (the first one on a tie)."""
     p = as_path(path, name="path")
-    q = _point(point, "point")
+    q = finite_array("point", point, shape=(2,))
     d = p - q
     return int(np.argmin(d[:, 0] ** 2 + d[:, 1] ** 2))
 
@@ -134,16 +112,14 @@ def path_tangent(path: ArrayLike, index: int) -> NDArray[np.float64]:
     """
     p = as_path(path, name="path")
     n = len(p)
-    if isinstance(index, bool) or not isinstance(index, numbers.Integral) or not 0 <= int(index) < n:
-        raise InvalidInputError(f"index: expected an integer in [0, {n}), got {index!r}")
-    k = int(index)
+    k = integer("index", index, minimum=0, below=n)
     for reach in range(1, n):
         lo = max(k - reach, 0)
         hi = min(k + reach, n - 1)
         d = p[hi] - p[lo]
         norm = math.hypot(float(d[0]), float(d[1]))
         if norm > 0.0:
-            return d / norm
+            return np.asarray(d / norm, dtype=np.float64)
     raise InvalidInputError("path: expected a path of positive length, all points coincide")
 
 
@@ -154,12 +130,8 @@ def scale_to_length(points: ArrayLike, length: float) -> NDArray[np.float64]:
         InvalidInputError: On a bad path, a non-positive length or a zero-length path.
     """
     path = as_path(points)
-    if isinstance(length, bool) or not isinstance(length, numbers.Real):
-        raise InvalidInputError(f"length: expected a positive finite number, got {length!r}")
-    target = float(length)
-    if not (math.isfinite(target) and target > 0.0):
-        raise InvalidInputError(f"length: expected a positive finite number, got {length!r}")
+    target = finite_float("length", length, positive=True)
     current = float(np.sum(_segment_lengths(path)))
     if current <= 0.0:
         raise InvalidInputError("points: expected a path of positive length, all points coincide")
-    return path[0] + (path - path[0]) * (target / current)
+    return np.asarray(path[0] + (path - path[0]) * (target / current), dtype=np.float64)

@@ -4,21 +4,14 @@ from __future__ import annotations
 
 import itertools
 import math
-import numbers
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..errors import InvalidInputError
+from ..validation import finite_float, integer
 from .path import as_path
 
 __all__ = ["rasterize_path"]
-
-
-def _positive_int(name: str, value: object) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or int(value) <= 0:
-        raise InvalidInputError(f"{name}: expected a positive integer, got {value!r}")
-    return int(value)
 
 
 def rasterize_path(path_px: ArrayLike, *, width: int, height: int, thickness_px: float) -> NDArray[np.bool_]:
@@ -39,14 +32,9 @@ def rasterize_path(path_px: ArrayLike, *, width: int, height: int, thickness_px:
         (height, width) bool mask.
     """
     path = as_path(path_px, name="path_px")
-    w = _positive_int("width", width)
-    h = _positive_int("height", height)
-    if isinstance(thickness_px, bool) or not isinstance(thickness_px, numbers.Real):
-        raise InvalidInputError(f"thickness_px: expected a positive finite number, got {thickness_px!r}")
-    thickness = float(thickness_px)
-    if not (math.isfinite(thickness) and thickness > 0.0):
-        raise InvalidInputError(f"thickness_px: expected a positive finite number, got {thickness_px!r}")
-    radius = thickness / 2.0
+    w = integer("width", width, minimum=1)
+    h = integer("height", height, minimum=1)
+    radius = finite_float("thickness_px", thickness_px, positive=True) / 2.0
     r2 = radius * radius
     mask = np.zeros((h, w), dtype=bool)
     for p, q in itertools.pairwise(path):

@@ -21,6 +21,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import InvalidInputError
+from ..validation import binary_mask, finite_array, finite_float, integer
 from .path import as_path, orient_like, path_tangent
 
 __all__ = [
@@ -37,21 +38,9 @@ __all__ = [
 _ISOTROPY_TOL = 1e-9
 
 
-def _int(name: str, value: object, *, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or int(value) < minimum:
-        raise InvalidInputError(f"{name}: expected an integer >= {minimum}, got {value!r}")
-    return int(value)
-
-
-def _angle(name: str, value: object) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(float(value)):
-        raise InvalidInputError(f"{name}: expected a finite angle in radians, got {value!r}")
-    return float(value)
-
-
 def wrap_angle(angle: float) -> float:
     """Wrap an angle in radians to (-pi, pi]."""
-    a = math.remainder(_angle("angle", angle), 2.0 * math.pi)
+    a = math.remainder(finite_float("angle", angle), 2.0 * math.pi)
     if a <= -math.pi:
         a += 2.0 * math.pi
     return a
@@ -69,12 +58,9 @@ def projection_index(k: int, *, n: int, m: int) -> int:
     Raises:
         InvalidInputError: Unless ``n, m >= 1`` and ``0 <= k < n``.
     """
-    nn = _int("n", n, minimum=1)
-    mm = _int("m", m, minimum=1)
-    kk = _int("k", k, minimum=0)
-    if kk >= nn:
-        raise InvalidInputError(f"k: expected an index in [0, {nn}), got {kk}")
-    k1 = kk + 1
+    nn = integer("n", n, minimum=1)
+    mm = integer("m", m, minimum=1)
+    k1 = integer("k", k, minimum=0, below=nn) + 1
     s1 = (2 * k1 * mm + nn) // (2 * nn)
     s1 = min(max(s1, 1), mm)
     return s1 - 1
@@ -93,14 +79,8 @@ def project_release(
     """
     cur = as_path(current_path, name="current_path")
     tgt = orient_like(as_path(target_path, name="target_path"), cur)
-    s = projection_index(_grasp_index(grasp_index, len(cur)), n=len(cur), m=len(tgt))
+    s = projection_index(integer("grasp_index", grasp_index, minimum=0, below=len(cur)), n=len(cur), m=len(tgt))
     return s, tgt[s].copy()
-
-
-def _grasp_index(value: object, n: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or not 0 <= int(value) < n:
-        raise InvalidInputError(f"grasp_index: expected an index in [0, {n}), got {value!r}")
-    return int(value)
 
 
 def _bounds(bounds: Sequence[int], shape: tuple[int, ...], name: str) -> tuple[int, int, int, int]:
@@ -115,17 +95,6 @@ def _bounds(bounds: Sequence[int], shape: tuple[int, ...], name: str) -> tuple[i
             f"0 <= u0 < u1 <= {shape[1]}, got {tuple(bounds)!r}"
         )
     return v0, v1, u0, u1
-
-
-def _mask(name: str, mask: ArrayLike) -> NDArray[np.bool_]:
-    arr = np.asarray(mask)
-    if arr.ndim != 2:
-        raise InvalidInputError(f"{name}: expected a 2-D (height, width) mask, got shape {arr.shape}")
-    if arr.dtype.kind not in "biuf":
-        raise InvalidInputError(f"{name}: expected a bool or numeric mask, got dtype {arr.dtype}")
-    if arr.dtype.kind == "f" and not np.all(np.isfinite(arr)):
-        raise InvalidInputError(f"{name}: expected finite values, found NaN or infinity")
-    return np.asarray(arr != 0, dtype=np.bool_)
 
 
 def window_line_angle(mask: ArrayLike, bounds: Sequence[int]) -> float | None:
@@ -147,7 +116,7 @@ def window_line_angle(mask: ArrayLike, bounds: Sequence[int]) -> float | None:
 
 
 def _window_line_angle(mask: ArrayLike, bounds: Sequence[int], mask_name: str, bounds_name: str) -> float | None:
-    m = _mask(mask_name, mask)
+    m = binary_mask(mask_name, mask)
     v0, v1, u0, u1 = _bounds(bounds, m.shape, bounds_name)
     rows, cols = np.nonzero(m[v0:v1, u0:u1])
     if rows.size < 2:
@@ -174,13 +143,10 @@ def oriented_angle(angle: float, tangent: ArrayLike) -> float:
     Returns ``angle`` or ``angle + pi``, whichever direction has a positive dot product with
     ``tangent`` (``angle`` itself when they are perpendicular), wrapped to (-pi, pi].
     """
-    a = _angle("angle", angle)
-    try:
-        t = np.asarray(tangent, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInputError("tangent: expected 2 finite numbers") from exc
-    if t.shape != (2,) or not np.all(np.isfinite(t)) or not np.any(t != 0.0):
-        raise InvalidInputError(f"tangent: expected a non-zero vector of 2 finite numbers, got {tangent!r}")
+    a = finite_float("angle", angle)
+    t = finite_array("tangent", tangent, shape=(2,))
+    if not np.any(t != 0.0):
+        raise InvalidInputError(f"tangent: expected a non-zero vector, got {tangent!r}")
     if math.cos(a) * float(t[0]) + math.sin(a) * float(t[1]) < 0.0:
         a += math.pi
     return wrap_angle(a)
@@ -188,7 +154,7 @@ def oriented_angle(angle: float, tangent: ArrayLike) -> float:
 
 def release_rotation(grasp_angle: float, release_angle: float) -> float:
     """Gripper rotation between grasp and release: ``release_angle - grasp_angle`` wrapped to (-pi, pi]."""
-    return wrap_angle(_angle("release_angle", release_angle) - _angle("grasp_angle", grasp_angle))
+    return wrap_angle(finite_float("release_angle", release_angle) - finite_float("grasp_angle", grasp_angle))
 
 
 @dataclass(frozen=True, eq=False)
@@ -269,7 +235,7 @@ def plan_projection_release(
     """
     cur = as_path(current_path, name="current_path")
     tgt = orient_like(as_path(target_path, name="target_path"), cur)
-    k = _grasp_index(grasp_index, len(cur))
+    k = integer("grasp_index", grasp_index, minimum=0, below=len(cur))
     s = projection_index(k, n=len(cur), m=len(tgt))
     grasp_angle = _direction_angle(current_mask, grasp_bounds, path_tangent(cur, k), "current_mask", "grasp_bounds")
     release_angle = _direction_angle(target_mask, release_bounds, path_tangent(tgt, s), "target_mask", "release_bounds")

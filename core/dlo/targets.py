@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import json
 import math
-import numbers
 import os
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -24,6 +23,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import InvalidInputError
+from ..validation import finite_float, integer
 from .path import as_path, path_length, resample_path, scale_to_length
 
 __all__ = [
@@ -278,21 +278,6 @@ def shape_names() -> list[str]:
 # --- building and placing ---------------------------------------------------------------------
 
 
-def _positive_float(name: str, value: object) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise InvalidInputError(f"{name}: expected a positive finite number, got {value!r}")
-    out = float(value)
-    if not (math.isfinite(out) and out > 0.0):
-        raise InvalidInputError(f"{name}: expected a positive finite number, got {value!r}")
-    return out
-
-
-def _int_at_least(name: str, value: object, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or int(value) < minimum:
-        raise InvalidInputError(f"{name}: expected an integer >= {minimum}, got {value!r}")
-    return int(value)
-
-
 def _normalised(points: ArrayLike, rope_length: float, n_points: int) -> FloatArray:
     pts = scale_to_length(resample_path(points, n_points), rope_length)
     centre = (pts.min(axis=0) + pts.max(axis=0)) / 2.0
@@ -309,8 +294,8 @@ def make_shape(name: str, *, rope_length: float, n_points: int = 64) -> TargetSh
     """
     if name not in SHAPES:
         raise InvalidInputError(f"name: unknown shape {name!r}; valid shapes: {', '.join(SHAPES)}")
-    length = _positive_float("rope_length", rope_length)
-    n = _int_at_least("n_points", n_points, 2)
+    length = finite_float("rope_length", rope_length, positive=True)
+    n = integer("n_points", n_points, minimum=2)
     spec = SHAPES[name]
     return TargetShape(name=spec.name, points=_normalised(spec.build(), length, n), family=spec.family)
 
@@ -330,11 +315,7 @@ def _workspace(workspace: Sequence[float], margin: float) -> tuple[FloatArray, F
     x_min, x_max, y_min, y_max = values
     if not (x_min < x_max and y_min < y_max):
         raise InvalidInputError(f"workspace: expected x_min < x_max and y_min < y_max, got {workspace!r}")
-    if isinstance(margin, bool) or not isinstance(margin, numbers.Real) or not math.isfinite(float(margin)):
-        raise InvalidInputError(f"margin: expected a finite number >= 0, got {margin!r}")
-    mg = float(margin)
-    if mg < 0.0:
-        raise InvalidInputError(f"margin: expected a finite number >= 0, got {margin!r}")
+    mg = finite_float("margin", margin, minimum=0.0)
     lo = np.array([x_min + mg, y_min + mg])
     hi = np.array([x_max - mg, y_max - mg])
     if not np.all(lo < hi):
@@ -398,9 +379,9 @@ def target_library(
     """
     if not isinstance(rng, np.random.Generator):
         raise InvalidInputError(f"rng: expected a numpy.random.Generator, got {type(rng).__name__}")
-    length = _positive_float("rope_length", rope_length)
-    n = _int_at_least("n_points", n_points, 2)
-    total = _int_at_least("count", count, 1)
+    length = finite_float("rope_length", rope_length, positive=True)
+    n = integer("n_points", n_points, minimum=2)
+    total = integer("count", count, minimum=1)
     lo, hi = _workspace(workspace, margin)
     where = f"workspace {tuple(float(v) for v in workspace)} shrunk by margin {float(margin):g}"
     names = list(SHAPES)
@@ -484,13 +465,9 @@ def load_target_file(
         InvalidInputError: With one line that starts with the file path, names the problem and
             what is valid.
     """
-    length = _positive_float("rope_length", rope_length)
-    n = _int_at_least("n_points", n_points, 2)
-    if isinstance(tolerance, bool) or not isinstance(tolerance, numbers.Real):
-        raise InvalidInputError(f"tolerance: expected a finite number >= 0, got {tolerance!r}")
-    tol = float(tolerance)
-    if not (math.isfinite(tol) and tol >= 0.0):
-        raise InvalidInputError(f"tolerance: expected a finite number >= 0, got {tolerance!r}")
+    length = finite_float("rope_length", rope_length, positive=True)
+    n = integer("n_points", n_points, minimum=2)
+    tol = finite_float("tolerance", tolerance, minimum=0.0)
     p = Path(path)
     suffix = p.suffix.lower()
     if suffix not in (".json", ".npy"):

@@ -13,9 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..camera import CameraModel
-from ..dlo.grid import spatial_grid
 from ..dlo.raster import rasterize_path
-from ..dlo.state import combine_state
 from ..spaces import DiscreteSpace
 from ..types import CameraImage, GroundTruth, Observation, Percept, RopeState, ShapeGoal, State, Transition
 
@@ -85,22 +83,16 @@ def example_goal(rng: np.random.Generator) -> ShapeGoal:
 def example_rope_state(
     rng: np.random.Generator, *, rows: int = 10, cols: int = 16, width: int = 32, height: int = 20
 ) -> RopeState:
-    """A rope state built from the example rope and goal, without any component."""
+    """A rope state of the example rope and goal, made by core's ``grid_path`` representation."""
+    from ..components.grid_path import GridPathRepresentation
+
     observation, path_px = example_rope_observation(rng, width=width, height=height)
-    camera = observation.image().camera
-    goal = example_goal(rng)
-    target_px = camera.project(np.column_stack([goal.points, np.full(len(goal.points), TABLE_HEIGHT)]))
-    thickness = max(3.0, 0.12 * height)
-    current_mask = rasterize_path(path_px, width=width, height=height, thickness_px=thickness)
-    target_mask = rasterize_path(target_px, width=width, height=height, thickness_px=thickness)
-    current = spatial_grid(current_mask, rows=rows, cols=cols)
-    target = spatial_grid(target_mask, rows=rows, cols=cols)
-    return RopeState(
-        values=combine_state(current, target), valid_actions=current.reshape(-1).astype(bool),
-        current_grid=current, target_grid=target, current_path=path_px, target_path=target_px,
-        current_mask=current_mask, target_mask=target_mask, camera=camera, table_height=TABLE_HEIGHT,
-        goal=goal, ground_truth=observation.ground_truth, target_world=goal.points,
-    )
+    mask = observation.ground_truth.rope_mask if observation.ground_truth else None
+    percept = Percept(found=True, mask=mask, path=path_px, image_size=(width, height))
+    representation = GridPathRepresentation({"rows": rows, "cols": cols})
+    state = representation.represent(percept, goal=example_goal(rng), observation=observation)
+    assert isinstance(state, RopeState)
+    return state
 
 
 def example_transitions(states: tuple[State, ...], space: DiscreteSpace, rng: np.random.Generator,
