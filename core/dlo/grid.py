@@ -82,12 +82,13 @@ def spatial_grid(
     Raises:
         InvalidInputError: On a non-2-D or non-finite mask, bad grid sizes or threshold.
     """
-    binary = binary_mask("mask", mask).astype(np.int64)
+    binary = binary_mask("mask", mask).view(np.uint8)  # 0/1 bytes: summed below in int32, no int64 copy
     thr = finite_float("threshold", threshold)
     if not 0.0 < thr <= 1.0:
         raise InvalidInputError(f"threshold: expected a number in (0, 1], got {threshold!r}")
     row_edges, col_edges = grid_edges(height=binary.shape[0], width=binary.shape[1], rows=rows, cols=cols)
-    sums = np.add.reduceat(np.add.reduceat(binary, row_edges[:-1], axis=0), col_edges[:-1], axis=1)
+    row_sums = np.add.reduceat(binary, row_edges[:-1], axis=0, dtype=np.int32)
+    sums = np.add.reduceat(row_sums, col_edges[:-1], axis=1)
     counts = np.outer(np.diff(row_edges), np.diff(col_edges))
     means = sums / counts
     return np.asarray(means >= thr, dtype=np.uint8)
