@@ -30,7 +30,6 @@ import traceback
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field, replace
 from datetime import UTC, datetime
-from importlib import metadata
 from pathlib import Path
 from types import ModuleType
 from typing import Any
@@ -43,6 +42,7 @@ if str(ROOT) not in sys.path[:1]:
 import numpy as np  # noqa: E402
 
 from benchmarks.common import Benchmark, Settings, Stats, format_rate, format_seconds, measure  # noqa: E402
+from manipipe.core.rundir import package_versions  # noqa: E402
 
 SCHEMA_VERSION = 1
 BASE_PACKAGES = ("manipipe", "numpy")
@@ -260,17 +260,6 @@ def machine_info() -> dict[str, Any]:
     if cv2 is not None:
         info["opencv_threads"] = int(cv2.getNumThreads())
     return info
-
-
-def package_versions(names: Iterable[str]) -> dict[str, str | None]:
-    """Installed version of each distribution (None when it is not installed)."""
-    out: dict[str, str | None] = {}
-    for name in names:
-        try:
-            out[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            out[name] = None
-    return out
 
 
 def git_state() -> dict[str, Any] | None:

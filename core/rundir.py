@@ -6,6 +6,7 @@ import datetime as dt
 import importlib.metadata as metadata
 import json
 import platform
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -19,10 +20,13 @@ VERSIONED_PACKAGES = (
 )
 
 
-def package_versions() -> dict[str, str | None]:
-    """Installed versions of the packages that can change a run's numbers (None when missing)."""
-    versions: dict[str, str | None] = {"python": platform.python_version()}
-    for name in VERSIONED_PACKAGES:
+def package_versions(names: Iterable[str] = VERSIONED_PACKAGES) -> dict[str, str | None]:
+    """Installed versions of distributions ``names`` (by default those that can change a run's numbers).
+
+    Missing distributions map to None.
+    """
+    versions: dict[str, str | None] = {}
+    for name in names:
         try:
             versions[name] = metadata.version(name)
         except metadata.PackageNotFoundError:
@@ -54,6 +58,7 @@ def create_run_dir(resolved: ResolvedSpec, *, parent: Path) -> Path:
         "overrides": list(resolved.overrides),
         "blocked": list(resolved.block),
         "seed": resolved.spec.seed,
+        "python": platform.python_version(),
         "versions": package_versions(),
     }
     atomic_write_text(run_dir / "run.json", json.dumps(meta, indent=2) + "\n")

@@ -250,6 +250,14 @@ def _represent(component: ShapeRepresentation, ex: ContractExamples, percept: Pe
                                goal=ex.goal, observation=ex.observation)
 
 
+def _representation_examples(component: Component) -> ContractExamples | None:
+    """The examples for a representation check, or None when the component supplies no goal/observation."""
+    if not isinstance(component, ShapeRepresentation):
+        _fail(component, "a representation check needs a ShapeRepresentation")
+    ex = examples_for(component)
+    return None if ex.goal is None or ex.observation is None else ex
+
+
 def check_representation_spaces(component: Component) -> None:
     """The action space is a DiscreteSpace and the state space an IntegerBoxSpace."""
     assert isinstance(component, ShapeRepresentation)
@@ -261,10 +269,10 @@ def check_representation_spaces(component: Component) -> None:
 
 def check_representation_state_in_space(component: Component) -> None:
     """States lie in the declared state space and valid_actions matches the action space."""
-    assert isinstance(component, ShapeRepresentation)
-    ex = examples_for(component)
-    if ex.goal is None or ex.observation is None:
+    ex = _representation_examples(component)
+    if ex is None:
         return
+    assert isinstance(component, ShapeRepresentation)
     state = _represent(component, ex)
     if not component.state_space.contains(state.values):
         _fail(component, "represent() returned values outside state_space")
@@ -274,10 +282,10 @@ def check_representation_state_in_space(component: Component) -> None:
 
 def check_representation_deterministic(component: Component) -> None:
     """The same inputs give the same state."""
-    assert isinstance(component, ShapeRepresentation)
-    ex = examples_for(component)
-    if ex.goal is None or ex.observation is None:
+    ex = _representation_examples(component)
+    if ex is None:
         return
+    assert isinstance(component, ShapeRepresentation)
     a = _represent(component, ex)
     b = _represent(fresh(component), ex)  # type: ignore[arg-type]
     if not np.array_equal(a.values, b.values):
@@ -286,10 +294,10 @@ def check_representation_deterministic(component: Component) -> None:
 
 def check_representation_grasp_targets(component: Component) -> None:
     """Every action maps to a grasp target with that action and a finite world point."""
-    assert isinstance(component, ShapeRepresentation)
-    ex = examples_for(component)
-    if ex.goal is None or ex.observation is None:
+    ex = _representation_examples(component)
+    if ex is None:
         return
+    assert isinstance(component, ShapeRepresentation)
     state = _represent(component, ex)
     for action in range(component.action_space.n):
         target = component.grasp_target(state, action)
@@ -303,10 +311,10 @@ def check_representation_grasp_targets(component: Component) -> None:
 
 def check_representation_without_percept(component: Component) -> None:
     """A failed perception still gives a state (no object: an all-void state), not an exception."""
-    assert isinstance(component, ShapeRepresentation)
-    ex = examples_for(component)
-    if ex.goal is None or ex.observation is None:
+    ex = _representation_examples(component)
+    if ex is None:
         return
+    assert isinstance(component, ShapeRepresentation)
     try:
         state = _represent(component, ex, Percept(found=False, reason="no rope found: contract check"))
     except Exception as error:
@@ -318,10 +326,10 @@ def check_representation_without_percept(component: Component) -> None:
 
 def check_representation_rejects_bad_input(component: Component) -> None:
     """Passing something that is not a Percept is an InvalidInputError."""
-    assert isinstance(component, ShapeRepresentation)
-    ex = examples_for(component)
-    if ex.goal is None or ex.observation is None:
+    ex = _representation_examples(component)
+    if ex is None:
         return
+    assert isinstance(component, ShapeRepresentation)
     try:
         component.represent("not a percept", goal=ex.goal, observation=ex.observation)  # type: ignore[arg-type]
     except InvalidInputError:

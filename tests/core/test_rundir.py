@@ -18,7 +18,7 @@ def test_run_dir_records_spec_seed_and_versions(repo, tmp_path):
     spec = yaml.safe_load((run_dir / "spec.yaml").read_text())
     assert spec["seed"] == 11 and spec["policy"]["plugin"] == "q_learning"
     meta = json.loads((run_dir / "run.json").read_text())
-    assert meta["seed"] == 11 and meta["overrides"] == ["seed=11"]
+    assert meta["seed"] == 11 and meta["overrides"] == ["seed=11"] and meta["python"].count(".") == 2
     assert meta["versions"]["manipipe"] == "0.1.0" and meta["versions"]["numpy"]
     again = create_run_dir(resolved, parent=tmp_path)  # same second: a distinct directory
     assert again != run_dir and again.is_dir()
@@ -33,6 +33,6 @@ def test_atomic_write_leaves_no_temporary(tmp_path):
 
 
 def test_package_versions_names_missing_packages_as_none():
-    versions = package_versions()
-    assert versions["python"].count(".") == 2
-    assert all(v is None or isinstance(v, str) for v in versions.values())
+    versions = package_versions(["numpy", "surely-not-a-distribution"])
+    assert versions["numpy"].count(".") >= 1
+    assert versions["surely-not-a-distribution"] is None
