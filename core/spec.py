@@ -74,7 +74,6 @@ class TrainSpec(SpecModel):
     threshold_every: int = Field(50, ge=1, description="Raise the threshold every this many transitions.")
     updates_per_transition: int = Field(1, ge=0, description="Gradient updates per recorded transition.")
     checkpoint_every: int = Field(50, ge=1, description="Checkpoint every this many transitions.")
-    max_episode_steps: int = Field(30, ge=1, description="Reset the scene after this many steps on one rope.")
 
     @model_validator(mode="after")
     def _threshold_order(self) -> TrainSpec:
@@ -90,8 +89,9 @@ class EvaluateSpec(SpecModel):
 
     scenarios: int = Field(30, ge=1, description="Number of held-out (initial shape, target) scenarios.")
     seed: int = Field(10_000, ge=0, description="Seed of the held-out scenarios (separate from training).")
-    success_threshold: float = Field(0.9, gt=0.0, le=1.0, description="Success when rho exceeds this.")
-    max_steps: int = Field(18, ge=1, description="Steps per scenario before it counts as a failure.")
+    max_steps: int = Field(18, ge=1, description="Steps per scenario before it counts as a failure "
+                           "(success is the task's: rho above its success_threshold).")
+    figures: int = Field(6, ge=0, description="Scenarios of the main policy drawn as step montages.")
     milestones: list[int] = Field(default_factory=lambda: [12, 18], description="Report success within N steps.")
     baselines: list[str] = Field(default_factory=list, description="Policies evaluated on the same scenarios.")
 

@@ -1,4 +1,4 @@
-"""Registration of the reference components core provides: ``grid_path``, ``projection``, ``rope_reshape``.
+"""Registration of core's reference components: ``grid_path``, ``projection``, ``rope_reshape``, ``pick``, ``drop``.
 
 Light on purpose: the classes are named as strings and imported only when built.
 """
@@ -8,7 +8,7 @@ from __future__ import annotations
 from manipipe.registry.components import ComponentRegistry
 from manipipe.registry.hookspecs import hookimpl
 
-from .config import GridPathConfig, ProjectionReleaseConfig, RopeReshapeConfig
+from .config import GridPathConfig, PrimitiveConfig, ProjectionReleaseConfig, RopeReshapeConfig
 
 
 @hookimpl
@@ -28,4 +28,14 @@ def manipipe_register(registry: ComponentRegistry) -> None:
         "task", "rope_reshape",
         factory="manipipe.core.components.rope_reshape:RopeReshapeTask", config=RopeReshapeConfig,
         description="Rope reshaping: target library, Eq. 3 reward (k = 10), success when rho > 0.9",
+    )
+    registry.add(
+        "primitive", "pick",
+        factory="manipipe.core.components.primitives:PickPrimitive", config=PrimitiveConfig,
+        description="Approach at z* + z', descend, close the gripper, lift (void grasp when nothing is caught)",
+    )
+    registry.add(
+        "primitive", "drop",
+        factory="manipipe.core.components.primitives:DropPrimitive", config=PrimitiveConfig,
+        description="Carry to above the release point, lower, open the gripper, retreat",
     )

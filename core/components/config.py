@@ -46,3 +46,12 @@ class RopeReshapeConfig(ComponentConfig):
     success_threshold: float = Field(0.9, gt=0.0, le=1.0, description="Success when rho exceeds this.")
     max_steps: int = Field(18, ge=1, description="Steps before an episode is truncated.")
     workspace_margin: float = Field(0.02, ge=0.0, description="Keep targets this far (m) inside the camera's view.")
+
+
+class PrimitiveConfig(ComponentConfig):
+    """Params of the ``pick`` and ``drop`` primitives (paper Sec. III)."""
+
+    approach_height: float = Field(0.05, gt=0.0, le=0.5, description="z' (m): approach offset above the target.")
+    clearance: float = Field(
+        0.004, ge=0.0, le=0.05, description="Height (m) above the table the fingers stop at when descending."
+    )

@@ -23,6 +23,7 @@ __all__ = [
     "path_tangent",
     "resample_path",
     "scale_to_length",
+    "self_crossings",
 ]
 
 
@@ -135,3 +136,22 @@ def scale_to_length(points: ArrayLike, length: float) -> NDArray[np.float64]:
     if current <= 0.0:
         raise InvalidInputError("points: expected a path of positive length, all points coincide")
     return np.asarray(path[0] + (path - path[0]) * (target / current), dtype=np.float64)
+
+
+def self_crossings(points: ArrayLike) -> int:
+    """How many pairs of non-adjacent segments of the polyline properly cross each other.
+
+    A rope lying across itself (a loop or a knot seen from above) has at least one; used to tell a
+    tangled rope from one that is merely far from its target.
+    """
+    path = as_path(points)
+    a, b = path[:-1], path[1:]
+
+    def orient(p: NDArray[np.float64], q: NDArray[np.float64], r: NDArray[np.float64]) -> NDArray[np.float64]:
+        value = (q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0])
+        return np.where(np.abs(value) <= 1e-12, 0.0, value)
+
+    p1, p2 = a[:, None, :], b[:, None, :]
+    q1, q2 = a[None, :, :], b[None, :, :]
+    crossing = (orient(p1, p2, q1) * orient(p1, p2, q2) < 0) & (orient(q1, q2, p1) * orient(q1, q2, p2) < 0)
+    return int(np.triu(crossing, k=2).sum())

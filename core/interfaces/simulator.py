@@ -6,7 +6,7 @@ import abc
 from typing import ClassVar
 
 from ..config import ComponentConfig
-from ..types import Observation, Scenario, SceneHealth
+from ..types import GoalContext, Observation, Scenario, SceneHealth
 from .component import Component
 from .robot import Robot
 
@@ -38,6 +38,10 @@ class Scene(abc.ABC):
     @abc.abstractmethod
     def settle(self, *, max_time: float) -> float:
         """Step physics until the scene is still or ``max_time`` simulated seconds pass; return the time taken."""
+
+    @abc.abstractmethod
+    def goal_context(self) -> GoalContext:
+        """What tasks need to make goals reachable here (rope length, workspace, camera, table height)."""
 
     @abc.abstractmethod
     def health(self) -> SceneHealth:

@@ -1,0 +1,187 @@
+"""The training and evaluation protocols of the rope-reshaping paper (Sec. V-F and VI), on a Pipeline.
+
+Training: phase 1, the demonstrator acts and the learner learns from what it sees; phase 2, the
+learner acts (exploring). Targets come from the task's training goals and change every
+``change_target_every`` transitions or when rho reaches the current threshold, which rises from
+``threshold_start`` by ``threshold_step`` every ``threshold_every`` transitions up to
+``threshold_end``. Evaluation: held-out scenarios (initial shapes and target placements from
+their own seeded streams), steps until success, success within each milestone, failures by cause.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .dlo.path import self_crossings
+from .interfaces import GraspPolicy
+from .pipeline import EpisodeResult, Pipeline, StepRecord
+from .seeding import spawn_rng, spawn_seed
+from .spec import EvaluateSpec, TrainSpec
+from .types import Scenario, Transition
+
+StepCallback = Callable[[str, str, Scenario, StepRecord], None]
+"""Called after every transition with (phase, policy name, scenario, record)."""
+
+
+def curriculum_threshold(train: TrainSpec, transitions: int) -> float:
+    """rho_Th after ``transitions`` transitions: start, raised by step every ``threshold_every``, capped at end."""
+    raised = train.threshold_start + train.threshold_step * (transitions // train.threshold_every)
+    return float(min(train.threshold_end, raised))
+
+
+@dataclass
+class TrainingResult:
+    """What training did: transitions, episodes, and per-transition learning metrics."""
+
+    transitions: int
+    episodes: list[EpisodeResult] = field(default_factory=list)
+    metrics: list[dict[str, Any]] = field(default_factory=list)
+
+
+def train(pipeline: Pipeline, spec: TrainSpec, *, on_step: StepCallback | None = None) -> TrainingResult:
+    """Run the two-phase training protocol; the pipeline's policy learns from every transition."""
+    learner = pipeline.policy
+    demonstrator = pipeline.build_policy(spec.demonstrator)
+    goals = pipeline.goals("train")[: spec.targets]
+    rng = spawn_rng(pipeline.seed, "train", "acting")
+    total = spec.demonstrations + spec.autonomous
+    result = TrainingResult(transitions=0)
+    episode = 0
+    while result.transitions < total:
+        goal = goals[episode % len(goals)]
+        scenario = Scenario(name=f"train-{episode:04d}", goal=goal, seed=spawn_seed(pipeline.seed, "train", episode))
+        _, _, state = pipeline.reset(scenario)
+        steps: list[StepRecord] = []
+        action: int | None = None
+        for step in range(spec.change_target_every):
+            if result.transitions >= total:
+                break
+            demonstrating = result.transitions < spec.demonstrations
+            actor: GraspPolicy = demonstrator if demonstrating else learner
+            if action is None:
+                action = actor.act(state, rng=rng, explore=not demonstrating)
+            _, _, next_state, record = pipeline.act(state, action, goal, step=step)
+            record.policy = actor.registry_name
+            threshold = curriculum_threshold(spec, result.transitions)
+            reached = record.rho_after >= threshold
+            last = reached or step + 1 >= spec.change_target_every or record.fault is not None
+            next_action: int | None = None
+            if not last:  # the action actually taken next (SARSA learns from it)
+                next_actor = demonstrator if result.transitions + 1 < spec.demonstrations else learner
+                next_action = next_actor.act(next_state, rng=rng, explore=next_actor is learner)
+            if record.fault is None:
+                record.learn_metrics = learner.learn(Transition(
+                    state=state, action=action, reward=record.reward, next_state=next_state,
+                    terminated=reached, truncated=last and not reached, next_action=next_action,
+                    info={"phase": "demonstration" if demonstrating else "autonomous"}))
+            result.metrics.append({"transition": result.transitions, "threshold": threshold,
+                                   "phase": "demonstration" if demonstrating else "autonomous",
+                                   "reward": record.reward, "rho": record.rho_after, **record.learn_metrics})
+            result.transitions += 1
+            steps.append(record)
+            if on_step is not None:
+                on_step("train", actor.registry_name, scenario, record)
+            state = next_state
+            action = next_action
+            if last:
+                break
+        result.episodes.append(EpisodeResult(
+            scenario=scenario, steps=steps, success=bool(steps) and steps[-1].rho_after >= curriculum_threshold(
+                spec, max(0, result.transitions - 1)),
+            steps_to_success=None, final_rho=steps[-1].rho_after if steps else 0.0, failure=None))
+        episode += 1
+    return result
+
+
+def evaluation_scenarios(pipeline: Pipeline, spec: EvaluateSpec) -> list[Scenario]:
+    """``spec.scenarios`` held-out scenarios: seeded initial shapes and target placements of their own."""
+    goals = pipeline.goals(f"evaluate-{spec.seed}")
+    return [Scenario(name=f"eval-{i:03d}", goal=goals[i % len(goals)], seed=spawn_seed(spec.seed, "scenario", i))
+            for i in range(spec.scenarios)]
+
+
+@dataclass
+class PolicyEvaluation:
+    """Results of one policy on the evaluation scenarios."""
+
+    policy: str
+    episodes: list[EpisodeResult]
+    milestones: Sequence[int]
+
+    def success_within(self, steps: int) -> float:
+        """Fraction of scenarios solved in at most ``steps`` steps."""
+        solved = [e for e in self.episodes if e.success and e.steps_to_success is not None
+                  and e.steps_to_success <= steps]
+        return len(solved) / max(1, len(self.episodes))
+
+    def failures(self) -> dict[str, int]:
+        """Unsolved scenarios by cause."""
+        counts: dict[str, int] = {}
+        for episode in self.episodes:
+            if not episode.success:
+                cause = episode.failure or "max_steps"
+                counts[cause] = counts.get(cause, 0) + 1
+        return counts
+
+    def summary(self) -> dict[str, Any]:
+        """A JSON-able summary."""
+        solved = [e.steps_to_success for e in self.episodes if e.steps_to_success is not None]
+        return {
+            "policy": self.policy,
+            "scenarios": len(self.episodes),
+            "solved": len(solved),
+            "success_within": {str(m): self.success_within(m) for m in self.milestones},
+            "mean_steps_to_success": float(np.mean(solved)) if solved else None,
+            "median_steps_to_success": float(np.median(solved)) if solved else None,
+            "mean_final_rho": float(np.mean([e.final_rho for e in self.episodes])) if self.episodes else None,
+            "failures": self.failures(),
+            "void_grasps": int(sum(s.void_grasp for e in self.episodes for s in e.steps)),
+            "perception_failures": int(sum(s.perception_failed for e in self.episodes for s in e.steps)),
+            "simulator_faults": int(sum(s.fault is not None for e in self.episodes for s in e.steps)),
+        }
+
+
+def _failure_cause(pipeline: Pipeline, episode: EpisodeResult) -> str | None:
+    """Refine a failure: a rope lying across itself (and not in a target that does) counts as tangled."""
+    if episode.success or episode.failure != "max_steps":
+        return episode.failure
+    truth = pipeline.scene.observe().ground_truth
+    goal_points = getattr(episode.scenario.goal, "points", None)
+    if (truth is not None and truth.rope_vertices is not None and goal_points is not None
+            and self_crossings(truth.rope_vertices[:, :2]) > self_crossings(goal_points)):
+        return "tangled"
+    return episode.failure
+
+
+def evaluate(
+    pipeline: Pipeline,
+    spec: EvaluateSpec,
+    *,
+    policies: dict[str, GraspPolicy],
+    scenarios: Sequence[Scenario] | None = None,
+    frames_for: str | None = None,
+    on_step: StepCallback | None = None,
+) -> dict[str, PolicyEvaluation]:
+    """Evaluate every policy greedily on the same held-out scenarios."""
+    scenarios = list(scenarios) if scenarios is not None else evaluation_scenarios(pipeline, spec)
+    results: dict[str, PolicyEvaluation] = {}
+    for name, policy in policies.items():
+        episodes: list[EpisodeResult] = []
+        for index, scenario in enumerate(scenarios):
+            rng = spawn_rng(spec.seed, "acting", name, index)
+
+            def report(record: StepRecord, scenario: Scenario = scenario, name: str = name) -> None:
+                if on_step is not None:
+                    on_step("evaluate", name, scenario, record)
+
+            episode = pipeline.run_episode(scenario, policy=policy, rng=rng, explore=False,
+                                           max_steps=spec.max_steps, keep_frames=name == frames_for
+                                           and index < spec.figures, on_step=report)
+            episode.failure = _failure_cause(pipeline, episode)
+            episodes.append(episode)
+        results[name] = PolicyEvaluation(policy=name, episodes=episodes, milestones=spec.milestones)
+    return results
