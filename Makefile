@@ -11,7 +11,14 @@ PIP := $(BIN)/python -m pip --disable-pip-version-check
 
 # (Re)install when the project metadata changes; an editable strict install maps core/, registry/
 # and plugins/ into the manipipe.* namespace (new files need a re-install: `make venv`).
+# System libraries for offscreen rendering on a CPU (MuJoCo through EGL, OSMesa as the fallback).
+GL_PACKAGES := libegl1 libegl-mesa0 libgl1-mesa-dri libosmesa6
+SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
+
 $(STAMP): pyproject.toml Makefile
+	@dpkg -s $(GL_PACKAGES) >/dev/null 2>&1 || { command -v apt-get >/dev/null && \
+	  $(SUDO) apt-get update -qq && $(SUDO) DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $(GL_PACKAGES); } \
+	  || echo "warning: could not install $(GL_PACKAGES); rendering may fail"
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(PIP) install -q --upgrade pip setuptools wheel
 	$(PIP) install -q $(TORCH_PIN)
@@ -31,11 +38,10 @@ lint: venv
 	$(BIN)/ruff check .
 	cd build/__editable__.manipipe-*/ && MYPYPATH=. $(abspath $(BIN))/mypy --config-file $(abspath pyproject.toml) -p manipipe
 
+# The main job: the rope-reshaping pipeline on MuJoCo; prints the run directory and report.
 demo: venv
-	@echo "manipipe demo: the closed reshaping loop arrives with the MuJoCo backend;"
-	@echo "until then the demo validates every example spec and lists the plugins."
 	$(BIN)/manipipe validate examples/*.yaml
-	$(BIN)/manipipe plugins
+	$(BIN)/manipipe run examples/dlo_reshape_mujoco.yaml --out runs
 
 bench: venv
 	$(BIN)/python benchmarks/run.py --out bench-results

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -20,10 +21,10 @@ STATE_COLOURS = np.array([[0, 0, 0], [90, 90, 90], [255, 255, 255], [190, 190, 1
 
 def state_image(grid: np.ndarray) -> np.ndarray:
     """The state grid as an RGB image, one pixel per cell, in the paper's grey levels."""
-    return STATE_COLOURS[np.clip(grid.astype(int), 0, 3)]
+    return np.asarray(STATE_COLOURS[np.clip(grid.astype(int), 0, 3)], dtype=np.uint8)
 
 
-def _pyplot():  # type: ignore[no-untyped-def]
+def _pyplot() -> Any:
     import matplotlib
 
     matplotlib.use("Agg")

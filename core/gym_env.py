@@ -85,7 +85,7 @@ class RopeReshapeEnv(gym.Env[np.ndarray, np.int64]):
         if self._state is None or self._goal is None:
             raise InputError("call reset() before step()")
         if not self.action_space.contains(action):
-            raise InputError(f"action {action!r} is outside Discrete({self.action_space.n})")
+            raise InputError(f"action {action!r} is outside Discrete({self.pipeline.action_space.n})")
         observation, _, next_state, record = self.pipeline.act(self._state, int(action), self._goal, step=self._steps)
         self._steps += 1
         if observation.images:
@@ -95,7 +95,7 @@ class RopeReshapeEnv(gym.Env[np.ndarray, np.int64]):
                           fault=record.fault, reward_rho_before=record.rho_before)
         return next_state.values.astype(np.uint8), record.reward, record.terminated, record.truncated, info
 
-    def render(self) -> np.ndarray | None:  # type: ignore[override]
+    def render(self) -> np.ndarray | None:
         """The last camera image (``render_mode="rgb_array"``)."""
         if self.render_mode != "rgb_array" or self._observation is None or not self._observation.images:
             return None

@@ -158,12 +158,13 @@ class Pipeline:
         self.primitives: dict[str, MotionPrimitive] = {}
         if spec.primitives:
             for index, component in enumerate(spec.primitives):
-                primitive: MotionPrimitive = build(f"primitives.{index}", "primitive", component.plugin)
-                self.primitives[primitive.action] = primitive
+                built: MotionPrimitive = build(f"primitives.{index}", "primitive", component.plugin)
+                self.primitives[built.action] = built
         else:
             for name in DEFAULT_PRIMITIVES:
-                primitive = registry.build("primitive", name, {})
-                self.primitives[primitive.action] = primitive
+                default = registry.build("primitive", name, {})
+                assert isinstance(default, MotionPrimitive)
+                self.primitives[default.action] = default
         for needed in DEFAULT_PRIMITIVES:
             if needed not in self.primitives:
                 raise InputError(f"{resolved.file}: primitives: the rope pipeline needs a '{needed}' primitive")
@@ -187,7 +188,8 @@ class Pipeline:
 
     def build_policy(self, name: str) -> GraspPolicy:
         """Another policy (a baseline or the demonstrator) for the same action space."""
-        policy: GraspPolicy = self.registry.build("policy", name, {}, action_space=self.action_space)
+        policy = self.registry.build("policy", name, {}, action_space=self.action_space)
+        assert isinstance(policy, GraspPolicy)
         return policy
 
     # ------------------------------------------------------------------ one step
@@ -216,13 +218,13 @@ class Pipeline:
         sim_time = 0.0
         if grasp.world is not None:
             pick = self.primitives["pick"].execute(
-                robot=robot, target=Pose.from_xyz_yaw(*grasp.world, yaw=grasp.angle), planner=self.planner)
+                robot=robot, target=_table_pose(grasp.world, grasp.angle), planner=self.planner)
             sim_time += pick.sim_time
             if pick.failure == "simulator_fault":
                 fault = pick.message or "simulator fault during pick"
             elif pick.success and release.world is not None:
                 drop = self.primitives["drop"].execute(
-                    robot=robot, target=Pose.from_xyz_yaw(*release.world, yaw=grasp.angle + release.rotation),
+                    robot=robot, target=_table_pose(release.world, grasp.angle + release.rotation),
                     planner=self.planner)
                 sim_time += drop.sim_time
                 if drop.failure == "simulator_fault":
@@ -351,6 +353,10 @@ def state_goal(state: State) -> Goal:
     if not isinstance(goal, Goal):
         raise InputError("the state does not carry its goal")
     return goal
+
+
+def _table_pose(point: np.ndarray, yaw: float) -> Pose:
+    return Pose.from_xyz_yaw(float(point[0]), float(point[1]), float(point[2]), yaw=yaw)
 
 
 def _overlap(state: State) -> float:

@@ -48,10 +48,10 @@ def _json_default(value: Any) -> Any:
     return str(value)
 
 
-def _progress(total: int, description: str) -> Any:
+def _progress(total: int, description: str, unit: str) -> Any:
     from tqdm import tqdm
 
-    return tqdm(total=total, desc=description, unit="step", file=sys.stderr, dynamic_ncols=True, mininterval=0.5)
+    return tqdm(total=total, desc=description, unit=unit, file=sys.stderr, dynamic_ncols=True, mininterval=0.5)
 
 
 def run_spec(spec_path: Path, *, overrides: Sequence[str], out: Path, block: Sequence[str]) -> int:
@@ -92,7 +92,7 @@ def run_pipeline(resolved: ResolvedSpec, run_dir: Path) -> dict[str, Any]:
     try:
         if spec.train is not None:
             total = spec.train.demonstrations + spec.train.autonomous
-            bar = _progress(total, "train")
+            bar = _progress(total, "train", "transition")
 
             def on_train(phase: str, policy: str, scenario: Scenario, record: StepRecord) -> None:
                 log.write({"type": "transition", "phase": phase, "scenario": scenario.name,
@@ -116,7 +116,7 @@ def run_pipeline(resolved: ResolvedSpec, run_dir: Path) -> dict[str, Any]:
                     policies[name] = pipeline.build_policy(name)
             main = next(iter(policies))
             scenarios = evaluation_scenarios(pipeline, spec.evaluate)
-            bar = _progress(len(scenarios) * len(policies), "evaluate")
+            bar = _progress(len(scenarios) * len(policies), "evaluate", "episode")
 
             def on_eval(phase: str, policy: str, scenario: Scenario, record: StepRecord) -> None:
                 log.write({"type": "transition", "phase": phase, "scenario": scenario.name,

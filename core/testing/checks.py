@@ -588,7 +588,13 @@ ROLE_CHECKS: dict[str, tuple[Check, ...]] = {
     "primitive": (),
     "planner": (),
 }
-"""Role-specific checks; simulator, primitive and planner suites grow with their backends."""
+"""Role-specific checks; the simulator suite lives in ``simulator_checks``; primitive and planner suites grow
+with the arm backends."""
+
+
+from .simulator_checks import SIMULATOR_CHECKS  # noqa: E402 - it imports this module's helpers
+
+ROLE_CHECKS["simulator"] = SIMULATOR_CHECKS
 
 
 def checks_for(component: Component) -> tuple[Check, ...]:

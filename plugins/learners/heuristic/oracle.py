@@ -8,7 +8,8 @@ Rule (the demonstrator of the paper's Sec. V-F, made greedy and repeatable):
    With equal counts this pairs point ``k`` with target point ``k``.
 2. Measure each point's displacement to its paired target point.
 3. Grasp the grid cell of the point with the largest displacement (the first in rope order on a
-   tie). Moving that point to its target is what the pipeline's projection release then does.
+   tie) among the points whose cell the state shows the rope in (s in {2, 3}; any point when none
+   is). Moving that point to its target is what the pipeline's projection release then does.
 
 The points are, with ``source="ground_truth"`` (default), the simulator's rope vertices
 (``state.ground_truth.rope_vertices``) against ``state.target_world``, compared on the table plane
@@ -102,10 +103,10 @@ class OraclePolicy(GraspPolicy):
         values = grid_values(state, self.action_space, owner=owner)
         if isinstance(state, RopeState):
             if self.settings.source == "ground_truth":
-                decision = self._ground_truth(state)
+                decision = self._ground_truth(state, values)
                 if decision is not None:
                     return decision
-            decision = self._perception(state)
+            decision = self._perception(state, values)
             if decision is not None:
                 return decision
         return OracleDecision(action=free_point_action(values, rng), source="free_point")
@@ -113,7 +114,7 @@ class OraclePolicy(GraspPolicy):
     def _act(self, state: State, *, rng: np.random.Generator, explore: bool) -> int:
         return self.decide(state, rng=rng).action
 
-    def _ground_truth(self, state: RopeState) -> OracleDecision | None:
+    def _ground_truth(self, state: RopeState, values: NDArray[np.integer]) -> OracleDecision | None:
         truth = state.ground_truth
         camera = state.camera
         if truth is None or truth.rope_vertices is None or state.target_world is None or camera is None:
@@ -141,11 +142,11 @@ class OraclePolicy(GraspPolicy):
         if not inside.any():
             return None
         return self._pick(
-            pixels, distance, inside, height=camera.height, width=camera.width,
+            pixels, distance, inside, values, height=camera.height, width=camera.width,
             tolerance=self.settings.tolerance_m, source="ground_truth",
         )
 
-    def _perception(self, state: RopeState) -> OracleDecision | None:
+    def _perception(self, state: RopeState, values: NDArray[np.integer]) -> OracleDecision | None:
         if state.current_path is None or len(state.current_path) == 0 or len(state.target_path) == 0:
             return None
         owner = self.registry_name
@@ -155,7 +156,7 @@ class OraclePolicy(GraspPolicy):
         distance = displacements(current, target)
         inside = np.ones(len(current), dtype=bool)
         return self._pick(
-            current, distance, inside, height=height, width=width,
+            current, distance, inside, values, height=height, width=width,
             tolerance=self.settings.tolerance_px, source="perception",
         )
 
@@ -164,17 +165,21 @@ class OraclePolicy(GraspPolicy):
         pixels: FloatArray,
         distance: FloatArray,
         inside: NDArray[np.bool_],
+        values: NDArray[np.integer],
         *,
         height: int,
         width: int,
         tolerance: float,
         source: Literal["ground_truth", "perception"],
     ) -> OracleDecision:
-        ranked = np.where(inside, distance, -np.inf)
+        actions = pixel_actions(pixels, height=height, width=width, space=self.action_space)
+        # Only cells the state shows the rope in (s in {2, 3}) can be grasped; a point whose cell the
+        # grid misses (a rope end barely entering it) would be a void grasp, so it is passed over.
+        graspable = inside & (values.reshape(-1)[actions] >= 2)
+        ranked = np.where(graspable if graspable.any() else inside, distance, -np.inf)
         index = int(np.argmax(ranked))
-        action = pixel_actions(pixels[index : index + 1], height=height, width=width, space=self.action_space)
         return OracleDecision(
-            action=int(action[0]),
+            action=int(actions[index]),
             source=source,
             index=index,
             distance=float(distance[index]),

@@ -1,0 +1,377 @@
+"""Contract checks for simulators that build ``rope_on_table`` scenes (MuJoCo, PyBullet, ...).
+
+Each check builds scenes from the simulator's own configured scene with ``create_scene(seed=...)``
+(register small contract params: a 10-segment rope under a 64x40 camera keeps the suite to
+seconds), drives them only through the :class:`~manipipe.core.interfaces.simulator.Scene` and
+:class:`~manipipe.core.interfaces.robot.Robot` interfaces, and closes them again.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+import numpy as np
+
+from ..camera import CameraModel
+from ..interfaces import Component, Robot, Scene, Simulator
+from ..scenes.rope_on_table import RopeOnTableConfig
+from ..types import GoalContext, GripperResult, Observation, Pose, PrimitiveResult, SceneHealth
+from .checks import Check, ContractViolationError, _fail, fresh
+
+__all__ = [
+    "SIMULATOR_CHECKS",
+    "ContractViolationError",
+    "check_simulator_close_twice",
+    "check_simulator_go_home_out_of_view",
+    "check_simulator_observation",
+    "check_simulator_pick_lift_release",
+    "check_simulator_projection_matches_mask",
+    "check_simulator_reset_deterministic",
+    "check_simulator_robot_kinematics",
+    "check_simulator_scene_interface",
+    "check_simulator_settles",
+    "check_simulator_void_grasp",
+]
+
+_SEED = 11
+_PROJECTION_HIT_FRACTION = 0.8
+_SETTLE_CHECK_TIME = 0.5
+_STILL_DISPLACEMENT = 0.01
+_IMAGE_TOLERANCE = 2.0
+_MASK_TOLERANCE = 0.02
+
+
+def _simulator(component: Component) -> Simulator:
+    if not isinstance(component, Simulator):
+        _fail(component, f"a simulator check needs a Simulator, got {type(component).__name__}")
+    assert isinstance(component, Simulator)
+    return component
+
+
+@contextmanager
+def _scene(component: Component, seed: int = _SEED) -> Iterator[Scene]:
+    """A scene of the component's configured scene, closed afterwards."""
+    scene = _simulator(component).create_scene(seed=seed)
+    if not isinstance(scene, Scene):
+        _fail(component, f"create_scene() must return a Scene, got {type(scene).__name__}")
+    try:
+        yield scene
+    finally:
+        scene.close()
+
+
+def _rope_config(scene: Scene) -> RopeOnTableConfig:
+    config = getattr(scene, "config", None)
+    return config if isinstance(config, RopeOnTableConfig) else RopeOnTableConfig()
+
+
+def _vertices(component: Component, observation: Observation) -> np.ndarray:
+    truth = observation.ground_truth
+    if truth is None or truth.rope_vertices is None:
+        _fail(component, "observe() must give ground_truth.rope_vertices (the (N, 3) rope vertices, in order)")
+    assert truth is not None and truth.rope_vertices is not None
+    vertices = np.asarray(truth.rope_vertices)
+    if vertices.ndim != 2 or vertices.shape[1] != 3 or len(vertices) < 2 or not np.all(np.isfinite(vertices)):
+        _fail(component, f"ground_truth.rope_vertices must be a finite (N >= 2, 3) array, got shape {vertices.shape}")
+    return vertices
+
+
+def _mask(component: Component, observation: Observation) -> np.ndarray:
+    truth = observation.ground_truth
+    if truth is None or truth.rope_mask is None:
+        _fail(component, "observe() must give ground_truth.rope_mask (the segmentation mask of the rope)")
+    assert truth is not None and truth.rope_mask is not None
+    return np.asarray(truth.rope_mask)
+
+
+def _result(component: Component, result: object, what: str) -> PrimitiveResult:
+    if not isinstance(result, PrimitiveResult):
+        _fail(component, f"{what} must return a PrimitiveResult, got {type(result).__name__}")
+    assert isinstance(result, PrimitiveResult)
+    if not result.success:
+        _fail(component, f"{what} failed ({result.failure}: {result.message})")
+    if not (math.isfinite(result.sim_time) and result.sim_time >= 0.0):
+        _fail(component, f"{what}: sim_time must be a finite number of simulated seconds >= 0, got {result.sim_time}")
+    return result
+
+
+def _move(component: Component, robot: Robot, xyz: np.ndarray, *, linear: bool, what: str) -> PrimitiveResult:
+    return _result(component, robot.move_to(Pose.from_xyz_yaw(*(float(c) for c in xyz)), linear=linear), what)
+
+
+def _healthy(component: Component, scene: Scene, when: str) -> None:
+    health = scene.health()
+    if not isinstance(health, SceneHealth):
+        _fail(component, f"health() must return a SceneHealth, got {type(health).__name__}")
+    if not health.ok:
+        _fail(component, f"health() is not ok {when}: {health.reason}")
+
+
+# ---------------------------------------------------------------- checks
+def check_simulator_scene_interface(component: Component) -> None:
+    """``create_scene`` gives a Scene with a Robot, a usable goal context and a reset that returns an Observation."""
+    with _scene(component) as scene:
+        if not isinstance(scene.robot, Robot):
+            _fail(component, f"scene.robot must be a Robot, got {type(scene.robot).__name__}")
+        context = scene.goal_context()
+        if not isinstance(context, GoalContext):
+            _fail(component, f"goal_context() must return a GoalContext, got {type(context).__name__}")
+        if context.rope_length is None or not (math.isfinite(context.rope_length) and context.rope_length > 0):
+            _fail(component, f"goal_context().rope_length must be a positive length, got {context.rope_length}")
+        ws = context.workspace
+        if ws is None or len(ws) != 4 or not all(math.isfinite(v) for v in ws) or not (ws[0] < ws[1] and ws[2] < ws[3]):
+            _fail(component, f"goal_context().workspace must be finite (x_min, x_max, y_min, y_max), got {ws}")
+        if not isinstance(context.camera, CameraModel):
+            _fail(component, "goal_context().camera must be the scene's CameraModel")
+        observation = scene.reset(seed=0)
+        if not isinstance(observation, Observation):
+            _fail(component, f"reset() must return an Observation, got {type(observation).__name__}")
+
+
+def check_simulator_reset_deterministic(component: Component) -> None:
+    """The same reset seed gives identical vertices (in one scene and in a new one); another seed differs."""
+    with _scene(component) as scene:
+        first = _vertices(component, scene.reset(seed=3))
+        other = _vertices(component, scene.reset(seed=4))
+        again = _vertices(component, scene.reset(seed=3))
+    with _scene(component) as scene:
+        fresh_scene = _vertices(component, scene.reset(seed=3))
+    if not np.array_equal(first, again):
+        _fail(component, "reset(seed=3) twice gave different rope vertices; seed every random draw from the reset seed "
+              f"(max difference {np.abs(first - again).max():.3g} m)")
+    if not np.array_equal(first, fresh_scene):
+        _fail(component, "reset(seed=3) in two scenes gave different rope vertices; keep no state across resets")
+    if np.array_equal(first, other):
+        _fail(component, "reset(seed=3) and reset(seed=4) gave the same rope; the initial shape must follow the seed")
+
+
+def check_simulator_observation(component: Component) -> None:
+    """``observe`` gives a uint8 RGB frame and a bool rope mask of the camera's size, finite vertices, z* and time."""
+    with _scene(component) as scene:
+        scene.reset(seed=1)
+        observation = scene.observe()
+        config = getattr(scene, "config", None)
+        expected = config.camera_model() if isinstance(config, RopeOnTableConfig) else None
+        context = scene.goal_context()
+    frame = observation.image()
+    camera = frame.camera
+    if not isinstance(camera, CameraModel):
+        _fail(component, "the image's camera must be a CameraModel")
+    h, w = camera.height, camera.width
+    if frame.rgb.dtype != np.uint8 or frame.rgb.shape != (h, w, 3):
+        _fail(component, f"the RGB frame must be uint8 of shape {(h, w, 3)}, got {frame.rgb.dtype} {frame.rgb.shape}")
+    if expected is not None and camera != expected:
+        _fail(component, "the image's camera must equal the scene config's camera_model()")
+    if context.camera is not None and camera != context.camera:
+        _fail(component, "the image's camera must equal goal_context().camera")
+    mask = _mask(component, observation)
+    if mask.dtype != np.bool_ or mask.shape != (h, w):
+        _fail(component, f"ground_truth.rope_mask must be bool of shape {(h, w)}, got {mask.dtype} {mask.shape}")
+    if not mask.any():
+        _fail(component, "ground_truth.rope_mask has no rope pixels after reset; the rope must lie in view")
+    _vertices(component, observation)
+    if not math.isclose(observation.table_height, context.table_height):
+        _fail(component, f"observation.table_height {observation.table_height} != goal_context().table_height "
+              f"{context.table_height}")
+    if not (math.isfinite(observation.time) and observation.time >= 0.0):
+        _fail(component, f"observation.time must be the simulated time (finite, >= 0), got {observation.time}")
+
+
+def check_simulator_projection_matches_mask(component: Component) -> None:
+    """Most vertices, projected with the image's CameraModel, land on (or next to) rope pixels of the mask."""
+    with _scene(component) as scene:
+        observation = scene.reset(seed=2)
+    camera = observation.image().camera
+    mask = _mask(component, observation)
+    pixels = camera.project(_vertices(component, observation))
+    h, w = mask.shape
+    hits = 0
+    for u, v in pixels:
+        c, r = math.floor(u), math.floor(v)
+        window = mask[max(r - 1, 0):min(r + 2, h), max(c - 1, 0):min(c + 2, w)]
+        hits += bool(window.any())
+    if hits < _PROJECTION_HIT_FRACTION * len(pixels):
+        _fail(component, f"only {hits} of {len(pixels)} projected rope vertices fall on mask pixels; the rendered "
+              "camera must match the CameraModel (pose, fovy, pixel centres, image rows top-down)")
+
+
+def check_simulator_settles(component: Component) -> None:
+    """After reset the rope is finite, on the table and still-ish; ``settle`` returns the simulated time it took."""
+    with _scene(component) as scene:
+        observation = scene.reset(seed=5)
+        config = _rope_config(scene)
+        before = _vertices(component, observation)
+        took = scene.settle(max_time=_SETTLE_CHECK_TIME)
+        if not (isinstance(took, float | int) and 0.0 <= took <= _SETTLE_CHECK_TIME + 1e-6):
+            _fail(component, f"settle(max_time={_SETTLE_CHECK_TIME}) must return the seconds stepped, got {took!r}")
+        after = _vertices(component, scene.observe())
+        _healthy(component, scene, "after reset and settle")
+    moved = float(np.linalg.norm(after - before, axis=1).max())
+    if moved > _STILL_DISPLACEMENT:
+        _fail(component, f"a rope vertex moved {moved:.3g} m in {_SETTLE_CHECK_TIME} s after reset; reset must settle")
+    z = config.table.height
+    if np.any(after[:, 2] < z - config.rope.radius) or np.any(after[:, 2] > z + 6.0 * config.rope.radius):
+        _fail(component, f"after reset the rope must lie on the table (z* = {z}); vertex heights "
+              f"{after[:, 2].min():.4f}..{after[:, 2].max():.4f}")
+
+
+def check_simulator_pick_lift_release(component: Component) -> None:
+    """Descending on a vertex and closing attaches it; lifting raises it; opening drops it back on the table."""
+    with _scene(component) as scene:
+        config = _rope_config(scene)
+        z = config.table.height
+        vertices = _vertices(component, scene.reset(seed=6))
+        robot = scene.robot
+        k = len(vertices) // 2
+        above = np.array([vertices[k, 0], vertices[k, 1], z + config.gripper.approach_height])
+        at = np.array([vertices[k, 0], vertices[k, 1], z + config.gripper.grasp_height])
+        robot.open_gripper()
+        moved = _move(component, robot, above, linear=False, what="move_to(above the vertex)")
+        if moved.trajectory is None or moved.trajectory.ndim != 2 or moved.trajectory.shape[1] != robot.dof:
+            _fail(component, f"move_to() must report the executed (K, {robot.dof}) trajectory")
+        _move(component, robot, at, linear=True, what="move_to(down to the vertex)")
+        grip = robot.close_gripper()
+        if not isinstance(grip, GripperResult):
+            _fail(component, f"close_gripper() must return a GripperResult, got {type(grip).__name__}")
+        if grip.attached is None:
+            _fail(component, f"closing the gripper on rope vertex {k} caught nothing ({grip.message})")
+        again = robot.close_gripper()
+        if again.attached != grip.attached:
+            _fail(component, f"closing twice must keep holding {grip.attached!r}, got {again.attached!r}")
+        _move(component, robot, above, linear=True, what="move_to(lift)")
+        lifted = _vertices(component, scene.observe())[k, 2]
+        if lifted < z + 0.5 * config.gripper.approach_height:
+            _fail(component, f"lifting to {above[2]:.3f} m raised the held vertex only to {lifted:.4f} m")
+        robot.open_gripper()
+        robot.open_gripper()
+        scene.settle(max_time=1.0)
+        dropped = _vertices(component, scene.observe())[k, 2]
+        if dropped > z + 4.0 * config.rope.radius:
+            _fail(component, f"after open_gripper() the vertex stays at {dropped:.4f} m; it must fall to the table")
+        _result(component, robot.go_home(), "go_home()")
+        scene.settle(max_time=0.5)
+        _healthy(component, scene, "after a pick, lift and release")
+
+
+def check_simulator_void_grasp(component: Component) -> None:
+    """Closing the gripper far from the rope catches nothing (``attached is None``) and says so."""
+    with _scene(component) as scene:
+        config = _rope_config(scene)
+        vertices = _vertices(component, scene.reset(seed=7))
+        x0, x1, y0, y1 = scene.goal_context().workspace or config.workspace()
+        grid = np.stack(np.meshgrid(np.linspace(x0, x1, 9)[1:-1], np.linspace(y0, y1, 9)[1:-1]), axis=-1).reshape(-1, 2)
+        gaps = np.linalg.norm(grid[:, None, :] - vertices[None, :, :2], axis=2).min(axis=1)
+        spot = grid[int(np.argmax(gaps))]
+        if gaps.max() < 3.0 * config.gripper.reach:
+            return
+        robot = scene.robot
+        _move(component, robot, np.array([*spot, config.table.height + config.gripper.grasp_height]), linear=False,
+              what="move_to(away from the rope)")
+        grip = robot.close_gripper()
+        if not isinstance(grip, GripperResult):
+            _fail(component, f"close_gripper() must return a GripperResult, got {type(grip).__name__}")
+        if grip.attached is not None:
+            _fail(component, f"closing {gaps.max():.3f} m from the rope attached {grip.attached!r}; it is a void grasp")
+        if not grip.message:
+            _fail(component, "a void grasp must say why in GripperResult.message")
+        robot.open_gripper()
+        _healthy(component, scene, "after a void grasp")
+
+
+def check_simulator_go_home_out_of_view(component: Component) -> None:
+    """``go_home`` parks the grasp frame outside the image; images taken at home agree before and after a move."""
+    with _scene(component) as scene:
+        config = _rope_config(scene)
+        scene.reset(seed=8)
+        robot = scene.robot
+        _result(component, robot.go_home(), "go_home()")
+        scene.settle(max_time=0.5)
+        first = scene.observe()
+        camera = first.image().camera
+        home = np.asarray(robot.end_effector_pose().position, dtype=float)
+        cam = camera.camera_from_world
+        depth = float((cam[:3, :3] @ home + cam[:3, 3])[2])
+        if depth > 0.0:
+            u, v = camera.project(home[None, :])[0]
+            if 0.0 <= u < camera.width and 0.0 <= v < camera.height:
+                _fail(component, f"go_home() leaves the gripper in view (at pixel {u:.1f}, {v:.1f}); park it outside")
+        x0, x1, y0, y1 = config.workspace()
+        _move(component, robot, np.array([(x0 + x1) / 2, (y0 + y1) / 2, config.table.height
+                                          + 2.0 * config.gripper.approach_height]), linear=False,
+              what="move_to(over the table)")
+        _result(component, robot.go_home(), "go_home() again")
+        second = scene.observe()
+    a, b = first.image().rgb.astype(float), second.image().rgb.astype(float)
+    if float(np.abs(a - b).mean()) > _IMAGE_TOLERANCE:
+        _fail(component, f"two images with the gripper home differ by {np.abs(a - b).mean():.2f} grey levels on "
+              "average; the gripper must not show in images taken at home")
+    changed = float((_mask(component, first) != _mask(component, second)).mean())
+    if changed > _MASK_TOLERANCE:
+        _fail(component, f"the rope mask changed on {changed:.1%} of the pixels between two go_home() calls")
+
+
+def check_simulator_robot_kinematics(component: Component) -> None:
+    """Joint limits are ordered, the current state is valid, IK inverts FK above the table and refuses the absurd."""
+    with _scene(component) as scene:
+        config = _rope_config(scene)
+        robot = scene.robot
+        limits = np.asarray(robot.joint_limits)
+        if limits.ndim != 2 or limits.shape[1] != 2 or not np.all(limits[:, 0] < limits[:, 1]):
+            _fail(component, f"joint_limits must be a (dof, 2) array of lower < upper bounds, got {limits.tolist()}")
+        q = np.asarray(robot.joint_positions(), dtype=float)
+        if q.shape != (robot.dof,) or not robot.is_state_valid(q):
+            _fail(component, f"joint_positions() {q.tolist()} must be a valid ({robot.dof},) configuration")
+        x0, x1, y0, y1 = config.workspace()
+        target = Pose.from_xyz_yaw((x0 + x1) / 2, (y0 + y1) / 2, config.table.height
+                                   + config.gripper.approach_height, yaw=0.3)
+        solution = robot.inverse_kinematics(target)
+        if solution is None:
+            _fail(component, "inverse_kinematics() found no configuration above the middle of the table")
+        assert solution is not None
+        reached = robot.forward_kinematics(solution)
+        if float(np.linalg.norm(reached.position - target.position)) > 1e-3:
+            _fail(component, f"forward_kinematics(inverse_kinematics(p)) is {reached.position.tolist()}, not "
+                  f"{target.position.tolist()}")
+        far = Pose.from_xyz_yaw(x1 + 100.0, y1 + 100.0, config.table.height + 100.0)
+        if robot.inverse_kinematics(far) is not None:
+            _fail(component, "inverse_kinematics() must return None for a pose 100 m away")
+        below = np.array(solution, dtype=float)
+        if robot.kind == "floating_gripper":
+            below[2] = config.table.height - 0.05
+            if robot.is_state_valid(below):
+                _fail(component, "is_state_valid() accepted a floating-gripper configuration below the table top")
+
+
+def check_simulator_close_twice(component: Component) -> None:
+    """Closing a scene twice is harmless, the simulator builds another one after, and closes with one open."""
+    simulator = _simulator(component)
+    scene = simulator.create_scene(seed=_SEED)
+    scene.reset(seed=0)
+    scene.close()
+    scene.close()
+    with _scene(component) as other:
+        other.reset(seed=0)
+    clone = fresh(simulator)
+    assert isinstance(clone, Simulator)
+    live = clone.create_scene(seed=_SEED)
+    live.reset(seed=0)
+    clone.close()
+    clone.close()
+    live.close()
+
+
+SIMULATOR_CHECKS: tuple[Check, ...] = (
+    check_simulator_scene_interface,
+    check_simulator_reset_deterministic,
+    check_simulator_observation,
+    check_simulator_projection_matches_mask,
+    check_simulator_settles,
+    check_simulator_pick_lift_release,
+    check_simulator_void_grasp,
+    check_simulator_go_home_out_of_view,
+    check_simulator_robot_kinematics,
+    check_simulator_close_twice,
+)
+"""The simulator role's checks, for ``ROLE_CHECKS["simulator"]``."""

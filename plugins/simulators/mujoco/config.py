@@ -1,0 +1,55 @@
+"""Parameters of the ``mujoco`` simulator plugin (pydantic only: no MuJoCo import)."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import Field, model_validator
+
+from manipipe.core.config import ComponentConfig
+from manipipe.core.scenes.rope_on_table import RopeOnTableConfig
+
+__all__ = ["MujocoConfig"]
+
+
+class MujocoConfig(ComponentConfig):
+    """How :class:`~manipipe.plugins.simulators.mujoco.simulator.MujocoSimulator` builds and steps its scenes.
+
+    The scene itself (table, rope, camera, lights, gripper, settling and health limits) is the
+    backend-neutral :class:`~manipipe.core.scenes.rope_on_table.RopeOnTableConfig`; the other fields
+    are MuJoCo's own numerics.
+    """
+
+    scene: RopeOnTableConfig = Field(
+        default_factory=RopeOnTableConfig, description="The backend-neutral rope-on-table scene to build."
+    )
+    timestep: float = Field(default=0.002, gt=0.0, le=0.01, description="Physics timestep (s).")
+    render_backend: Literal["auto", "egl", "osmesa"] = Field(
+        default="auto",
+        description="Offscreen OpenGL backend: auto tries EGL then OSMesa; an existing MUJOCO_GL always wins.",
+    )
+    solver_iterations: int = Field(
+        default=100, ge=1, le=1000, description="Maximum Newton solver iterations per step."
+    )
+    ls_iterations: int = Field(
+        default=50, ge=1, le=1000, description="Maximum line-search iterations per solver iteration."
+    )
+    self_collision: bool = Field(
+        default=True, description="Let the rope collide with itself (crossings are stacked at reset)."
+    )
+    grasp_timeconst: float = Field(
+        default=0.01, gt=0.0, le=1.0,
+        description="Time constant (s) of the grasp constraint: smaller holds the vertex tighter (>= 2 timesteps).",
+    )
+    yaw_speed: float = Field(default=3.0, gt=0.0, le=50.0, description="Gripper rotation speed (rad/s).")
+    health_interval: int = Field(
+        default=10, ge=1, le=10000, description="Physics steps between health checks while the gripper moves."
+    )
+
+    @model_validator(mode="after")
+    def _stable_grasp(self) -> MujocoConfig:
+        if self.grasp_timeconst < 2.0 * self.timestep:
+            raise ValueError(
+                f"grasp_timeconst ({self.grasp_timeconst}) must be at least 2 timesteps ({2.0 * self.timestep})"
+            )
+        return self

@@ -1,0 +1,160 @@
+"""The closed loop on the real MuJoCo engine at small sizes: episodes, void grasps, runs, Gymnasium, TorchRL."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import yaml
+
+from manipipe.core.pipeline import Pipeline
+from manipipe.core.protocols import evaluate, evaluation_scenarios, train
+from manipipe.core.seeding import spawn_rng
+from manipipe.core.spec import load_spec_text
+from manipipe.core.types import Scenario
+
+SMALL = {
+    "name": "small_rope",
+    "seed": 3,
+    "simulator": {"plugin": "mujoco", "params": {"scene": {
+        "rope": {"segments": 10, "length": 0.4, "radius": 0.01},
+        "camera": {"width": 160, "height": 100},
+        "settle": {"max_time": 1.0},
+    }}},
+    "perception": {"plugin": "threshold", "params": {"open_kernel": 0, "min_area_px": 10}},
+    "representation": {"plugin": "grid_path", "params": {"target_width_m": 0.02}},
+    "policy": {"plugin": "oracle"},
+    "release": {"plugin": "projection"},
+    "task": {"plugin": "rope_reshape", "params": {"library_size": 4, "max_steps": 3}},
+    "evaluate": {"scenarios": 2, "max_steps": 2, "milestones": [1, 2], "baselines": ["random"], "figures": 1},
+}
+
+
+def small_spec(**changes):
+    data = json.loads(json.dumps(SMALL))
+    for key, value in changes.items():
+        data[key] = value
+    return load_spec_text(yaml.safe_dump(data), file="<small spec>")
+
+
+@pytest.fixture(scope="module")
+def pipeline():
+    pipe = Pipeline(small_spec())
+    yield pipe
+    pipe.close()
+
+
+def test_an_episode_runs_through_the_loop(pipeline):
+    scenario = evaluation_scenarios(pipeline, pipeline.resolved.spec.evaluate)[0]
+    episode = pipeline.run_episode(scenario, rng=spawn_rng(0, "test"), max_steps=2, keep_frames=True)
+    assert 1 <= len(episode.steps) <= 2
+    for record in episode.steps:
+        assert record.fault is None
+        assert 0.0 <= record.rho_before <= 1.0 and 0.0 <= record.rho_after <= 1.0
+        assert np.isfinite(record.reward)
+        assert record.grasp.world is not None and record.release.world is not None
+        assert record.sim_time > 0
+    assert len(episode.frames) == len(episode.steps) + 1
+    truth = pipeline.scene.observe().ground_truth
+    assert truth is not None and np.all(np.isfinite(truth.rope_vertices))
+
+
+def test_a_void_grasp_is_reported_with_reward_zero(pipeline):
+    goal = pipeline.goals("train")[0]
+    _, _, state = pipeline.reset(Scenario(name="void", goal=goal, seed=5))
+    empty = np.flatnonzero(state.values.reshape(-1) == 0)
+    assert empty.size
+    _, _, next_state, record = pipeline.act(state, int(empty[0]), goal)
+    assert record.void_grasp and record.pick is not None and record.pick.failure == "void_grasp"
+    assert record.drop is None and record.reward == 0.0 and record.fault is None
+    assert next_state.values.shape == state.values.shape
+
+
+def test_the_oracle_improves_overlap_on_average(pipeline):
+    goal = pipeline.goals("train")[1]
+    gains = []
+    for seed in (11, 12):
+        _, _, state = pipeline.reset(Scenario(name="gain", goal=goal, seed=seed))
+        action = pipeline.policy.act(state, rng=spawn_rng(seed, "oracle"))
+        _, _, _, record = pipeline.act(state, action, goal)
+        assert not record.void_grasp
+        gains.append(record.rho_after - record.rho_before)
+    assert np.mean(gains) > 0
+
+
+def test_training_protocol_with_q_learning_learns():
+    resolved = small_spec(policy={"plugin": "q_learning"},
+                          train={"demonstrations": 2, "autonomous": 2, "change_target_every": 2, "targets": 2})
+    pipe = Pipeline(resolved)
+    try:
+        result = train(pipe, resolved.spec.train)
+        assert result.transitions == 4
+        assert [m["phase"] for m in result.metrics] == ["demonstration"] * 2 + ["autonomous"] * 2
+        assert all("td_error" in m for m in result.metrics)
+        assert pipe.policy.state_dict()["values"].shape[0] >= 1
+    finally:
+        pipe.close()
+
+
+def test_evaluation_is_deterministic_for_a_seed():
+    def run():
+        resolved = small_spec(evaluate={"scenarios": 1, "max_steps": 2, "milestones": [2], "baselines": []})
+        pipe = Pipeline(resolved)
+        try:
+            results = evaluate(pipe, resolved.spec.evaluate, policies={"oracle": pipe.policy})
+            return [(s.action, round(s.rho_after, 9), s.reward) for s in results["oracle"].episodes[0].steps]
+        finally:
+            pipe.close()
+
+    assert run() == run()
+
+
+def test_run_writes_the_run_directory(tmp_path, cli):
+    spec = tmp_path / "small.yaml"
+    spec.write_text(yaml.safe_dump(SMALL))
+    code, out, err = cli("run", str(spec), "--out", str(tmp_path / "runs"), "-o", "evaluate.scenarios=1")
+    assert code == 0, err
+    run_dir = next((tmp_path / "runs").iterdir())
+    assert f"run directory: {run_dir}" in out
+    for name in ("spec.yaml", "run.json", "metrics.jsonl", "summary.json", "report.md"):
+        assert (run_dir / name).is_file(), name
+    records = [json.loads(line) for line in (run_dir / "metrics.jsonl").read_text().splitlines()]
+    assert {r["type"] for r in records} == {"transition", "episode"}
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert set(summary["evaluate"]) == {"oracle", "random"}
+    figures = sorted(p.name for p in (run_dir / "figures").glob("*.png"))
+    assert "success_rate.png" in figures and any(name.startswith("eval-000_oracle") for name in figures)
+    report = (run_dir / "report.md").read_text()
+    assert "| `oracle` |" in report and "| paper (DQN" in report
+
+
+def test_gymnasium_env_checker_passes():
+    import gymnasium as gym
+    from gymnasium.utils.env_checker import check_env
+
+    import manipipe.core  # noqa: F401  (registers the environment)
+
+    env = gym.make("manipipe/RopeReshape-v0", spec=small_spec())
+    try:
+        check_env(env.unwrapped, skip_render_check=True)
+        obs, info = env.reset(seed=4)
+        assert env.observation_space.contains(obs) and env.action_space.n == 160
+        obs2, reward, terminated, truncated, info = env.step(env.action_space.sample())
+        assert env.observation_space.contains(obs2) and np.isfinite(reward) and "rho" in info
+        assert isinstance(terminated, bool) and isinstance(truncated, bool)
+    finally:
+        env.close()
+
+
+def test_torchrl_check_env_specs_passes():
+    from torchrl.envs import GymWrapper
+    from torchrl.envs.utils import check_env_specs
+
+    from manipipe.core.gym_env import RopeReshapeEnv
+
+    env = GymWrapper(RopeReshapeEnv(small_spec()), categorical_action_encoding=True)
+    try:
+        check_env_specs(env, seed=2)
+    finally:
+        env.close()
