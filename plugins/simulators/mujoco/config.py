@@ -41,6 +41,11 @@ class MujocoConfig(ComponentConfig):
         default=0.01, gt=0.0, le=1.0,
         description="Time constant (s) of the grasp constraint: smaller holds the vertex tighter (>= 2 timesteps).",
     )
+    edge_timeconst: float = Field(
+        default=0.004, gt=0.0, le=1.0,
+        description="Time constant (s) of the rope's edge-length equalities: smaller keeps segments closer to their "
+        "rest length (>= 2 timesteps; 0.004 settles within 0.3 %, MuJoCo's default 0.02 within 12 %).",
+    )
     yaw_speed: float = Field(default=3.0, gt=0.0, le=50.0, description="Gripper rotation speed (rad/s).")
     health_interval: int = Field(
         default=10, ge=1, le=10000, description="Physics steps between health checks while the gripper moves."
@@ -48,8 +53,9 @@ class MujocoConfig(ComponentConfig):
 
     @model_validator(mode="after")
     def _stable_grasp(self) -> MujocoConfig:
-        if self.grasp_timeconst < 2.0 * self.timestep:
-            raise ValueError(
-                f"grasp_timeconst ({self.grasp_timeconst}) must be at least 2 timesteps ({2.0 * self.timestep})"
-            )
+        for name in ("grasp_timeconst", "edge_timeconst"):
+            if getattr(self, name) < 2.0 * self.timestep:
+                raise ValueError(
+                    f"{name} ({getattr(self, name)}) must be at least 2 timesteps ({2.0 * self.timestep})"
+                )
         return self

@@ -245,7 +245,7 @@ def _mjcf(settings: MujocoConfig, scene: RopeOnTableConfig, parts: tuple[Distrac
     <flexcomp name="{ROPE}" type="grid" dim="1" count="{rope.segments + 1} 1 1"
               spacing="{_v((spacing, spacing, spacing))}" pos="{_v((x, y, z_rope))}"
               radius="{_f(rope.radius)}" mass="{_f(rope.mass)}" rgba="{_v(rope.colour)} 1">
-      <edge equality="true"/>
+      <edge equality="true" solref="{_f(settings.edge_timeconst)} 1"/>
       <elasticity young="{_f(rope.young)}" poisson="{_f(rope.poisson)}" damping="{_f(rope.damping)}"/>
       <contact condim="4" friction="{_v(rope.friction)}" selfcollide="{selfcollide}"/>
     </flexcomp>
