@@ -158,3 +158,18 @@ def test_torchrl_check_env_specs_passes():
         check_env_specs(env, seed=2)
     finally:
         env.close()
+
+
+def test_a_simulator_fault_is_a_failed_step_and_the_scene_recovers(pipeline):
+    goal = pipeline.goals("train")[0]
+    scenario = Scenario(name="fault", goal=goal, seed=21)
+    _, _, state = pipeline.reset(scenario)
+    action = pipeline.policy.act(state, rng=spawn_rng(0, "fault"))
+    scene = pipeline.scene
+    scene.data.qpos[:] = np.nan  # a blown-up state, as a diverging solver leaves it
+    _, percept, _, record = pipeline.act(state, action, goal)
+    assert record.fault is not None and record.truncated and not record.terminated
+    assert record.reward == 0.0 and not percept.found
+    assert not scene.health().ok
+    _, _, again = pipeline.reset(scenario)  # the next episode resets it
+    assert scene.health().ok and np.array_equal(again.values, state.values)
