@@ -48,7 +48,7 @@ class MujocoConfig(ComponentConfig):
     )
     yaw_speed: float = Field(default=3.0, gt=0.0, le=50.0, description="Gripper rotation speed (rad/s).")
     health_interval: int = Field(
-        default=10, ge=1, le=10000, description="Physics steps between health checks while the gripper moves."
+        default=25, ge=1, le=10000, description="Physics steps between health checks while the gripper moves."
     )
 
     @model_validator(mode="after")

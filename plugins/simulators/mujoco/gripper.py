@@ -113,7 +113,8 @@ class MujocoFloatingGripper(Robot):
     def _set(self, q: FloatArray) -> None:
         rm, data = self._scene.rope_model, self._scene.data
         data.mocap_pos[rm.gripper_mocap] = q[:3]
-        data.mocap_quat[rm.gripper_mocap] = Pose.from_xyz_yaw(0.0, 0.0, 0.0, yaw=float(q[3])).quaternion
+        half = 0.5 * float(q[3])  # a pure yaw quaternion (w, x, y, z), set every physics step: no Pose object
+        data.mocap_quat[rm.gripper_mocap] = (math.cos(half), 0.0, 0.0, math.sin(half))
 
     def _travel(self, goal: FloatArray) -> PrimitiveResult:
         """Move in a straight line (and shortest turn) to ``goal``, stepping physics every timestep.
