@@ -3,6 +3,13 @@
 name: dlo_reshape_q_learning
 seed: 3
 
+simulator:
+  plugin: mujoco
+  params:
+    scene:
+      rope: {segments: 35, length: 0.5, radius: 0.006}
+      camera: {width: 480, height: 300}
+
 perception:
   plugin: threshold
 

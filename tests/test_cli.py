@@ -42,14 +42,16 @@ def test_schema_is_json(cli, tmp_path):
     assert schema["title"] == "PipelineSpec" and "policy" in schema["properties"]
 
 
-def test_run_without_simulator_is_bad_input(cli, repo):
-    code, _, err = cli("run", str(repo / "examples" / "dlo_reshape_oracle.yaml"))
+def test_run_without_simulator_is_bad_input(cli, tmp_path):
+    spec = tmp_path / "no_sim.yaml"
+    spec.write_text("name: no_sim\npolicy: {plugin: oracle}\nevaluate: {scenarios: 1}\n")
+    code, _, err = cli("run", str(spec))
     assert code == 2
     assert len(err.strip().splitlines()) == 1 and "no 'simulator' section" in err
 
 
 def test_run_bad_override_is_bad_input(cli, repo):
-    code, _, err = cli("run", str(repo / "examples" / "dlo_reshape_oracle.yaml"), "-o", "seed=-1")
+    code, _, err = cli("run", str(repo / "examples" / "dlo_reshape_mujoco.yaml"), "-o", "seed=-1")
     assert code == 2
     assert err.startswith("<override -o #1>:1:6: seed: ")
 
