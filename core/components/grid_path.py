@@ -7,7 +7,7 @@ from typing import ClassVar
 import numpy as np
 
 from ..camera import CameraModel
-from ..dlo.grid import cell_bounds, cell_center, spatial_grid
+from ..dlo.grid import cell_bounds, cell_center, key_point_in_cell, spatial_grid
 from ..dlo.path import orient_like, path_tangent
 from ..dlo.raster import rasterize_path
 from ..dlo.release import oriented_angle, window_line_angle
@@ -150,11 +150,7 @@ class GridPathRepresentation(ShapeRepresentation):
             angle = 0.0
         else:
             assert path is not None
-            v0, v1, u0, u1 = bounds
-            inside = np.flatnonzero((path[:, 0] >= u0) & (path[:, 0] < u1) & (path[:, 1] >= v0) & (path[:, 1] < v1))
-            candidates = inside if inside.size else np.arange(len(path))
-            distances = np.linalg.norm(path[candidates] - centre, axis=1)
-            index = int(candidates[int(np.argmin(distances))])
+            index = key_point_in_cell(path, i, j, height=height, width=width, rows=rows, cols=cols)
             pixel = path[index].copy()
             tangent = path_tangent(path, index)
             line = window_line_angle(state.current_mask, bounds) if state.current_mask is not None else None

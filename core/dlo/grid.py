@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import InvalidInputError
-from ..validation import binary_mask, finite_float, integer
+from ..validation import binary_mask, finite_array, finite_float, integer
 
 __all__ = [
     "cell_bounds",
@@ -27,6 +27,7 @@ __all__ = [
     "cell_index",
     "cell_of_pixel",
     "grid_edges",
+    "key_point_in_cell",
     "spatial_grid",
 ]
 
@@ -151,3 +152,20 @@ def cell_from_index(a: int, cols: int) -> tuple[int, int]:
     c = integer("cols", cols, minimum=1)
     i, j = divmod(integer("a", a, minimum=0), c)
     return i, j
+
+
+def key_point_in_cell(
+    path: ArrayLike, i: int, j: int, *, height: int, width: int, rows: int = DEFAULT_ROWS, cols: int = DEFAULT_COLS
+) -> int:
+    """Index of the key point of ``path`` (pixels) inside cell ``(i, j)`` nearest the cell's centre.
+
+    When no key point lies inside the cell, the key point nearest the centre overall (the grasp
+    point of a cell the path only grazes).
+    """
+    points = finite_array("path", path, shape=(None, 2), min_rows=1)
+    v0, v1, u0, u1 = cell_bounds(i, j, height=height, width=width, rows=rows, cols=cols)
+    centre = np.asarray(cell_center(i, j, height=height, width=width, rows=rows, cols=cols), dtype=float)
+    inside = np.flatnonzero((points[:, 0] >= u0) & (points[:, 0] < u1) & (points[:, 1] >= v0) & (points[:, 1] < v1))
+    candidates = inside if inside.size else np.arange(len(points))
+    distances = np.linalg.norm(points[candidates] - centre, axis=1)
+    return int(candidates[int(np.argmin(distances))])

@@ -210,10 +210,13 @@ def expected_cell_of(point: np.ndarray) -> int:
     return action(int(v // 40), int(u // 40))
 
 
+FARTHEST = {"lookahead": False}
+
+
 def test_oracle_grasps_the_vertex_farthest_from_its_target():
     rope = straight_rope()
     state = world_state(rope, displaced_end_target(rope))
-    policy = OraclePolicy(action_space=SPACE)
+    policy = OraclePolicy(FARTHEST, action_space=SPACE)
     decision = policy.decide(state, rng=np.random.default_rng(0))
     assert decision.source == "ground_truth" and decision.index == 30
     assert decision.distance == pytest.approx(0.1)
@@ -225,7 +228,7 @@ def test_oracle_grasps_the_vertex_farthest_from_its_target():
 def test_oracle_handles_orientation_and_other_point_counts():
     rope = straight_rope()
     target = displaced_end_target(rope)
-    policy = OraclePolicy(action_space=SPACE)
+    policy = OraclePolicy(FARTHEST, action_space=SPACE)
     flipped = world_state(rope, target[::-1].copy())
     assert policy.decide(flipped, rng=np.random.default_rng(0)).index == 30
     # the displaced end at A instead of B
@@ -251,6 +254,23 @@ def test_oracle_perception_mode_and_fallback():
     no_path = dataclasses.replace(no_truth, current_path=None)
     last = OraclePolicy(action_space=SPACE).decide(no_path, rng=np.random.default_rng(0))
     assert last.source == "free_point" and no_path.values.reshape(-1)[last.action] == 2
+
+
+def test_oracle_lookahead_moves_the_displaced_end_and_predicts_a_gain():
+    rope = straight_rope()
+    state = world_state(rope, displaced_end_target(rope))
+    decision = OraclePolicy(action_space=SPACE).decide(state, rng=np.random.default_rng(0))
+    assert decision.source == "ground_truth"
+    assert decision.index is not None and decision.index >= 25  # a vertex of the displaced end
+    assert state.values.reshape(-1)[decision.action] >= 2
+
+
+def test_oracle_lookahead_falls_back_when_nothing_improves():
+    rope = straight_rope()
+    state = world_state(rope, rope[:, :2].copy())  # already matched: no move can raise rho
+    with_lookahead = OraclePolicy(action_space=SPACE).decide(state, rng=np.random.default_rng(0))
+    without = OraclePolicy(FARTHEST, action_space=SPACE).decide(state, rng=np.random.default_rng(0))
+    assert with_lookahead == without
 
 
 def test_oracle_on_a_matched_rope_still_returns_a_rope_cell():

@@ -47,6 +47,16 @@ class OracleConfig(ComponentConfig):
         "perception: the current key-point path vs the target path (pixels). ground_truth falls back "
         "to perception when the state carries no ground truth, target_world or camera.",
     )
+    lookahead: bool = Field(
+        default=True,
+        description="ground_truth: score every graspable cell by the overlap its pick-and-drop would give under a "
+        "follow-the-leader drag model of the rope and take the best (falls back to the farthest-point rule when "
+        "no cell is predicted to improve the overlap).",
+    )
+    grid_threshold: float = Field(
+        default=0.1, gt=0.0, le=1.0,
+        description="lookahead: g_Th of the predicted grids (use the representation's grid_threshold).",
+    )
     tolerance_m: float = Field(
         default=0.005,
         ge=0.0,

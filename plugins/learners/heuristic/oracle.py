@@ -33,8 +33,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from manipipe.core.config import ComponentConfig
+from manipipe.core.dlo.drag import follow_the_leader
+from manipipe.core.dlo.grid import key_point_in_cell, spatial_grid
 from manipipe.core.dlo.path import orient_like
+from manipipe.core.dlo.raster import rasterize_path
 from manipipe.core.dlo.release import projection_index
+from manipipe.core.dlo.state import combine_state, overlap_score
 from manipipe.core.errors import InvalidInputError
 from manipipe.core.interfaces.policy import GraspPolicy
 from manipipe.core.types import RopeState, State
@@ -44,6 +48,14 @@ from .path_order import image_size_of, pixel_actions, pixel_points
 from .random_free_point import free_point_action, grid_values
 
 __all__ = ["OracleDecision", "OraclePolicy", "displacements"]
+
+
+def _rope_width_px(state: RopeState) -> float:
+    """The rope's apparent width in pixels: mask area over path length (3 px when unknown)."""
+    if state.current_mask is None or state.current_path is None or len(state.current_path) < 2:
+        return 3.0
+    length = float(np.sum(np.linalg.norm(np.diff(state.current_path, axis=0), axis=1)))
+    return float(state.current_mask.sum()) / length if length > 0 else 3.0
 
 FloatArray = NDArray[np.float64]
 
@@ -102,6 +114,10 @@ class OraclePolicy(GraspPolicy):
         owner = self.registry_name
         values = grid_values(state, self.action_space, owner=owner)
         if isinstance(state, RopeState):
+            if self.settings.source == "ground_truth" and self.settings.lookahead:
+                decision = self._lookahead(state, values)
+                if decision is not None:
+                    return decision
             if self.settings.source == "ground_truth":
                 decision = self._ground_truth(state, values)
                 if decision is not None:
@@ -145,6 +161,40 @@ class OraclePolicy(GraspPolicy):
             pixels, distance, inside, values, height=camera.height, width=camera.width,
             tolerance=self.settings.tolerance_m, source="ground_truth",
         )
+
+    def _lookahead(self, state: RopeState, values: NDArray[np.integer]) -> OracleDecision | None:
+        """The graspable cell whose pick-and-drop a follow-the-leader drag model predicts to overlap best."""
+        truth, camera, path, target = state.ground_truth, state.camera, state.current_path, state.target_world
+        if (truth is None or truth.rope_vertices is None or camera is None or path is None or target is None
+                or len(path) < 2 or len(truth.rope_vertices) < 2):
+            return None
+        rows, cols = values.shape
+        vertices = np.asarray(truth.rope_vertices, dtype=np.float64)
+        flat = vertices[:, :2]
+        segment = float(np.mean(np.linalg.norm(np.diff(flat, axis=0), axis=1)))
+        vertex_px = camera.project(vertices)
+        scale = max(1, camera.width // 240)
+        width, height = camera.width // scale, camera.height // scale
+        thickness = _rope_width_px(state) / scale
+        target_grid = state.target_grid
+        current = overlap_score(values)
+        best: tuple[float, float, int, int] | None = None
+        for action in np.flatnonzero(values.reshape(-1) >= 2):
+            i, j = divmod(int(action), cols)
+            k = key_point_in_cell(path, i, j, height=camera.height, width=camera.width, rows=rows, cols=cols)
+            grasped = int(np.argmin(np.linalg.norm(vertex_px - path[k], axis=1)))
+            release = np.asarray(target[projection_index(k, n=len(path), m=len(target))][:2], dtype=np.float64)
+            moved = follow_the_leader(flat, grasped, release, segment=segment)
+            pixels = camera.project(np.column_stack([moved, vertices[:, 2]])) / scale
+            mask = rasterize_path(pixels, width=width, height=height, thickness_px=max(1.0, thickness))
+            grid = spatial_grid(mask, rows=rows, cols=cols, threshold=self.settings.grid_threshold)
+            score = overlap_score(combine_state(grid, target_grid))
+            shift = float(np.linalg.norm(release - flat[grasped]))
+            if best is None or (score, shift) > (best[0], best[1]):
+                best = (score, shift, int(action), grasped)
+        if best is None or best[0] <= current:
+            return None
+        return OracleDecision(action=best[2], source="ground_truth", index=best[3], distance=best[1])
 
     def _perception(self, state: RopeState, values: NDArray[np.integer]) -> OracleDecision | None:
         if state.current_path is None or len(state.current_path) == 0 or len(state.target_path) == 0:
