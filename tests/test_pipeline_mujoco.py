@@ -21,6 +21,7 @@ SMALL = {
         "rope": {"segments": 10, "length": 0.4, "radius": 0.01},
         "camera": {"width": 160, "height": 100},
         "settle": {"max_time": 1.0},
+        "gripper": {"reach": 0.025},  # 4 cm segments: every rope point is within 2 cm of a vertex
     }}},
     "perception": {"plugin": "threshold", "params": {"open_kernel": 0, "min_area_px": 10}},
     "representation": {"plugin": "grid_path", "params": {"target_width_m": 0.02}},
