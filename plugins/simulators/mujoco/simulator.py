@@ -18,11 +18,10 @@ from numpy.typing import NDArray
 
 from manipipe.core.camera import CameraModel
 from manipipe.core.config import ComponentConfig
-from manipipe.core.dlo.path import as_path
-from manipipe.core.dlo.targets import SHAPES, target_library
 from manipipe.core.errors import InputError, InvalidInputError, ManipipeError
 from manipipe.core.interfaces.simulator import Scene, SceneConfig, Simulator
 from manipipe.core.scenes.rope_on_table import RopeOnTableConfig
+from manipipe.core.scenes.rope_shapes import chain_along, initial_heights, initial_shape, random_rope
 from manipipe.core.types import (
     CameraImage,
     FloatArray,
@@ -31,7 +30,6 @@ from manipipe.core.types import (
     Observation,
     Scenario,
     SceneHealth,
-    ShapeGoal,
 )
 from manipipe.core.validation import integer
 
@@ -44,127 +42,7 @@ __all__ = ["MujocoRopeScene", "MujocoSimulator", "chain_along", "random_rope"]
 
 mujoco = import_mujoco()
 
-_DROP_GAP = 0.002
-"""Initial clearance (m) between the rope and the table (or the strand below it)."""
-
-_LAYER = 2.2
-"""Vertical spacing of stacked strands at a crossing, in rope radii."""
-
-_RANDOM_TRIES = 200
 _WARNINGS = ("mjWARN_BADQACC", "mjWARN_BADQPOS", "mjWARN_BADQVEL")
-
-
-# ----------------------------------------------------------------------------- initial shapes
-def chain_along(points: FloatArray, n: int, segment: float) -> FloatArray:
-    """``n`` points along a polyline whose consecutive straight-line distances are exactly ``segment``.
-
-    Starts at the first point; a path too short for the chain is continued along its last direction.
-    """
-    path = as_path(points)
-    out = np.empty((n, 2))
-    out[0] = cur = path[0].copy()
-    j, t = 0, 0.0
-    tail = path[-1] - path[-2]
-    for k in range(1, n):
-        found = False
-        while j < len(path) - 1:
-            a, d = path[j], path[j + 1] - path[j]
-            aa = float(d @ d)
-            if aa > 0.0:
-                f = a - cur
-                bb, cc = 2.0 * float(f @ d), float(f @ f) - segment * segment
-                disc = bb * bb - 4.0 * aa * cc
-                if disc >= 0.0:
-                    u = (-bb + math.sqrt(disc)) / (2.0 * aa)
-                    if t - 1e-12 <= u <= 1.0:
-                        cur, t, found = a + u * d, u, True
-                        break
-            j, t = j + 1, 0.0
-        if not found:
-            direction = out[k - 1] - out[k - 2] if k >= 2 else tail
-            norm = float(np.linalg.norm(direction))
-            if norm <= 0.0:
-                direction, norm = np.array([1.0, 0.0]), 1.0
-            cur = cur + segment * direction / norm
-        out[k] = cur
-    return out
-
-
-def _dense(points: FloatArray, spacing: float) -> tuple[FloatArray, FloatArray, NDArray[np.int64]]:
-    """Points every ``spacing`` (or closer) along a polyline, their arc lengths and segment indices."""
-    pts, arcs, segs = [points[:1]], [np.zeros(1)], [np.zeros(1, dtype=np.int64)]
-    s0 = 0.0
-    for i in range(len(points) - 1):
-        a, b = points[i], points[i + 1]
-        length = float(np.linalg.norm(b - a))
-        count = max(1, math.ceil(length / spacing))
-        u = np.arange(1, count + 1) / count
-        pts.append(a + u[:, None] * (b - a))
-        arcs.append(s0 + u * length)
-        segs.append(np.full(count, i, dtype=np.int64))
-        s0 += length
-    return np.concatenate(pts), np.concatenate(arcs), np.concatenate(segs)
-
-
-def _crossing_pairs(points: FloatArray, radius: float) -> tuple[FloatArray, NDArray[np.bool_], FloatArray,
-                                                                 NDArray[np.int64]]:
-    """Dense samples, a mask of sample pairs closer than a strand's width that are not neighbours along the rope."""
-    dense, arcs, segs = _dense(points, 0.5 * radius)
-    gap = np.linalg.norm(dense[:, None, :] - dense[None, :, :], axis=2)
-    along = np.abs(arcs[:, None] - arcs[None, :])
-    close = (gap < _LAYER * radius) & (along > 2.0 * _LAYER * radius)
-    return dense, close, arcs, segs
-
-
-def _self_crossing(points: FloatArray, radius: float) -> bool:
-    return bool(np.any(_crossing_pairs(points, radius)[1]))
-
-
-def _layers(points: FloatArray, radius: float) -> NDArray[np.int64]:
-    """Per vertex, how many strands lie under it where the rope crosses itself (0 where it does not)."""
-    _, close, arcs, segs = _crossing_pairs(points, radius)
-    layer = np.zeros(len(arcs), dtype=np.int64)
-    for p in range(len(arcs)):
-        below = np.flatnonzero(close[p] & (arcs < arcs[p]))
-        if below.size:
-            layer[p] = int(layer[below].max()) + 1
-    vertex = np.zeros(len(points), dtype=np.int64)
-    for q in np.flatnonzero(layer):
-        p = int(q)
-        s = int(segs[p])
-        vertex[s] = max(vertex[s], layer[p])
-        vertex[s + 1] = max(vertex[s + 1], layer[p])
-    return vertex
-
-
-def random_rope(rng: np.random.Generator, *, n: int, segment: float, radius: float,
-                lo: FloatArray, hi: FloatArray) -> FloatArray:
-    """A seeded smooth random rope inside the box ``[lo, hi]`` that does not cross itself.
-
-    A random-heading walk of ``n - 1`` segments whose turning rate is a random sum of three sine
-    modes; walks that do not fit the box or touch themselves are retried with gentler bends.
-
-    Raises:
-        InputError: When no walk fits (the rope is too long for the shrunk workspace).
-    """
-    room = hi - lo
-    amplitude = float(rng.uniform(0.5, 2.0)) * math.pi
-    s = (np.arange(n - 1) + 0.5) / max(n - 1, 1)
-    for _ in range(_RANDOM_TRIES):
-        weights = rng.normal(size=3) / np.arange(1, 4)
-        phases = rng.uniform(0.0, 2.0 * math.pi, size=3)
-        rate = sum(weights[j] * np.sin((j + 1) * math.pi * s + phases[j]) for j in range(3))
-        turns = amplitude * rate / max(n - 1, 1)
-        heading = float(rng.uniform(-math.pi, math.pi)) + np.concatenate([[0.0], np.cumsum(turns[1:])])
-        steps = segment * np.stack([np.cos(heading), np.sin(heading)], axis=1)
-        shape = np.vstack([np.zeros((1, 2)), np.cumsum(steps, axis=0)])
-        low, extent = shape.min(axis=0), np.ptp(shape, axis=0)
-        if np.all(extent <= room) and not _self_crossing(shape, radius):
-            offset = lo - low + rng.uniform(0.0, 1.0, size=2) * (room - extent)
-            return np.asarray(shape + offset, dtype=np.float64)
-        amplitude *= 0.9
-    raise InputError(f"cannot lay a {segment * (n - 1):.3f} m rope inside the workspace {lo.tolist()}..{hi.tolist()}; "
-                     "use a shorter rope, a smaller workspace_margin or a wider camera view")
 
 
 # ----------------------------------------------------------------------------- the scene
@@ -223,39 +101,9 @@ class MujocoRopeScene(Scene):
             raise ManipipeError("the MuJoCo scene is closed; create a new one with Simulator.create_scene")
 
     # ------------------------------------------------------------------ reset
-    def _workspace_box(self) -> tuple[FloatArray, FloatArray]:
-        x0, x1, y0, y1 = self.config.workspace()
-        margin = self.config.workspace_margin
-        lo, hi = np.array([x0 + margin, y0 + margin]), np.array([x1 - margin, y1 - margin])
-        if not np.all(lo < hi):
-            raise InputError(f"workspace_margin {margin} leaves no room inside the camera's view "
-                             f"{self.config.workspace()}")
-        return lo, hi
-
     def initial_shape(self, rng: np.random.Generator, scenario: Scenario | None) -> FloatArray:
-        """The ``(N, 2)`` table-plane vertex positions a reset lays the rope along."""
-        rope = self.config.rope
-        n, segment = rope.segments + 1, rope.segment_length
-        if scenario is not None and scenario.initial is not None:
-            if not isinstance(scenario.initial, ShapeGoal):
-                raise InvalidInputError(f"scenario {scenario.name!r}: initial must be a ShapeGoal (a table-plane "
-                                        f"path), got {type(scenario.initial).__name__}")
-            shape = chain_along(as_path(scenario.initial.points, name="scenario.initial.points"), n, segment)
-            table, (x, y) = self.config.table, self.config.camera.look_at
-            lo = np.array([x - table.size_x / 2, y - table.size_y / 2])
-            hi = np.array([x + table.size_x / 2, y + table.size_y / 2])
-            if np.any(shape < lo) or np.any(shape > hi):
-                raise InvalidInputError(f"scenario {scenario.name!r}: the initial rope leaves the table top "
-                                        f"x {lo[0]:.3f}..{hi[0]:.3f}, y {lo[1]:.3f}..{hi[1]:.3f} m")
-            return shape
-        lo, hi = self._workspace_box()
-        if self.config.initial == "library":
-            library = target_library(rope_length=rope.length, workspace=self.config.workspace(),
-                                     n_points=max(64, 4 * n), rng=rng, count=len(SHAPES),
-                                     margin=self.config.workspace_margin)
-            chosen = library[int(rng.integers(len(library)))]
-            return chain_along(chosen.points, n, segment)
-        return random_rope(rng, n=n, segment=segment, radius=rope.radius, lo=lo, hi=hi)
+        """The ``(N, 2)`` table-plane vertex positions a reset lays the rope along (see :func:`initial_shape`)."""
+        return initial_shape(self.config, rng, scenario)
 
     def reset(self, *, seed: int, scenario: Scenario | None = None) -> Observation:
         """Lay the rope along the scenario's initial shape (seeded random without one), settle and observe."""
@@ -268,10 +116,7 @@ class MujocoRopeScene(Scene):
         model.eq_obj2id[rm.grasp_eq] = 0
         data.mocap_pos[rm.gripper_mocap] = rm.home
         data.mocap_quat[rm.gripper_mocap] = (1.0, 0.0, 0.0, 0.0)
-        radius = self.config.rope.radius
-        z = np.full(len(shape), self.config.table.height + radius + _DROP_GAP)
-        if self.settings.self_collision:
-            z = z + _LAYER * radius * _layers(shape, radius)
+        z = initial_heights(self.config, shape, stack=self.settings.self_collision)
         data.qpos[rm.vertex_qpos] = np.column_stack([shape, z]) - rm.vertex_origin
         mujoco.mj_forward(model, data)
         self.settle(max_time=self.config.settle.max_time)

@@ -1,0 +1,260 @@
+"""The floating gripper of the PyBullet rope scene: a "magic" point that grasps rope vertices.
+
+The same robot as the MuJoCo backend's :class:`~manipipe.plugins.simulators.mujoco.gripper.MujocoFloatingGripper`:
+configuration ``q = (x, y, z, yaw)`` of the fingers' point (the grasp frame), top-down, the same
+limits, the same speeds. The gripper has no body (it touches nothing and is never drawn); moving
+steps physics one timestep at a time at ``gripper.speed`` (and ``yaw_speed``), and a held vertex is
+pulled along by a world point-to-point constraint whose pivot follows the fingers. Closing the
+fingers attaches the nearest rope vertex within ``gripper.reach``; nothing within reach is a void
+grasp.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Literal
+
+import numpy as np
+
+from manipipe.core.interfaces.robot import Robot
+from manipipe.core.types import FloatArray, GripperResult, Pose, PrimitiveResult
+
+from .model import import_pybullet
+
+if TYPE_CHECKING:
+    from .simulator import PybulletRopeScene
+
+__all__ = ["PybulletFloatingGripper"]
+
+p = import_pybullet()
+
+_LIMIT_TOL = 1e-9
+_TILT_TOL = 1e-6
+
+
+def _wrap(angle: float) -> float:
+    """``angle`` wrapped into [-pi, pi)."""
+    return float((angle + math.pi) % (2.0 * math.pi) - math.pi)
+
+
+class PybulletFloatingGripper(Robot):
+    """A top-down floating gripper with a vertex-grasping point-to-point constraint.
+
+    Args:
+        scene: the live scene it belongs to.
+    """
+
+    kind: Literal["floating_gripper", "arm"] = "floating_gripper"
+
+    def __init__(self, scene: PybulletRopeScene) -> None:
+        self._scene = scene
+        cfg = scene.config
+        x0, x1 = cfg.camera.look_at[0] - cfg.table.size_x / 2, cfg.camera.look_at[0] + cfg.table.size_x / 2
+        y0, y1 = cfg.camera.look_at[1] - cfg.table.size_y / 2, cfg.camera.look_at[1] + cfg.table.size_y / 2
+        home = scene.world.home
+        z0 = cfg.table.height
+        z1 = max(cfg.table.height + 0.9 * cfg.camera.distance, float(home[2]))
+        self._limits = np.array([
+            [min(x0, home[0]), max(x1, home[0])],
+            [min(y0, home[1]), max(y1, home[1])],
+            [z0, z1],
+            [-math.pi, math.pi],
+        ])
+        self._limits.setflags(write=False)
+        self._q = np.array([*home, 0.0])
+        self._constraint: int | None = None
+        self.attached: int | None = None
+        """Index of the held rope vertex, or None."""
+
+    def _reset(self) -> None:
+        """Forget the grasp (its constraint is gone with the rebuilt world) and park at home."""
+        self._constraint = None
+        self.attached = None
+        self._q = np.array([*self._scene.world.home, 0.0])
+
+    # ------------------------------------------------------------------ kinematics
+    @property
+    def joint_limits(self) -> FloatArray:
+        """``(4, 2)`` bounds of ``(x, y, z, yaw)``: the table (and home) in x, y; table top to below the camera."""
+        return self._limits
+
+    def joint_positions(self) -> FloatArray:
+        """The current ``(x, y, z, yaw)``."""
+        return self._q.copy()
+
+    def end_effector_pose(self) -> Pose:
+        """The fingers' point and top-down orientation."""
+        x, y, z, yaw = (float(v) for v in self._q)
+        return Pose.from_xyz_yaw(x, y, z, yaw=yaw)
+
+    def forward_kinematics(self, q: FloatArray) -> Pose:
+        """The identity: ``q`` is already the grasp-frame position and yaw."""
+        values = np.asarray(q, dtype=float).reshape(-1)
+        if values.shape != (4,):
+            raise ValueError(f"q: expected (x, y, z, yaw), got shape {values.shape}")
+        return Pose.from_xyz_yaw(float(values[0]), float(values[1]), float(values[2]), yaw=float(values[3]))
+
+    def inverse_kinematics(self, pose: Pose, *, seed: FloatArray | None = None) -> FloatArray | None:
+        """``(x, y, z, yaw)`` of a top-down ``pose`` inside the limits (yaw wrapped), else None."""
+        position = np.asarray(pose.position, dtype=float)
+        quat = np.asarray(pose.quaternion, dtype=float)
+        if position.shape != (3,) or quat.shape != (4,) or not (np.all(np.isfinite(position))
+                                                                and np.all(np.isfinite(quat))):
+            return None
+        norm = float(np.linalg.norm(quat))
+        if norm <= 0.0:
+            return None
+        _, x, y, _ = quat / norm
+        # The gripper only turns about z: the rotated z axis must stay vertical.
+        z_axis_z = 1.0 - 2.0 * (x * x + y * y)
+        if z_axis_z < 1.0 - _TILT_TOL:
+            return None
+        q = np.array([*position, _wrap(pose.yaw)])
+        return q if self._within(q) else None
+
+    def _within(self, q: FloatArray) -> bool:
+        lo, hi = self._limits[:, 0], self._limits[:, 1]
+        return bool(np.all(np.isfinite(q)) and np.all(q >= lo - _LIMIT_TOL) and np.all(q <= hi + _LIMIT_TOL))
+
+    def is_state_valid(self, q: FloatArray) -> bool:
+        """Inside the limits (so never below the table top); the gripper collides with nothing."""
+        values = np.asarray(q, dtype=float).reshape(-1)
+        return values.shape == (4,) and self._within(values)
+
+    # ------------------------------------------------------------------ motion
+    def _set(self, q: FloatArray) -> None:
+        self._q = np.array(q, dtype=float)
+        if self._constraint is not None:
+            scene = self._scene
+            p.changeConstraint(self._constraint, jointChildPivot=self._q[:3].tolist(),
+                               maxForce=scene.settings.grasp_max_force, physicsClientId=scene.client)
+
+    def _travel(self, goal: FloatArray) -> PrimitiveResult:
+        """Move in a straight line (and shortest turn) to ``goal``, stepping physics every timestep.
+
+        Holding nothing, the gripper touches nothing: once the rope has been still (every vertex
+        slower than ``settle.velocity`` for ``settle.hold`` s) the rest of the move is not stepped;
+        the clock still advances by the whole move.
+        """
+        scene = self._scene
+        fault = scene.fault()
+        if fault is not None:
+            return PrimitiveResult(success=False, failure="simulator_fault", message=fault)
+        start = self.joint_positions()
+        delta = goal[:3] - start[:3]
+        turn = _wrap(float(goal[3]) - float(start[3]))
+        settings, settle = scene.settings, scene.config.settle
+        dt = settings.timestep
+        duration = max(float(np.linalg.norm(delta)) / scene.config.gripper.speed, abs(turn) / settings.yaw_speed)
+        steps = max(1, math.ceil(duration / dt - 1e-9))
+        s = np.arange(steps + 1) / steps
+        trajectory = np.empty((steps + 1, 4))
+        trajectory[:, :3] = start[:3] + s[:, None] * delta
+        trajectory[:, 3] = (float(start[3]) + s * turn + math.pi) % (2.0 * math.pi) - math.pi
+        trajectory[0] = start
+        interval = settings.health_interval
+        hold = max(1, math.ceil(settle.hold / dt - 1e-9))
+        still = 0
+        for k in range(1, steps + 1):
+            if self.attached is None and still >= hold:
+                self._set(trajectory[-1])
+                scene.advance_clock((steps - k + 1) * dt)
+                break
+            self._set(trajectory[k])
+            scene.step()
+            if self.attached is None:
+                still = still + 1 if scene.fastest_vertex() < settle.velocity else 0
+            if k % interval == 0 or k == steps:
+                fault = scene.fault()
+                if fault is not None:
+                    return PrimitiveResult(success=False, failure="simulator_fault", message=fault,
+                                           trajectory=trajectory[: k + 1], sim_time=k * dt)
+        return PrimitiveResult(success=True, trajectory=trajectory, sim_time=steps * dt)
+
+    def move_to(self, pose: Pose, *, linear: bool = False) -> PrimitiveResult:
+        """Move the fingers to ``pose`` at ``gripper.speed``; a floating gripper always moves in a straight line.
+
+        Returns:
+            The executed ``(K, 4)`` configurations and simulated time; ``failure="unreachable"``
+            outside the limits, ``"simulator_fault"`` (with the reason) when physics breaks.
+        """
+        goal = self.inverse_kinematics(pose)
+        if goal is None:
+            return PrimitiveResult(success=False, failure="unreachable",
+                                   message=f"pose {np.round(np.asarray(pose.position), 4).tolist()} yaw "
+                                           f"{pose.yaw:.3f} is outside the gripper's limits or not top-down")
+        return self._travel(goal)
+
+    def execute_path(self, path: FloatArray) -> PrimitiveResult:
+        """Follow a ``(K, 4)`` path of configurations, waypoint by waypoint."""
+        waypoints = np.asarray(path, dtype=float)
+        if waypoints.ndim != 2 or waypoints.shape[1] != 4 or len(waypoints) == 0:
+            return PrimitiveResult(success=False, failure="invalid_path",
+                                   message=f"expected a (K, 4) path, got shape {waypoints.shape}")
+        invalid = [i for i, q in enumerate(waypoints) if not self.is_state_valid(q)]
+        if invalid:
+            first = invalid[0]
+            return PrimitiveResult(success=False, failure="invalid_path",
+                                   message=f"waypoint {first} {waypoints[first].tolist()} is outside the limits")
+        parts: list[FloatArray] = []
+        sim_time = 0.0
+        for q in waypoints:
+            result = self._travel(q)
+            sim_time += result.sim_time
+            if result.trajectory is not None:
+                parts.append(result.trajectory)
+            if not result.success:
+                return PrimitiveResult(success=False, failure=result.failure, message=result.message,
+                                       trajectory=np.concatenate(parts) if parts else None, sim_time=sim_time)
+        return PrimitiveResult(success=True, trajectory=np.concatenate(parts), sim_time=sim_time)
+
+    # ------------------------------------------------------------------ fingers
+    def close_gripper(self) -> GripperResult:
+        """Attach the rope vertex nearest the fingers if it is within ``gripper.reach``; else a void grasp.
+
+        The held vertex is pulled onto the fingers' point by a world point-to-point constraint on
+        the capsule that starts at it (the last capsule's end for the last vertex).
+        """
+        scene = self._scene
+        if self.attached is not None:
+            return GripperResult(attached=f"rope_{self.attached}", message="already holding this vertex")
+        fingers = self._q[:3]
+        vertices = scene.vertices()
+        distances = np.linalg.norm(vertices - fingers, axis=1)
+        if not np.all(np.isfinite(distances)):
+            return GripperResult(attached=None, message="the rope state is not finite")
+        index = int(np.argmin(distances))
+        reach = scene.config.gripper.reach
+        if distances[index] > reach:
+            return GripperResult(attached=None, message=f"void grasp: the nearest rope vertex is "
+                                                        f"{distances[index]:.3f} m away (reach {reach:.3f} m)")
+        world, settings = scene.world, scene.settings
+        segment = min(index, len(world.capsules) - 1)
+        pivot = [0.0, 0.0, -world.half_length if index < len(world.capsules) else world.half_length]
+        constraint = p.createConstraint(int(world.capsules[segment]), -1, -1, -1, p.JOINT_POINT2POINT,
+                                        [0.0, 0.0, 0.0], pivot, fingers.tolist(), physicsClientId=scene.client)
+        p.changeConstraint(constraint, maxForce=settings.grasp_max_force, physicsClientId=scene.client)
+        self._constraint = int(constraint)
+        self.attached = index
+        return GripperResult(attached=f"rope_{index}",
+                             message=f"holding rope vertex {index} ({distances[index] * 1000:.1f} mm from the fingers)")
+
+    def open_gripper(self) -> None:
+        """Let go of the held vertex (if any)."""
+        constraint, self._constraint = self._constraint, None
+        self.attached = None
+        if constraint is not None and not self._scene.closed:
+            p.removeConstraint(constraint, physicsClientId=self._scene.client)
+
+    def go_home(self) -> PrimitiveResult:
+        """Park above the table's far edge, out of the camera's view.
+
+        Holding nothing, the gripper touches nothing, so it moves there at once without stepping
+        physics; holding a vertex, it travels there like :meth:`move_to`.
+        """
+        home = np.array([*self._scene.world.home, 0.0])
+        if self.attached is not None:
+            return self._travel(home)
+        start = self.joint_positions()
+        self._set(home)
+        return PrimitiveResult(success=True, trajectory=np.stack([start, home]), sim_time=0.0)

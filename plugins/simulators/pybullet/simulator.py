@@ -1,0 +1,421 @@
+"""The PyBullet simulator and its live ``rope_on_table`` scene.
+
+A scene owns one DIRECT physics client (no GUI, no shared state with other scenes), the capsule
+chain rope, the table and the floating gripper. ``reset`` rebuilds the world (so that a reset
+does not depend on what ran before it: Bullet keeps contact caches across steps), lays the rope
+along the scenario's initial shape (or a seeded random or library shape, the same one the MuJoCo
+backend lays for the same seed) a few millimetres above the table and settles it; ``observe``
+renders the overhead camera with TinyRenderer and reads the rope mask from its segmentation buffer.
+
+Ground-truth vertices are the capsules' end points in order (``segments + 1`` of them, interior
+ones the mean of the two capsule ends that meet there), so they correspond one to one to the
+MuJoCo rope's vertices.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import weakref
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from manipipe.core.camera import CameraModel
+from manipipe.core.config import ComponentConfig
+from manipipe.core.errors import InputError, InvalidInputError, ManipipeError
+from manipipe.core.interfaces.simulator import Scene, SceneConfig, Simulator
+from manipipe.core.scenes.rope_on_table import RopeOnTableConfig
+from manipipe.core.scenes.rope_shapes import initial_heights, initial_shape
+from manipipe.core.types import (
+    CameraImage,
+    FloatArray,
+    GoalContext,
+    GroundTruth,
+    Observation,
+    Scenario,
+    SceneHealth,
+)
+from manipipe.core.validation import integer
+
+from .config import PybulletConfig
+from .gripper import PybulletFloatingGripper
+from .model import RopeWorld, bending_torques, build_world, capsule_poses, cross, frames, import_pybullet
+from .rendering import TinyRenderer, flat_colour
+
+__all__ = ["CAMERA", "PybulletRopeScene", "PybulletSimulator", "Snapshot"]
+
+p = import_pybullet()
+
+CAMERA = "top"
+"""Name of the overhead camera (the MuJoCo backend's name too)."""
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """A saved state of a scene (:meth:`PybulletRopeScene.save_state`): Bullet's state, the clock, the gripper."""
+
+    state: int
+    time: float
+    gripper: FloatArray
+    generation: int
+
+
+class PybulletRopeScene(Scene):
+    """A live PyBullet ``rope_on_table`` scene: capsule-chain rope, table, overhead camera and floating gripper.
+
+    Args:
+        config: the backend-neutral scene.
+        settings: the simulator's numerics (timestep, solver, joints, bending, ...).
+        seed: seeds the appearance (texture, distractors), as in the MuJoCo backend.
+    """
+
+    config: RopeOnTableConfig
+
+    def __init__(self, config: RopeOnTableConfig, *, settings: PybulletConfig, seed: int) -> None:
+        self.config = config
+        self.settings = settings
+        self.seed = integer("seed", seed, minimum=0)
+        self.camera: CameraModel = config.camera_model()
+        self._time = 0.0
+        self._generation = 0
+        self._centre = np.array([*config.camera.look_at, config.table.height])
+        self._flat_colour: tuple[int, int, int] | None = None
+        self._footprint: NDArray[np.bool_] = np.zeros((config.camera.height, config.camera.width), dtype=bool)
+        n = config.rope.segments
+        self._positions, self._quats = np.zeros((n, 3)), np.zeros((n, 4))
+        self._velocities, self._omegas = np.zeros((n, 3)), np.zeros((n, 3))
+        self._clip = (0.05 * config.camera.distance, config.camera.distance + 1.0)
+        """Near and far clipping distances (m) of the camera."""
+        self._closed = True
+        self.client: int = int(p.connect(p.DIRECT))
+        if self.client < 0:
+            raise ManipipeError("PyBullet cannot open a DIRECT physics client")
+        self._closed = False
+        try:
+            self.world: RopeWorld = build_world(settings, config, seed=self.seed, client=self.client)
+            self._renderer = TinyRenderer(self.client, self.camera, config.lighting, near=self._clip[0],
+                                          far=self._clip[1])
+            self._flatten_table()
+        except BaseException:
+            self.close()
+            raise
+        self._gripper = PybulletFloatingGripper(self)
+        self._read()
+
+    # ------------------------------------------------------------------ state access
+    @property
+    def robot(self) -> PybulletFloatingGripper:
+        """The floating gripper."""
+        return self._gripper
+
+    @property
+    def closed(self) -> bool:
+        """Whether :meth:`close` was called."""
+        return self._closed
+
+    @property
+    def time(self) -> float:
+        """Simulated seconds since the last reset."""
+        return self._time
+
+    def _read(self) -> None:
+        """Cache every capsule's pose and velocity (after each step, reset or external change)."""
+        client = self.client
+        for i, body in enumerate(self.world.capsules.tolist()):
+            position, quat = p.getBasePositionAndOrientation(body, physicsClientId=client)
+            linear, angular = p.getBaseVelocity(body, physicsClientId=client)
+            self._positions[i] = position
+            self._quats[i] = quat
+            self._velocities[i] = linear
+            self._omegas[i] = angular
+
+    def _flatten_table(self) -> None:
+        """Hide a plain table's quad from TinyRenderer and let the renderer fill its pixels (see ``flat_table``)."""
+        config = self.config
+        if not (self.settings.flat_table and config.appearance.table == "plain" and not config.lighting.shadows):
+            return
+        table = self.world.table
+        if self._flat_colour is None:
+            self._flat_colour = flat_colour(self.client, self.camera, config.lighting, table, near=self._clip[0],
+                                            far=self._clip[1])
+            if self._flat_colour is None:
+                return
+            cam = self.camera
+            u, v = np.meshgrid(np.arange(cam.width) + 0.5, np.arange(cam.height) + 0.5)
+            points = cam.pixel_to_plane(np.column_stack([u.ravel(), v.ravel()]), plane_z=config.table.height)
+            (x, y), size = config.camera.look_at, config.table
+            inside = (np.abs(points[:, 0] - x) <= size.size_x / 2.0) & (np.abs(points[:, 1] - y) <= size.size_y / 2.0)
+            self._footprint = inside.reshape(cam.height, cam.width)
+        p.changeVisualShape(table, -1, rgbaColor=[*config.table.colour, 0.0], physicsClientId=self.client)
+        self._renderer.set_flat_table(table, self._flat_colour, self._footprint)
+
+    def refresh(self) -> None:
+        """Re-read the bodies' state after changing it outside :meth:`step` (``resetBasePositionAndOrientation``)."""
+        self._check_open()
+        self._read()
+
+    def _ends(self) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Capsule start points, end points and axes, ``(S, 3)`` each."""
+        axes, _ = frames(self._quats)
+        offset = self.world.half_length * axes
+        return self._positions - offset, self._positions + offset, axes
+
+    def vertices(self) -> FloatArray:
+        """``(N, 3)`` world positions of the rope's vertices: the capsules' end points, in order along the rope."""
+        starts, ends, _ = self._ends()
+        out = np.empty((len(starts) + 1, 3))
+        out[0] = starts[0]
+        out[1:-1] = 0.5 * (ends[:-1] + starts[1:])
+        out[-1] = ends[-1]
+        return out
+
+    def vertex_velocities(self) -> FloatArray:
+        """``(N, 3)`` world velocities of the rope's vertices (rigid-body velocity of the capsule ends)."""
+        _, _, axes = self._ends()
+        spin = cross(self._omegas, self.world.half_length * axes)
+        starts, ends = self._velocities - spin, self._velocities + spin
+        out = np.empty((len(starts) + 1, 3))
+        out[0] = starts[0]
+        out[1:-1] = 0.5 * (ends[:-1] + starts[1:])
+        out[-1] = ends[-1]
+        return out
+
+    def vertex_speeds(self) -> FloatArray:
+        """``(N,)`` speeds (m/s) of the rope's vertices."""
+        return np.asarray(np.linalg.norm(self.vertex_velocities(), axis=1), dtype=np.float64)
+
+    def fastest_vertex(self) -> float:
+        """The largest vertex speed (m/s)."""
+        return float(self.vertex_speeds().max())
+
+    def step(self, count: int = 1) -> None:
+        """Advance physics by ``count`` timesteps, applying the rope's bending torques before each."""
+        client, world, settings = self.client, self.world, self.settings
+        bodies = world.capsules.tolist()
+        bend = world.stiffness > 0.0 or world.twist_stiffness > 0.0 or world.joint_damping > 0.0
+        for _ in range(count * world.substeps):
+            if bend:
+                axes, directors = frames(self._quats)
+                torques = bending_torques(axes, directors, self._omegas, stiffness=world.stiffness,
+                                          twist_stiffness=world.twist_stiffness, damping=world.joint_damping,
+                                          tangent=settings.bending_law == "tangent")
+                if np.all(np.isfinite(torques)):
+                    for body, torque in zip(bodies, torques.tolist(), strict=True):
+                        p.applyExternalTorque(body, -1, torque, p.WORLD_FRAME, physicsClientId=client)
+            p.stepSimulation(physicsClientId=client)
+            self._read()
+        self._time += count * settings.timestep
+
+    def advance_clock(self, seconds: float) -> None:
+        """Move the simulated clock on without stepping (a move the gripper makes over a still rope)."""
+        self._time += float(seconds)
+
+    def _check_open(self) -> None:
+        if self._closed:
+            raise ManipipeError("the PyBullet scene is closed; create a new one with Simulator.create_scene")
+
+    # ------------------------------------------------------------------ reset
+    def initial_shape(self, rng: np.random.Generator, scenario: Scenario | None) -> FloatArray:
+        """The ``(N, 2)`` table-plane vertex positions a reset lays the rope along (the MuJoCo backend's too)."""
+        return initial_shape(self.config, rng, scenario)
+
+    def place(self, vertices: FloatArray) -> None:
+        """Put the rope's capsules between the given ``(N, 3)`` vertices, at rest."""
+        self._check_open()
+        centres, quats = capsule_poses(np.asarray(vertices, dtype=float))
+        client = self.client
+        for body, centre, quat in zip(self.world.capsules.tolist(), centres.tolist(), quats.tolist(), strict=True):
+            p.resetBasePositionAndOrientation(body, centre, quat, physicsClientId=client)
+            p.resetBaseVelocity(body, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], physicsClientId=client)
+        self._read()
+
+    def reset(self, *, seed: int, scenario: Scenario | None = None) -> Observation:
+        """Rebuild the world, lay the rope along the scenario's initial shape (seeded random without one), settle."""
+        self._check_open()
+        rng = np.random.default_rng(integer("seed", seed, minimum=0))
+        shape = initial_shape(self.config, rng, scenario)
+        self.world = build_world(self.settings, self.config, seed=self.seed, client=self.client)
+        self._flatten_table()
+        self._generation += 1
+        self._gripper._reset()
+        self._time = 0.0
+        z = initial_heights(self.config, shape, stack=self.settings.self_collision)
+        self.place(np.column_stack([shape, z]))
+        self.settle(max_time=self.config.settle.max_time)
+        return self.observe()
+
+    def save_state(self) -> Snapshot:
+        """Save the physics state (bodies, velocities, contact caches), the clock and the gripper's pose.
+
+        Restoring it repeats the run from here bit for bit. A reset rebuilds the world and
+        invalidates earlier snapshots.
+
+        Raises:
+            ManipipeError: When the gripper holds the rope (a grasp is not part of a snapshot).
+        """
+        self._check_open()
+        if self._gripper.attached is not None:
+            raise ManipipeError("open the gripper before saving the scene's state")
+        state = int(p.saveState(physicsClientId=self.client))
+        return Snapshot(state=state, time=self._time, gripper=self._gripper.joint_positions(),
+                        generation=self._generation)
+
+    def restore_state(self, snapshot: Snapshot) -> None:
+        """Return to a state saved by :meth:`save_state` since the last reset (the gripper opens).
+
+        Raises:
+            ManipipeError: When the snapshot predates the last reset.
+        """
+        self._check_open()
+        if snapshot.generation != self._generation:
+            raise ManipipeError("the snapshot was saved before the last reset; save a new one")
+        self._gripper.open_gripper()
+        p.restoreState(stateId=snapshot.state, physicsClientId=self.client)
+        self._gripper._set(snapshot.gripper)
+        self._time = snapshot.time
+        self._read()
+
+    # ------------------------------------------------------------------ physics
+    def settle(self, *, max_time: float) -> float:
+        """Step until every vertex is slower than ``settle.velocity`` for ``settle.hold`` s, or ``max_time`` passes.
+
+        Returns:
+            The simulated seconds stepped (none when the state is already broken; stops early when it breaks).
+        """
+        self._check_open()
+        if not (isinstance(max_time, int | float) and math.isfinite(max_time) and max_time >= 0.0):
+            raise InvalidInputError(f"max_time: expected a finite number >= 0, got {max_time!r}")
+        if self.fault() is not None:
+            return 0.0
+        dt = self.settings.timestep
+        limit = math.ceil(max_time / dt - 1e-9)
+        hold = max(1, math.ceil(self.config.settle.hold / dt - 1e-9))
+        threshold = self.config.settle.velocity
+        interval = self.settings.health_interval
+        still = 0
+        for k in range(1, limit + 1):
+            self.step()
+            fastest = self.fastest_vertex()
+            if not math.isfinite(fastest):
+                return k * dt
+            still = still + 1 if fastest < threshold else 0
+            if still >= hold:
+                return k * dt
+            if k % interval == 0 and self.fault() is not None:
+                return k * dt
+        return limit * dt
+
+    def fault(self) -> str | None:
+        """Why the state is broken, or None when it is sound (see :meth:`health`)."""
+        health = self.config.health
+        state = (self._positions, self._quats, self._velocities, self._omegas)
+        if not all(np.all(np.isfinite(a)) for a in state):
+            return "the state has NaN or infinite values"
+        speeds = self.vertex_speeds()
+        fastest = int(np.argmax(speeds))
+        if speeds[fastest] > health.max_speed:
+            return f"rope vertex {fastest} moves at {speeds[fastest]:.3g} m/s (limit {health.max_speed:g})"
+        rest = self.config.rope.segment_length
+        starts, ends, _ = self._ends()
+        gaps = np.linalg.norm(ends[:-1] - starts[1:], axis=1) / rest if len(starts) > 1 else np.zeros(1)
+        widest = int(np.argmax(gaps))
+        if gaps[widest] > health.max_stretch - 1.0:
+            return (f"rope joint {widest + 1} is stretched open by {gaps[widest]:.3g} x the rest length "
+                    f"(limit {health.max_stretch - 1.0:g})")
+        vertices = self.vertices()
+        stretch = np.linalg.norm(np.diff(vertices, axis=0), axis=1) / rest
+        worst = int(np.argmax(stretch))
+        if stretch[worst] > health.max_stretch:
+            return (f"rope segment {worst} is stretched to {stretch[worst]:.3g} x its rest length "
+                    f"(limit {health.max_stretch:g})")
+        distance = np.linalg.norm(vertices - self._centre, axis=1)
+        farthest = int(np.argmax(distance))
+        if distance[farthest] > health.max_distance:
+            return (f"rope vertex {farthest} is {distance[farthest]:.3g} m from the table centre "
+                    f"(limit {health.max_distance:g})")
+        return None
+
+    def health(self) -> SceneHealth:
+        """NaN, a too-fast vertex, a torn joint or stretched segment, or a runaway vertex is a fault."""
+        reason = self.fault()
+        return SceneHealth(ok=reason is None, reason=reason or "")
+
+    # ------------------------------------------------------------------ sensing
+    def rope_mask(self, segmentation: NDArray[np.int32]) -> NDArray[np.bool_]:
+        """The rope's pixels of a segmentation buffer (its capsules' body ids are consecutive)."""
+        capsules = self.world.capsules
+        return np.asarray((segmentation >= capsules[0]) & (segmentation <= capsules[-1]))
+
+    def render_mask(self) -> NDArray[np.bool_]:
+        """The ground-truth rope mask of the camera (from TinyRenderer's segmentation buffer)."""
+        self._check_open()
+        return self.rope_mask(self._renderer.render().segmentation)
+
+    def observe(self) -> Observation:
+        """The overhead RGB frame, the rope's vertices and its segmentation mask (the gripper has no body)."""
+        self._check_open()
+        frame = self._renderer.render()
+        attached = self._gripper.attached
+        truth = GroundTruth(
+            rope_vertices=self.vertices(),
+            rope_mask=self.rope_mask(frame.segmentation),
+            extras={
+                "attached": None if attached is None else f"rope_{attached}",
+                "gripper": self._gripper.joint_positions(),
+                "vertex_speeds": self.vertex_speeds(),
+            },
+        )
+        return Observation(images={CAMERA: CameraImage(rgb=frame.rgb, camera=self.camera)}, ground_truth=truth,
+                           table_height=self.config.table.height, time=float(self._time))
+
+    def goal_context(self) -> GoalContext:
+        """The rope length, the table area in view, the camera and the table height."""
+        return GoalContext(rope_length=self.config.rope.length, workspace=self.config.workspace(),
+                           camera=self.camera, table_height=self.config.table.height)
+
+    def close(self) -> None:
+        """Disconnect the physics client; calling it again does nothing."""
+        if self._closed:
+            return
+        self._closed = True
+        with contextlib.suppress(p.error):  # already disconnected (interpreter shutdown)
+            p.disconnect(physicsClientId=self.client)
+
+    def __del__(self) -> None:
+        if not getattr(self, "_closed", True):
+            self.close()
+
+
+class PybulletSimulator(Simulator):
+    """PyBullet backend: a capsule-chain rope on a table, an overhead camera and a magic floating gripper.
+
+    Builds :class:`PybulletRopeScene` s from ``rope_on_table`` scene configs, each in its own DIRECT
+    physics client; renders on the CPU with TinyRenderer and reads the ground-truth rope mask from
+    its segmentation buffer.
+    """
+
+    Config = PybulletConfig
+    config: PybulletConfig
+
+    def __init__(self, config: ComponentConfig | Mapping[str, Any] | None = None) -> None:
+        super().__init__(config)
+        self._scenes: weakref.WeakSet[PybulletRopeScene] = weakref.WeakSet()
+
+    def _create_scene(self, config: SceneConfig | None, *, seed: int) -> PybulletRopeScene:
+        if self.closed:
+            raise ManipipeError("the PyBullet simulator is closed")
+        scene_config = self.config.scene if config is None else config
+        if not isinstance(scene_config, RopeOnTableConfig):
+            raise InputError(f"the pybullet simulator builds 'rope_on_table' scenes, got "
+                             f"{getattr(scene_config, 'kind', type(scene_config).__name__)!r}")
+        scene = PybulletRopeScene(scene_config, settings=self.config, seed=seed)
+        self._scenes.add(scene)
+        return scene
+
+    def _close(self) -> None:
+        for scene in list(self._scenes):
+            scene.close()
