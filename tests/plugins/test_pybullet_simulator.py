@@ -370,6 +370,28 @@ def test_reset_is_deterministic():
         sim.close()
 
 
+def test_a_reset_forgets_what_ran_before():
+    sim = simulator({"appearance": {"table": "textured"}})
+    try:
+        a, b = sim.create_scene(seed=0), sim.create_scene(seed=0)
+        a.reset(seed=1)
+        pick_and_drop(a, 5, np.array([0.05, 0.05]))
+        v = a.vertices()[3]
+        a.robot.move_to(Pose.from_xyz_yaw(v[0], v[1], 0.004))
+        assert a.robot.close_gripper().attached is not None  # reset while holding
+        texture = a.world.texture
+        first = a.reset(seed=9)
+        assert a.robot.attached is None and a.world.texture == texture
+        second = b.reset(seed=9)
+        assert np.array_equal(first.ground_truth.rope_vertices, second.ground_truth.rope_vertices)
+        assert np.array_equal(first.image().rgb, second.image().rgb)
+        assert np.array_equal(pick_and_drop(a, 4, np.array([0.0, 0.1]))[-1].trajectory,
+                              pick_and_drop(b, 4, np.array([0.0, 0.1]))[-1].trajectory)
+        assert np.array_equal(a.vertices(), b.vertices())
+    finally:
+        sim.close()
+
+
 def test_random_initial_shapes_lie_inside_the_workspace():
     sim = simulator()
     try:
@@ -597,6 +619,6 @@ def test_a_restored_state_repeats_the_run_exactly(scene):
     scene.robot.close_gripper()
     with pytest.raises(ManipipeError, match="open the gripper"):
         scene.save_state()
-    scene.reset(seed=6)
-    with pytest.raises(ManipipeError, match="before the last reset"):
-        scene.restore_state(snapshot)
+    scene.reset(seed=7)
+    scene.restore_state(snapshot)  # still valid after a reset
+    assert np.array_equal(run(), first)

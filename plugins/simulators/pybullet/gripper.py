@@ -67,9 +67,8 @@ class PybulletFloatingGripper(Robot):
         """Index of the held rope vertex, or None."""
 
     def _reset(self) -> None:
-        """Forget the grasp (its constraint is gone with the rebuilt world) and park at home."""
-        self._constraint = None
-        self.attached = None
+        """Let go and park at home (a scene reset)."""
+        self.open_gripper()
         self._q = np.array([*self._scene.world.home, 0.0])
 
     # ------------------------------------------------------------------ kinematics

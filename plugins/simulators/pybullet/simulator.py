@@ -1,8 +1,10 @@
 """The PyBullet simulator and its live ``rope_on_table`` scene.
 
 A scene owns one DIRECT physics client (no GUI, no shared state with other scenes), the capsule
-chain rope, the table and the floating gripper. ``reset`` rebuilds the world (so that a reset
-does not depend on what ran before it: Bullet keeps contact caches across steps), lays the rope
+chain rope, the table and the floating gripper. ``reset`` first restores the state saved right
+after the world was built (Bullet keeps contact caches across steps: without this a reset would
+depend on what ran before it; rebuilding the world instead would leak each reload of the table
+texture, which ``resetSimulation`` does not free), then lays the rope
 along the scenario's initial shape (or a seeded random or library shape, the same one the MuJoCo
 backend lays for the same seed) a few millimetres above the table and settles it; ``observe``
 renders the overhead camera with TinyRenderer and reads the rope mask from its segmentation buffer.
@@ -61,7 +63,6 @@ class Snapshot:
     state: int
     time: float
     gripper: FloatArray
-    generation: int
 
 
 class PybulletRopeScene(Scene):
@@ -81,7 +82,6 @@ class PybulletRopeScene(Scene):
         self.seed = integer("seed", seed, minimum=0)
         self.camera: CameraModel = config.camera_model()
         self._time = 0.0
-        self._generation = 0
         self._centre = np.array([*config.camera.look_at, config.table.height])
         self._flat_colour: tuple[int, int, int] | None = None
         self._footprint: NDArray[np.bool_] = np.zeros((config.camera.height, config.camera.width), dtype=bool)
@@ -100,6 +100,7 @@ class PybulletRopeScene(Scene):
             self._renderer = TinyRenderer(self.client, self.camera, config.lighting, near=self._clip[0],
                                           far=self._clip[1])
             self._flatten_table()
+            self._initial = int(p.saveState(physicsClientId=self.client))
         except BaseException:
             self.close()
             raise
@@ -234,13 +235,16 @@ class PybulletRopeScene(Scene):
         self._read()
 
     def reset(self, *, seed: int, scenario: Scenario | None = None) -> Observation:
-        """Rebuild the world, lay the rope along the scenario's initial shape (seeded random without one), settle."""
+        """Restore the built world, lay the rope along the scenario's initial shape (seeded random without one), settle.
+
+        What ran before (grasps, contacts, other resets) leaves no trace: a reset with a seed gives
+        the same rope as the same reset in a fresh scene, bit for bit.
+        """
         self._check_open()
         rng = np.random.default_rng(integer("seed", seed, minimum=0))
         shape = initial_shape(self.config, rng, scenario)
-        self.world = build_world(self.settings, self.config, seed=self.seed, client=self.client)
-        self._flatten_table()
-        self._generation += 1
+        self._gripper.open_gripper()
+        p.restoreState(stateId=self._initial, physicsClientId=self.client)
         self._gripper._reset()
         self._time = 0.0
         z = initial_heights(self.config, shape, stack=self.settings.self_collision)
@@ -251,8 +255,7 @@ class PybulletRopeScene(Scene):
     def save_state(self) -> Snapshot:
         """Save the physics state (bodies, velocities, contact caches), the clock and the gripper's pose.
 
-        Restoring it repeats the run from here bit for bit. A reset rebuilds the world and
-        invalidates earlier snapshots.
+        Restoring it repeats the run from here bit for bit.
 
         Raises:
             ManipipeError: When the gripper holds the rope (a grasp is not part of a snapshot).
@@ -261,18 +264,11 @@ class PybulletRopeScene(Scene):
         if self._gripper.attached is not None:
             raise ManipipeError("open the gripper before saving the scene's state")
         state = int(p.saveState(physicsClientId=self.client))
-        return Snapshot(state=state, time=self._time, gripper=self._gripper.joint_positions(),
-                        generation=self._generation)
+        return Snapshot(state=state, time=self._time, gripper=self._gripper.joint_positions())
 
     def restore_state(self, snapshot: Snapshot) -> None:
-        """Return to a state saved by :meth:`save_state` since the last reset (the gripper opens).
-
-        Raises:
-            ManipipeError: When the snapshot predates the last reset.
-        """
+        """Return to a state saved by :meth:`save_state` in this scene (the gripper opens)."""
         self._check_open()
-        if snapshot.generation != self._generation:
-            raise ManipipeError("the snapshot was saved before the last reset; save a new one")
         self._gripper.open_gripper()
         p.restoreState(stateId=snapshot.state, physicsClientId=self.client)
         self._gripper._set(snapshot.gripper)
@@ -386,8 +382,9 @@ class PybulletRopeScene(Scene):
             p.disconnect(physicsClientId=self.client)
 
     def __del__(self) -> None:
-        if not getattr(self, "_closed", True):
-            self.close()
+        with contextlib.suppress(Exception):  # interpreter shutdown may have torn pybullet down already
+            if not getattr(self, "_closed", True):
+                self.close()
 
 
 class PybulletSimulator(Simulator):
