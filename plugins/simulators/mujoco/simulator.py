@@ -20,6 +20,7 @@ from manipipe.core.camera import CameraModel
 from manipipe.core.config import ComponentConfig
 from manipipe.core.errors import InputError, InvalidInputError, ManipipeError
 from manipipe.core.interfaces.simulator import Scene, SceneConfig, Simulator
+from manipipe.core.scenes.health import rope_fault
 from manipipe.core.scenes.rope_on_table import RopeOnTableConfig
 from manipipe.core.scenes.rope_shapes import chain_along, initial_heights, initial_shape, random_rope
 from manipipe.core.types import (
@@ -154,28 +155,13 @@ class MujocoRopeScene(Scene):
 
     def fault(self) -> str | None:
         """Why the state is broken, or None when it is sound (see :meth:`health`)."""
-        data, health = self.data, self.config.health
+        data = self.data
         if not (np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel))):
             return "the state has NaN or infinite values"
         for name, code in zip(_WARNINGS, self._warnings, strict=True):
             if int(data.warning[code].number) > 0:
                 return f"MuJoCo raised {name} (the solver diverged)"
-        speeds = self.vertex_speeds()
-        fastest = int(np.argmax(speeds))
-        if speeds[fastest] > health.max_speed:
-            return f"rope vertex {fastest} moves at {speeds[fastest]:.3g} m/s (limit {health.max_speed:g})"
-        vertices = self.vertices()
-        stretch = np.linalg.norm(np.diff(vertices, axis=0), axis=1) / self.config.rope.segment_length
-        worst = int(np.argmax(stretch))
-        if stretch[worst] > health.max_stretch:
-            return (f"rope segment {worst} is stretched to {stretch[worst]:.3g} x its rest length "
-                    f"(limit {health.max_stretch:g})")
-        distance = np.linalg.norm(vertices - self._centre, axis=1)
-        farthest = int(np.argmax(distance))
-        if distance[farthest] > health.max_distance:
-            return (f"rope vertex {farthest} is {distance[farthest]:.3g} m from the table centre "
-                    f"(limit {health.max_distance:g})")
-        return None
+        return rope_fault(self.config, vertices=self.vertices(), speeds=self.vertex_speeds(), centre=self._centre)
 
     def health(self) -> SceneHealth:
         """NaN, a solver divergence warning, a too-fast vertex, a stretched segment or a runaway vertex is a fault."""

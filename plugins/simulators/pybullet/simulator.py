@@ -30,6 +30,7 @@ from manipipe.core.camera import CameraModel
 from manipipe.core.config import ComponentConfig
 from manipipe.core.errors import InputError, InvalidInputError, ManipipeError
 from manipipe.core.interfaces.simulator import Scene, SceneConfig, Simulator
+from manipipe.core.scenes.health import rope_fault
 from manipipe.core.scenes.rope_on_table import RopeOnTableConfig
 from manipipe.core.scenes.rope_shapes import initial_heights, initial_shape
 from manipipe.core.types import (
@@ -311,10 +312,6 @@ class PybulletRopeScene(Scene):
         state = (self._positions, self._quats, self._velocities, self._omegas)
         if not all(np.all(np.isfinite(a)) for a in state):
             return "the state has NaN or infinite values"
-        speeds = self.vertex_speeds()
-        fastest = int(np.argmax(speeds))
-        if speeds[fastest] > health.max_speed:
-            return f"rope vertex {fastest} moves at {speeds[fastest]:.3g} m/s (limit {health.max_speed:g})"
         rest = self.config.rope.segment_length
         starts, ends, _ = self._ends()
         gaps = np.linalg.norm(ends[:-1] - starts[1:], axis=1) / rest if len(starts) > 1 else np.zeros(1)
@@ -322,18 +319,7 @@ class PybulletRopeScene(Scene):
         if gaps[widest] > health.max_stretch - 1.0:
             return (f"rope joint {widest + 1} is stretched open by {gaps[widest]:.3g} x the rest length "
                     f"(limit {health.max_stretch - 1.0:g})")
-        vertices = self.vertices()
-        stretch = np.linalg.norm(np.diff(vertices, axis=0), axis=1) / rest
-        worst = int(np.argmax(stretch))
-        if stretch[worst] > health.max_stretch:
-            return (f"rope segment {worst} is stretched to {stretch[worst]:.3g} x its rest length "
-                    f"(limit {health.max_stretch:g})")
-        distance = np.linalg.norm(vertices - self._centre, axis=1)
-        farthest = int(np.argmax(distance))
-        if distance[farthest] > health.max_distance:
-            return (f"rope vertex {farthest} is {distance[farthest]:.3g} m from the table centre "
-                    f"(limit {health.max_distance:g})")
-        return None
+        return rope_fault(self.config, vertices=self.vertices(), speeds=self.vertex_speeds(), centre=self._centre)
 
     def health(self) -> SceneHealth:
         """NaN, a too-fast vertex, a torn joint or stretched segment, or a runaway vertex is a fault."""
