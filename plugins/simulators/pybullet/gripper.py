@@ -12,11 +12,11 @@ grasp.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Literal
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from manipipe.core.interfaces.robot import Robot
+from manipipe.core.scenes.floating_gripper import FloatingGripper, gripper_limits, wrap_yaw
 from manipipe.core.types import FloatArray, GripperResult, Pose, PrimitiveResult
 
 from .model import import_pybullet
@@ -28,40 +28,19 @@ __all__ = ["PybulletFloatingGripper"]
 
 p = import_pybullet()
 
-_LIMIT_TOL = 1e-9
-_TILT_TOL = 1e-6
 
 
-def _wrap(angle: float) -> float:
-    """``angle`` wrapped into [-pi, pi)."""
-    return float((angle + math.pi) % (2.0 * math.pi) - math.pi)
-
-
-class PybulletFloatingGripper(Robot):
+class PybulletFloatingGripper(FloatingGripper):
     """A top-down floating gripper with a vertex-grasping point-to-point constraint.
 
     Args:
         scene: the live scene it belongs to.
     """
 
-    kind: Literal["floating_gripper", "arm"] = "floating_gripper"
-
     def __init__(self, scene: PybulletRopeScene) -> None:
         self._scene = scene
-        cfg = scene.config
-        x0, x1 = cfg.camera.look_at[0] - cfg.table.size_x / 2, cfg.camera.look_at[0] + cfg.table.size_x / 2
-        y0, y1 = cfg.camera.look_at[1] - cfg.table.size_y / 2, cfg.camera.look_at[1] + cfg.table.size_y / 2
-        home = scene.world.home
-        z0 = cfg.table.height
-        z1 = max(cfg.table.height + 0.9 * cfg.camera.distance, float(home[2]))
-        self._limits = np.array([
-            [min(x0, home[0]), max(x1, home[0])],
-            [min(y0, home[1]), max(y1, home[1])],
-            [z0, z1],
-            [-math.pi, math.pi],
-        ])
-        self._limits.setflags(write=False)
-        self._q = np.array([*home, 0.0])
+        self._limits = gripper_limits(scene.config, scene.world.home)
+        self._q = np.array([*scene.world.home, 0.0])
         self._constraint: int | None = None
         self.attached: int | None = None
         """Index of the held rope vertex, or None."""
@@ -86,41 +65,6 @@ class PybulletFloatingGripper(Robot):
         x, y, z, yaw = (float(v) for v in self._q)
         return Pose.from_xyz_yaw(x, y, z, yaw=yaw)
 
-    def forward_kinematics(self, q: FloatArray) -> Pose:
-        """The identity: ``q`` is already the grasp-frame position and yaw."""
-        values = np.asarray(q, dtype=float).reshape(-1)
-        if values.shape != (4,):
-            raise ValueError(f"q: expected (x, y, z, yaw), got shape {values.shape}")
-        return Pose.from_xyz_yaw(float(values[0]), float(values[1]), float(values[2]), yaw=float(values[3]))
-
-    def inverse_kinematics(self, pose: Pose, *, seed: FloatArray | None = None) -> FloatArray | None:
-        """``(x, y, z, yaw)`` of a top-down ``pose`` inside the limits (yaw wrapped), else None."""
-        position = np.asarray(pose.position, dtype=float)
-        quat = np.asarray(pose.quaternion, dtype=float)
-        if position.shape != (3,) or quat.shape != (4,) or not (np.all(np.isfinite(position))
-                                                                and np.all(np.isfinite(quat))):
-            return None
-        norm = float(np.linalg.norm(quat))
-        if norm <= 0.0:
-            return None
-        _, x, y, _ = quat / norm
-        # The gripper only turns about z: the rotated z axis must stay vertical.
-        z_axis_z = 1.0 - 2.0 * (x * x + y * y)
-        if z_axis_z < 1.0 - _TILT_TOL:
-            return None
-        q = np.array([*position, _wrap(pose.yaw)])
-        return q if self._within(q) else None
-
-    def _within(self, q: FloatArray) -> bool:
-        lo, hi = self._limits[:, 0], self._limits[:, 1]
-        return bool(np.all(np.isfinite(q)) and np.all(q >= lo - _LIMIT_TOL) and np.all(q <= hi + _LIMIT_TOL))
-
-    def is_state_valid(self, q: FloatArray) -> bool:
-        """Inside the limits (so never below the table top); the gripper collides with nothing."""
-        values = np.asarray(q, dtype=float).reshape(-1)
-        return values.shape == (4,) and self._within(values)
-
-    # ------------------------------------------------------------------ motion
     def _set(self, q: FloatArray) -> None:
         self._q = np.array(q, dtype=float)
         if self._constraint is not None:
@@ -141,7 +85,7 @@ class PybulletFloatingGripper(Robot):
             return PrimitiveResult(success=False, failure="simulator_fault", message=fault)
         start = self.joint_positions()
         delta = goal[:3] - start[:3]
-        turn = _wrap(float(goal[3]) - float(start[3]))
+        turn = wrap_yaw(float(goal[3]) - float(start[3]))
         settings, settle = scene.settings, scene.config.settle
         dt = settings.timestep
         duration = max(float(np.linalg.norm(delta)) / scene.config.gripper.speed, abs(turn) / settings.yaw_speed)
@@ -169,43 +113,6 @@ class PybulletFloatingGripper(Robot):
                     return PrimitiveResult(success=False, failure="simulator_fault", message=fault,
                                            trajectory=trajectory[: k + 1], sim_time=k * dt)
         return PrimitiveResult(success=True, trajectory=trajectory, sim_time=steps * dt)
-
-    def move_to(self, pose: Pose, *, linear: bool = False) -> PrimitiveResult:
-        """Move the fingers to ``pose`` at ``gripper.speed``; a floating gripper always moves in a straight line.
-
-        Returns:
-            The executed ``(K, 4)`` configurations and simulated time; ``failure="unreachable"``
-            outside the limits, ``"simulator_fault"`` (with the reason) when physics breaks.
-        """
-        goal = self.inverse_kinematics(pose)
-        if goal is None:
-            return PrimitiveResult(success=False, failure="unreachable",
-                                   message=f"pose {np.round(np.asarray(pose.position), 4).tolist()} yaw "
-                                           f"{pose.yaw:.3f} is outside the gripper's limits or not top-down")
-        return self._travel(goal)
-
-    def execute_path(self, path: FloatArray) -> PrimitiveResult:
-        """Follow a ``(K, 4)`` path of configurations, waypoint by waypoint."""
-        waypoints = np.asarray(path, dtype=float)
-        if waypoints.ndim != 2 or waypoints.shape[1] != 4 or len(waypoints) == 0:
-            return PrimitiveResult(success=False, failure="invalid_path",
-                                   message=f"expected a (K, 4) path, got shape {waypoints.shape}")
-        invalid = [i for i, q in enumerate(waypoints) if not self.is_state_valid(q)]
-        if invalid:
-            first = invalid[0]
-            return PrimitiveResult(success=False, failure="invalid_path",
-                                   message=f"waypoint {first} {waypoints[first].tolist()} is outside the limits")
-        parts: list[FloatArray] = []
-        sim_time = 0.0
-        for q in waypoints:
-            result = self._travel(q)
-            sim_time += result.sim_time
-            if result.trajectory is not None:
-                parts.append(result.trajectory)
-            if not result.success:
-                return PrimitiveResult(success=False, failure=result.failure, message=result.message,
-                                       trajectory=np.concatenate(parts) if parts else None, sim_time=sim_time)
-        return PrimitiveResult(success=True, trajectory=np.concatenate(parts), sim_time=sim_time)
 
     # ------------------------------------------------------------------ fingers
     def close_gripper(self) -> GripperResult:
