@@ -9,20 +9,18 @@ and settles it; ``observe`` renders the overhead camera and the ground-truth rop
 from __future__ import annotations
 
 import math
-import weakref
-from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from manipipe.core.camera import CameraModel
-from manipipe.core.config import ComponentConfig
-from manipipe.core.errors import InputError, InvalidInputError, ManipipeError
-from manipipe.core.interfaces.simulator import Scene, SceneConfig, Simulator
+from manipipe.core.errors import InvalidInputError, ManipipeError
+from manipipe.core.interfaces.simulator import Scene
 from manipipe.core.scenes.health import rope_fault
 from manipipe.core.scenes.rope_on_table import RopeOnTableConfig
 from manipipe.core.scenes.rope_shapes import chain_along, initial_heights, initial_shape, random_rope
+from manipipe.core.scenes.rope_simulator import RopeSimulator
 from manipipe.core.types import (
     CameraImage,
     FloatArray,
@@ -219,7 +217,7 @@ class MujocoRopeScene(Scene):
             self._renderer = None
 
 
-class MujocoSimulator(Simulator):
+class MujocoSimulator(RopeSimulator):
     """MuJoCo 4 backend: a 1D-flexcomp rope on a table, an overhead camera and a mocap floating gripper.
 
     Builds :class:`MujocoRopeScene` s from ``rope_on_table`` scene configs; renders offscreen on the
@@ -229,21 +227,7 @@ class MujocoSimulator(Simulator):
     Config = MujocoConfig
     config: MujocoConfig
 
-    def __init__(self, config: ComponentConfig | Mapping[str, Any] | None = None) -> None:
-        super().__init__(config)
-        self._scenes: weakref.WeakSet[MujocoRopeScene] = weakref.WeakSet()
+    engine = "MuJoCo"
 
-    def _create_scene(self, config: SceneConfig | None, *, seed: int) -> MujocoRopeScene:
-        if self.closed:
-            raise ManipipeError("the MuJoCo simulator is closed")
-        scene_config = self.config.scene if config is None else config
-        if not isinstance(scene_config, RopeOnTableConfig):
-            raise InputError(f"the mujoco simulator builds 'rope_on_table' scenes, got "
-                             f"{getattr(scene_config, 'kind', type(scene_config).__name__)!r}")
-        scene = MujocoRopeScene(scene_config, settings=self.config, seed=seed)
-        self._scenes.add(scene)
-        return scene
-
-    def _close(self) -> None:
-        for scene in list(self._scenes):
-            scene.close()
+    def _build_scene(self, config: RopeOnTableConfig, *, seed: int) -> MujocoRopeScene:
+        return MujocoRopeScene(config, settings=self.config, seed=seed)

@@ -18,21 +18,18 @@ from __future__ import annotations
 
 import contextlib
 import math
-import weakref
-from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from manipipe.core.camera import CameraModel
-from manipipe.core.config import ComponentConfig
-from manipipe.core.errors import InputError, InvalidInputError, ManipipeError
-from manipipe.core.interfaces.simulator import Scene, SceneConfig, Simulator
+from manipipe.core.errors import InvalidInputError, ManipipeError
+from manipipe.core.interfaces.simulator import Scene
 from manipipe.core.scenes.health import rope_fault
 from manipipe.core.scenes.rope_on_table import RopeOnTableConfig
 from manipipe.core.scenes.rope_shapes import initial_heights, initial_shape
+from manipipe.core.scenes.rope_simulator import RopeSimulator
 from manipipe.core.types import (
     CameraImage,
     FloatArray,
@@ -373,7 +370,7 @@ class PybulletRopeScene(Scene):
                 self.close()
 
 
-class PybulletSimulator(Simulator):
+class PybulletSimulator(RopeSimulator):
     """PyBullet backend: a capsule-chain rope on a table, an overhead camera and a magic floating gripper.
 
     Builds :class:`PybulletRopeScene` s from ``rope_on_table`` scene configs, each in its own DIRECT
@@ -384,21 +381,7 @@ class PybulletSimulator(Simulator):
     Config = PybulletConfig
     config: PybulletConfig
 
-    def __init__(self, config: ComponentConfig | Mapping[str, Any] | None = None) -> None:
-        super().__init__(config)
-        self._scenes: weakref.WeakSet[PybulletRopeScene] = weakref.WeakSet()
+    engine = "PyBullet"
 
-    def _create_scene(self, config: SceneConfig | None, *, seed: int) -> PybulletRopeScene:
-        if self.closed:
-            raise ManipipeError("the PyBullet simulator is closed")
-        scene_config = self.config.scene if config is None else config
-        if not isinstance(scene_config, RopeOnTableConfig):
-            raise InputError(f"the pybullet simulator builds 'rope_on_table' scenes, got "
-                             f"{getattr(scene_config, 'kind', type(scene_config).__name__)!r}")
-        scene = PybulletRopeScene(scene_config, settings=self.config, seed=seed)
-        self._scenes.add(scene)
-        return scene
-
-    def _close(self) -> None:
-        for scene in list(self._scenes):
-            scene.close()
+    def _build_scene(self, config: RopeOnTableConfig, *, seed: int) -> PybulletRopeScene:
+        return PybulletRopeScene(config, settings=self.config, seed=seed)
