@@ -52,6 +52,8 @@ def _build_parser() -> argparse.ArgumentParser:
     run.add_argument("spec", metavar="SPEC")
     run.add_argument("-o", dest="overrides", action="append", default=[], metavar="dotted.key=value")
     run.add_argument("--out", type=Path, default=Path("runs"), help="parent folder of run directories")
+    run.add_argument("--resume", type=Path, metavar="RUN_DIR",
+                     help="continue the run in RUN_DIR from its last training checkpoint (same spec and -o)")
     return parser
 
 
@@ -135,7 +137,8 @@ def _cmd_schema(args: argparse.Namespace) -> int:
 def _cmd_run(args: argparse.Namespace) -> int:
     from .runner import run_spec
 
-    return run_spec(Path(args.spec), overrides=args.overrides, out=args.out, block=_block_list(args))
+    return run_spec(Path(args.spec), overrides=args.overrides, out=args.out, block=_block_list(args),
+                    resume=args.resume)
 
 
 COMMANDS = {"plugins": _cmd_plugins, "validate": _cmd_validate, "schema": _cmd_schema, "run": _cmd_run}

@@ -96,6 +96,12 @@ class Frame:
     grid: np.ndarray
     grasp_px: np.ndarray | None = None
     release_px: np.ndarray | None = None
+    q_values: np.ndarray | None = None
+    """The policy's Q-value map over the grid (rows x cols) when it has one (the DQN's phi_Q(s_t))."""
+    mask: np.ndarray | None = None
+    """The perceived binary rope mask at the thumbnail's size, for the paper's binarized Fig. 7-8 sequences."""
+    action_cell: tuple[int, int] | None = None
+    """The grasp cell (row, col) chosen in this frame's state (the argmax of ``q_values`` when greedy)."""
 
 
 @dataclass
@@ -150,6 +156,7 @@ class Pipeline:
                                                          spec.representation.plugin)
         self.action_space = self.representation.action_space
         self.policy: GraspPolicy = build("policy", "policy", spec.policy.plugin, action_space=self.action_space)
+        self.policy.reseed(spawn_seed(self.seed, "policy", spec.policy.plugin))
         self.release_rule: ReleaseRule = build("release", "release", spec.release.plugin)
         self.task: Task = build("task", "task", spec.task.plugin)
         self.planner: Planner | None = (
@@ -190,6 +197,7 @@ class Pipeline:
         """Another policy (a baseline or the demonstrator) for the same action space."""
         policy = self.registry.build("policy", name, {}, action_space=self.action_space)
         assert isinstance(policy, GraspPolicy)
+        policy.reseed(spawn_seed(self.seed, "policy", name))
         return policy
 
     # ------------------------------------------------------------------ one step
@@ -279,7 +287,7 @@ class Pipeline:
         next action the acting policy takes.
         """
         policy = policy or self.policy
-        observation, _, state = self.reset(scenario)
+        observation, percept, state = self.reset(scenario)
         steps: list[StepRecord] = []
         frames: list[Frame] = []
         limit = max_steps if max_steps is not None else 10**9
@@ -287,7 +295,9 @@ class Pipeline:
         action = policy.act(state, rng=rng, explore=explore)
         for step in range(limit):
             rgb = observation.image().rgb if keep_frames else None
-            observation, _, next_state, record = self.act(state, action, scenario.goal, step=step)
+            mask = percept.mask
+            q_values = policy.action_values(state) if keep_frames else None
+            observation, percept, next_state, record = self.act(state, action, scenario.goal, step=step)
             record.policy = policy.registry_name
             if stop_at is not None and not record.terminated and record.rho_after >= stop_at:
                 record.terminated = True
@@ -301,7 +311,8 @@ class Pipeline:
                     terminated=record.terminated, truncated=record.truncated, next_action=next_action,
                     info={"void_grasp": record.void_grasp, "perception_failed": record.perception_failed}))
             if keep_frames and rgb is not None:
-                frames.append(thumbnail_frame(rgb, state.values, record.grasp.pixel, record.release.pixel))
+                frames.append(thumbnail_frame(rgb, state.values, record.grasp.pixel, record.release.pixel,
+                                              mask=mask, q_values=q_values, action_cell=record.grasp.cell))
             steps.append(record)
             if on_step is not None:
                 on_step(record)
@@ -313,7 +324,7 @@ class Pipeline:
             assert next_action is not None
             action = next_action
         if keep_frames and observation.images:
-            frames.append(thumbnail_frame(observation.image().rgb, state.values, None, None))
+            frames.append(thumbnail_frame(observation.image().rgb, state.values, None, None, mask=percept.mask))
         success = bool(steps) and steps[-1].terminated and self.task.is_success(state)
         if not success and failure is None and steps:
             failure = "perception" if steps[-1].perception_failed else "max_steps"
@@ -336,15 +347,21 @@ THUMBNAIL_WIDTH = 320
 
 
 def thumbnail_frame(rgb: np.ndarray, grid: np.ndarray, grasp_px: np.ndarray | None,
-                    release_px: np.ndarray | None) -> Frame:
-    """A figure frame with the image subsampled to at most :data:`THUMBNAIL_WIDTH` px wide."""
+                    release_px: np.ndarray | None, *, mask: np.ndarray | None = None,
+                    q_values: np.ndarray | None = None, action_cell: tuple[int, ...] | None = None) -> Frame:
+    """A figure frame with the image (and mask) subsampled to at most :data:`THUMBNAIL_WIDTH` px wide."""
     stride = max(1, int(np.ceil(rgb.shape[1] / THUMBNAIL_WIDTH)))
+    small_mask = None if mask is None or mask.shape[:2] != rgb.shape[:2] else np.array(mask[::stride, ::stride],
+                                                                                        dtype=bool)
+    q_map = None if q_values is None else np.array(q_values, dtype=float).reshape(np.shape(grid))
+    cell = None if action_cell is None or len(action_cell) != 2 else (int(action_cell[0]), int(action_cell[1]))
 
     def scaled(p: np.ndarray | None) -> np.ndarray | None:
         return None if p is None else np.asarray(p, dtype=float) / stride
 
     return Frame(rgb=np.ascontiguousarray(rgb[::stride, ::stride]), grid=np.array(grid),
-                 grasp_px=scaled(grasp_px), release_px=scaled(release_px))
+                 grasp_px=scaled(grasp_px), release_px=scaled(release_px), q_values=q_map, mask=small_mask,
+                 action_cell=cell)
 
 
 def state_goal(state: State) -> Goal:

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from .dlo.path import self_crossings
+from .errors import InputError
 from .interfaces import GraspPolicy
 from .pipeline import EpisodeResult, Pipeline, StepRecord
 from .seeding import spawn_rng, spawn_seed
@@ -35,66 +36,148 @@ def curriculum_threshold(train: TrainSpec, transitions: int) -> float:
 
 @dataclass
 class TrainingResult:
-    """What training did: transitions, episodes, and per-transition learning metrics."""
+    """What training did: transitions, finished episodes (as JSON summaries) and per-transition metrics."""
 
     transitions: int
-    episodes: list[EpisodeResult] = field(default_factory=list)
+    episodes: list[dict[str, Any]] = field(default_factory=list)
     metrics: list[dict[str, Any]] = field(default_factory=list)
 
 
-def train(pipeline: Pipeline, spec: TrainSpec, *, on_step: StepCallback | None = None) -> TrainingResult:
-    """Run the two-phase training protocol; the pipeline's policy learns from every transition."""
-    learner = pipeline.policy
-    demonstrator = pipeline.build_policy(spec.demonstrator)
-    goals = pipeline.goals("train")[: spec.targets]
-    rng = spawn_rng(pipeline.seed, "train", "acting")
-    total = spec.demonstrations + spec.autonomous
-    result = TrainingResult(transitions=0)
-    episode = 0
-    while result.transitions < total:
-        goal = goals[episode % len(goals)]
-        scenario = Scenario(name=f"train-{episode:04d}", goal=goal, seed=spawn_seed(pipeline.seed, "train", episode))
+EpisodeCallback = Callable[[dict[str, Any]], None]
+"""Called after every finished training episode with its JSON summary."""
+CheckpointCallback = Callable[["Trainer"], None]
+"""Called at an episode boundary every ``checkpoint_every`` transitions, and when training ends."""
+
+
+class Trainer:
+    """The two-phase training protocol as a resumable loop.
+
+    Episodes are the unit of resumption: :meth:`state` (at an episode boundary) holds the counters,
+    the metrics so far, the acting and perception RNG states and the learner's (and demonstrator's)
+    ``state_dict``; :meth:`restore` puts them back, after which :meth:`run` continues exactly as an
+    uninterrupted run would (each episode resets the scene from its own seed).
+    """
+
+    def __init__(self, pipeline: Pipeline, spec: TrainSpec, *, on_step: StepCallback | None = None,
+                 on_episode: EpisodeCallback | None = None, on_checkpoint: CheckpointCallback | None = None) -> None:
+        self.pipeline = pipeline
+        self.spec = spec
+        self.learner = pipeline.policy
+        self.demonstrator = pipeline.build_policy(spec.demonstrator)
+        self.goals = pipeline.goals("train")[: spec.targets]
+        self.rng = spawn_rng(pipeline.seed, "train", "acting")
+        self.result = TrainingResult(transitions=0)
+        self.episode = 0
+        self.on_step, self.on_episode, self.on_checkpoint = on_step, on_episode, on_checkpoint
+        self._checkpointed = 0
+
+    @property
+    def total(self) -> int:
+        """Transitions the protocol runs: demonstrations plus autonomous ones."""
+        return self.spec.demonstrations + self.spec.autonomous
+
+    @property
+    def finished(self) -> bool:
+        """Whether every transition has been run."""
+        return self.result.transitions >= self.total
+
+    def state(self) -> dict[str, Any]:
+        """Everything needed to continue from this episode boundary (numpy arrays and plain values)."""
+        return {
+            "transitions": self.result.transitions, "episode": self.episode,
+            "metrics": self.result.metrics, "episodes": self.result.episodes,
+            "rng": {"acting": self.rng.bit_generator.state,
+                    "perception": self.pipeline.perception_rng.bit_generator.state},
+            "learner": {"name": self.learner.registry_name, "state": self.learner.state_dict()},
+            "demonstrator": {"name": self.demonstrator.registry_name, "state": self.demonstrator.state_dict()},
+        }
+
+    def restore(self, state: dict[str, Any]) -> None:
+        """Continue from what :meth:`state` returned.
+
+        Raises:
+            InputError: the state is for another learner or demonstrator.
+        """
+        for role, policy in (("learner", self.learner), ("demonstrator", self.demonstrator)):
+            name = state[role]["name"]
+            if name != policy.registry_name:
+                raise InputError(f"the checkpoint's {role} is {name!r}, the spec's is {policy.registry_name!r}")
+            policy.load_state_dict(state[role]["state"])
+        self.result = TrainingResult(transitions=int(state["transitions"]), episodes=list(state["episodes"]),
+                                     metrics=list(state["metrics"]))
+        self.episode = int(state["episode"])
+        self.rng.bit_generator.state = state["rng"]["acting"]
+        self.pipeline.perception_rng.bit_generator.state = state["rng"]["perception"]
+        self._checkpointed = self.result.transitions
+
+    def run(self) -> TrainingResult:
+        """Run episodes until every transition is done; checkpoint along the way."""
+        while not self.finished:
+            self._run_episode()
+            due = self.result.transitions - self._checkpointed >= self.spec.checkpoint_every
+            if self.on_checkpoint is not None and (due or self.finished):
+                self.on_checkpoint(self)
+                self._checkpointed = self.result.transitions
+        return self.result
+
+    def _actor(self, transitions: int) -> GraspPolicy:
+        return self.demonstrator if transitions < self.spec.demonstrations else self.learner
+
+    def _run_episode(self) -> None:
+        spec, pipeline, learner, rng, result = self.spec, self.pipeline, self.learner, self.rng, self.result
+        goal = self.goals[self.episode % len(self.goals)]
+        scenario = Scenario(name=f"train-{self.episode:04d}", goal=goal,
+                            seed=spawn_seed(pipeline.seed, "train", self.episode))
         _, _, state = pipeline.reset(scenario)
         steps: list[StepRecord] = []
         action: int | None = None
         for step in range(spec.change_target_every):
-            if result.transitions >= total:
+            if self.finished:
                 break
             demonstrating = result.transitions < spec.demonstrations
-            actor: GraspPolicy = demonstrator if demonstrating else learner
+            actor = self._actor(result.transitions)
             if action is None:
                 action = actor.act(state, rng=rng, explore=not demonstrating)
             _, _, next_state, record = pipeline.act(state, action, goal, step=step)
             record.policy = actor.registry_name
             threshold = curriculum_threshold(spec, result.transitions)
             reached = record.rho_after >= threshold
-            last = reached or step + 1 >= spec.change_target_every or record.fault is not None
+            last = (reached or step + 1 >= spec.change_target_every or record.fault is not None
+                    or result.transitions + 1 >= self.total)
             next_action: int | None = None
             if not last:  # the action actually taken next (SARSA learns from it)
-                next_actor = demonstrator if result.transitions + 1 < spec.demonstrations else learner
+                next_actor = self._actor(result.transitions + 1)
                 next_action = next_actor.act(next_state, rng=rng, explore=next_actor is learner)
+            phase = "demonstration" if demonstrating else "autonomous"
             if record.fault is None:
                 record.learn_metrics = learner.learn(Transition(
                     state=state, action=action, reward=record.reward, next_state=next_state,
                     terminated=reached, truncated=last and not reached, next_action=next_action,
-                    info={"phase": "demonstration" if demonstrating else "autonomous"}))
-            result.metrics.append({"transition": result.transitions, "threshold": threshold,
-                                   "phase": "demonstration" if demonstrating else "autonomous",
-                                   "reward": record.reward, "rho": record.rho_after, **record.learn_metrics})
+                    info={"phase": phase}), updates=spec.updates_per_transition)
+            result.metrics.append({"transition": result.transitions, "threshold": threshold, "phase": phase,
+                                   "reward": record.reward, "rho": record.rho_after, "void_grasp": record.void_grasp,
+                                   **record.learn_metrics})
             result.transitions += 1
             steps.append(record)
-            if on_step is not None:
-                on_step("train", actor.registry_name, scenario, record)
+            if self.on_step is not None:
+                self.on_step("train", actor.registry_name, scenario, record)
             state = next_state
             action = next_action
             if last:
                 break
-        result.episodes.append(EpisodeResult(
+        summary = EpisodeResult(
             scenario=scenario, steps=steps, success=bool(steps) and steps[-1].rho_after >= curriculum_threshold(
                 spec, max(0, result.transitions - 1)),
-            steps_to_success=None, final_rho=steps[-1].rho_after if steps else 0.0, failure=None))
-        episode += 1
-    return result
+            steps_to_success=None, final_rho=steps[-1].rho_after if steps else 0.0, failure=None).to_json()
+        result.episodes.append(summary)
+        if self.on_episode is not None:
+            self.on_episode(summary)
+        self.episode += 1
+
+
+def train(pipeline: Pipeline, spec: TrainSpec, *, on_step: StepCallback | None = None) -> TrainingResult:
+    """Run the two-phase training protocol; the pipeline's policy learns from every transition."""
+    return Trainer(pipeline, spec, on_step=on_step).run()
 
 
 def evaluation_scenarios(pipeline: Pipeline, spec: EvaluateSpec) -> list[Scenario]:

@@ -16,7 +16,7 @@ from typing import IO, Any
 
 from .errors import InputError
 from .pipeline import Pipeline, StepRecord
-from .protocols import PolicyEvaluation, TrainingResult, evaluate, evaluation_scenarios, train
+from .protocols import PolicyEvaluation, Trainer, TrainingResult, evaluate, evaluation_scenarios
 from .rundir import atomic_write_text, create_run_dir
 from .spec import ResolvedSpec, load_spec
 from .types import Scenario
@@ -37,6 +37,10 @@ class MetricsLog:
         self._file.write(json.dumps(record, default=_json_default) + "\n")
         self._file.flush()
 
+    def size(self) -> int:
+        """Bytes written so far (where a resumed run truncates the file to)."""
+        return self._file.tell()
+
     def close(self) -> None:
         """Close the file."""
         self._file.close()
@@ -54,12 +58,13 @@ def _progress(total: int, description: str, unit: str) -> Any:
     return tqdm(total=total, desc=description, unit=unit, file=sys.stderr, dynamic_ncols=True, mininterval=0.5)
 
 
-def run_spec(spec_path: Path, *, overrides: Sequence[str], out: Path, block: Sequence[str]) -> int:
-    """Run the spec at ``spec_path``; returns the process exit code.
+def run_spec(spec_path: Path, *, overrides: Sequence[str], out: Path, block: Sequence[str],
+             resume: Path | None = None) -> int:
+    """Run the spec at ``spec_path`` (or continue the run in ``resume``); returns the process exit code.
 
     Raises:
         SpecError: the spec or an override is invalid (exit code 2).
-        InputError: the spec lacks what a run needs.
+        InputError: the spec lacks what a run needs, or ``resume`` is not a run of this spec.
     """
     resolved = load_spec(spec_path, overrides=overrides, block=block)
     spec = resolved.spec
@@ -71,44 +76,122 @@ def run_spec(spec_path: Path, *, overrides: Sequence[str], out: Path, block: Seq
                          f"(simulators: {known})")
     if spec.train is None and spec.evaluate is None:
         raise InputError(f"{spec_path}: the spec has neither a 'train' nor an 'evaluate' section: nothing to run")
-    run_dir = create_run_dir(resolved, parent=out)
-    print(f"run directory: {run_dir}", flush=True)
-    summary = run_pipeline(resolved, run_dir)
+    if resume is not None:
+        run_dir = check_resumable(resume, resolved)
+        print(f"run directory: {run_dir} (resumed)", flush=True)
+    else:
+        run_dir = create_run_dir(resolved, parent=out)
+        print(f"run directory: {run_dir}", flush=True)
+    summary = run_pipeline(resolved, run_dir, resume=resume is not None)
     print(f"report: {run_dir / 'report.md'}")
     for line in summary.get("headline", []):
         print(line)
     return 0
 
 
-def run_pipeline(resolved: ResolvedSpec, run_dir: Path) -> dict[str, Any]:
-    """Train and/or evaluate as the spec says, writing metrics, summary, report and figures to ``run_dir``."""
+def check_resumable(run_dir: Path, resolved: ResolvedSpec) -> Path:
+    """``run_dir`` when it is a run directory of the same spec (after overrides) as ``resolved``.
+
+    Raises:
+        InputError: not a run directory, or one run with another spec (naming the differing fields).
+    """
+    import yaml
+
+    spec_file = run_dir / "spec.yaml"
+    if not spec_file.is_file():
+        raise InputError(f"{run_dir}: not a run directory (no spec.yaml); --resume takes a directory that "
+                         "`manipipe run` printed")
+    try:
+        recorded = yaml.safe_load(spec_file.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as error:
+        raise InputError(f"{spec_file}: unreadable ({type(error).__name__})") from None
+    current = resolved.spec.model_dump(mode="json")
+    if recorded != current:
+        keys = sorted(set(recorded or {}) | set(current))
+        differing = [k for k in keys if (recorded or {}).get(k) != current.get(k)]
+        raise InputError(f"{run_dir}: was run with another spec (differs in: {', '.join(differing)}); resume it "
+                         f"with the same spec file and -o overrides")
+    return run_dir
+
+
+def _train_with_checkpoints(resolved: ResolvedSpec, pipeline: Pipeline, run_dir: Path, log_path: Path, *,
+                            resume: bool) -> tuple[TrainingResult, float, MetricsLog]:
+    """Train (continuing from the run's checkpoint when ``resume``); returns the result, wall time and log."""
+    from .checkpoints import CHECKPOINT_NAME, from_safe, read_checkpoint, to_safe, write_checkpoint
+
+    spec = resolved.spec
+    assert spec.train is not None
+    checkpoint_path = run_dir / CHECKPOINT_NAME
+    payload: dict[str, Any] | None = read_checkpoint(checkpoint_path) if resume and checkpoint_path.exists() \
+        else None
+    if resume:  # drop the lines a killed run wrote after its last checkpoint (all of them without one)
+        keep = int(payload["metrics_bytes"]) if payload is not None else 0
+        with log_path.open("a+b") as handle:
+            handle.truncate(keep)
+    log = MetricsLog(log_path)
+    previous = float(payload["train_wall_time_s"]) if payload is not None else 0.0
+    started = time.perf_counter()
+    bar = _progress(spec.train.demonstrations + spec.train.autonomous, "train", "transition")
+
+    def on_step(phase: str, policy: str, scenario: Scenario, record: StepRecord) -> None:
+        log.write({"type": "transition", "phase": phase, "scenario": scenario.name,
+                   "goal": scenario.goal.name, **record.to_json()})
+        bar.update(1)
+
+    def on_episode(episode: dict[str, Any]) -> None:
+        log.write({"type": "episode", "phase": "train", **episode})
+
+    def on_checkpoint(trainer: Trainer) -> None:
+        write_checkpoint(checkpoint_path, {
+            "trainer": to_safe(trainer.state()), "metrics_bytes": log.size(),
+            "train_wall_time_s": previous + time.perf_counter() - started,
+            "spec": spec.model_dump(mode="json")})
+
+    trainer = Trainer(pipeline, spec.train, on_step=on_step, on_episode=on_episode, on_checkpoint=on_checkpoint)
+    if payload is not None:
+        trainer.restore(from_safe(payload["trainer"]))
+        bar.update(trainer.result.transitions)
+        print(f"resuming at transition {trainer.result.transitions} (episode {trainer.episode}) from "
+              f"{checkpoint_path}", file=sys.stderr, flush=True)
+    result = trainer.run()
+    bar.close()
+    return result, previous + time.perf_counter() - started, log
+
+
+def run_pipeline(resolved: ResolvedSpec, run_dir: Path, *, resume: bool = False) -> dict[str, Any]:
+    """Train and/or evaluate as the spec says, writing metrics, summary, report and figures to ``run_dir``.
+
+    Training checkpoints to ``run_dir/checkpoints/training.ckpt``; with ``resume`` it continues from there.
+    """
     spec = resolved.spec
     started = time.perf_counter()
     pipeline = Pipeline(resolved)
-    log = MetricsLog(run_dir / "metrics.jsonl")
+    log_path = run_dir / "metrics.jsonl"
+    log: MetricsLog | None = None
     summary: dict[str, Any] = {"name": spec.name, "seed": spec.seed, "run_dir": str(run_dir)}
     training: TrainingResult | None = None
     evaluations: dict[str, PolicyEvaluation] = {}
+    figures: list[str] = []
     try:
         if spec.train is not None:
-            total = spec.train.demonstrations + spec.train.autonomous
-            bar = _progress(total, "train", "transition")
-
-            def on_train(phase: str, policy: str, scenario: Scenario, record: StepRecord) -> None:
-                log.write({"type": "transition", "phase": phase, "scenario": scenario.name,
-                           "goal": scenario.goal.name, **record.to_json()})
-                bar.update(1)
-
-            t0 = time.perf_counter()
-            training = train(pipeline, spec.train, on_step=on_train)
-            bar.close()
-            for episode in training.episodes:
-                log.write({"type": "episode", "phase": "train", **episode.to_json()})
+            training, train_time, log = _train_with_checkpoints(resolved, pipeline, run_dir, log_path, resume=resume)
             summary["train"] = {"transitions": training.transitions, "episodes": len(training.episodes),
-                                "wall_time_s": round(time.perf_counter() - t0, 2)}
+                                "wall_time_s": round(train_time, 2),
+                                "transitions_per_s": round(training.transitions / max(train_time, 1e-9), 3)}
             if pipeline.policy.learns:
                 checkpoint = pipeline.policy.save(run_dir / "policy.ckpt")
                 summary["train"]["checkpoint"] = checkpoint.name
+            if training.metrics:
+                from .figures import training_curves
+
+                path = training_curves(training.metrics, run_dir / "figures" / "training_curves.png",
+                                       title=f"{spec.name}: training ({spec.policy.plugin if spec.policy else ''})")
+                figures.append(str(path.relative_to(run_dir)))
+        elif resume:
+            with log_path.open("a+b") as handle:
+                handle.truncate(0)
+        if log is None:
+            log = MetricsLog(log_path)
         if spec.evaluate is not None:
             policies = {spec.policy.plugin if spec.policy else "policy": pipeline.policy}
             for name in spec.evaluate.baselines:
@@ -117,10 +200,11 @@ def run_pipeline(resolved: ResolvedSpec, run_dir: Path) -> dict[str, Any]:
             main = next(iter(policies))
             scenarios = evaluation_scenarios(pipeline, spec.evaluate)
             bar = _progress(len(scenarios) * len(policies), "evaluate", "episode")
+            eval_log = log
 
             def on_eval(phase: str, policy: str, scenario: Scenario, record: StepRecord) -> None:
-                log.write({"type": "transition", "phase": phase, "scenario": scenario.name,
-                           "goal": scenario.goal.name, **record.to_json()})
+                eval_log.write({"type": "transition", "phase": phase, "scenario": scenario.name,
+                                "goal": scenario.goal.name, **record.to_json()})
                 if record.terminated or record.truncated:
                     bar.update(1)
 
@@ -133,9 +217,11 @@ def run_pipeline(resolved: ResolvedSpec, run_dir: Path) -> dict[str, Any]:
                     log.write({"type": "episode", "phase": "evaluate", "policy": name, **episode.to_json()})
             summary["evaluate"] = {name: result.summary() for name, result in evaluations.items()}
             summary["evaluate_wall_time_s"] = round(time.perf_counter() - t0, 2)
-            summary["figures"] = write_figures(run_dir, evaluations, main=main, max_steps=spec.evaluate.max_steps)
+            figures += write_figures(run_dir, evaluations, main=main, max_steps=spec.evaluate.max_steps)
+        summary["figures"] = figures
     finally:
-        log.close()
+        if log is not None:
+            log.close()
         pipeline.close()
     summary["wall_time_s"] = round(time.perf_counter() - started, 2)
     summary["headline"] = headline(evaluations)
@@ -152,7 +238,7 @@ def success_rates(result: PolicyEvaluation, max_steps: int) -> list[float]:
 def write_figures(run_dir: Path, evaluations: dict[str, PolicyEvaluation], *, main: str, max_steps: int,
                   ) -> list[str]:
     """Montages of the main policy's first episodes and the success-rate curve; returns their paths."""
-    from .figures import episode_montage, success_curve
+    from .figures import binarized_sequence, episode_montage, success_curve
 
     figures = run_dir / "figures"
     written: list[str] = []
@@ -163,6 +249,9 @@ def write_figures(run_dir: Path, evaluations: dict[str, PolicyEvaluation], *, ma
             path = episode_montage(episode.frames, figures / f"{episode.scenario.name}_{main}.png",
                                    title=f"{main} on {episode.scenario.name} (target {episode.scenario.goal.name}): "
                                          f"{outcome}")
+            written.append(str(path.relative_to(run_dir)))
+            path = binarized_sequence(episode.frames, figures / f"{episode.scenario.name}_{main}_sequence.png",
+                                      title=f"{main}, {episode.scenario.name}: {outcome}")
             written.append(str(path.relative_to(run_dir)))
     curves = {name: success_rates(result, max_steps) for name, result in evaluations.items()}
     references = {f"paper DQN <{k}": (k, rate) for k, rate in PAPER_RESULTS.items() if k <= max_steps}
@@ -195,8 +284,17 @@ def report_markdown(resolved: ResolvedSpec, summary: dict[str, Any], training: T
     lines.append("")
     if training is not None and "train" in summary:
         t = summary["train"]
+        tr = spec.train
+        assert tr is not None
+        phases = (f"{tr.demonstrations} demonstrations by `{tr.demonstrator}` then {tr.autonomous} autonomous "
+                  f"transitions, {tr.updates_per_transition} gradient update(s) per transition; targets change every "
+                  f"{tr.change_target_every} transitions or when rho reaches the threshold "
+                  f"({tr.threshold_start} rising by {tr.threshold_step} every {tr.threshold_every} to {tr.threshold_end})")
         lines += ["## Training", "",
-                  f"{t['transitions']} transitions in {t['episodes']} episodes, {t['wall_time_s']} s.", ""]
+                  f"{t['transitions']} transitions in {t['episodes']} episodes, training wall time {t['wall_time_s']} s "
+                  f"({t['transitions_per_s']} transitions/s): {phases}.", ""]
+        if "figures/training_curves.png" in summary.get("figures", []):
+            lines += ["![training curves](figures/training_curves.png)", ""]
     if evaluations:
         ev = spec.evaluate
         assert ev is not None
@@ -218,7 +316,14 @@ def report_markdown(resolved: ResolvedSpec, summary: dict[str, Any], training: T
         lines.append("| paper (DQN, real robot, < N steps) | " + " | ".join(paper)
                      + " | - | - | tangled: 4/30 | - | - |")
         lines.append("")
+        if spec.policy is not None and spec.policy.plugin in evaluations:
+            main = evaluations[spec.policy.plugin]
+            ours = ", ".join(f"{main.success_within(m):.1%} within {m}" for m in ev.milestones)
+            trained = (f" after {summary['train']['transitions']} training transitions "
+                       f"(training wall time {summary['train']['wall_time_s']} s)") if "train" in summary else ""
+            lines += [f"Paper (DQN, 200 + 300 transitions, 30 scenarios): 76.7 % within 12 (< 12 steps), 86.7 % "
+                      f"within 18. Ours, `{spec.policy.plugin}`{trained}: {ours}.", ""]
         lines += ["## Figures", ""]
-        lines += [f"![{Path(f).stem}]({f})" for f in summary.get("figures", [])]
+        lines += [f"![{Path(f).stem}]({f})" for f in summary.get("figures", []) if "training_curves" not in f]
         lines.append("")
     return "\n".join(lines)

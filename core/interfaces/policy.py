@@ -45,8 +45,17 @@ class GraspPolicy(Component):
         action = self._act(state, rng=rng, explore=explore)
         return self.action_space.check(action, owner=self.registry_name)
 
-    def learn(self, transition: Transition) -> dict[str, float]:
-        """Learn from one transition; returns metrics (e.g. ``td_error``, ``epsilon``). No-op unless ``learns``."""
+    def learn(self, transition: Transition, *, updates: int = 1) -> dict[str, float]:
+        """Learn from one transition; returns metrics (e.g. ``td_error``, ``epsilon``). No-op unless ``learns``.
+
+        Args:
+            transition: what happened in one decision step.
+            updates: gradient updates a replay learner runs after storing it (the spec's
+                ``train.updates_per_transition``); one-step learners such as tabular TD make their
+                one update whatever it is.
+        """
+        if isinstance(updates, bool) or not isinstance(updates, int) or updates < 0:
+            raise InvalidInputError(f"{self.registry_name}: learn(updates=...) must be an integer >= 0, got {updates!r}")
         if not isinstance(transition, Transition):
             raise InvalidInputError(
                 f"{self.registry_name}: learn() takes a Transition, got {type(transition).__name__}"
@@ -54,7 +63,17 @@ class GraspPolicy(Component):
         self.action_space.check(transition.action, owner=f"{self.registry_name}.learn (transition.action)")
         if not self.learns:
             return {}
-        return self._learn(transition)
+        return self._learn(transition, updates=updates)
+
+    def reseed(self, seed: int) -> None:
+        """Re-initialise whatever the policy draws at construction (network weights, replay sampler) from ``seed``.
+
+        A pipeline calls it with a seed derived from its master seed; policies without such state ignore it.
+        """
+
+    def action_values(self, state: State) -> np.ndarray | None:
+        """The policy's value of every action in ``state`` laid out like the action space, or None (heuristics)."""
+        return None
 
     def state_dict(self) -> dict[str, Any]:
         """Everything needed to restore this policy's learned state (empty for heuristics)."""
@@ -101,6 +120,6 @@ class GraspPolicy(Component):
     def _act(self, state: State, *, rng: np.random.Generator, explore: bool) -> int:
         """Choose an action for a validated state."""
 
-    def _learn(self, transition: Transition) -> dict[str, float]:
+    def _learn(self, transition: Transition, *, updates: int = 1) -> dict[str, float]:
         """Learning step; policies that set ``learns = True`` override it (the contract kit checks)."""
         return {}

@@ -56,6 +56,11 @@ class TabularPolicy(GraspPolicy):
         """The exploration rate in force now: ``config.epsilon.value(step)``."""
         return self.settings.epsilon.value(self._step)
 
+    def action_values(self, state: State) -> FloatArray:
+        """The Q-values of ``state`` laid out like the action space (a grid when it has a shape)."""
+        values = self.q_values(state)
+        return values.reshape(self.action_space.shape) if self.action_space.shape else values
+
     def key(self, state: State) -> bytes:
         """The Q-table key of ``state`` (from ``state.values`` only)."""
         return state_key(state.values)
@@ -80,8 +85,10 @@ class TabularPolicy(GraspPolicy):
         epsilon = self.epsilon if explore else 0.0
         return self.table.epsilon_greedy(self.key(state), epsilon, rng, among=self._mask(state))
 
-    def _learn(self, transition: Transition) -> dict[str, float]:
+    def _learn(self, transition: Transition, *, updates: int = 1) -> dict[str, float]:
         """One TD update ``Q(s,a) += alpha * (target - Q(s,a))``, then one schedule step.
+
+        ``updates`` is ignored: the tabular rules make one update per transition (there is no replay).
 
         Returns:
             ``td_error`` (target minus the old Q(s,a)) and ``epsilon`` (the rate in force after the step).

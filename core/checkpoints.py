@@ -1,0 +1,92 @@
+"""Training checkpoints: written atomically, read with ``torch.load(weights_only=True)``.
+
+A checkpoint is one file ``RUN_DIR/checkpoints/training.ckpt`` holding a nested dict of tensors
+and plain Python values only (numbers, strings, lists, dicts; numpy arrays travel as tensors
+tagged ``{"__ndarray__": tensor}``), so loading it never runs pickled code. It is written to a
+temporary file, flushed to disk and renamed over the previous one: a run killed at any instant
+leaves either the previous checkpoint or the new one, never half of one.
+
+torch is imported only when a checkpoint is written or read.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import InputError
+
+__all__ = ["CHECKPOINT_NAME", "TRAINING_FORMAT", "from_safe", "read_checkpoint", "to_safe", "write_checkpoint"]
+
+TRAINING_FORMAT = "manipipe.training"
+TRAINING_VERSION = 1
+CHECKPOINT_NAME = Path("checkpoints") / "training.ckpt"
+"""Where a run directory keeps its training checkpoint."""
+
+_NDARRAY = "__ndarray__"
+
+
+def to_safe(value: Any) -> Any:
+    """``value`` with numpy arrays and scalars turned into tensors / Python numbers (weights_only-loadable)."""
+    import torch
+
+    if isinstance(value, np.ndarray):
+        return {_NDARRAY: torch.from_numpy(np.ascontiguousarray(value).copy())}
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, dict):
+        return {k: to_safe(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [to_safe(v) for v in value]
+    return value
+
+
+def from_safe(value: Any) -> Any:
+    """Undo :func:`to_safe`: tagged tensors become numpy arrays again."""
+    if isinstance(value, dict):
+        if set(value) == {_NDARRAY}:
+            return value[_NDARRAY].numpy()
+        return {k: from_safe(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [from_safe(v) for v in value]
+    return value
+
+
+def write_checkpoint(path: Path, payload: dict[str, Any]) -> Path:
+    """Write ``payload`` (tensors and plain values) to ``path`` atomically; returns ``path``."""
+    import torch
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp")
+    with tmp.open("wb") as handle:
+        torch.save({"format": TRAINING_FORMAT, "version": TRAINING_VERSION, **payload}, handle)
+        handle.flush()
+        os.fsync(handle.fileno())
+    tmp.replace(path)
+    return path
+
+
+def read_checkpoint(path: Path) -> dict[str, Any]:
+    """Read a checkpoint written by :func:`write_checkpoint`.
+
+    Raises:
+        InputError: the file is missing, corrupt, not a manipipe training checkpoint, or of another version.
+    """
+    import torch
+
+    if not path.is_file():
+        raise InputError(f"{path}: no training checkpoint here")
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as error:  # corrupt zip, foreign pickle, unsafe globals: all one answer
+        first = (str(error).strip().splitlines() or [type(error).__name__])[0]
+        raise InputError(f"{path}: not a readable training checkpoint ({first[:160]})") from None
+    if not isinstance(payload, dict) or payload.get("format") != TRAINING_FORMAT:
+        raise InputError(f"{path}: not a manipipe training checkpoint (no format {TRAINING_FORMAT!r} header)")
+    if payload.get("version") != TRAINING_VERSION:
+        raise InputError(f"{path}: training checkpoint version {payload.get('version')!r}; this manipipe reads "
+                         f"version {TRAINING_VERSION}")
+    return payload

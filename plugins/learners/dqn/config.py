@@ -1,0 +1,76 @@
+"""Parameters of the ``dqn`` grasp policy (pydantic only: no torch import here).
+
+Defaults are the DLO paper's (Sec. V-E, V-F): five convolution layers with ReLU and batch
+normalisation from the 10x16 state to a 10x16 Q-value map, Adam with a learning rate of 1e-4,
+discount 0.5, batches of 132 from a rank-based prioritized replay, epsilon-greedy from 0.7
+annealed to 0.1.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import Field, model_validator
+
+from manipipe.core.config import ComponentConfig
+from manipipe.core.schedules import EpsilonSchedule
+
+__all__ = ["DQNConfig"]
+
+
+class DQNConfig(ComponentConfig):
+    """Network, loss, target network, replay and exploration of the ``dqn`` policy."""
+
+    encoding: Literal["one_hot", "raw"] = Field(
+        default="one_hot",
+        description="State input: one_hot = four channels (s == 0, 1, 2, 3); raw = one channel s / 3 (the paper's "
+        "state matrix as it is).",
+    )
+    conv_layers: int = Field(default=5, ge=2, le=12, description="Convolution layers (the paper: five).")
+    channels: int = Field(default=32, ge=1, le=512, description="Feature channels of the hidden convolutions.")
+    kernel_size: int = Field(default=3, ge=1, le=9, description="Odd kernel size; 'same' padding keeps 10x16.")
+    batch_norm: bool = Field(default=True, description="Spatial batch normalisation after each hidden convolution.")
+    learning_rate: float = Field(default=1e-4, gt=0.0, le=1.0, description="Adam learning rate (the paper: 1e-4).")
+    gamma: float = Field(default=0.5, ge=0.0, le=1.0, description="Discount of future rewards (the paper: 0.5).")
+    batch_size: int = Field(default=132, ge=1, description="Replay batch size (the paper: 132).")
+    buffer_size: int = Field(default=10_000, ge=1, description="Replay capacity, in transitions.")
+    learn_starts: int = Field(default=32, ge=1, description="Transitions stored before the first gradient update.")
+    loss: Literal["l2", "smooth_l1"] = Field(default="smooth_l1", description="TD loss of TorchRL's DQNLoss.")
+    double_dqn: bool = Field(default=True, description="Double DQN: the online network picks the next action, "
+                             "the target network values it.")
+    target_update: Literal["soft", "hard"] = Field(
+        default="soft", description="soft: Polyak averaging every update; hard: a copy every hard_update_every.")
+    tau: float = Field(default=0.01, gt=0.0, le=1.0, description="soft: target <- (1 - tau) target + tau online.")
+    hard_update_every: int = Field(default=100, ge=1, description="hard: gradient updates between copies.")
+    grad_clip: float | None = Field(default=10.0, gt=0.0, description="Clip the gradient norm (None: no clipping).")
+    replay: Literal["rank", "proportional", "uniform"] = Field(
+        default="rank",
+        description="Prioritized replay (Schaul et al. 2016): rank-based (power law, the paper's), proportional, "
+        "or uniform.",
+    )
+    priority_alpha: float = Field(default=0.7, ge=0.0, description="Prioritization exponent alpha.")
+    priority_beta: float = Field(default=0.5, ge=0.0, le=1.0, description="Importance-sampling exponent at step 0.")
+    priority_beta_end: float = Field(default=1.0, ge=0.0, le=1.0, description="beta annealed linearly to this.")
+    priority_beta_steps: int = Field(default=500, ge=1, description="Learn calls over which beta is annealed.")
+    epsilon: EpsilonSchedule = Field(
+        default=EpsilonSchedule(start=0.7, end=0.1, steps=500),
+        description="epsilon-greedy exploration (the paper: 0.7 annealed to 0.1), advanced once per learn call.",
+    )
+    valid_actions_only: bool = Field(
+        default=True,
+        description="Act, explore and bootstrap (the max in the TD target) only over the state's valid_actions "
+        "(cells showing the rope, s in {2, 3}), through TorchRL's action mask. False: all cells, as the paper, "
+        "which learns that void grasps are worth 0.",
+    )
+    device: Literal["cpu", "cuda", "auto"] = Field(
+        default="cpu", description="cpu; cuda (an error when no GPU is available); auto: cuda when available.")
+    threads: int | None = Field(default=None, ge=1, description="torch CPU threads (None: torch's default).")
+    seed: int = Field(default=0, ge=0, description="Seed of the network initialisation and the replay sampler "
+                      "(a pipeline reseeds it from its master seed).")
+
+    @model_validator(mode="after")
+    def _odd_kernel(self) -> DQNConfig:
+        if self.kernel_size % 2 == 0:
+            raise ValueError(f"kernel_size must be odd so that 'same' padding keeps the grid size, got "
+                             f"{self.kernel_size}")
+        return self
