@@ -58,11 +58,12 @@ class Trainer:
     uninterrupted run would (each episode resets the scene from its own seed).
     """
 
-    def __init__(self, pipeline: Pipeline, spec: TrainSpec, *, on_step: StepCallback | None = None,
-                 on_episode: EpisodeCallback | None = None, on_checkpoint: CheckpointCallback | None = None) -> None:
+    def __init__(self, pipeline: Pipeline, spec: TrainSpec, *, learner: GraspPolicy | None = None,
+                 on_step: StepCallback | None = None, on_episode: EpisodeCallback | None = None,
+                 on_checkpoint: CheckpointCallback | None = None) -> None:
         self.pipeline = pipeline
         self.spec = spec
-        self.learner = pipeline.policy
+        self.learner = learner if learner is not None else pipeline.policy
         self.demonstrator = pipeline.build_policy(spec.demonstrator)
         self.goals = pipeline.goals("train")[: spec.targets]
         self.rng = spawn_rng(pipeline.seed, "train", "acting")

@@ -11,10 +11,12 @@ import json
 import sys
 import time
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
 
 from .errors import InputError
+from .interfaces import GraspPolicy
 from .pipeline import Pipeline, StepRecord
 from .protocols import PolicyEvaluation, Trainer, TrainingResult, evaluate, evaluation_scenarios
 from .rundir import atomic_write_text, create_run_dir
@@ -114,48 +116,74 @@ def check_resumable(run_dir: Path, resolved: ResolvedSpec) -> Path:
     return run_dir
 
 
-def _train_with_checkpoints(resolved: ResolvedSpec, pipeline: Pipeline, run_dir: Path, log_path: Path, *,
-                            resume: bool) -> tuple[TrainingResult, float, MetricsLog]:
-    """Train (continuing from the run's checkpoint when ``resume``); returns the result, wall time and log."""
-    from .checkpoints import CHECKPOINT_NAME, from_safe, read_checkpoint, to_safe, write_checkpoint
+@dataclass
+class TrainingJob:
+    """One learner trained with the spec's protocol: the main policy or a learning baseline."""
+
+    name: str
+    learner: GraspPolicy
+    checkpoint: Path
+    result: TrainingResult | None = None
+    wall_time_s: float = 0.0
+
+
+def _train_jobs(resolved: ResolvedSpec, pipeline: Pipeline, jobs: Sequence[TrainingJob], log_path: Path, *,
+                resume: bool) -> MetricsLog:
+    """Train every job in order, checkpointing each; with ``resume`` continue where a killed run stopped.
+
+    On resume the metrics log is cut back to where the last written checkpoint left it; the jobs
+    before that one are restored (finished) from their checkpoints, that one continues, the later
+    ones start afresh. Returns the open metrics log.
+    """
+    from .checkpoints import from_safe, read_checkpoint, to_safe, write_checkpoint
 
     spec = resolved.spec
     assert spec.train is not None
-    checkpoint_path = run_dir / CHECKPOINT_NAME
-    payload: dict[str, Any] | None = read_checkpoint(checkpoint_path) if resume and checkpoint_path.exists() \
-        else None
-    if resume:  # drop the lines a killed run wrote after its last checkpoint (all of them without one)
-        keep = int(payload["metrics_bytes"]) if payload is not None else 0
-        with log_path.open("a+b") as handle:
+    payloads: list[dict[str, Any] | None] = [None] * len(jobs)
+    if resume:
+        existing = [k for k, job in enumerate(jobs) if job.checkpoint.exists()]
+        for k in existing:
+            payloads[k] = read_checkpoint(job_path := jobs[k].checkpoint)
+            if payloads[k] is not None and payloads[k].get("learner") != jobs[k].name:  # type: ignore[union-attr]
+                raise InputError(f"{job_path}: a checkpoint of {payloads[k].get('learner')!r}, "  # type: ignore[union-attr]
+                                 f"not of {jobs[k].name!r}")
+        last = payloads[existing[-1]] if existing else None
+        keep = int(last["metrics_bytes"]) if last is not None else 0
+        with log_path.open("a+b") as handle:  # drop what a killed run wrote after its last checkpoint
             handle.truncate(keep)
     log = MetricsLog(log_path)
-    previous = float(payload["train_wall_time_s"]) if payload is not None else 0.0
-    started = time.perf_counter()
-    bar = _progress(spec.train.demonstrations + spec.train.autonomous, "train", "transition")
+    for job, payload in zip(jobs, payloads, strict=True):
+        previous = float(payload["train_wall_time_s"]) if payload is not None else 0.0
+        started = time.perf_counter()
+        bar = _progress(spec.train.demonstrations + spec.train.autonomous, f"train {job.name}", "transition")
 
-    def on_step(phase: str, policy: str, scenario: Scenario, record: StepRecord) -> None:
-        log.write({"type": "transition", "phase": phase, "scenario": scenario.name,
-                   "goal": scenario.goal.name, **record.to_json()})
-        bar.update(1)
+        def on_step(phase: str, policy: str, scenario: Scenario, record: StepRecord, job: TrainingJob = job,
+                    bar: Any = bar) -> None:
+            log.write({"type": "transition", "phase": phase, "learner": job.name, "scenario": scenario.name,
+                       "goal": scenario.goal.name, **record.to_json()})
+            bar.update(1)
 
-    def on_episode(episode: dict[str, Any]) -> None:
-        log.write({"type": "episode", "phase": "train", **episode})
+        def on_episode(episode: dict[str, Any], job: TrainingJob = job) -> None:
+            log.write({"type": "episode", "phase": "train", "learner": job.name, **episode})
 
-    def on_checkpoint(trainer: Trainer) -> None:
-        write_checkpoint(checkpoint_path, {
-            "trainer": to_safe(trainer.state()), "metrics_bytes": log.size(),
-            "train_wall_time_s": previous + time.perf_counter() - started,
-            "spec": spec.model_dump(mode="json")})
+        def on_checkpoint(trainer: Trainer, job: TrainingJob = job, previous: float = previous,
+                          started: float = started) -> None:
+            write_checkpoint(job.checkpoint, {
+                "learner": job.name, "trainer": to_safe(trainer.state()), "metrics_bytes": log.size(),
+                "train_wall_time_s": previous + time.perf_counter() - started, "spec": spec.model_dump(mode="json")})
 
-    trainer = Trainer(pipeline, spec.train, on_step=on_step, on_episode=on_episode, on_checkpoint=on_checkpoint)
-    if payload is not None:
-        trainer.restore(from_safe(payload["trainer"]))
-        bar.update(trainer.result.transitions)
-        print(f"resuming at transition {trainer.result.transitions} (episode {trainer.episode}) from "
-              f"{checkpoint_path}", file=sys.stderr, flush=True)
-    result = trainer.run()
-    bar.close()
-    return result, previous + time.perf_counter() - started, log
+        trainer = Trainer(pipeline, spec.train, learner=job.learner, on_step=on_step, on_episode=on_episode,
+                          on_checkpoint=on_checkpoint)
+        if payload is not None:
+            trainer.restore(from_safe(payload["trainer"]))
+            bar.update(trainer.result.transitions)
+            if not trainer.finished:
+                print(f"resuming {job.name} at transition {trainer.result.transitions} (episode {trainer.episode}) "
+                      f"from {job.checkpoint}", file=sys.stderr, flush=True)
+        job.result = trainer.run()
+        bar.close()
+        job.wall_time_s = previous + time.perf_counter() - started
+    return log
 
 
 def run_pipeline(resolved: ResolvedSpec, run_dir: Path, *, resume: bool = False) -> dict[str, Any]:
@@ -173,19 +201,32 @@ def run_pipeline(resolved: ResolvedSpec, run_dir: Path, *, resume: bool = False)
     evaluations: dict[str, PolicyEvaluation] = {}
     figures: list[str] = []
     try:
+        main_name = spec.policy.plugin if spec.policy else "policy"
+        baselines: dict[str, GraspPolicy] = {}
+        for name in spec.evaluate.baselines if spec.evaluate is not None else []:
+            if name != main_name and name not in baselines:
+                baselines[name] = pipeline.build_policy(name)
         if spec.train is not None:
-            training, train_time, log = _train_with_checkpoints(resolved, pipeline, run_dir, log_path, resume=resume)
-            summary["train"] = {"transitions": training.transitions, "episodes": len(training.episodes),
-                                "wall_time_s": round(train_time, 2),
-                                "transitions_per_s": round(training.transitions / max(train_time, 1e-9), 3)}
+            from .checkpoints import CHECKPOINT_NAME
+
+            jobs = [TrainingJob(main_name, pipeline.policy, run_dir / CHECKPOINT_NAME)]
+            jobs += [TrainingJob(name, policy, run_dir / CHECKPOINT_NAME.with_name(f"training-{name}.ckpt"))
+                     for name, policy in baselines.items() if policy.learns]
+            log = _train_jobs(resolved, pipeline, jobs, log_path, resume=resume)
+            training = jobs[0].result
+            assert training is not None
+            summary["train"] = _training_summary(jobs[0])
             if pipeline.policy.learns:
-                checkpoint = pipeline.policy.save(run_dir / "policy.ckpt")
-                summary["train"]["checkpoint"] = checkpoint.name
+                summary["train"]["checkpoint"] = pipeline.policy.save(run_dir / "policy.ckpt").name
+            if len(jobs) > 1:
+                summary["baseline_training"] = {job.name: _training_summary(job) for job in jobs[1:]}
+                for job in jobs[1:]:
+                    job.learner.save(run_dir / f"policy-{job.name}.ckpt")
             if training.metrics:
                 from .figures import training_curves
 
                 path = training_curves(training.metrics, run_dir / "figures" / "training_curves.png",
-                                       title=f"{spec.name}: training ({spec.policy.plugin if spec.policy else ''})")
+                                       title=f"{spec.name}: training of {main_name}")
                 figures.append(str(path.relative_to(run_dir)))
         elif resume:
             with log_path.open("a+b") as handle:
@@ -193,11 +234,8 @@ def run_pipeline(resolved: ResolvedSpec, run_dir: Path, *, resume: bool = False)
         if log is None:
             log = MetricsLog(log_path)
         if spec.evaluate is not None:
-            policies = {spec.policy.plugin if spec.policy else "policy": pipeline.policy}
-            for name in spec.evaluate.baselines:
-                if name not in policies:
-                    policies[name] = pipeline.build_policy(name)
-            main = next(iter(policies))
+            policies = {main_name: pipeline.policy, **baselines}
+            main = main_name
             scenarios = evaluation_scenarios(pipeline, spec.evaluate)
             bar = _progress(len(scenarios) * len(policies), "evaluate", "episode")
             eval_log = log
@@ -228,6 +266,13 @@ def run_pipeline(resolved: ResolvedSpec, run_dir: Path, *, resume: bool = False)
     atomic_write_text(run_dir / "summary.json", json.dumps(summary, indent=2, default=_json_default) + "\n")
     atomic_write_text(run_dir / "report.md", report_markdown(resolved, summary, training, evaluations))
     return summary
+
+
+def _training_summary(job: TrainingJob) -> dict[str, Any]:
+    assert job.result is not None
+    return {"transitions": job.result.transitions, "episodes": len(job.result.episodes),
+            "wall_time_s": round(job.wall_time_s, 2),
+            "transitions_per_s": round(job.result.transitions / max(job.wall_time_s, 1e-9), 3)}
 
 
 def success_rates(result: PolicyEvaluation, max_steps: int) -> list[float]:
@@ -289,10 +334,14 @@ def report_markdown(resolved: ResolvedSpec, summary: dict[str, Any], training: T
         phases = (f"{tr.demonstrations} demonstrations by `{tr.demonstrator}` then {tr.autonomous} autonomous "
                   f"transitions, {tr.updates_per_transition} gradient update(s) per transition; targets change every "
                   f"{tr.change_target_every} transitions or when rho reaches the threshold "
-                  f"({tr.threshold_start} rising by {tr.threshold_step} every {tr.threshold_every} to {tr.threshold_end})")
+                  f"({tr.threshold_start} rising by {tr.threshold_step} every {tr.threshold_every} "
+                  f"to {tr.threshold_end})")
         lines += ["## Training", "",
-                  f"{t['transitions']} transitions in {t['episodes']} episodes, training wall time {t['wall_time_s']} s "
-                  f"({t['transitions_per_s']} transitions/s): {phases}.", ""]
+                  f"{t['transitions']} transitions in {t['episodes']} episodes, training wall time "
+                  f"{t['wall_time_s']} s ({t['transitions_per_s']} transitions/s): {phases}.", ""]
+        for name, b in summary.get("baseline_training", {}).items():
+            lines += [f"Baseline `{name}` trained with the same protocol: {b['transitions']} transitions, "
+                      f"{b['wall_time_s']} s.", ""]
         if "figures/training_curves.png" in summary.get("figures", []):
             lines += ["![training curves](figures/training_curves.png)", ""]
     if evaluations:

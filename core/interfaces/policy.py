@@ -55,7 +55,8 @@ class GraspPolicy(Component):
                 one update whatever it is.
         """
         if isinstance(updates, bool) or not isinstance(updates, int) or updates < 0:
-            raise InvalidInputError(f"{self.registry_name}: learn(updates=...) must be an integer >= 0, got {updates!r}")
+            raise InvalidInputError(
+                f"{self.registry_name}: learn(updates=...) must be an integer >= 0, got {updates!r}")
         if not isinstance(transition, Transition):
             raise InvalidInputError(
                 f"{self.registry_name}: learn() takes a Transition, got {type(transition).__name__}"

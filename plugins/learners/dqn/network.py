@@ -14,7 +14,7 @@ from torch import nn
 
 from .config import DQNConfig
 
-__all__ = ["GridQNetwork", "STATE_LEVELS"]
+__all__ = ["STATE_LEVELS", "GridQNetwork"]
 
 STATE_LEVELS = 4
 """State cell values: 0 background, 1 target only, 2 current only, 3 overlap."""

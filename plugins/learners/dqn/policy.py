@@ -8,7 +8,7 @@
   delayed target network kept by ``SoftUpdate`` or ``HardUpdate``, Adam.
 - Replay: TorchRL's ``TensorDictReplayBuffer`` over a ``LazyTensorStorage`` with the pure-PyTorch
   prioritized samplers of :mod:`.replay` (rank-based, as the paper, or proportional). The loss
-  writes each sampled item's TD error and reads the importance weights; the buffer's
+  writes each sampled item's TD error and reads the importance weights (``priority_weight``); the buffer's
   ``update_tensordict_priority`` hands the new priorities (|TD error|) to the sampler.
 - Exploration: epsilon-greedy with the ``rng`` passed to :meth:`act` (never torch's global RNG),
   epsilon from ``config.epsilon`` at the number of learn calls so far.
@@ -179,9 +179,11 @@ class DQNPolicy(GraspPolicy):
                          "action_mask": torch.as_tensor(self._valid(state))[None].to(self.device)}, batch_size=[1])
         return cast(TensorDict, self.actor(td))
 
+    @torch.no_grad()
     def action_values(self, state: State) -> np.ndarray:
-        """The Q-value map phi_Q(s) as a ``(rows, cols)`` array (the network's output, unmasked)."""
-        values = self._forward(state).get("action_value")[0]
+        """The Q-value map phi_Q(s) as a ``(rows, cols)`` array (the network's output, before any action mask)."""
+        self.network.eval()
+        values = self.network(self._grid(state).to(self.device))
         return cast(np.ndarray, values.float().cpu().numpy().reshape(self.rows, self.cols))
 
     def _act(self, state: State, *, rng: np.random.Generator, explore: bool) -> int:
@@ -239,8 +241,6 @@ class DQNPolicy(GraspPolicy):
         assert isinstance(sampler, RankBasedPrioritizedSampler | ProportionalPrioritizedSampler)
         sampler.beta = self.beta
         sample = self.buffer.sample()
-        if "_weight" in sample.keys():
-            sample.set("priority_weight", sample.get("_weight").float())
         loss = self.loss_module(sample).get("loss")
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()

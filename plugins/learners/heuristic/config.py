@@ -57,6 +57,26 @@ class OracleConfig(ComponentConfig):
         default=0.1, gt=0.0, le=1.0,
         description="lookahead: g_Th of the predicted grids (use the representation's grid_threshold).",
     )
+    bend: float = Field(
+        default=3.0, ge=0.0,
+        description="lookahead: width (in rope points) over which the drag model spreads the follow-the-leader "
+        "displacement, for the simulated rope's bending stiffness (0: plain follow-the-leader).",
+    )
+    shape_weight: float = Field(
+        default=0.5, ge=0.0,
+        description="lookahead: weight of the predicted relative drop of the mean vertex-to-target distance "
+        "added to the predicted overlap score.",
+    )
+    tangle_penalty: float = Field(
+        default=0.5, ge=0.0,
+        description="lookahead: subtracted from a cell's score when its predicted rope crosses itself more "
+        "often than the target.",
+    )
+    reach_m: float = Field(
+        default=0.015, gt=0.0,
+        description="lookahead: a cell whose grasp point is farther than this (m) from every rope vertex is "
+        "skipped (the gripper's reach: it would close on nothing).",
+    )
     tolerance_m: float = Field(
         default=0.005,
         ge=0.0,

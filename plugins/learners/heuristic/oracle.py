@@ -33,9 +33,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from manipipe.core.config import ComponentConfig
-from manipipe.core.dlo.drag import follow_the_leader
+from manipipe.core.dlo.drag import stiff_drag
 from manipipe.core.dlo.grid import key_point_in_cell, spatial_grid
-from manipipe.core.dlo.path import orient_like
+from manipipe.core.dlo.path import orient_like, self_crossings
 from manipipe.core.dlo.raster import rasterize_path
 from manipipe.core.dlo.release import projection_index
 from manipipe.core.dlo.state import combine_state, overlap_score
@@ -163,36 +163,49 @@ class OraclePolicy(GraspPolicy):
         )
 
     def _lookahead(self, state: RopeState, values: NDArray[np.integer]) -> OracleDecision | None:
-        """The graspable cell whose pick-and-drop a follow-the-leader drag model predicts to overlap best."""
+        """The graspable cell whose predicted pick-and-drop scores best (see the module docstring)."""
         truth, camera, path, target = state.ground_truth, state.camera, state.current_path, state.target_world
         if (truth is None or truth.rope_vertices is None or camera is None or path is None or target is None
-                or len(path) < 2 or len(truth.rope_vertices) < 2):
+                or len(path) < 2 or len(truth.rope_vertices) < 2 or len(target) < 2):
             return None
+        cfg = self.settings
         rows, cols = values.shape
         vertices = np.asarray(truth.rope_vertices, dtype=np.float64)
         flat = vertices[:, :2]
+        target_xy = np.asarray(target, dtype=np.float64)[:, :2]
         segment = float(np.mean(np.linalg.norm(np.diff(flat, axis=0), axis=1)))
-        vertex_px = camera.project(vertices)
         scale = max(1, camera.width // 240)
         width, height = camera.width // scale, camera.height // scale
-        thickness = _rope_width_px(state) / scale
-        target_grid = state.target_grid
-        current = overlap_score(values)
+        thickness = max(1.0, _rope_width_px(state) / scale)
+        error_now = float(np.mean(displacements(flat, target_xy)))
+        target_crossings = self_crossings(target_xy)
         best: tuple[float, float, int, int] | None = None
         for action in np.flatnonzero(values.reshape(-1) >= 2):
             i, j = divmod(int(action), cols)
             k = key_point_in_cell(path, i, j, height=camera.height, width=camera.width, rows=rows, cols=cols)
-            grasped = int(np.argmin(np.linalg.norm(vertex_px - path[k], axis=1)))
-            release = np.asarray(target[projection_index(k, n=len(path), m=len(target))][:2], dtype=np.float64)
-            moved = follow_the_leader(flat, grasped, release, segment=segment)
+            fingers = camera.pixel_to_plane(path[k][None, :], plane_z=state.table_height)[0, :2]
+            gaps = np.linalg.norm(flat - fingers, axis=1)
+            grasped = int(np.argmin(gaps))
+            if gaps[grasped] > cfg.reach_m:
+                continue  # the gripper would close on nothing
+            s = projection_index(k, n=len(path), m=len(state.target_path))
+            if len(target_xy) == len(state.target_path):
+                release = target_xy[s]
+            else:
+                release = camera.pixel_to_plane(state.target_path[s][None, :], plane_z=state.table_height)[0, :2]
+            moved = stiff_drag(flat, grasped, release, segment=segment, bend=cfg.bend)
             pixels = camera.project(np.column_stack([moved, vertices[:, 2]])) / scale
-            mask = rasterize_path(pixels, width=width, height=height, thickness_px=max(1.0, thickness))
-            grid = spatial_grid(mask, rows=rows, cols=cols, threshold=self.settings.grid_threshold)
-            score = overlap_score(combine_state(grid, target_grid))
+            mask = rasterize_path(pixels, width=width, height=height, thickness_px=thickness)
+            grid = spatial_grid(mask, rows=rows, cols=cols, threshold=cfg.grid_threshold)
+            score = overlap_score(combine_state(grid, state.target_grid))
+            if error_now > 0.0:
+                score += cfg.shape_weight * (error_now - float(np.mean(displacements(moved, target_xy)))) / error_now
+            if self_crossings(moved) > target_crossings:
+                score -= cfg.tangle_penalty
             shift = float(np.linalg.norm(release - flat[grasped]))
             if best is None or (score, shift) > (best[0], best[1]):
                 best = (score, shift, int(action), grasped)
-        if best is None or best[0] <= current:
+        if best is None:
             return None
         return OracleDecision(action=best[2], source="ground_truth", index=best[3], distance=best[1])
 

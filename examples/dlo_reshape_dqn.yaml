@@ -1,0 +1,78 @@
+# The DLO paper's method and protocol (Sec. V-E, V-F, VI) on MuJoCo: a TorchRL DQN learns the grasp
+# cell from the 10x16 grid state; the release point is the grasp's projection on the target path.
+# Training: 200 transitions demonstrated by the oracle, then 300 by the agent (epsilon 0.7 -> 0.1),
+# 30 target shapes changed every 15 transitions or when rho reaches the curriculum threshold
+# (0.5 rising by 0.1 every 50 transitions to 0.8); rank-based prioritized replay, batch 132,
+# Adam 1e-4, gamma 0.5. Evaluation: 30 held-out scenarios, success when rho > 0.9, reported within
+# 12 and 18 steps beside the paper's 76.7 % / 86.7 % and the baselines on the same scenarios
+# (q_learning is trained with the same protocol first).
+name: dlo_reshape_dqn
+seed: 7
+description: >
+  TorchRL DQN grasp policy (5-conv CNN with batch norm, double DQN, soft target updates, rank-based
+  prioritized replay) trained with the paper's two-phase protocol on MuJoCo, evaluated on 30
+  held-out scenarios against random, random_free_point, path_order, oracle and q_learning.
+
+simulator:
+  plugin: mujoco
+  params:
+    scene:
+      kind: rope_on_table
+      rope: {segments: 35, length: 0.5, radius: 0.006}
+      camera: {width: 960, height: 600, fovy_deg: 34.7, distance: 0.8}
+      appearance: {table: plain}
+
+perception:
+  plugin: threshold
+  params: {method: otsu, polarity: dark}
+
+representation:
+  plugin: grid_path
+  params: {rows: 10, cols: 16, grid_threshold: 0.1}
+
+policy:
+  plugin: dqn
+  params:
+    encoding: one_hot
+    conv_layers: 5
+    channels: 32
+    batch_norm: true
+    learning_rate: 1.0e-4
+    gamma: 0.5
+    batch_size: 132
+    replay: rank
+    priority_alpha: 0.7
+    double_dqn: true
+    target_update: soft
+    tau: 0.01
+    epsilon: {start: 0.7, end: 0.1, steps: 500}
+    valid_actions_only: true
+    device: cpu
+
+release:
+  plugin: projection
+
+task:
+  plugin: rope_reshape
+  params: {library_size: 30, success_threshold: 0.9, max_steps: 18}
+
+train:
+  demonstrations: 200
+  autonomous: 300
+  demonstrator: oracle
+  targets: 30
+  change_target_every: 15
+  threshold_start: 0.5
+  threshold_end: 0.8
+  threshold_step: 0.1
+  threshold_every: 50
+  updates_per_transition: 4
+  checkpoint_every: 50
+
+evaluate:
+  scenarios: 30
+  seed: 10000
+  max_steps: 18
+  milestones: [12, 18]
+  figures: 6
+  baselines: [random, random_free_point, path_order, oracle, q_learning]

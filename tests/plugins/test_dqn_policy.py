@@ -1,0 +1,259 @@
+"""The ``dqn`` policy on real TorchRL components at small sizes (8-channel networks, batches of 8-16)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from torchrl.data import TensorDictReplayBuffer
+from torchrl.data.replay_buffers.samplers import PrioritizedSampler
+from torchrl.modules import QValueActor
+from torchrl.objectives import DQNLoss
+
+from manipipe.core.errors import InvalidInputError
+from manipipe.core.spaces import DiscreteSpace
+from manipipe.core.types import State, Transition
+from manipipe.plugins.learners.dqn.config import DQNConfig
+from manipipe.plugins.learners.dqn.policy import DQNPolicy
+
+SPACE = DiscreteSpace.grid(10, 16)
+SMALL = {"channels": 8, "batch_size": 8, "learn_starts": 4, "buffer_size": 256}
+
+
+def grid_state(cells: list[tuple[int, int]], target: list[tuple[int, int]] = ()) -> State:
+    """A state with the rope (value 2) in ``cells`` and the target (value 1) in ``target``; overlaps are 3."""
+    values = np.zeros((10, 16), dtype=np.int64)
+    for i, j in target:
+        values[i, j] += 1
+    for i, j in cells:
+        values[i, j] += 2
+    return State(values=values, valid_actions=(values >= 2).reshape(-1))
+
+
+def policy(**params: object) -> DQNPolicy:
+    return DQNPolicy({**SMALL, **params}, action_space=SPACE)
+
+
+def transitions(count: int, seed: int = 0) -> list[Transition]:
+    rng = np.random.default_rng(seed)
+    out = []
+    for t in range(count):
+        cells = [(int(rng.integers(10)), int(rng.integers(16))) for _ in range(6)]
+        nxt = [(int(rng.integers(10)), int(rng.integers(16))) for _ in range(6)]
+        s, s2 = grid_state(cells, cells[:2]), grid_state(nxt, cells[:2])
+        out.append(Transition(state=s, action=int(np.flatnonzero(s.valid_actions)[0]), reward=float(rng.uniform(0, 10)),
+                              next_state=s2, terminated=t % 5 == 4))
+    return out
+
+
+def test_built_from_torchrl_parts_with_the_papers_defaults():
+    p = DQNPolicy({}, action_space=SPACE)
+    assert isinstance(p.actor, QValueActor)
+    assert isinstance(p.loss_module, DQNLoss) and p.loss_module.double_dqn
+    assert isinstance(p.buffer, TensorDictReplayBuffer)
+    assert isinstance(p.buffer.sampler, PrioritizedSampler)
+    assert type(p.buffer.sampler).__name__ == "RankBasedPrioritizedSampler"
+    assert isinstance(p.optimizer, torch.optim.Adam) and p.optimizer.param_groups[0]["lr"] == 1e-4
+    assert p.loss_module.value_estimator.gamma == pytest.approx(0.5)
+    assert p.buffer._batch_size == 132
+    assert p.epsilon == pytest.approx(0.7) and p.settings.epsilon.value(10_000) == pytest.approx(0.1)
+
+
+def test_network_has_five_convolutions_with_batch_norm_and_keeps_the_grid_size():
+    p = DQNPolicy({}, action_space=SPACE)
+    modules = list(p.network.modules())
+    assert sum(isinstance(m, torch.nn.Conv2d) for m in modules) == 5
+    assert sum(isinstance(m, torch.nn.BatchNorm2d) for m in modules) == 4
+    assert sum(isinstance(m, torch.nn.ReLU) for m in modules) == 4
+    out = p.network(torch.zeros(3, 10, 16, dtype=torch.uint8))
+    assert out.shape == (3, 160)
+    assert p.action_values(grid_state([(1, 1)])).shape == (10, 16)
+    first = [m for m in modules if isinstance(m, torch.nn.Conv2d)][0]
+    assert first.in_channels == 4
+    raw = policy(encoding="raw", batch_norm=False)
+    raw_first = [m for m in raw.network.modules() if isinstance(m, torch.nn.Conv2d)][0]
+    assert raw_first.in_channels == 1
+    assert not any(isinstance(m, torch.nn.BatchNorm2d) for m in raw.network.modules())
+
+
+def test_greedy_action_is_the_argmax_of_the_q_map_over_valid_cells():
+    state = grid_state([(2, 3), (2, 4), (5, 9), (7, 1)])
+    rng = np.random.default_rng(0)
+    masked = policy()
+    q = masked.action_values(state).reshape(-1)
+    valid = np.flatnonzero(state.valid_actions)
+    assert masked.act(state, rng=rng, explore=False) == int(valid[np.argmax(q[valid])])
+    unmasked = policy(valid_actions_only=False)
+    assert unmasked.act(state, rng=rng, explore=False) == int(np.argmax(unmasked.action_values(state)))
+
+
+def test_exploration_stays_on_valid_cells_and_uses_only_the_given_rng():
+    state = grid_state([(2, 3), (2, 4), (5, 9)])
+    p = policy(epsilon={"start": 1.0, "end": 1.0, "steps": 1})
+    actions = {p.act(state, rng=np.random.default_rng(k), explore=True) for k in range(40)}
+    assert actions == set(np.flatnonzero(state.valid_actions).tolist())
+    a = [p.act(state, rng=np.random.default_rng(5)) for _ in range(5)]
+    torch.manual_seed(123)
+    b = [p.act(state, rng=np.random.default_rng(5)) for _ in range(5)]
+    assert a == b
+
+
+def test_learns_which_cell_pays():
+    """Reward 10 for grasping cell (4, 7), 0 elsewhere (terminal): after training the greedy action is (4, 7)."""
+    cells = [(4, 5), (4, 6), (4, 7), (4, 8), (4, 9)]
+    state = grid_state(cells, target=[(6, 6)])
+    p = policy(learning_rate=3e-3, batch_size=16, target_update="hard", hard_update_every=10)
+    rng = np.random.default_rng(1)
+    for _ in range(60):
+        i, j = cells[int(rng.integers(len(cells)))]
+        p.learn(Transition(state=state, action=i * 16 + j, reward=10.0 if (i, j) == (4, 7) else 0.0,
+                           next_state=state, terminated=True), updates=2)
+    assert p.act(state, rng=rng, explore=False) == 4 * 16 + 7
+    q = p.action_values(state)
+    assert q[4, 7] == pytest.approx(10.0, abs=2.5)
+    assert max(q[i, j] for i, j in cells if (i, j) != (4, 7)) < 3.0
+
+
+def test_td_target_bootstraps_from_the_best_valid_next_cell():
+    p = policy(double_dqn=False)
+    s = grid_state([(1, 1), (1, 2)])
+    s2 = grid_state([(8, 14), (8, 15)])
+    for _ in range(4):
+        p.learn(Transition(state=s, action=1 * 16 + 1, reward=3.0, next_state=s2), updates=0)
+    batch = p.buffer.sample()
+    p.network.eval()
+    p.loss_module(batch)
+    with torch.no_grad():
+        q_sa = p.network(batch["observation"][:1])[0, 17]
+        q_next = p.network(batch["next", "observation"][:1])[0]
+    valid = torch.as_tensor(s2.valid_actions)
+    expected = (q_sa - (3.0 + 0.5 * q_next[valid].max())) ** 2
+    assert float(batch["td_error"][0]) == pytest.approx(float(expected), rel=1e-4)
+    assert float(q_next.max()) != pytest.approx(float(q_next[valid].max()))  # the mask matters here
+
+
+def _target_and_online(p: DQNPolicy) -> tuple[torch.Tensor, torch.Tensor]:
+    target = torch.cat([v.flatten() for v in p.loss_module.target_value_network_params.values(True, True)
+                        if v.is_floating_point()])
+    online = torch.cat([v.flatten() for v in p.loss_module.value_network_params.values(True, True)
+                        if v.is_floating_point()])
+    return target.detach().clone(), online.detach().clone()
+
+
+def test_hard_target_update_copies_every_n_updates():
+    p = policy(target_update="hard", hard_update_every=3, learning_rate=1e-2, batch_norm=False)
+    for t in transitions(4):
+        p.learn(t, updates=0)
+    p.update()
+    p.update()
+    target, online = _target_and_online(p)
+    assert not torch.allclose(target, online)
+    p.update()
+    target, online = _target_and_online(p)
+    assert torch.allclose(target, online)
+
+
+def test_soft_target_update_moves_by_tau():
+    p = policy(target_update="soft", tau=0.25, learning_rate=1e-2, batch_norm=False)
+    for t in transitions(4):
+        p.learn(t, updates=0)
+    before, _ = _target_and_online(p)
+    p.update()
+    after, online = _target_and_online(p)
+    torch.testing.assert_close(after, 0.75 * before + 0.25 * online, rtol=1e-5, atol=1e-6)
+
+
+def test_updates_per_transition_and_learn_starts():
+    p = policy(learn_starts=3)
+    ts = transitions(5)
+    assert "loss" not in p.learn(ts[0], updates=4)
+    p.learn(ts[1], updates=4)
+    metrics = p.learn(ts[2], updates=4)
+    assert p.updates == 4 and {"loss", "td_error", "epsilon", "beta"} <= set(metrics)
+    p.learn(ts[3], updates=0)
+    assert p.updates == 4 and p.step == 4
+    with pytest.raises(InvalidInputError, match="updates"):
+        p.learn(ts[4], updates=-1)
+
+
+def test_reseed_gives_the_same_weights_for_the_same_seed_only():
+    a, b, c = policy(), policy(), policy()
+    a.reseed(11)
+    b.reseed(11)
+    c.reseed(12)
+    state = grid_state([(3, 3), (3, 4)])
+    np.testing.assert_array_equal(a.action_values(state), b.action_values(state))
+    assert not np.array_equal(a.action_values(state), c.action_values(state))
+
+
+def test_training_split_by_a_checkpoint_equals_training_straight_through(tmp_path):
+    ts = transitions(24, seed=3)
+    straight = policy()
+    for t in ts:
+        straight.learn(t, updates=2)
+    first = policy()
+    for t in ts[:12]:
+        first.learn(t, updates=2)
+    path = first.save(tmp_path / "dqn.ckpt")
+    payload = torch.load(path, weights_only=True)  # plain tensors and values only
+    assert payload["format"] == "manipipe.dqn"
+    resumed = policy()
+    resumed.load(path)
+    for t in ts[12:]:
+        resumed.learn(t, updates=2)
+    a, b = straight.state_dict(), resumed.state_dict()
+    for key, value in a["loss_module"].items():
+        torch.testing.assert_close(b["loss_module"][key], value, rtol=0, atol=0)
+    assert a["replay"]["sampler"].keys() == b["replay"]["sampler"].keys()
+    assert (a["step"], a["updates"]) == (b["step"], b["updates"])
+
+
+def test_corrupt_foreign_and_mismatched_checkpoints_are_clear_errors(tmp_path):
+    corrupt = tmp_path / "corrupt.ckpt"
+    corrupt.write_bytes(b"\x00garbage" * 20)
+    with pytest.raises(InvalidInputError, match="not a dqn checkpoint"):
+        policy().load(corrupt)
+    foreign = tmp_path / "foreign.ckpt"
+    torch.save({"weights": torch.zeros(3)}, foreign)
+    with pytest.raises(InvalidInputError, match="not a dqn checkpoint"):
+        policy().load(foreign)
+    pickled = tmp_path / "pickled.ckpt"
+    torch.save({"format": "manipipe.dqn", "obj": np.random.default_rng(0)}, pickled)  # needs unsafe globals
+    with pytest.raises(InvalidInputError, match="not a dqn checkpoint"):
+        policy().load(pickled)
+    small = policy()
+    for t in transitions(6):
+        small.learn(t)
+    path = small.save(tmp_path / "small.ckpt")
+    with pytest.raises(InvalidInputError, match="does not match"):
+        policy(channels=16).load(path)
+
+
+def test_device_choices():
+    assert policy(device="auto").device.type == ("cuda" if torch.cuda.is_available() else "cpu")
+    if torch.cuda.is_available():
+        assert next(policy(device="cuda").network.parameters()).is_cuda
+    else:
+        with pytest.raises(InvalidInputError, match="cuda"):
+            policy(device="cuda")
+
+
+def test_config_rejects_an_even_kernel_and_a_non_grid_space():
+    with pytest.raises(ValueError, match="odd"):
+        DQNConfig(kernel_size=4)
+    with pytest.raises(InvalidInputError, match="grid action space"):
+        DQNPolicy(SMALL, action_space=DiscreteSpace(7))
+
+
+def test_spec_error_for_a_bad_dqn_param_names_file_line_and_choices(tmp_path, cli, problem_line, repo):
+    import re
+
+    text = (repo / "examples" / "dlo_reshape_dqn.yaml").read_text().replace("replay: rank", "replay: ranked")
+    spec = tmp_path / "bad.yaml"
+    spec.write_text(text)
+    code, _, err = cli("validate", str(spec))
+    assert code == 2
+    line = err.strip()
+    assert re.match(problem_line, line), line
+    assert "policy.params.replay" in line and "'rank'" in line and "'proportional'" in line
+    assert "Traceback" not in err
