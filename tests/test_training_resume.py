@@ -1,0 +1,120 @@
+"""A DQN training run killed with SIGKILL midway and resumed gives the numbers of an uninterrupted run.
+
+Real MuJoCo (10-segment rope, 128x80 camera), real TorchRL DQN (8 channels, batch 8), the real CLI in
+subprocesses: one run straight through; one killed (SIGKILL) right after its first checkpoint and
+continued with ``manipipe run SPEC --resume RUN_DIR``. Every transition's numbers, the final network
+and the evaluation must be identical.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import torch
+
+MANIPIPE = str(Path(sys.executable).with_name("manipipe"))
+SMALL = [
+    "-o", "simulator.params.scene.rope.segments=10",
+    "-o", "simulator.params.scene.camera.width=128", "-o", "simulator.params.scene.camera.height=80",
+    "-o", "train.demonstrations=6", "-o", "train.autonomous=8", "-o", "train.checkpoint_every=3",
+    "-o", "train.change_target_every=4", "-o", "train.updates_per_transition=2",
+    "-o", "policy.params.channels=8", "-o", "policy.params.batch_size=8", "-o", "policy.params.learn_starts=4",
+    "-o", "evaluate.scenarios=1", "-o", "evaluate.max_steps=2", "-o", "evaluate.figures=0",
+    "-o", "evaluate.baselines=[]",
+]
+ENV = {**os.environ, "OMP_NUM_THREADS": "1"}
+
+
+def _spec(repo: Path) -> str:
+    return str(repo / "examples" / "dlo_reshape_dqn.yaml")
+
+
+def _run(repo: Path, *args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([MANIPIPE, "run", _spec(repo), *SMALL, *args], capture_output=True, text=True,
+                          cwd=repo, env=ENV, timeout=600, check=False)
+
+
+def _run_dir(stdout: str) -> Path:
+    first = stdout.splitlines()[0]
+    assert first.startswith("run directory: "), stdout
+    return Path(first.removeprefix("run directory: ").removesuffix(" (resumed)"))
+
+
+def _transitions(run_dir: Path) -> list[dict[str, object]]:
+    """Every logged record without its wall-clock fields."""
+    records = []
+    for line in (run_dir / "metrics.jsonl").read_text().splitlines():
+        record = json.loads(line)
+        record.pop("wall_time", None)
+        records.append(record)
+    return records
+
+
+def _network(run_dir: Path) -> dict[str, torch.Tensor]:
+    payload = torch.load(run_dir / "policy.ckpt", weights_only=True)
+    return payload["state"]["loss_module"]
+
+
+@pytest.fixture(scope="module")
+def straight_and_resumed(repo: Path, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, str]:
+    root = tmp_path_factory.mktemp("resume")
+    straight = _run(repo, "--out", str(root / "straight"))
+    assert straight.returncode == 0, straight.stderr
+    process = subprocess.Popen([MANIPIPE, "run", _spec(repo), *SMALL, "--out", str(root / "killed")],
+                               stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, cwd=repo, env=ENV)
+    assert process.stdout is not None
+    run_dir = _run_dir(process.stdout.readline())
+    checkpoint = run_dir / "checkpoints" / "training.ckpt"
+    deadline = time.monotonic() + 300
+    while not checkpoint.exists() and process.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    process.send_signal(signal.SIGKILL)
+    process.wait(timeout=60)
+    assert process.returncode == -signal.SIGKILL
+    assert checkpoint.exists() and not (run_dir / "summary.json").exists(), "the run must be killed midway"
+    killed_at = torch.load(checkpoint, weights_only=True)["trainer"]["transitions"]
+    assert 0 < killed_at < 14
+    resumed = _run(repo, "--resume", str(run_dir))
+    assert resumed.returncode == 0, resumed.stderr
+    assert _run_dir(resumed.stdout) == run_dir
+    assert f"resuming dqn at transition {killed_at}" in resumed.stderr
+    return _run_dir(straight.stdout), run_dir, resumed.stdout
+
+
+def test_resumed_run_repeats_the_uninterrupted_numbers(straight_and_resumed: tuple[Path, Path, str]) -> None:
+    straight, resumed, _ = straight_and_resumed
+    a, b = _transitions(straight), _transitions(resumed)
+    assert len([r for r in a if r["type"] == "transition" and r["phase"] == "train"]) == 14
+    assert a == b
+    for key, value in _network(straight).items():
+        torch.testing.assert_close(_network(resumed)[key], value, rtol=0, atol=0)
+    sa = json.loads((straight / "summary.json").read_text())
+    sb = json.loads((resumed / "summary.json").read_text())
+    assert sa["evaluate"] == sb["evaluate"]
+    assert sa["train"]["transitions"] == sb["train"]["transitions"] == 14
+
+
+def test_resume_refuses_another_spec_and_a_corrupt_checkpoint(
+        straight_and_resumed: tuple[Path, Path, str], repo: Path, tmp_path: Path) -> None:
+    _, run_dir, _ = straight_and_resumed
+    other = _run(repo, "-o", "train.autonomous=9", "--resume", str(run_dir))
+    assert other.returncode == 2
+    lines = other.stderr.strip().splitlines()
+    assert len(lines) == 1 and "another spec" in lines[0] and "train" in lines[0], other.stderr
+    not_a_run = _run(repo, "--resume", str(tmp_path))
+    assert not_a_run.returncode == 2 and "not a run directory" in not_a_run.stderr
+    assert "Traceback" not in not_a_run.stderr
+    copy = tmp_path / "copy"
+    (copy / "checkpoints").mkdir(parents=True)
+    (copy / "spec.yaml").write_text((run_dir / "spec.yaml").read_text())
+    (copy / "checkpoints" / "training.ckpt").write_bytes(b"\x00corrupt" * 10)
+    corrupt = _run(repo, "--resume", str(copy))
+    assert corrupt.returncode == 2
+    assert "not a readable training checkpoint" in corrupt.stderr and "Traceback" not in corrupt.stderr
