@@ -68,10 +68,10 @@ def test_network_has_five_convolutions_with_batch_norm_and_keeps_the_grid_size()
     out = p.network(torch.zeros(3, 10, 16, dtype=torch.uint8))
     assert out.shape == (3, 160)
     assert p.action_values(grid_state([(1, 1)])).shape == (10, 16)
-    first = [m for m in modules if isinstance(m, torch.nn.Conv2d)][0]
+    first = next(m for m in modules if isinstance(m, torch.nn.Conv2d))
     assert first.in_channels == 4
     raw = policy(encoding="raw", batch_norm=False)
-    raw_first = [m for m in raw.network.modules() if isinstance(m, torch.nn.Conv2d)][0]
+    raw_first = next(m for m in raw.network.modules() if isinstance(m, torch.nn.Conv2d))
     assert raw_first.in_channels == 1
     assert not any(isinstance(m, torch.nn.BatchNorm2d) for m in raw.network.modules())
 

@@ -58,5 +58,5 @@ class GridQNetwork(nn.Module):
         """Action values ``(B, rows * cols)`` (or ``(rows * cols,)`` for one unbatched grid)."""
         unbatched = grid.dim() == 2
         batch = grid.unsqueeze(0) if unbatched else grid
-        values = self.body(self.encode(batch)).flatten(1)
+        values: torch.Tensor = self.body(self.encode(batch)).flatten(1)
         return values[0] if unbatched else values

@@ -57,10 +57,11 @@ class OracleConfig(ComponentConfig):
         default=0.1, gt=0.0, le=1.0,
         description="lookahead: g_Th of the predicted grids (use the representation's grid_threshold).",
     )
-    bend: float = Field(
-        default=3.0, ge=0.0,
-        description="lookahead: width (in rope points) over which the drag model spreads the follow-the-leader "
-        "displacement, for the simulated rope's bending stiffness (0: plain follow-the-leader).",
+    bends: tuple[Annotated[float, Field(ge=0.0)], ...] = Field(
+        default=(3.0,), min_length=1,
+        description="lookahead: widths (in rope points) over which the drag model spreads the follow-the-leader "
+        "displacement, for the simulated rope's bending stiffness (0: plain follow-the-leader); a cell's score is "
+        "the mean over these models.",
     )
     shape_weight: float = Field(
         default=0.5, ge=0.0,

@@ -193,15 +193,19 @@ class OraclePolicy(GraspPolicy):
                 release = target_xy[s]
             else:
                 release = camera.pixel_to_plane(state.target_path[s][None, :], plane_z=state.table_height)[0, :2]
-            moved = stiff_drag(flat, grasped, release, segment=segment, bend=cfg.bend)
-            pixels = camera.project(np.column_stack([moved, vertices[:, 2]])) / scale
-            mask = rasterize_path(pixels, width=width, height=height, thickness_px=thickness)
-            grid = spatial_grid(mask, rows=rows, cols=cols, threshold=cfg.grid_threshold)
-            score = overlap_score(combine_state(grid, state.target_grid))
-            if error_now > 0.0:
-                score += cfg.shape_weight * (error_now - float(np.mean(displacements(moved, target_xy)))) / error_now
-            if self_crossings(moved) > target_crossings:
-                score -= cfg.tangle_penalty
+            score = 0.0
+            for bend in cfg.bends:
+                moved = stiff_drag(flat, grasped, release, segment=segment, bend=bend)
+                pixels = camera.project(np.column_stack([moved, vertices[:, 2]])) / scale
+                mask = rasterize_path(pixels, width=width, height=height, thickness_px=thickness)
+                grid = spatial_grid(mask, rows=rows, cols=cols, threshold=cfg.grid_threshold)
+                value = overlap_score(combine_state(grid, state.target_grid))
+                if error_now > 0.0:
+                    error = float(np.mean(displacements(moved, target_xy)))
+                    value += cfg.shape_weight * (error_now - error) / error_now
+                if self_crossings(moved) > target_crossings:
+                    value -= cfg.tangle_penalty
+                score += value / len(cfg.bends)
             shift = float(np.linalg.norm(release - flat[grasped]))
             if best is None or (score, shift) > (best[0], best[1]):
                 best = (score, shift, int(action), grasped)
