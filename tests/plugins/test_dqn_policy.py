@@ -114,6 +114,25 @@ def test_learns_which_cell_pays():
     assert max(q[i, j] for i, j in cells if (i, j) != (4, 7)) < 3.0
 
 
+def test_large_margin_loss_imitates_the_demonstrator():
+    """With equal rewards everywhere TD alone has no preference; DQfD's margin makes the demonstrated cell win."""
+    cells = [(4, 5), (4, 6), (4, 7), (4, 8)]
+    state = grid_state(cells)
+    rng = np.random.default_rng(2)
+
+    def trained(margin: float) -> DQNPolicy:
+        p = policy(learning_rate=3e-3, batch_size=16, demonstration_margin=margin, seed=4)
+        for _ in range(40):
+            p.learn(Transition(state=state, action=4 * 16 + 8, reward=5.0, next_state=state, terminated=True,
+                               info={"phase": "demonstration"}), updates=2)
+        return p
+
+    imitator = trained(0.8)
+    q = imitator.action_values(state)
+    assert imitator.act(state, rng=rng, explore=False) == 4 * 16 + 8
+    assert q[4, 8] - max(q[i, j] for i, j in cells[:3]) >= 0.4
+
+
 def test_td_target_bootstraps_from_the_best_valid_next_cell():
     p = policy(double_dqn=False)
     s = grid_state([(1, 1), (1, 2)])

@@ -56,6 +56,13 @@ class DQNConfig(ComponentConfig):
         default=EpsilonSchedule(start=0.7, end=0.1, steps=500),
         description="epsilon-greedy exploration (the paper: 0.7 annealed to 0.1), advanced once per learn call.",
     )
+    demonstration_margin: float = Field(
+        default=0.0, ge=0.0,
+        description="DQfD's large-margin loss on demonstrated transitions (Hester et al. 2018): "
+        "max_a [Q(s, a) + margin * (a != a_E)] - Q(s, a_E), pushing the demonstrator's action above the others by "
+        "this margin (DQfD: 0.8). 0 turns it off (the paper's DQN learns from demonstrations by TD only).",
+    )
+    margin_weight: float = Field(default=1.0, ge=0.0, description="Weight lambda of the large-margin loss.")
     valid_actions_only: bool = Field(
         default=True,
         description="Act, explore and bootstrap (the max in the TD target) only over the state's valid_actions "

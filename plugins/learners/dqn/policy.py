@@ -204,6 +204,8 @@ class DQNPolicy(GraspPolicy):
         return TensorDict({
             "observation": self._grid(transition.state),
             "action_mask": torch.ones(self.action_space.n, dtype=torch.bool),
+            "valid_mask": torch.as_tensor(self._valid(transition.state)),
+            "demonstration": torch.tensor([transition.info.get("phase") == "demonstration"]),
             "action": torch.tensor(int(transition.action), dtype=torch.int64),
             "next": {
                 "observation": self._grid(transition.next_state),
@@ -242,6 +244,8 @@ class DQNPolicy(GraspPolicy):
         sampler.beta = self.beta
         sample = self.buffer.sample()
         loss = self.loss_module(sample).get("loss")
+        if self.settings.demonstration_margin > 0.0 and self.settings.margin_weight > 0.0:
+            loss = loss + self.settings.margin_weight * self._margin_loss(sample)
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
         if self.settings.grad_clip is not None:
@@ -253,6 +257,20 @@ class DQNPolicy(GraspPolicy):
         sample.set("td_error", td_error)
         self.buffer.update_tensordict_priority(sample)
         return float(loss.detach()), float(td_error.mean())
+
+    def _margin_loss(self, sample: TensorDict) -> torch.Tensor:
+        """DQfD's supervised large-margin loss over the batch's demonstrated transitions (0 when none)."""
+        demonstrated = sample.get("demonstration").reshape(-1)
+        if not bool(demonstrated.any()):
+            return torch.zeros((), device=self.device)
+        q = self.network(sample.get("observation")[demonstrated])
+        expert = sample.get("action")[demonstrated].long()
+        margins = torch.full_like(q, self.settings.demonstration_margin)
+        margins.scatter_(1, expert[:, None], 0.0)
+        valid = sample.get("valid_mask")[demonstrated].clone()
+        valid.scatter_(1, expert[:, None], True)
+        best = torch.where(valid, q + margins, torch.finfo(q.dtype).min).max(dim=1).values
+        return (best - q.gather(1, expert[:, None]).squeeze(1)).mean()
 
     # ------------------------------------------------------------------ state
     def state_dict(self) -> dict[str, Any]:
