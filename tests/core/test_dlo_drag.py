@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from manipipe.core.dlo.drag import follow_the_leader
+from manipipe.core.dlo.drag import follow_the_leader, spread_displacement, stiff_drag
 from manipipe.core.errors import InvalidInputError
 
 
@@ -41,3 +41,30 @@ def test_bad_input():
         follow_the_leader(straight(), 11, [0.0, 0.0], segment=0.1)
     with pytest.raises(InvalidInputError, match="segment"):
         follow_the_leader(straight(), 1, [0.0, 0.0], segment=0.0)
+
+
+def test_spread_displacement_keeps_the_moved_point_and_spreads_to_its_neighbours():
+    moves = np.zeros((11, 2))
+    moves[5] = [0.0, 0.2]
+    spread = spread_displacement(moves, 5, bend=2.0)
+    np.testing.assert_allclose(spread[5], [0.0, 0.2])
+    assert spread[4, 1] > 0.05 and spread[6, 1] > 0.05  # the neighbours now follow
+    assert spread[4, 1] > spread[2, 1] > spread[0, 1] >= 0.0  # less and less farther along the rope
+    np.testing.assert_allclose(spread[4], spread[6])  # symmetric
+    np.testing.assert_allclose(spread_displacement(moves, 5, bend=0.0), moves)
+
+
+def test_stiff_drag_is_follow_the_leader_without_bend_and_pins_the_moved_point():
+    rope = np.array([[0.0, 0.0], [0.05, 0.0], [0.1, 0.0], [0.15, 0.0], [0.2, 0.0]])  # slack: nothing is pulled
+    np.testing.assert_allclose(stiff_drag(rope, 2, [0.1, 0.03], segment=0.1, bend=0.0),
+                               follow_the_leader(rope, 2, [0.1, 0.03], segment=0.1))
+    stiff = stiff_drag(rope, 2, [0.1, 0.03], segment=0.1, bend=1.5)
+    np.testing.assert_allclose(stiff[2], [0.1, 0.03])
+    assert 0.0 < stiff[1, 1] < 0.03 and 0.0 < stiff[3, 1] < 0.03  # a bent rope, not a kink
+
+
+def test_spread_bad_input():
+    with pytest.raises(InvalidInputError, match="bend"):
+        spread_displacement(np.zeros((3, 2)), 1, bend=-1.0)
+    with pytest.raises(InvalidInputError, match="index"):
+        stiff_drag(straight(), 11, [0.0, 0.0], segment=0.1, bend=1.0)

@@ -281,6 +281,31 @@ def test_oracle_on_a_matched_rope_still_returns_a_rope_cell():
     assert state.values.reshape(-1)[decision.action] == 3
 
 
+def test_oracle_lookahead_moves_the_displaced_a_end_too():
+    rope = straight_rope()[::-1].copy()
+    state = world_state(rope, displaced_end_target(straight_rope()))
+    stiff = {"bends": [3.0], "shape_weight": 0.5, "tangle_penalty": 0.5}
+    decision = OraclePolicy(stiff, action_space=SPACE).decide(state, rng=np.random.default_rng(0))
+    assert decision.index is not None and decision.index <= 5  # the displaced end is now rope point 0
+
+
+def test_oracle_lookahead_skips_cells_out_of_the_grippers_reach():
+    rope = straight_rope()
+    state = world_state(rope, displaced_end_target(rope))
+    # the simulator's rope lies 5 cm from where perception saw it: no grasp point is within reach
+    shifted = dataclasses.replace(state, ground_truth=GroundTruth(rope_vertices=rope + np.array([0.0, 0.05, 0.0])))
+    lookahead = OraclePolicy(action_space=SPACE).decide(shifted, rng=np.random.default_rng(0))
+    farthest = OraclePolicy(FARTHEST, action_space=SPACE).decide(shifted, rng=np.random.default_rng(0))
+    assert lookahead == farthest
+    generous = OraclePolicy({"reach_m": 0.1}, action_space=SPACE).decide(shifted, rng=np.random.default_rng(0))
+    assert generous.index is not None
+
+
+def test_oracle_config_rejects_an_empty_model_list():
+    with pytest.raises(Exception, match="bends"):
+        OraclePolicy({"bends": []}, action_space=SPACE)
+
+
 # --- shared properties ---------------------------------------------------------------------------
 
 @pytest.mark.parametrize("index", range(5))

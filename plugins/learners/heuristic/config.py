@@ -49,27 +49,27 @@ class OracleConfig(ComponentConfig):
     )
     lookahead: bool = Field(
         default=True,
-        description="ground_truth: score every graspable cell by the overlap its pick-and-drop would give under a "
-        "follow-the-leader drag model of the rope and take the best (falls back to the farthest-point rule when "
-        "no cell is predicted to improve the overlap).",
+        description="ground_truth: score every graspable cell by the overlap (plus shape and tangle terms) its "
+        "pick-and-drop would give under a stiff follow-the-leader drag model of the rope and take the best (falls "
+        "back to the farthest-point rule when no cell is predicted to score above the current overlap).",
     )
     grid_threshold: float = Field(
         default=0.1, gt=0.0, le=1.0,
         description="lookahead: g_Th of the predicted grids (use the representation's grid_threshold).",
     )
     bends: tuple[Annotated[float, Field(ge=0.0)], ...] = Field(
-        default=(3.0,), min_length=1,
+        default=(0.0,), min_length=1,
         description="lookahead: widths (in rope points) over which the drag model spreads the follow-the-leader "
         "displacement, for the simulated rope's bending stiffness (0: plain follow-the-leader); a cell's score is "
         "the mean over these models.",
     )
     shape_weight: float = Field(
-        default=0.5, ge=0.0,
+        default=0.0, ge=0.0,
         description="lookahead: weight of the predicted relative drop of the mean vertex-to-target distance "
         "added to the predicted overlap score.",
     )
     tangle_penalty: float = Field(
-        default=0.5, ge=0.0,
+        default=0.0, ge=0.0,
         description="lookahead: subtracted from a cell's score when its predicted rope crosses itself more "
         "often than the target.",
     )

@@ -1,6 +1,6 @@
-"""The ``oracle`` demonstrator: grasp the rope where it is farthest from where it should be.
+"""The ``oracle`` demonstrator: the grasp whose predicted pick-and-drop scores best, else the farthest point.
 
-Rule (the demonstrator of the paper's Sec. V-F, made greedy and repeatable):
+Farthest-point rule (the demonstrator of the paper's Sec. V-F, made greedy and repeatable):
 
 1. Pair every rope point with its target point by the paper's projection (Sec. V-C): point ``k`` of
    ``n`` goes to target point ``s = projection_index(k, n=n, m=m)`` of the target path oriented
@@ -17,6 +17,26 @@ The points are, with ``source="ground_truth"`` (default), the simulator's rope v
 projecting outside the image are skipped. With ``source="perception"``, or when the state lacks
 ground truth, ``target_world`` or a camera, they are the current key-point path against the target
 path, in pixels. Without a current path either, the ``random_free_point`` rule applies.
+
+Lookahead (``lookahead=True``, default, ground truth only; it runs before the rule above, which is
+the fallback): every graspable cell (s in {2, 3}) is tried on a model of the pipeline's
+pick-and-drop. The grasp is taken as the pipeline computes it: the cell's key point
+(``key_point_in_cell`` of the current path) mapped to the table (``camera.pixel_to_plane``), the
+simulator vertex nearest to it (cells with no vertex within ``reach_m`` would be void grasps and
+are skipped), and the release is the grasped key point's projection (``projection_index``) on the
+target, read from ``target_world`` as the projection release does. The rope after the move is
+predicted with :func:`~manipipe.core.dlo.drag.stiff_drag` (follow-the-leader with the displacement
+spread over ``bend`` points, for the rod's bending stiffness; one prediction per entry of
+``bends``), drawn into the image with the rope's apparent width, reduced to a grid with the
+representation's threshold and scored::
+
+    score = mean over bends of [ rho(predicted grid, M*)
+                                 + shape_weight * (e_now - e_pred) / e_now
+                                 - tangle_penalty * (crossings(predicted) > crossings(target)) ]
+
+where ``e`` is the mean vertex-to-projected-target distance (:func:`displacements`). The best
+score wins (ties: the longer move); when no cell scores above the current rho the farthest-point
+rule above decides.
 
 A point within the tolerance (``tolerance_m`` / ``tolerance_px``) of its target counts as placed;
 when every point is placed the rope already matches the target, and the oracle still grasps the
@@ -209,7 +229,7 @@ class OraclePolicy(GraspPolicy):
             shift = float(np.linalg.norm(release - flat[grasped]))
             if best is None or (score, shift) > (best[0], best[1]):
                 best = (score, shift, int(action), grasped)
-        if best is None:
+        if best is None or best[0] <= overlap_score(values):
             return None
         return OracleDecision(action=best[2], source="ground_truth", index=best[3], distance=best[1])
 
