@@ -10,7 +10,7 @@ their own seeded streams), steps until success, success within each milestone, f
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -190,43 +190,54 @@ def evaluation_scenarios(pipeline: Pipeline, spec: EvaluateSpec) -> list[Scenari
 
 @dataclass
 class PolicyEvaluation:
-    """Results of one policy on the evaluation scenarios."""
+    """Results of one policy on the evaluation scenarios.
+
+    ``records`` holds every scenario's episode summary (:meth:`EpisodeResult.to_json`) in scenario
+    order, and every statistic is computed from them, so an evaluation resumed from a checkpoint
+    (whose earlier episodes exist only as records) reports the same numbers. ``episodes`` holds the
+    episodes run in this process, with their steps and frames.
+    """
 
     policy: str
-    episodes: list[EpisodeResult]
+    records: list[dict[str, Any]]
     milestones: Sequence[int]
+    episodes: list[EpisodeResult] = field(default_factory=list)
 
     def success_within(self, steps: int) -> float:
         """Fraction of scenarios solved in at most ``steps`` steps."""
-        solved = [e for e in self.episodes if e.success and e.steps_to_success is not None
-                  and e.steps_to_success <= steps]
-        return len(solved) / max(1, len(self.episodes))
+        solved = [r for r in self.records if r["success"] and r["steps_to_success"] is not None
+                  and r["steps_to_success"] <= steps]
+        return len(solved) / max(1, len(self.records))
 
     def failures(self) -> dict[str, int]:
         """Unsolved scenarios by cause."""
         counts: dict[str, int] = {}
-        for episode in self.episodes:
-            if not episode.success:
-                cause = episode.failure or "max_steps"
+        for record in self.records:
+            if not record["success"]:
+                cause = record["failure"] or "max_steps"
                 counts[cause] = counts.get(cause, 0) + 1
         return counts
 
     def summary(self) -> dict[str, Any]:
         """A JSON-able summary."""
-        solved = [e.steps_to_success for e in self.episodes if e.steps_to_success is not None]
+        solved = [r["steps_to_success"] for r in self.records if r["steps_to_success"] is not None]
         return {
             "policy": self.policy,
-            "scenarios": len(self.episodes),
+            "scenarios": len(self.records),
             "solved": len(solved),
             "success_within": {str(m): self.success_within(m) for m in self.milestones},
             "mean_steps_to_success": float(np.mean(solved)) if solved else None,
             "median_steps_to_success": float(np.median(solved)) if solved else None,
-            "mean_final_rho": float(np.mean([e.final_rho for e in self.episodes])) if self.episodes else None,
+            "mean_final_rho": float(np.mean([r["final_rho"] for r in self.records])) if self.records else None,
             "failures": self.failures(),
-            "void_grasps": int(sum(s.void_grasp for e in self.episodes for s in e.steps)),
-            "perception_failures": int(sum(s.perception_failed for e in self.episodes for s in e.steps)),
-            "simulator_faults": int(sum(s.fault is not None for e in self.episodes for s in e.steps)),
+            "void_grasps": int(sum(r["void_grasps"] for r in self.records)),
+            "perception_failures": int(sum(r["perception_failures"] for r in self.records)),
+            "simulator_faults": int(sum(r["faults"] for r in self.records)),
         }
+
+
+EvaluationCallback = Callable[[str, int, EpisodeResult], None]
+"""Called after every evaluated episode with (policy name, scenario index, episode)."""
 
 
 def _failure_cause(pipeline: Pipeline, episode: EpisodeResult) -> str | None:
@@ -249,13 +260,22 @@ def evaluate(
     scenarios: Sequence[Scenario] | None = None,
     frames_for: str | None = None,
     on_step: StepCallback | None = None,
+    on_episode: EvaluationCallback | None = None,
+    done: Mapping[str, Sequence[dict[str, Any]]] | None = None,
 ) -> dict[str, PolicyEvaluation]:
-    """Evaluate every policy greedily on the same held-out scenarios."""
+    """Evaluate every policy greedily on the same held-out scenarios.
+
+    ``done`` maps a policy to the records of its first scenarios already evaluated (a resumed run):
+    those scenarios are not run again. Each scenario's acting RNG comes from its own seed.
+    """
     scenarios = list(scenarios) if scenarios is not None else evaluation_scenarios(pipeline, spec)
     results: dict[str, PolicyEvaluation] = {}
     for name, policy in policies.items():
         episodes: list[EpisodeResult] = []
+        records = [dict(r) for r in (done or {}).get(name, [])][: len(scenarios)]
         for index, scenario in enumerate(scenarios):
+            if index < len(records):
+                continue
             rng = spawn_rng(spec.seed, "acting", name, index)
 
             def report(record: StepRecord, scenario: Scenario = scenario, name: str = name) -> None:
@@ -267,5 +287,8 @@ def evaluate(
                                            and index < spec.figures, on_step=report)
             episode.failure = _failure_cause(pipeline, episode)
             episodes.append(episode)
-        results[name] = PolicyEvaluation(policy=name, episodes=episodes, milestones=spec.milestones)
+            records.append(episode.to_json())
+            if on_episode is not None:
+                on_episode(name, index, episode)
+        results[name] = PolicyEvaluation(policy=name, records=records, milestones=spec.milestones, episodes=episodes)
     return results

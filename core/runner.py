@@ -17,7 +17,7 @@ from typing import IO, Any
 
 from .errors import InputError
 from .interfaces import GraspPolicy
-from .pipeline import Pipeline, StepRecord
+from .pipeline import EpisodeResult, Pipeline, StepRecord
 from .protocols import PolicyEvaluation, Trainer, TrainingResult, evaluate, evaluation_scenarios
 from .rundir import atomic_write_text, create_run_dir
 from .spec import ResolvedSpec, load_spec
@@ -127,31 +127,34 @@ class TrainingJob:
     wall_time_s: float = 0.0
 
 
-def _train_jobs(resolved: ResolvedSpec, pipeline: Pipeline, jobs: Sequence[TrainingJob], log_path: Path, *,
-                resume: bool) -> MetricsLog:
-    """Train every job in order, checkpointing each; with ``resume`` continue where a killed run stopped.
+def _read_training_checkpoints(jobs: Sequence[TrainingJob]) -> list[dict[str, Any] | None]:
+    """Each job's checkpoint payload, or None where it has none yet.
 
-    On resume the metrics log is cut back to where the last written checkpoint left it; the jobs
-    before that one are restored (finished) from their checkpoints, that one continues, the later
-    ones start afresh. Returns the open metrics log.
+    Raises:
+        InputError: a checkpoint is unreadable or belongs to another learner.
     """
-    from .checkpoints import from_safe, read_checkpoint, to_safe, write_checkpoint
+    from .checkpoints import read_checkpoint
+
+    payloads: list[dict[str, Any] | None] = []
+    for job in jobs:
+        payload = read_checkpoint(job.checkpoint) if job.checkpoint.exists() else None
+        if payload is not None and payload.get("learner") != job.name:
+            raise InputError(f"{job.checkpoint}: a checkpoint of {payload.get('learner')!r}, not of {job.name!r}")
+        payloads.append(payload)
+    return payloads
+
+
+def _train_jobs(resolved: ResolvedSpec, pipeline: Pipeline, jobs: Sequence[TrainingJob],
+                payloads: Sequence[dict[str, Any] | None], log: MetricsLog) -> None:
+    """Train every job in order, checkpointing each; a job with a payload continues from it.
+
+    A finished job's payload restores it without running a transition; an unfinished one goes on
+    from its last episode boundary; jobs without one start afresh.
+    """
+    from .checkpoints import from_safe, to_safe, write_checkpoint
 
     spec = resolved.spec
     assert spec.train is not None
-    payloads: list[dict[str, Any] | None] = [None] * len(jobs)
-    if resume:
-        existing = [k for k, job in enumerate(jobs) if job.checkpoint.exists()]
-        for k in existing:
-            payloads[k] = read_checkpoint(job_path := jobs[k].checkpoint)
-            if payloads[k] is not None and payloads[k].get("learner") != jobs[k].name:  # type: ignore[union-attr]
-                raise InputError(f"{job_path}: a checkpoint of {payloads[k].get('learner')!r}, "  # type: ignore[union-attr]
-                                 f"not of {jobs[k].name!r}")
-        last = payloads[existing[-1]] if existing else None
-        keep = int(last["metrics_bytes"]) if last is not None else 0
-        with log_path.open("a+b") as handle:  # drop what a killed run wrote after its last checkpoint
-            handle.truncate(keep)
-    log = MetricsLog(log_path)
     for job, payload in zip(jobs, payloads, strict=True):
         previous = float(payload["train_wall_time_s"]) if payload is not None else 0.0
         started = time.perf_counter()
@@ -183,36 +186,57 @@ def _train_jobs(resolved: ResolvedSpec, pipeline: Pipeline, jobs: Sequence[Train
         job.result = trainer.run()
         bar.close()
         job.wall_time_s = previous + time.perf_counter() - started
-    return log
+
+
+EVALUATION_CHECKPOINT = Path("checkpoints") / "evaluation.json"
+"""Where a run keeps the evaluation episodes done so far (plain JSON, written atomically)."""
+
+
+def _truncate(path: Path, size: int) -> None:
+    with path.open("a+b") as handle:
+        handle.truncate(size)
 
 
 def run_pipeline(resolved: ResolvedSpec, run_dir: Path, *, resume: bool = False) -> dict[str, Any]:
     """Train and/or evaluate as the spec says, writing metrics, summary, report and figures to ``run_dir``.
 
-    Training checkpoints to ``run_dir/checkpoints/training.ckpt``; with ``resume`` it continues from there.
+    Training checkpoints to ``run_dir/checkpoints/training*.ckpt`` and evaluation records every
+    finished episode in ``checkpoints/evaluation.json``; with ``resume`` the metrics log is cut back
+    to the last checkpoint and the run continues from there with the same numbers.
     """
+    from .checkpoints import CHECKPOINT_NAME
+
     spec = resolved.spec
     started = time.perf_counter()
     pipeline = Pipeline(resolved)
     log_path = run_dir / "metrics.jsonl"
-    log: MetricsLog | None = None
     summary: dict[str, Any] = {"name": spec.name, "seed": spec.seed, "run_dir": str(run_dir)}
     training: TrainingResult | None = None
     evaluations: dict[str, PolicyEvaluation] = {}
     figures: list[str] = []
+    main_name = spec.policy.plugin if spec.policy else "policy"
+    baselines: dict[str, GraspPolicy] = {}
+    for name in spec.evaluate.baselines if spec.evaluate is not None else []:
+        if name != main_name and name not in baselines:
+            baselines[name] = pipeline.build_policy(name)
+    jobs: list[TrainingJob] = []
+    if spec.train is not None:
+        jobs = [TrainingJob(main_name, pipeline.policy, run_dir / CHECKPOINT_NAME)]
+        jobs += [TrainingJob(name, policy, run_dir / CHECKPOINT_NAME.with_name(f"training-{name}.ckpt"))
+                 for name, policy in baselines.items() if policy.learns]
+    payloads: list[dict[str, Any] | None] = [None] * len(jobs)
+    evaluation_state: dict[str, Any] | None = None
+    if resume:  # cut the log back to the last checkpoint: what a killed run wrote after it is redone
+        payloads = _read_training_checkpoints(jobs)
+        evaluation_state = _read_evaluation_checkpoint(run_dir / EVALUATION_CHECKPOINT)
+        written = [p for p in payloads if p is not None]
+        keep = (int(evaluation_state["metrics_bytes"]) if evaluation_state is not None
+                else int(written[-1]["metrics_bytes"]) if written else 0)
+        _truncate(log_path, keep)
+    log = MetricsLog(log_path)
     try:
-        main_name = spec.policy.plugin if spec.policy else "policy"
-        baselines: dict[str, GraspPolicy] = {}
-        for name in spec.evaluate.baselines if spec.evaluate is not None else []:
-            if name != main_name and name not in baselines:
-                baselines[name] = pipeline.build_policy(name)
-        if spec.train is not None:
-            from .checkpoints import CHECKPOINT_NAME
-
-            jobs = [TrainingJob(main_name, pipeline.policy, run_dir / CHECKPOINT_NAME)]
-            jobs += [TrainingJob(name, policy, run_dir / CHECKPOINT_NAME.with_name(f"training-{name}.ckpt"))
-                     for name, policy in baselines.items() if policy.learns]
-            log = _train_jobs(resolved, pipeline, jobs, log_path, resume=resume)
+        if jobs:
+            _train_jobs(resolved, pipeline, jobs, payloads, log)
             training = jobs[0].result
             assert training is not None
             summary["train"] = _training_summary(jobs[0])
@@ -228,44 +252,86 @@ def run_pipeline(resolved: ResolvedSpec, run_dir: Path, *, resume: bool = False)
                 path = training_curves(training.metrics, run_dir / "figures" / "training_curves.png",
                                        title=f"{spec.name}: training of {main_name}")
                 figures.append(str(path.relative_to(run_dir)))
-        elif resume:
-            with log_path.open("a+b") as handle:
-                handle.truncate(0)
-        if log is None:
-            log = MetricsLog(log_path)
         if spec.evaluate is not None:
-            policies = {main_name: pipeline.policy, **baselines}
-            main = main_name
-            scenarios = evaluation_scenarios(pipeline, spec.evaluate)
-            bar = _progress(len(scenarios) * len(policies), "evaluate", "episode")
-            eval_log = log
-
-            def on_eval(phase: str, policy: str, scenario: Scenario, record: StepRecord) -> None:
-                eval_log.write({"type": "transition", "phase": phase, "scenario": scenario.name,
-                                "goal": scenario.goal.name, **record.to_json()})
-                if record.terminated or record.truncated:
-                    bar.update(1)
-
-            t0 = time.perf_counter()
-            evaluations = evaluate(pipeline, spec.evaluate, policies=policies, scenarios=scenarios,
-                                   frames_for=main, on_step=on_eval)
-            bar.close()
-            for name, result in evaluations.items():
-                for episode in result.episodes:
-                    log.write({"type": "episode", "phase": "evaluate", "policy": name, **episode.to_json()})
+            evaluations, episode_figures, wall = _evaluate_with_checkpoints(
+                resolved, pipeline, {main_name: pipeline.policy, **baselines}, run_dir, log, evaluation_state)
             summary["evaluate"] = {name: result.summary() for name, result in evaluations.items()}
-            summary["evaluate_wall_time_s"] = round(time.perf_counter() - t0, 2)
-            figures += write_figures(run_dir, evaluations, main=main, max_steps=spec.evaluate.max_steps)
+            summary["evaluate_wall_time_s"] = round(wall, 2)
+            figures += episode_figures
+            figures += write_figures(run_dir, evaluations, max_steps=spec.evaluate.max_steps)
         summary["figures"] = figures
     finally:
-        if log is not None:
-            log.close()
+        log.close()
         pipeline.close()
     summary["wall_time_s"] = round(time.perf_counter() - started, 2)
     summary["headline"] = headline(evaluations)
     atomic_write_text(run_dir / "summary.json", json.dumps(summary, indent=2, default=_json_default) + "\n")
     atomic_write_text(run_dir / "report.md", report_markdown(resolved, summary, training, evaluations))
     return summary
+
+
+def _read_evaluation_checkpoint(path: Path) -> dict[str, Any] | None:
+    """The evaluation checkpoint's content, or None when there is none.
+
+    Raises:
+        InputError: it exists but is not an evaluation checkpoint.
+    """
+    if not path.exists():
+        return None
+    try:
+        state = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise InputError(f"{path}: not a readable evaluation checkpoint ({type(error).__name__})") from None
+    if not isinstance(state, dict) or state.get("format") != "manipipe.evaluation" or "records" not in state:
+        raise InputError(f"{path}: not a manipipe evaluation checkpoint")
+    return state
+
+
+def _evaluate_with_checkpoints(resolved: ResolvedSpec, pipeline: Pipeline, policies: dict[str, GraspPolicy],
+                               run_dir: Path, log: MetricsLog, state: dict[str, Any] | None,
+                               ) -> tuple[dict[str, PolicyEvaluation], list[str], float]:
+    """Evaluate ``policies`` (the first is the main one), recording every finished episode for resumption.
+
+    Returns the evaluations, the per-episode figures (written as soon as an episode ends) and the
+    evaluation wall time (including what a resumed run had spent before).
+    """
+    spec = resolved.spec
+    assert spec.evaluate is not None
+    main = next(iter(policies))
+    scenarios = evaluation_scenarios(pipeline, spec.evaluate)
+    records: dict[str, list[dict[str, Any]]] = {name: [] for name in policies}
+    figures: list[str] = []
+    previous = 0.0
+    if state is not None:
+        records.update({name: list(r) for name, r in state["records"].items() if name in policies})
+        figures = list(state.get("figures", []))
+        previous = float(state.get("wall_time_s", 0.0))
+        pipeline.perception_rng.bit_generator.state = state["perception_rng"]
+    done_count = sum(len(r) for r in records.values())
+    bar = _progress(len(scenarios) * len(policies), "evaluate", "episode")
+    bar.update(done_count)
+    started = time.perf_counter()
+
+    def on_step(phase: str, policy: str, scenario: Scenario, record: StepRecord) -> None:
+        log.write({"type": "transition", "phase": phase, "policy": policy, "scenario": scenario.name,
+                   "goal": scenario.goal.name, **record.to_json()})
+
+    def on_episode(name: str, index: int, episode: EpisodeResult) -> None:
+        log.write({"type": "episode", "phase": "evaluate", "policy": name, **episode.to_json()})
+        if episode.frames:
+            figures.extend(episode_figures(run_dir, episode, policy=name))
+        records[name].append(episode.to_json())
+        bar.update(1)
+        atomic_write_text(run_dir / EVALUATION_CHECKPOINT, json.dumps({
+            "format": "manipipe.evaluation", "records": records, "figures": figures,
+            "metrics_bytes": log.size(), "perception_rng": pipeline.perception_rng.bit_generator.state,
+            "wall_time_s": previous + time.perf_counter() - started}))
+
+    (run_dir / EVALUATION_CHECKPOINT).parent.mkdir(parents=True, exist_ok=True)
+    evaluations = evaluate(pipeline, spec.evaluate, policies=policies, scenarios=scenarios, frames_for=main,
+                           on_step=on_step, on_episode=on_episode, done=records)
+    bar.close()
+    return evaluations, figures, previous + time.perf_counter() - started
 
 
 def _training_summary(job: TrainingJob) -> dict[str, Any]:
@@ -280,29 +346,29 @@ def success_rates(result: PolicyEvaluation, max_steps: int) -> list[float]:
     return [result.success_within(k) for k in range(1, max_steps + 1)]
 
 
-def write_figures(run_dir: Path, evaluations: dict[str, PolicyEvaluation], *, main: str, max_steps: int,
-                  ) -> list[str]:
-    """Montages of the main policy's first episodes and the success-rate curve; returns their paths."""
-    from .figures import binarized_sequence, episode_montage, success_curve
+def episode_figures(run_dir: Path, episode: EpisodeResult, *, policy: str) -> list[str]:
+    """An episode's Fig. 4-style montage (with the Q-value map when the policy has one) and its binarized sequence."""
+    from .figures import binarized_sequence, episode_montage
 
     figures = run_dir / "figures"
-    written: list[str] = []
-    for episode in evaluations[main].episodes:
-        if episode.frames:
-            outcome = f"solved in {episode.steps_to_success} steps" if episode.success else \
-                f"not solved ({episode.failure}), rho={episode.final_rho:.2f}"
-            path = episode_montage(episode.frames, figures / f"{episode.scenario.name}_{main}.png",
-                                   title=f"{main} on {episode.scenario.name} (target {episode.scenario.goal.name}): "
-                                         f"{outcome}")
-            written.append(str(path.relative_to(run_dir)))
-            path = binarized_sequence(episode.frames, figures / f"{episode.scenario.name}_{main}_sequence.png",
-                                      title=f"{main}, {episode.scenario.name}: {outcome}")
-            written.append(str(path.relative_to(run_dir)))
+    outcome = f"solved in {episode.steps_to_success} steps" if episode.success else \
+        f"not solved ({episode.failure}), rho={episode.final_rho:.2f}"
+    montage = episode_montage(episode.frames, figures / f"{episode.scenario.name}_{policy}.png",
+                              title=f"{policy} on {episode.scenario.name} (target {episode.scenario.goal.name}): "
+                                    f"{outcome}")
+    sequence = binarized_sequence(episode.frames, figures / f"{episode.scenario.name}_{policy}_sequence.png",
+                                  title=f"{policy}, {episode.scenario.name}: {outcome}")
+    return [str(montage.relative_to(run_dir)), str(sequence.relative_to(run_dir))]
+
+
+def write_figures(run_dir: Path, evaluations: dict[str, PolicyEvaluation], *, max_steps: int) -> list[str]:
+    """The success-rate-versus-step-budget curve of every policy beside the paper's; returns its path."""
+    from .figures import success_curve
+
     curves = {name: success_rates(result, max_steps) for name, result in evaluations.items()}
     references = {f"paper DQN <{k}": (k, rate) for k, rate in PAPER_RESULTS.items() if k <= max_steps}
-    path = success_curve(curves, figures / "success_rate.png", references=references)
-    written.append(str(path.relative_to(run_dir)))
-    return written
+    path = success_curve(curves, run_dir / "figures" / "success_rate.png", references=references)
+    return [str(path.relative_to(run_dir))]
 
 
 def headline(evaluations: dict[str, PolicyEvaluation]) -> list[str]:
@@ -310,7 +376,7 @@ def headline(evaluations: dict[str, PolicyEvaluation]) -> list[str]:
     lines = []
     for name, result in evaluations.items():
         rates = ", ".join(f"{result.success_within(m):.1%} within {m}" for m in result.milestones)
-        lines.append(f"{name}: {rates} steps ({len(result.episodes)} scenarios)")
+        lines.append(f"{name}: {rates} steps ({len(result.records)} scenarios)")
     return lines
 
 
@@ -357,8 +423,8 @@ def report_markdown(resolved: ResolvedSpec, summary: dict[str, Any], training: T
             s = result.summary()
             failures = ", ".join(f"{k}: {v}" for k, v in sorted(s["failures"].items())) or "none"
             mean_steps = "-" if s["mean_steps_to_success"] is None else f"{s['mean_steps_to_success']:.1f}"
-            rates = [f"{result.success_within(m):.1%} ({round(result.success_within(m) * len(result.episodes))}/"
-                     f"{len(result.episodes)})" for m in ev.milestones]
+            rates = [f"{result.success_within(m):.1%} ({round(result.success_within(m) * len(result.records))}/"
+                     f"{len(result.records)})" for m in ev.milestones]
             lines.append(f"| `{name}` | " + " | ".join(rates) + f" | {mean_steps} | {s['mean_final_rho']:.3f} | "
                          f"{failures} | {s['void_grasps']} | {s['perception_failures']} |")
         paper = [f"{PAPER_RESULTS[m]:.1%}" if m in PAPER_RESULTS else "-" for m in ev.milestones]

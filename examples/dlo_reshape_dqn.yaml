@@ -48,6 +48,7 @@ policy:
     epsilon: {start: 0.7, end: 0.1, steps: 500}
     valid_actions_only: true
     device: cpu
+    threads: 1
 
 release:
   plugin: projection

@@ -1,9 +1,10 @@
-"""A DQN training run killed with SIGKILL midway and resumed gives the numbers of an uninterrupted run.
+"""A DQN run killed with SIGKILL midway and resumed gives the numbers of an uninterrupted run.
 
 Real MuJoCo (10-segment rope, 128x80 camera), real TorchRL DQN (8 channels, batch 8), the real CLI in
-subprocesses: one run straight through; one killed (SIGKILL) right after its first checkpoint and
-continued with ``manipipe run SPEC --resume RUN_DIR``. Every transition's numbers, the final network
-and the evaluation must be identical.
+subprocesses: one run straight through; one killed (SIGKILL) right after its first training
+checkpoint, one killed right after its first evaluated episode, each continued with
+``manipipe run SPEC --resume RUN_DIR``. Every logged number, the final network and the evaluation
+must be identical.
 """
 
 from __future__ import annotations
@@ -26,8 +27,8 @@ SMALL = [
     "-o", "train.demonstrations=6", "-o", "train.autonomous=8", "-o", "train.checkpoint_every=3",
     "-o", "train.change_target_every=4", "-o", "train.updates_per_transition=2",
     "-o", "policy.params.channels=8", "-o", "policy.params.batch_size=8", "-o", "policy.params.learn_starts=4",
-    "-o", "evaluate.scenarios=1", "-o", "evaluate.max_steps=2", "-o", "evaluate.figures=0",
-    "-o", "evaluate.baselines=[]",
+    "-o", "evaluate.scenarios=2", "-o", "evaluate.max_steps=2", "-o", "evaluate.figures=1",
+    "-o", "evaluate.baselines=[random]",
 ]
 ENV = {**os.environ, "OMP_NUM_THREADS": "1"}
 
@@ -62,34 +63,45 @@ def _network(run_dir: Path) -> dict[str, torch.Tensor]:
     return payload["state"]["loss_module"]
 
 
-@pytest.fixture(scope="module")
-def straight_and_resumed(repo: Path, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, str]:
-    root = tmp_path_factory.mktemp("resume")
-    straight = _run(repo, "--out", str(root / "straight"))
-    assert straight.returncode == 0, straight.stderr
-    process = subprocess.Popen([MANIPIPE, "run", _spec(repo), *SMALL, "--out", str(root / "killed")],
+def _kill_after(repo: Path, out: Path, marker: str) -> Path:
+    """Start a run, SIGKILL it as soon as ``RUN_DIR/marker`` exists; returns the run directory."""
+    process = subprocess.Popen([MANIPIPE, "run", _spec(repo), *SMALL, "--out", str(out)],
                                stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, cwd=repo, env=ENV)
     assert process.stdout is not None
     run_dir = _run_dir(process.stdout.readline())
-    checkpoint = run_dir / "checkpoints" / "training.ckpt"
     deadline = time.monotonic() + 300
-    while not checkpoint.exists() and process.poll() is None and time.monotonic() < deadline:
+    while not (run_dir / marker).exists() and process.poll() is None and time.monotonic() < deadline:
         time.sleep(0.05)
     process.send_signal(signal.SIGKILL)
     process.wait(timeout=60)
     assert process.returncode == -signal.SIGKILL
-    assert checkpoint.exists() and not (run_dir / "summary.json").exists(), "the run must be killed midway"
-    killed_at = torch.load(checkpoint, weights_only=True)["trainer"]["transitions"]
+    assert (run_dir / marker).exists() and not (run_dir / "summary.json").exists(), "the run must be killed midway"
+    return run_dir
+
+
+@pytest.fixture(scope="module")
+def runs(repo: Path, tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    root = tmp_path_factory.mktemp("resume")
+    straight = _run(repo, "--out", str(root / "straight"))
+    assert straight.returncode == 0, straight.stderr
+    in_training = _kill_after(repo, root / "killed-training", "checkpoints/training.ckpt")
+    killed_at = torch.load(in_training / "checkpoints" / "training.ckpt", weights_only=True)["trainer"]["transitions"]
     assert 0 < killed_at < 14
-    resumed = _run(repo, "--resume", str(run_dir))
+    resumed = _run(repo, "--resume", str(in_training))
     assert resumed.returncode == 0, resumed.stderr
-    assert _run_dir(resumed.stdout) == run_dir
+    assert _run_dir(resumed.stdout) == in_training
     assert f"resuming dqn at transition {killed_at}" in resumed.stderr
-    return _run_dir(straight.stdout), run_dir, resumed.stdout
+    in_evaluation = _kill_after(repo, root / "killed-evaluation", "checkpoints/evaluation.json")
+    done = json.loads((in_evaluation / "checkpoints" / "evaluation.json").read_text())["records"]
+    assert sum(len(r) for r in done.values()) < 4
+    resumed = _run(repo, "--resume", str(in_evaluation))
+    assert resumed.returncode == 0, resumed.stderr
+    return {"straight": _run_dir(straight.stdout), "training": in_training, "evaluation": in_evaluation}
 
 
-def test_resumed_run_repeats_the_uninterrupted_numbers(straight_and_resumed: tuple[Path, Path, str]) -> None:
-    straight, resumed, _ = straight_and_resumed
+@pytest.mark.parametrize("killed", ["training", "evaluation"])
+def test_resumed_run_repeats_the_uninterrupted_numbers(runs: dict[str, Path], killed: str) -> None:
+    straight, resumed = runs["straight"], runs[killed]
     a, b = _transitions(straight), _transitions(resumed)
     assert len([r for r in a if r["type"] == "transition" and r["phase"] == "train"]) == 14
     assert a == b
@@ -99,11 +111,13 @@ def test_resumed_run_repeats_the_uninterrupted_numbers(straight_and_resumed: tup
     sb = json.loads((resumed / "summary.json").read_text())
     assert sa["evaluate"] == sb["evaluate"]
     assert sa["train"]["transitions"] == sb["train"]["transitions"] == 14
+    assert sorted(sa["figures"]) == sorted(sb["figures"])
+    assert all((resumed / f).is_file() for f in sb["figures"])
 
 
-def test_resume_refuses_another_spec_and_a_corrupt_checkpoint(
-        straight_and_resumed: tuple[Path, Path, str], repo: Path, tmp_path: Path) -> None:
-    _, run_dir, _ = straight_and_resumed
+def test_resume_refuses_another_spec_and_a_corrupt_checkpoint(runs: dict[str, Path], repo: Path,
+                                                               tmp_path: Path) -> None:
+    run_dir = runs["training"]
     other = _run(repo, "-o", "train.autonomous=9", "--resume", str(run_dir))
     assert other.returncode == 2
     lines = other.stderr.strip().splitlines()

@@ -71,7 +71,11 @@ class DQNConfig(ComponentConfig):
     )
     device: Literal["cpu", "cuda", "auto"] = Field(
         default="cpu", description="cpu; cuda (an error when no GPU is available); auto: cuda when available.")
-    threads: int | None = Field(default=None, ge=1, description="torch CPU threads (None: torch's default).")
+    threads: int | None = Field(
+        default=1, ge=1,
+        description="torch CPU threads for the whole process (None: torch's default). One is the fastest for these "
+        "small convolutions on a 2-core CPU and does not collapse when another process is busy (benchmarks/README.md).",
+    )
     seed: int = Field(default=0, ge=0, description="Seed of the network initialisation and the replay sampler "
                       "(a pipeline reseeds it from its master seed).")
 
