@@ -270,7 +270,8 @@ class DQNPolicy(GraspPolicy):
         valid = sample.get("valid_mask")[demonstrated].clone()
         valid.scatter_(1, expert[:, None], True)
         best = torch.where(valid, q + margins, torch.finfo(q.dtype).min).max(dim=1).values
-        return (best - q.gather(1, expert[:, None]).squeeze(1)).mean()
+        margin_loss: torch.Tensor = (best - q.gather(1, expert[:, None]).squeeze(1)).mean()
+        return margin_loss
 
     # ------------------------------------------------------------------ state
     def state_dict(self) -> dict[str, Any]:
