@@ -371,6 +371,29 @@ def write_figures(run_dir: Path, evaluations: dict[str, PolicyEvaluation], *, ma
     return [str(path.relative_to(run_dir))]
 
 
+def scenario_table(evaluations: dict[str, PolicyEvaluation]) -> list[str]:
+    """Markdown lines: per scenario and target, each policy's steps to success (or its final rho)."""
+    names = list(evaluations)
+    first = evaluations[names[0]].records if names else []
+    if not first:
+        return []
+    lines = ["### Per scenario", "", "Steps to rho > threshold, or `-` with the final rho when not solved.", "",
+             "| scenario | target | " + " | ".join(f"`{n}`" for n in names) + " |",
+             "|" + " --- |" * (2 + len(names))]
+    for index, record in enumerate(first):
+        cells = []
+        for name in names:
+            records = evaluations[name].records
+            if index >= len(records):
+                cells.append("")
+                continue
+            r = records[index]
+            cells.append(str(r["steps_to_success"]) if r["success"] else f"- ({r['final_rho']:.2f})")
+        lines.append(f"| {record['scenario']} | {record['goal']} | " + " | ".join(cells) + " |")
+    lines.append("")
+    return lines
+
+
 def headline(evaluations: dict[str, PolicyEvaluation]) -> list[str]:
     """One line per evaluated policy: success within each milestone."""
     lines = []
@@ -438,6 +461,7 @@ def report_markdown(resolved: ResolvedSpec, summary: dict[str, Any], training: T
                        f"(training wall time {summary['train']['wall_time_s']} s)") if "train" in summary else ""
             lines += [f"Paper (DQN, 200 + 300 transitions, 30 scenarios): 76.7 % within 12 (< 12 steps), 86.7 % "
                       f"within 18. Ours, `{spec.policy.plugin}`{trained}: {ours}.", ""]
+        lines += scenario_table(evaluations)
         lines += ["## Figures", ""]
         lines += [f"![{Path(f).stem}]({f})" for f in summary.get("figures", []) if "training_curves" not in f]
         lines.append("")
