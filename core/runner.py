@@ -459,8 +459,11 @@ def report_markdown(resolved: ResolvedSpec, summary: dict[str, Any], training: T
             ours = ", ".join(f"{main.success_within(m):.1%} within {m}" for m in ev.milestones)
             trained = (f" after {summary['train']['transitions']} training transitions "
                        f"(training wall time {summary['train']['wall_time_s']} s)") if "train" in summary else ""
+            gaps = ", ".join(f"{(main.success_within(m) - PAPER_RESULTS[m]) * 100:+.1f} points within {m}"
+                             for m in ev.milestones if m in PAPER_RESULTS)
             lines += [f"Paper (DQN, 200 + 300 transitions, 30 scenarios): 76.7 % within 12 (< 12 steps), 86.7 % "
-                      f"within 18. Ours, `{spec.policy.plugin}`{trained}: {ours}.", ""]
+                      f"within 18. Ours, `{spec.policy.plugin}`{trained}: {ours}"
+                      + (f" ({gaps} against the paper)." if gaps else "."), ""]
         lines += scenario_table(evaluations)
         lines += ["## Figures", ""]
         lines += [f"![{Path(f).stem}]({f})" for f in summary.get("figures", []) if "training_curves" not in f]
