@@ -38,6 +38,7 @@ from .types import (
     PrimitiveResult,
     ReleaseTarget,
     Scenario,
+    ShapeGoal,
     State,
     Transition,
 )
@@ -191,7 +192,32 @@ class Pipeline:
         context = self.scene.goal_context()
         context = type(context)(rope_length=context.rope_length, workspace=context.workspace, camera=context.camera,
                                 table_height=context.table_height, perception=self.perception)
-        return self.task.goals(context=context, rng=spawn_rng(self.seed, "goals", stream))
+        goals = self.task.goals(context=context, rng=spawn_rng(self.seed, "goals", stream))
+        if getattr(self.task.config, "settle_targets", False):
+            goals = [self.settled_goal(goal, seed=spawn_seed(self.seed, "settle", stream, index))
+                     for index, goal in enumerate(goals)]
+        return goals
+
+    def settled_goal(self, goal: Goal, *, seed: int) -> Goal:
+        """``goal`` as the simulated rope holds it: laid out in that shape, settled, its vertices read back.
+
+        A goal that is not a :class:`ShapeGoal`, or one the scene cannot lay the rope out in, is returned as it is.
+        """
+        if not isinstance(goal, ShapeGoal):
+            return goal
+        try:
+            observation = self.scene.reset(seed=seed, scenario=Scenario(name=f"target-{goal.name}", goal=goal,
+                                                                         initial=goal, seed=seed))
+        except InputError:  # a shape this scene cannot lay out (e.g. too few segments for it): keep it as drawn
+            return goal
+        truth = observation.ground_truth
+        if truth is None or truth.rope_vertices is None:
+            return goal
+        from .dlo.path import resample_path
+
+        points = resample_path(np.asarray(truth.rope_vertices, dtype=np.float64)[:, : goal.points.shape[1]],
+                               len(goal.points))
+        return ShapeGoal(name=goal.name, points=points, family=goal.family)
 
     def build_policy(self, name: str) -> GraspPolicy:
         """Another policy (a baseline or the demonstrator) for the same action space."""

@@ -240,6 +240,24 @@ EvaluationCallback = Callable[[str, int, EpisodeResult], None]
 """Called after every evaluated episode with (policy name, scenario index, episode)."""
 
 
+def target_in_place(pipeline: Pipeline, scenarios: Sequence[Scenario]) -> list[float]:
+    """The overlap score of each scenario's target with the rope laid out in that very shape and settled.
+
+    This bounds what any policy can reach: a scenario whose in-place score is not above the task's
+    success threshold cannot be solved, because the settled rope's grid cells never all match the
+    target's (cells the rope only clips toggle with millimetres of settling).
+    """
+    from .dlo.state import overlap_score
+
+    scores = []
+    for index, scenario in enumerate(scenarios):
+        placed = Scenario(name=f"{scenario.name}-in-place", goal=scenario.goal, initial=scenario.goal,
+                          seed=spawn_seed(pipeline.seed, "in-place", index))
+        _, _, state = pipeline.reset(placed)
+        scores.append(float(overlap_score(state.values)))
+    return scores
+
+
 def _failure_cause(pipeline: Pipeline, episode: EpisodeResult) -> str | None:
     """Refine a failure: a rope lying across itself (and not in a target that does) counts as tangled."""
     if episode.success or episode.failure != "max_steps":

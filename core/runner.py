@@ -18,7 +18,14 @@ from typing import IO, Any
 from .errors import InputError
 from .interfaces import GraspPolicy
 from .pipeline import EpisodeResult, Pipeline, StepRecord
-from .protocols import PolicyEvaluation, Trainer, TrainingResult, evaluate, evaluation_scenarios
+from .protocols import (
+    PolicyEvaluation,
+    Trainer,
+    TrainingResult,
+    evaluate,
+    evaluation_scenarios,
+    target_in_place,
+)
 from .rundir import atomic_write_text, create_run_dir
 from .spec import ResolvedSpec, load_spec
 from .types import Scenario
@@ -259,6 +266,10 @@ def run_pipeline(resolved: ResolvedSpec, run_dir: Path, *, resume: bool = False)
             summary["evaluate_wall_time_s"] = round(wall, 2)
             figures += episode_figures
             figures += write_figures(run_dir, evaluations, max_steps=spec.evaluate.max_steps)
+            in_place = target_in_place(pipeline, evaluation_scenarios(pipeline, spec.evaluate))
+            threshold = float(getattr(pipeline.task.config, "success_threshold", 0.9))
+            summary["target_in_place"] = {"rho": [round(r, 4) for r in in_place], "threshold": threshold,
+                                          "solvable": sum(r > threshold for r in in_place)}
         summary["figures"] = figures
     finally:
         log.close()
@@ -464,6 +475,11 @@ def report_markdown(resolved: ResolvedSpec, summary: dict[str, Any], training: T
             lines += [f"Paper (DQN, 200 + 300 transitions, 30 scenarios): 76.7 % within 12 (< 12 steps), 86.7 % "
                       f"within 18. Ours, `{spec.policy.plugin}`{trained}: {ours}"
                       + (f" ({gaps} against the paper)." if gaps else "."), ""]
+        if "target_in_place" in summary:
+            tip = summary["target_in_place"]
+            lines += [f"Reachable at best: a rope laid out in each scenario's target shape and let settle scores rho > "
+                      f"{tip['threshold']} in {tip['solvable']}/{len(tip['rho'])} scenarios (mean rho "
+                      f"{sum(tip['rho']) / max(1, len(tip['rho'])):.3f}); no policy can solve more.", ""]
         lines += scenario_table(evaluations)
         lines += ["## Figures", ""]
         lines += [f"![{Path(f).stem}]({f})" for f in summary.get("figures", []) if "training_curves" not in f]

@@ -46,6 +46,13 @@ class RopeReshapeConfig(ComponentConfig):
     success_threshold: float = Field(0.9, gt=0.0, le=1.0, description="Success when rho exceeds this.")
     max_steps: int = Field(18, ge=1, description="Steps before an episode is truncated.")
     workspace_margin: float = Field(0.02, ge=0.0, description="Keep targets this far (m) inside the camera's view.")
+    settle_targets: bool = Field(
+        True,
+        description="Collect each target from the simulated rope, as the paper collected its 30 targets from the real "
+        "rope: the rope is laid out in the library shape and let settle, and its settled vertices become the target "
+        "(corners an elastic rope cannot hold relax, so every target is reachable). Without it a rope laid exactly "
+        "in the target shape scores rho > 0.9 on only about two thirds of the library. Needs a simulator.",
+    )
 
 
 class PrimitiveConfig(ComponentConfig):
