@@ -174,3 +174,27 @@ def test_a_simulator_fault_is_a_failed_step_and_the_scene_recovers(pipeline):
     assert not scene.health().ok
     _, _, again = pipeline.reset(scenario)  # the next episode resets it
     assert scene.health().ok and np.array_equal(again.values, state.values)
+
+
+def test_settled_targets_are_shapes_the_rope_holds():
+    """settle_targets: each target is the rope's own settled shape, so laying the rope in it again changes little."""
+    raw_spec = small_spec(task={"plugin": "rope_reshape", "params": {"library_size": 4, "max_steps": 3,
+                                                                      "settle_targets": False}})
+    raw_pipeline = Pipeline(raw_spec)
+    settled_pipeline = Pipeline(small_spec())
+    try:
+        raw = raw_pipeline.goals("evaluate-1")
+        settled = settled_pipeline.goals("evaluate-1")
+        assert [g.name for g in raw] == [g.name for g in settled]
+        moved = [float(np.max(np.linalg.norm(a.points - b.points, axis=1))) for a, b in zip(raw, settled, strict=True)]
+        assert max(moved) > 0.002  # the library shapes relax when the rope lies in them
+        for goal in settled:
+            observation = settled_pipeline.scene.reset(seed=5, scenario=Scenario(name="again", goal=goal,
+                                                                                  initial=goal, seed=5))
+            vertices = observation.ground_truth.rope_vertices[:, :2]
+            # every vertex of the re-laid rope stays within 1 cm of the target it settled into
+            distance = np.min(np.linalg.norm(vertices[:, None, :] - goal.points[None, :, :], axis=2), axis=1)
+            assert distance.max() < 0.01, (goal.name, distance.max())
+    finally:
+        raw_pipeline.close()
+        settled_pipeline.close()
