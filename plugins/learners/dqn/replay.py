@@ -54,6 +54,7 @@ calling its constructor and overriding every method that touches the trees, so t
 
 from __future__ import annotations
 
+import abc
 import math
 from collections.abc import Mapping
 from multiprocessing.context import get_spawning_popen
@@ -293,6 +294,7 @@ class PrioritizedSamplerBase(PrioritizedSampler):  # type: ignore[misc]  # torch
         p = self._priority[:n].to(torch.float64)
         return torch.where(p < 0, self.max_priority, p)
 
+    @abc.abstractmethod
     def _layout(self, n: int) -> tuple[torch.Tensor, torch.Tensor | None]:
         """Sampling distribution over slots ``0..n-1``, laid out in stratification order.
 
@@ -303,7 +305,6 @@ class PrioritizedSamplerBase(PrioritizedSampler):  # type: ignore[misc]  # torch
             ``(probs, order)``: float64 probabilities summing to 1 in layout order, and the storage index at each
             layout position (``None`` means the identity).
         """
-        raise NotImplementedError
 
     def _distribution(self, n: int) -> tuple[torch.Tensor, torch.Tensor | None, torch.Tensor, torch.Tensor]:
         """``(probs, order, cdf, min prob)`` for ``n`` filled slots, cached until priorities or alpha change."""
