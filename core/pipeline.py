@@ -178,7 +178,7 @@ class Pipeline:
                 raise InputError(f"{resolved.file}: primitives: the rope pipeline needs a '{needed}' primitive")
         self.perception_rng = spawn_rng(self.seed, "perception")
         self._scene: Scene | None = None
-        self._goals: list[Goal] | None = None
+        self._goals: dict[str, list[Goal]] = {}
 
     @property
     def scene(self) -> Scene:
@@ -188,7 +188,15 @@ class Pipeline:
         return self._scene
 
     def goals(self, stream: str = "train") -> list[Goal]:
-        """The task's goals placed with the seeded stream ``stream`` (training and evaluation differ)."""
+        """The task's goals placed with the seeded stream ``stream`` (training and evaluation differ).
+
+        Computed once per stream (settling the targets resets the scene once per goal) and reused.
+        """
+        if stream not in self._goals:
+            self._goals[stream] = self._make_goals(stream)
+        return list(self._goals[stream])
+
+    def _make_goals(self, stream: str) -> list[Goal]:
         context = self.scene.goal_context()
         context = type(context)(rope_length=context.rope_length, workspace=context.workspace, camera=context.camera,
                                 table_height=context.table_height, perception=self.perception)
