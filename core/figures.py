@@ -443,10 +443,16 @@ def training_curves(metrics: Sequence[Mapping[str, Any]], path: Path, *, title: 
 
 
 def success_curve(curves: Mapping[str, Sequence[float]], path: Path, *, references: Mapping[str, tuple[int, float]]
-                  | None = None) -> Path:
-    """Write success rate versus step budget, one line per policy (``curves[name][k-1]`` = rate within k steps)."""
+                  | None = None, ceiling: float | None = None) -> Path:
+    """Write success rate versus step budget, one line per policy (``curves[name][k-1]`` = rate within k steps).
+
+    ``ceiling`` (a fraction) draws the best any policy can reach as a dashed line.
+    """
     plt = _pyplot()
     fig, axis = plt.subplots(figsize=(5.5, 3.6))
+    if ceiling is not None:
+        axis.axhline(ceiling * 100.0, color="grey", linestyle="--", linewidth=1.0,
+                     label="rope laid in the target (ceiling)")
     for name, rates in curves.items():
         axis.plot(np.arange(1, len(rates) + 1), np.asarray(rates) * 100.0, marker=".", label=name)
     for label, (steps, rate) in (references or {}).items():

@@ -265,11 +265,13 @@ def run_pipeline(resolved: ResolvedSpec, run_dir: Path, *, resume: bool = False)
             summary["evaluate"] = {name: result.summary() for name, result in evaluations.items()}
             summary["evaluate_wall_time_s"] = round(wall, 2)
             figures += episode_figures
-            figures += write_figures(run_dir, evaluations, max_steps=spec.evaluate.max_steps)
             in_place = target_in_place(pipeline, evaluation_scenarios(pipeline, spec.evaluate))
             threshold = float(getattr(pipeline.task.config, "success_threshold", 0.9))
+            solvable = sum(r > threshold for r in in_place)
             summary["target_in_place"] = {"rho": [round(r, 4) for r in in_place], "threshold": threshold,
-                                          "solvable": sum(r > threshold for r in in_place)}
+                                          "solvable": solvable}
+            figures += write_figures(run_dir, evaluations, max_steps=spec.evaluate.max_steps,
+                                     ceiling=solvable / max(1, len(in_place)))
         summary["figures"] = figures
     finally:
         log.close()
@@ -372,13 +374,14 @@ def episode_figures(run_dir: Path, episode: EpisodeResult, *, policy: str) -> li
     return [str(montage.relative_to(run_dir)), str(sequence.relative_to(run_dir))]
 
 
-def write_figures(run_dir: Path, evaluations: dict[str, PolicyEvaluation], *, max_steps: int) -> list[str]:
-    """The success-rate-versus-step-budget curve of every policy beside the paper's; returns its path."""
+def write_figures(run_dir: Path, evaluations: dict[str, PolicyEvaluation], *, max_steps: int,
+                  ceiling: float | None = None) -> list[str]:
+    """The success-rate-versus-step-budget curve of every policy beside the paper's (and the ceiling); its path."""
     from .figures import success_curve
 
     curves = {name: success_rates(result, max_steps) for name, result in evaluations.items()}
     references = {f"paper DQN <{k}": (k, rate) for k, rate in PAPER_RESULTS.items() if k <= max_steps}
-    path = success_curve(curves, run_dir / "figures" / "success_rate.png", references=references)
+    path = success_curve(curves, run_dir / "figures" / "success_rate.png", references=references, ceiling=ceiling)
     return [str(path.relative_to(run_dir))]
 
 
