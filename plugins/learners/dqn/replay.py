@@ -380,11 +380,12 @@ class PrioritizedSamplerBase(PrioritizedSampler):  # type: ignore[misc]  # torch
         Raises:
             RuntimeError: If the storage is empty.
             ValueError: If ``batch_size < 1`` or the storage is larger than ``max_capacity``.
-            NotImplementedError: For a multi-dimensional storage.
+            ValueError: For a multi-dimensional storage (these samplers rank a flat list of transitions).
         """
         name = type(self).__name__
         if getattr(storage, "ndim", 1) > 1:
-            raise NotImplementedError(f"{name} supports one-dimensional storages only")
+            raise ValueError(f"{name} supports one-dimensional storages only (one transition per slot), as a "
+                             "TensorDictReplayBuffer over a LazyTensorStorage gives")
         n = len(storage)
         if n == 0:
             raise RuntimeError(f"{name}: cannot sample from an empty storage; add transitions to the buffer first")
@@ -409,7 +410,8 @@ class PrioritizedSamplerBase(PrioritizedSampler):  # type: ignore[misc]  # torch
         """Return ``(valid indices, mask of valid entries)``; ``-1`` entries (TorchRL: skip) are masked out."""
         name = type(self).__name__
         if isinstance(index, tuple) or (storage is not None and getattr(storage, "ndim", 1) > 1):
-            raise NotImplementedError(f"{name} supports one-dimensional storages only")
+            raise ValueError(f"{name} supports one-dimensional storages only (one transition per slot), as a "
+                             "TensorDictReplayBuffer over a LazyTensorStorage gives")
         idx = torch.as_tensor(index).detach().to(device="cpu").reshape(-1)
         if idx.dtype.is_floating_point or idx.dtype == torch.bool:
             raise TypeError(f"{name}: indices must be integers, got dtype {idx.dtype}")
