@@ -60,7 +60,7 @@ from collections.abc import Mapping
 from multiprocessing.context import get_spawning_popen
 from os import PathLike
 from pathlib import Path
-from typing import Any, Final
+from typing import Any, ClassVar, Final
 
 import torch
 from torchrl.data.replay_buffers.samplers import PrioritizedSampler
@@ -121,11 +121,16 @@ class PrioritizedSamplerBase(PrioritizedSampler):  # type: ignore[misc]  # torch
         ValueError: On an invalid argument.
     """
 
+    default_alpha: ClassVar[float] = 0.6
+    """alpha when the constructor is given none (Schaul et al.'s value for the variant)."""
+    default_beta: ClassVar[float] = 0.4
+    """beta when the constructor is given none."""
+
     def __init__(
         self,
         max_capacity: int,
-        alpha: float,
-        beta: float,
+        alpha: float | None = None,
+        beta: float | None = None,
         *,
         stratified: bool = True,
         squared_td_error: bool = False,
@@ -143,8 +148,8 @@ class PrioritizedSamplerBase(PrioritizedSampler):  # type: ignore[misc]  # torch
         if reduction not in _REDUCTIONS:
             raise ValueError(f"{name}: reduction must be one of {sorted(_REDUCTIONS)}, got {reduction!r}")
         self._max_capacity = max_capacity
-        self._alpha = _check_non_negative("alpha", name, alpha)
-        self._beta = _check_non_negative("beta", name, beta)
+        self._alpha = _check_non_negative("alpha", name, self.default_alpha if alpha is None else alpha)
+        self._beta = _check_non_negative("beta", name, self.default_beta if beta is None else beta)
         self._stratified = bool(stratified)
         self._squared_td_error = bool(squared_td_error)
         initial = _check_non_negative("initial_priority", name, initial_priority)
@@ -597,45 +602,21 @@ class ProportionalPrioritizedSampler(PrioritizedSamplerBase):
 
     Args:
         max_capacity: Number of priority slots; at least the capacity of the storage.
-        alpha: Prioritization exponent; ``0`` gives uniform sampling.
-        beta: Importance-sampling exponent.
+        alpha: Prioritization exponent; ``0`` gives uniform sampling (default 0.6).
+        beta: Importance-sampling exponent (default 0.4).
         eps: Positive constant added to ``|delta|`` so that no item has zero probability.
-        stratified: See :class:`PrioritizedSamplerBase`.
-        squared_td_error: See :class:`PrioritizedSamplerBase`; use ``True`` with TorchRL's ``DQNLoss``.
-        initial_priority: See :class:`PrioritizedSamplerBase`.
-        seed: See :class:`PrioritizedSamplerBase`.
-        dtype: See :class:`PrioritizedSamplerBase`.
-        reduction: See :class:`PrioritizedSamplerBase`.
+        **options: The keyword options of :class:`PrioritizedSamplerBase` (``stratified``, ``squared_td_error``
+            (use ``True`` with TorchRL's ``DQNLoss``), ``initial_priority``, ``seed``, ``dtype``, ``reduction``).
 
     Raises:
         ValueError: On an invalid argument.
     """
 
     def __init__(
-        self,
-        max_capacity: int,
-        alpha: float = 0.6,
-        beta: float = 0.4,
-        eps: float = 1e-6,
-        *,
-        stratified: bool = True,
-        squared_td_error: bool = False,
-        initial_priority: float = 1.0,
-        seed: int | None = None,
-        dtype: torch.dtype = torch.float32,
-        reduction: str = "max",
+        self, max_capacity: int, alpha: float | None = None, beta: float | None = None, eps: float = 1e-6,
+        **options: Any,
     ) -> None:
-        super().__init__(
-            max_capacity,
-            alpha,
-            beta,
-            stratified=stratified,
-            squared_td_error=squared_td_error,
-            initial_priority=initial_priority,
-            seed=seed,
-            dtype=dtype,
-            reduction=reduction,
-        )
+        super().__init__(max_capacity, alpha, beta, **options)
         self._eps = self._check_eps(eps)
 
     def _check_eps(self, eps: float) -> float:
@@ -676,8 +657,8 @@ class RankBasedPrioritizedSampler(PrioritizedSamplerBase):
 
     Args:
         max_capacity: Number of priority slots; at least the capacity of the storage.
-        alpha: Power-law exponent; ``0`` gives uniform sampling.
-        beta: Importance-sampling exponent.
+        alpha: Power-law exponent; ``0`` gives uniform sampling (default 0.7).
+        beta: Importance-sampling exponent (default 0.5).
         stratified: See :class:`PrioritizedSamplerBase`.
         squared_td_error: See :class:`PrioritizedSamplerBase`.
         initial_priority: See :class:`PrioritizedSamplerBase`.
@@ -689,32 +670,10 @@ class RankBasedPrioritizedSampler(PrioritizedSamplerBase):
         ValueError: On an invalid argument.
     """
 
-    def __init__(
-        self,
-        max_capacity: int,
-        alpha: float = 0.7,
-        beta: float = 0.5,
-        *,
-        stratified: bool = True,
-        squared_td_error: bool = False,
-        initial_priority: float = 1.0,
-        seed: int | None = None,
-        dtype: torch.dtype = torch.float32,
-        reduction: str = "max",
-    ) -> None:
-        super().__init__(
-            max_capacity,
-            alpha,
-            beta,
-            stratified=stratified,
-            squared_td_error=squared_td_error,
-            initial_priority=initial_priority,
-            seed=seed,
-            dtype=dtype,
-            reduction=reduction,
-        )
-        self._rank_mass_alpha: float | None = None
-        self._rank_mass = torch.empty(0, dtype=torch.float64)
+    default_alpha: ClassVar[float] = 0.7
+    default_beta: ClassVar[float] = 0.5
+    _rank_mass_alpha: float | None = None
+    _rank_mass: torch.Tensor = torch.empty(0, dtype=torch.float64)
 
     def _power_law(self, n: int) -> torch.Tensor:
         """``r^-alpha`` for ranks ``r = 1..n`` (cached for the current alpha)."""
