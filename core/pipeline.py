@@ -158,6 +158,7 @@ class Pipeline:
         self.action_space = self.representation.action_space
         self.policy: GraspPolicy = build("policy", "policy", spec.policy.plugin, action_space=self.action_space)
         self.policy.reseed(spawn_seed(self.seed, "policy", spec.policy.plugin))
+        self._lend_model(self.policy)
         self.release_rule: ReleaseRule = build("release", "release", spec.release.plugin)
         self.task: Task = build("task", "task", spec.task.plugin)
         self.planner: Planner | None = (
@@ -209,7 +210,9 @@ class Pipeline:
     def settled_goal(self, goal: Goal, *, seed: int) -> Goal:
         """``goal`` as the simulated rope holds it: laid out in that shape, settled, its vertices read back.
 
-        A goal that is not a :class:`ShapeGoal`, or one the scene cannot lay the rope out in, is returned as it is.
+        With the task's ``target_grid: perceived`` the goal also keeps the perceived mask of that image
+        (the target grid ``M*`` is then what the camera sees of a rope in the target). A goal that is
+        not a :class:`ShapeGoal`, or one the scene cannot lay the rope out in, is returned as it is.
         """
         if not isinstance(goal, ShapeGoal):
             return goal
@@ -225,14 +228,27 @@ class Pipeline:
 
         points = resample_path(np.asarray(truth.rope_vertices, dtype=np.float64)[:, : goal.points.shape[1]],
                                len(goal.points))
-        return ShapeGoal(name=goal.name, points=points, family=goal.family)
+        mask = None
+        if getattr(self.task.config, "target_grid", "drawn") == "perceived" and observation.images:
+            percept = self.perception.perceive(observation, rng=spawn_rng(seed, "target-perception"))
+            if percept.found and percept.mask is not None:
+                mask = np.asarray(percept.mask, dtype=bool)
+        return ShapeGoal(name=goal.name, points=points, family=goal.family, mask=mask)
 
     def build_policy(self, name: str) -> GraspPolicy:
         """Another policy (a baseline or the demonstrator) for the same action space."""
         policy = self.registry.build("policy", name, {}, action_space=self.action_space)
         assert isinstance(policy, GraspPolicy)
         policy.reseed(spawn_seed(self.seed, "policy", name))
+        self._lend_model(policy)
         return policy
+
+    def _lend_model(self, policy: GraspPolicy) -> None:
+        """Lend a planning policy the simulator as its transition model."""
+        if policy.uses_model:
+            from .simulated_model import SimulatedTransitionModel
+
+            policy.bind_model(SimulatedTransitionModel(self))
 
     # ------------------------------------------------------------------ one step
     def perceive(self, observation: Observation, goal: Goal) -> tuple[Percept, State]:

@@ -241,11 +241,14 @@ EvaluationCallback = Callable[[str, int, EpisodeResult], None]
 
 
 def target_in_place(pipeline: Pipeline, scenarios: Sequence[Scenario]) -> list[float]:
-    """The overlap score of each scenario's target with the rope laid out in that very shape and settled.
+    """The overlap score of each scenario's target with the rope laid out along the target's path and settled.
 
-    This bounds what any policy can reach: a scenario whose in-place score is not above the task's
-    success threshold cannot be solved, because the settled rope's grid cells never all match the
-    target's (cells the rope only clips toggle with millimetres of settling).
+    For a drawn target (no perceived mask) this bounds what any policy can reach: a scenario whose
+    in-place score is not above the task's success threshold cannot be solved, because the settled
+    rope's grid cells never all match the drawn target's. A collected target is itself a
+    configuration the rope held, so every scenario is solvable; re-laying the rope along its path
+    moves it by millimetres as it settles again, and the score says how sensitive the threshold is
+    to that.
     """
     from .dlo.state import overlap_score
 

@@ -265,13 +265,16 @@ def run_pipeline(resolved: ResolvedSpec, run_dir: Path, *, resume: bool = False)
             summary["evaluate"] = {name: result.summary() for name, result in evaluations.items()}
             summary["evaluate_wall_time_s"] = round(wall, 2)
             figures += episode_figures
-            in_place = target_in_place(pipeline, evaluation_scenarios(pipeline, spec.evaluate))
+            scenarios = evaluation_scenarios(pipeline, spec.evaluate)
+            in_place = target_in_place(pipeline, scenarios)
             threshold = float(getattr(pipeline.task.config, "success_threshold", 0.9))
             solvable = sum(r > threshold for r in in_place)
+            collected = all(getattr(s.goal, "mask", None) is not None for s in scenarios)
             summary["target_in_place"] = {"rho": [round(r, 4) for r in in_place], "threshold": threshold,
-                                          "solvable": solvable}
+                                          "solvable": solvable, "collected": collected}
+            # A collected target is a configuration the rope held, so it bounds nothing below 100 %.
             figures += write_figures(run_dir, evaluations, max_steps=spec.evaluate.max_steps,
-                                     ceiling=solvable / max(1, len(in_place)))
+                                     ceiling=None if collected else solvable / max(1, len(in_place)))
         summary["figures"] = figures
     finally:
         log.close()
@@ -480,9 +483,15 @@ def report_markdown(resolved: ResolvedSpec, summary: dict[str, Any], training: T
                       + (f" ({gaps} against the paper)." if gaps else "."), ""]
         if "target_in_place" in summary:
             tip = summary["target_in_place"]
-            lines += [f"Reachable at best: a rope laid out in each scenario's target shape and let settle scores rho > "
+            relaid = (f"a rope laid out along each scenario's target path and let settle scores rho > "
                       f"{tip['threshold']} in {tip['solvable']}/{len(tip['rho'])} scenarios (mean rho "
-                      f"{sum(tip['rho']) / max(1, len(tip['rho'])):.3f}); no policy can solve more.", ""]
+                      f"{sum(tip['rho']) / max(1, len(tip['rho'])):.3f})")
+            if tip.get("collected"):
+                lines += [f"Every target was collected from the simulated rope (a configuration it held, seen through "
+                          f"the pipeline's perception), so every scenario is solvable; {relaid}: that is how "
+                          f"sensitive the threshold is to millimetres of settling.", ""]
+            else:
+                lines += [f"Reachable at best: {relaid}; no policy can solve more.", ""]
         lines += scenario_table(evaluations)
         lines += ["## Figures", ""]
         lines += [f"![{Path(f).stem}]({f})" for f in summary.get("figures", []) if "training_curves" not in f]

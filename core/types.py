@@ -129,10 +129,19 @@ class Goal:
 
 @dataclass(frozen=True, kw_only=True)
 class ShapeGoal(Goal):
-    """A target rope shape as an ordered key-point path on the table plane (metres)."""
+    """A target rope shape as an ordered key-point path on the table plane (metres).
+
+    Attributes:
+        points: ``(m, 2)`` ordered key points on the table plane.
+        family: the library family the shape belongs to ("" when none).
+        mask: the target as the scene's camera sees it, perceived from an image of the rope laid out
+            in this shape (a *collected* target, as the paper collected its 30 targets from the real
+            rope); the representation reduces it to ``M*`` instead of drawing ``points``. None: drawn.
+    """
 
     points: FloatArray
     family: str = ""
+    mask: BoolArray | None = None
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -49,9 +49,17 @@ class RopeReshapeConfig(ComponentConfig):
     settle_targets: bool = Field(
         True,
         description="Collect each target from the simulated rope, as the paper collected its 30 targets from the real "
-        "rope: the rope is laid out in the library shape and let settle, and its settled vertices become the target "
-        "(corners an elastic rope cannot hold relax, so every target is reachable). Without it a rope laid exactly "
-        "in the target shape scores rho > 0.9 on only about two thirds of the library. Needs a simulator.",
+        "rope: the rope is laid out in the library shape and let settle, its settled vertices become the target path "
+        "and, with target_grid 'perceived', the scene camera's image of it, through the pipeline's perception, "
+        "becomes the target mask M* (corners an elastic rope cannot hold relax, so every target is reachable). "
+        "Needs a simulator.",
+    )
+    target_grid: Literal["perceived", "drawn"] = Field(
+        "perceived",
+        description="How M* is made from a collected (or image) target: 'perceived' uses the perceived mask of the "
+        "rope laid out in the target, so a rope in the target shape scores rho = 1; 'drawn' draws the key-point path "
+        "with the representation's target width (cells the rope only clips then differ, and a rope laid out in "
+        "the target scores rho > 0.9 on only about two thirds of the library).",
     )
 
 

@@ -37,8 +37,9 @@ def image_angle_to_world_yaw(camera: CameraModel, *, pixel: FloatArray, angle: f
 class GridPathRepresentation(ShapeRepresentation):
     """State ``s = 2 M_t + M*`` on a ``rows x cols`` grid of the camera image, plus both key-point paths.
 
-    The target goal (key points on the table plane) is projected into the image, drawn with the
-    rope's width and reduced to its grid ``M*``; the current mask gives ``M_t``. The target path is
+    The target goal (key points on the table plane) is projected into the image; its perceived mask
+    (a collected target) or, without one, its path drawn with the rope's width is reduced to
+    ``M*``; the current mask gives ``M_t``. The target path is
     oriented so that A* is the target end closest to A, the current path's first point. An action
     is a grid cell; its grasp point is the current path's key point inside the cell nearest the
     cell's centre, mapped to the table plane.
@@ -52,7 +53,7 @@ class GridPathRepresentation(ShapeRepresentation):
         super().__init__(config)
         self._space = DiscreteSpace.grid(self.config.rows, self.config.cols)
         self._state_space = IntegerBoxSpace((self.config.rows, self.config.cols), 0, 3)
-        self._targets: dict[tuple[int, int, int], tuple[FloatArray, np.ndarray, np.ndarray]] = {}
+        self._targets: dict[tuple[int, int, int, int | None], tuple[FloatArray, np.ndarray, np.ndarray]] = {}
 
     @property
     def action_space(self) -> DiscreteSpace:
@@ -67,14 +68,27 @@ class GridPathRepresentation(ShapeRepresentation):
     def target_view(self, goal: ShapeGoal, *, camera: CameraModel, table_height: float) -> tuple[
         FloatArray, np.ndarray, np.ndarray
     ]:
-        """The target's pixel path, mask and grid ``M*`` in ``camera`` (cached per goal points and camera)."""
+        """The target's pixel path, mask and grid ``M*`` in ``camera`` (cached per goal and camera).
+
+        A goal with a perceived ``mask`` (a collected target) gives that mask; otherwise the key-point
+        path is drawn with ``target_width_m``.
+        """
         points = np.ascontiguousarray(goal.points, dtype=float)
-        key = (hash(points.tobytes()), hash(camera), hash(float(table_height)))
+        perceived = goal.mask
+        if perceived is not None and perceived.shape != (camera.height, camera.width):
+            raise InvalidInputError(f"{self.registry_name}: target '{goal.name}' has a {perceived.shape[1]}x"
+                                    f"{perceived.shape[0]} mask but the camera is {camera.width}x{camera.height}")
+        key = (hash(points.tobytes()), hash(camera), hash(float(table_height)),
+               None if perceived is None else hash(np.packbits(perceived).tobytes()))
         if key not in self._targets:
             world = np.column_stack([points, np.full(len(points), table_height)])
             path_px = camera.project(world)
-            width_px = max(1.0, metres_to_pixels(camera, at=world[len(world) // 2], length=self.config.target_width_m))
-            mask = rasterize_path(path_px, width=camera.width, height=camera.height, thickness_px=width_px)
+            if perceived is not None:
+                mask = np.asarray(perceived, dtype=bool)
+            else:
+                width_px = max(1.0, metres_to_pixels(camera, at=world[len(world) // 2],
+                                                     length=self.config.target_width_m))
+                mask = rasterize_path(path_px, width=camera.width, height=camera.height, thickness_px=width_px)
             grid = spatial_grid(mask, rows=self.config.rows, cols=self.config.cols,
                                 threshold=self.config.grid_threshold)
             if len(self._targets) >= self._TARGET_CACHE_SIZE:

@@ -41,11 +41,13 @@ def goal_from_image(
     rope_length: float,
     n_points: int,
     rng: np.random.Generator,
+    keep_mask: bool = False,
 ) -> ShapeGoal:
     """A target from an image of the rope in the target shape, seen by ``camera``, through ``perception``.
 
     The perceived key points are cast onto the table plane, resampled to ``n_points`` and scaled
     about their first point to the rope's length (a skeleton is a little shorter than the rope).
+    With ``keep_mask`` the perceived mask becomes the goal's mask (the target grid ``M*``).
 
     Raises:
         InvalidInputError: unreadable image, wrong size, no rope found, or a length far from the rope's.
@@ -82,7 +84,8 @@ def goal_from_image(
             f"(allowed: within {IMAGE_LENGTH_TOLERANCE:.0%})"
         )
     points = scale_to_length(resample_path(world, n_points), rope_length)
-    return ShapeGoal(name=file.stem, points=points, family="image")
+    mask = np.asarray(percept.mask, dtype=bool) if keep_mask and percept.mask is not None else None
+    return ShapeGoal(name=file.stem, points=points, family="image", mask=mask)
 
 
 class RopeReshapeTask(Task):
@@ -118,7 +121,8 @@ class RopeReshapeTask(Task):
                 raise InvalidInputError(f"{image}: a target image needs the scene's camera")
             goals.append(goal_from_image(image, perception=context.perception, camera=context.camera,
                                          table_height=context.table_height, rope_length=context.rope_length,
-                                         n_points=cfg.n_keypoints, rng=rng))
+                                         n_points=cfg.n_keypoints, rng=rng,
+                                         keep_mask=cfg.target_grid == "perceived"))
         return goals
 
     def _reward(self, *, state: State, action: int, next_state: State) -> float:

@@ -1,6 +1,7 @@
 """One abstract base class per pipeline role."""
 
 from .component import Component
+from .model import Prediction, TransitionModel
 from .perception import Perception
 from .planner import Planner
 from .policy import GraspPolicy
@@ -30,6 +31,7 @@ __all__ = [
     "MotionPrimitive",
     "Perception",
     "Planner",
+    "Prediction",
     "ReleaseRule",
     "Robot",
     "Scene",
@@ -37,4 +39,5 @@ __all__ = [
     "ShapeRepresentation",
     "Simulator",
     "Task",
+    "TransitionModel",
 ]

@@ -15,6 +15,7 @@ from ..errors import InvalidInputError
 from ..spaces import DiscreteSpace
 from ..types import State, Transition
 from .component import Component
+from .model import TransitionModel
 
 
 class GraspPolicy(Component):
@@ -22,11 +23,14 @@ class GraspPolicy(Component):
 
     A policy is built for one action space (the representation's). ``learns`` says whether
     :meth:`learn` changes it; heuristic policies do not learn. The learnable state round-trips
-    through :meth:`state_dict` / :meth:`load_state_dict` and :meth:`save` / :meth:`load`.
+    through :meth:`state_dict` / :meth:`load_state_dict` and :meth:`save` / :meth:`load`. A planning
+    policy (``uses_model``) may be lent a :class:`TransitionModel` of the live scene.
     """
 
     role: ClassVar[str] = "policy"
     learns: ClassVar[bool] = False
+    uses_model: ClassVar[bool] = False
+    """Whether the policy plans with a :class:`TransitionModel` when one is lent (:meth:`bind_model`)."""
 
     def __init__(
         self, config: ComponentConfig | Mapping[str, Any] | None = None, *, action_space: DiscreteSpace
@@ -37,6 +41,14 @@ class GraspPolicy(Component):
                 f"{type(self).__name__}: action_space must be a DiscreteSpace, got {type(action_space).__name__}"
             )
         self.action_space = action_space
+        self.model: TransitionModel | None = None
+
+    def bind_model(self, model: TransitionModel | None) -> None:
+        """Lend (or, with None, take back) a transition model of the live scene for planning."""
+        if model is not None and not isinstance(model, TransitionModel):
+            raise InvalidInputError(
+                f"{self.registry_name}: bind_model() takes a TransitionModel, got {type(model).__name__}")
+        self.model = model
 
     def act(self, state: State, *, rng: np.random.Generator, explore: bool = True) -> int:
         """Choose an action in ``state`` (never mutating it); ``explore=False`` is the greedy policy."""

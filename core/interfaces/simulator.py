@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import abc
-from typing import ClassVar
+from typing import Any, ClassVar
 
 from ..config import ComponentConfig
+from ..errors import ManipipeError
 from ..types import GoalContext, Observation, Scenario, SceneHealth
 from .component import Component
 from .robot import Robot
@@ -50,6 +51,27 @@ class Scene(abc.ABC):
     @abc.abstractmethod
     def close(self) -> None:
         """Free the engine; calling it again does nothing."""
+
+    @property
+    def supports_snapshots(self) -> bool:
+        """Whether :meth:`save_state` / :meth:`restore_state` are implemented (planning needs them)."""
+        return type(self).save_state is not Scene.save_state
+
+    def save_state(self) -> Any:
+        """A snapshot of the world (the gripper open) that :meth:`restore_state` returns to bit for bit.
+
+        Raises:
+            ManipipeError: When the backend cannot save its state, or the gripper holds something.
+        """
+        raise ManipipeError(f"{type(self).__name__} cannot save its state")
+
+    def restore_state(self, snapshot: Any) -> None:
+        """Return to a snapshot taken by :meth:`save_state` of this scene."""
+        raise ManipipeError(f"{type(self).__name__} cannot restore a state")
+
+    def discard_state(self, snapshot: Any) -> None:
+        """Free a snapshot that will not be restored again (a no-op where snapshots hold no engine memory)."""
+        del snapshot
 
 
 class Simulator(Component):

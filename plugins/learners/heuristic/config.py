@@ -53,9 +53,25 @@ class OracleConfig(ComponentConfig):
         "pick-and-drop would give under a stiff follow-the-leader drag model of the rope and take the best (falls "
         "back to the farthest-point rule when no cell is predicted to score above the current overlap).",
     )
+    model: Literal["simulator", "drag"] = Field(
+        default="simulator",
+        description="lookahead: how a cell's pick-and-drop is predicted. simulator: executed from the current state "
+        "in the pipeline's own simulator (lent as a transition model when its scene saves and restores its state) "
+        "and rolled back, so the score is the real outcome; drag: a follow-the-leader drag model of the rope (also "
+        "used when no simulator is lent, e.g. outside a pipeline).",
+    )
+    candidates: int = Field(
+        default=0, ge=0,
+        description="simulator: simulate only this many graspable cells, the best by the drag model (0: every one).",
+    )
+    plateau_branches: int = Field(
+        default=3, ge=0,
+        description="simulator: when no single move raises the overlap, look a second move ahead from this many of "
+        "the best first moves and take the first move of the best pair (0: never).",
+    )
     grid_threshold: float = Field(
         default=0.1, gt=0.0, le=1.0,
-        description="lookahead: g_Th of the predicted grids (use the representation's grid_threshold).",
+        description="lookahead (drag): g_Th of the predicted grids (use the representation's grid_threshold).",
     )
     bends: tuple[Annotated[float, Field(ge=0.0)], ...] = Field(
         default=(0.0,), min_length=1,

@@ -60,6 +60,7 @@ from manipipe.core.dlo.raster import rasterize_path
 from manipipe.core.dlo.release import projection_index
 from manipipe.core.dlo.state import combine_state, overlap_score
 from manipipe.core.errors import InvalidInputError
+from manipipe.core.interfaces.model import Prediction
 from manipipe.core.interfaces.policy import GraspPolicy
 from manipipe.core.types import RopeState, State
 
@@ -80,21 +81,31 @@ def _rope_width_px(state: RopeState) -> float:
 FloatArray = NDArray[np.float64]
 
 
+def _shape_error(state: RopeState) -> float | None:
+    """Mean distance (m) of the simulator's rope vertices to their projected target points (None without them)."""
+    truth, target = state.ground_truth, state.target_world
+    if truth is None or truth.rope_vertices is None or target is None or len(truth.rope_vertices) == 0:
+        return None
+    vertices = np.asarray(truth.rope_vertices, dtype=np.float64)[:, :2]
+    return float(np.mean(displacements(vertices, np.asarray(target, dtype=np.float64)[:, :2])))
+
+
 @dataclass(frozen=True)
 class OracleDecision:
     """What the oracle chose and why.
 
     Attributes:
         action: the row-major grasp cell.
-        source: ``ground_truth`` (rope vertices, metres), ``perception`` (key points, pixels) or
-            ``free_point`` (no rope points to compare: the random_free_point rule).
+        source: ``simulator`` (the best simulated outcome), ``ground_truth`` (rope vertices, metres),
+            ``perception`` (key points, pixels) or ``free_point`` (no rope points to compare: the
+            random_free_point rule).
         index: the chosen rope point's index in rope order (None for ``free_point``).
         distance: its displacement to its projected target point (metres or pixels).
         settled: whether every compared point was within the tolerance of its target.
     """
 
     action: int
-    source: Literal["ground_truth", "perception", "free_point"]
+    source: Literal["simulator", "ground_truth", "perception", "free_point"]
     index: int | None = None
     distance: float | None = None
     settled: bool = False
@@ -123,6 +134,7 @@ class OraclePolicy(GraspPolicy):
 
     Config: ClassVar[type[ComponentConfig]] = OracleConfig
     learns: ClassVar[bool] = False
+    uses_model: ClassVar[bool] = True
 
     @property
     def settings(self) -> OracleConfig:
@@ -135,6 +147,9 @@ class OraclePolicy(GraspPolicy):
         values = grid_values(state, self.action_space, owner=owner)
         if isinstance(state, RopeState):
             if self.settings.source == "ground_truth" and self.settings.lookahead:
+                decision = self._simulated(state, values)
+                if decision is not None:
+                    return decision
                 decision = self._lookahead(state, values)
                 if decision is not None:
                     return decision
@@ -183,11 +198,21 @@ class OraclePolicy(GraspPolicy):
         )
 
     def _lookahead(self, state: RopeState, values: NDArray[np.integer]) -> OracleDecision | None:
-        """The graspable cell whose predicted pick-and-drop scores best (see the module docstring)."""
+        """The graspable cell whose pick-and-drop the drag model predicts to score best (see the module docstring)."""
+        scores = self._drag_scores(state, values)
+        if not scores:
+            return None
+        action, (score, shift, grasped) = max(scores.items(), key=lambda item: (item[1][0], item[1][1]))
+        if score <= overlap_score(values):
+            return None
+        return OracleDecision(action=action, source="ground_truth", index=grasped, distance=shift)
+
+    def _drag_scores(self, state: RopeState, values: NDArray[np.integer]) -> dict[int, tuple[float, float, int]]:
+        """Every reachable graspable cell's drag-model score, move length and grasped vertex (empty without data)."""
         truth, camera, path, target = state.ground_truth, state.camera, state.current_path, state.target_world
         if (truth is None or truth.rope_vertices is None or camera is None or path is None or target is None
                 or len(path) < 2 or len(truth.rope_vertices) < 2 or len(target) < 2):
-            return None
+            return {}
         cfg = self.settings
         rows, cols = values.shape
         vertices = np.asarray(truth.rope_vertices, dtype=np.float64)
@@ -199,7 +224,7 @@ class OraclePolicy(GraspPolicy):
         thickness = max(1.0, _rope_width_px(state) / scale)
         error_now = float(np.mean(displacements(flat, target_xy)))
         target_crossings = self_crossings(target_xy)
-        best: tuple[float, float, int, int] | None = None
+        scores: dict[int, tuple[float, float, int]] = {}
         for action in np.flatnonzero(values.reshape(-1) >= 2):
             i, j = divmod(int(action), cols)
             k = key_point_in_cell(path, i, j, height=camera.height, width=camera.width, rows=rows, cols=cols)
@@ -226,12 +251,53 @@ class OraclePolicy(GraspPolicy):
                 if self_crossings(moved) > target_crossings:
                     value -= cfg.tangle_penalty
                 score += value / len(cfg.bends)
-            shift = float(np.linalg.norm(release - flat[grasped]))
-            if best is None or (score, shift) > (best[0], best[1]):
-                best = (score, shift, int(action), grasped)
-        if best is None or best[0] <= overlap_score(values):
+            scores[int(action)] = (score, float(np.linalg.norm(release - flat[grasped])), grasped)
+        return scores
+
+    def _simulated(self, state: RopeState, values: NDArray[np.integer]) -> OracleDecision | None:
+        """The graspable cell whose simulated pick-and-drop scores best (None without a lent simulator)."""
+        cfg, model = self.settings, self.model
+        if cfg.model != "simulator" or model is None or not model.available:
             return None
-        return OracleDecision(action=best[2], source="ground_truth", index=best[3], distance=best[1])
+        cells = [int(a) for a in np.flatnonzero(values.reshape(-1) >= 2)]
+        if not cells:
+            return None
+        if cfg.candidates and len(cells) > cfg.candidates:
+            drag = self._drag_scores(state, values)
+            cells = sorted(cells, key=lambda a: (-drag[a][0], a) if a in drag else (np.inf, a))[: cfg.candidates]
+        error_now = _shape_error(state)
+        outcomes: list[tuple[float, int]] = []
+        for action in cells:
+            prediction = model.predict(state, action)
+            if not prediction.failed:
+                outcomes.append((self._outcome_value(prediction, error_now), action))
+        if not outcomes:
+            return None
+        outcomes.sort(key=lambda item: (-item[0], item[1]))
+        best_value, best_action = outcomes[0]
+        if best_value <= overlap_score(values) and cfg.plateau_branches:
+            best_pair = best_value
+            for _, first in outcomes[: cfg.plateau_branches]:
+                with model.branch(state, first) as step:
+                    after = step.next_state
+                    if step.failed or not isinstance(after, RopeState):
+                        continue
+                    for second in np.flatnonzero(after.values.reshape(-1) >= 2):
+                        prediction = model.predict(after, int(second))
+                        value = -np.inf if prediction.failed else self._outcome_value(prediction, error_now)
+                        if value > best_pair:
+                            best_pair, best_action = value, first
+        return OracleDecision(action=best_action, source="simulator", distance=best_value)
+
+    def _outcome_value(self, prediction: Prediction, error_now: float | None) -> float:
+        """A simulated outcome's score: its overlap, +1 for a success, plus the shape term."""
+        value = float(prediction.rho_after or 0.0) + (1.0 if prediction.terminated else 0.0)
+        after = prediction.next_state
+        if self.settings.shape_weight and error_now and isinstance(after, RopeState):
+            error = _shape_error(after)
+            if error is not None:
+                value += self.settings.shape_weight * (error_now - error) / error_now
+        return value
 
     def _perception(self, state: RopeState, values: NDArray[np.integer]) -> OracleDecision | None:
         if state.current_path is None or len(state.current_path) == 0 or len(state.target_path) == 0:

@@ -9,6 +9,7 @@ and settles it; ``observe`` renders the overhead camera and the ground-truth rop
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -37,11 +38,19 @@ from .gripper import MujocoFloatingGripper
 from .model import CAMERA, GRIPPER_GROUP, RopeModel, build_model
 from .rendering import OffscreenRenderer, import_mujoco
 
-__all__ = ["MujocoRopeScene", "MujocoSimulator", "chain_along", "random_rope"]
+__all__ = ["MujocoRopeScene", "MujocoSimulator", "Snapshot", "chain_along", "random_rope"]
 
 mujoco = import_mujoco()
 
 _WARNINGS = ("mjWARN_BADQACC", "mjWARN_BADQPOS", "mjWARN_BADQVEL")
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """A saved state of a scene (:meth:`MujocoRopeScene.save_state`): MuJoCo's full physics state and warm start."""
+
+    physics: FloatArray
+    warmstart: FloatArray
 
 
 # ----------------------------------------------------------------------------- the scene
@@ -120,6 +129,32 @@ class MujocoRopeScene(Scene):
         mujoco.mj_forward(model, data)
         self.settle(max_time=self.config.settle.max_time)
         return self.observe()
+
+    def save_state(self) -> Snapshot:
+        """Save the physics state and the solver's warm start; restoring it repeats the run bit for bit.
+
+        The physics state is ``mjSTATE_FULLPHYSICS``: time, positions, velocities, mocap poses and
+        equality flags.
+
+        Raises:
+            ManipipeError: When the gripper holds the rope (a grasp is not part of a snapshot).
+        """
+        self._check_open()
+        if self._gripper.attached is not None:
+            raise ManipipeError("open the gripper before saving the scene's state")
+        physics = np.empty(mujoco.mj_stateSize(self.model, mujoco.mjtState.mjSTATE_FULLPHYSICS))
+        mujoco.mj_getState(self.model, self.data, physics, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+        warmstart = np.empty(mujoco.mj_stateSize(self.model, mujoco.mjtState.mjSTATE_WARMSTART))
+        mujoco.mj_getState(self.model, self.data, warmstart, mujoco.mjtState.mjSTATE_WARMSTART)
+        return Snapshot(physics=physics, warmstart=warmstart)
+
+    def restore_state(self, snapshot: Snapshot) -> None:
+        """Return to a state saved by :meth:`save_state` in this scene (the gripper opens)."""
+        self._check_open()
+        self._gripper.open_gripper()
+        mujoco.mj_setState(self.model, self.data, snapshot.physics, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+        mujoco.mj_setState(self.model, self.data, snapshot.warmstart, mujoco.mjtState.mjSTATE_WARMSTART)
+        mujoco.mj_forward(self.model, self.data)
 
     # ------------------------------------------------------------------ physics
     def settle(self, *, max_time: float) -> float:

@@ -273,6 +273,11 @@ class PybulletRopeScene(Scene):
         self._time = snapshot.time
         self._read()
 
+    def discard_state(self, snapshot: Snapshot) -> None:
+        """Free Bullet's copy of a snapshot (it cannot be restored afterwards)."""
+        self._check_open()
+        p.removeState(snapshot.state, physicsClientId=self.client)
+
     # ------------------------------------------------------------------ physics
     def settle(self, *, max_time: float) -> float:
         """Step until every vertex is slower than ``settle.velocity`` for ``settle.hold`` s, or ``max_time`` passes.
