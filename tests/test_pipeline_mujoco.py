@@ -198,3 +198,57 @@ def test_settled_targets_are_shapes_the_rope_holds():
     finally:
         raw_pipeline.close()
         settled_pipeline.close()
+
+
+def test_a_collected_target_is_what_the_camera_saw_of_the_rope_in_it(pipeline):
+    """target_grid 'perceived': M* is the perceived image of the rope in the target, so that rope scores rho = 1."""
+    from manipipe.core.dlo.state import overlap_score
+
+    goal = pipeline.goals("evaluate-1")[0]
+    camera = pipeline.scene.goal_context().camera
+    assert goal.mask is not None and goal.mask.shape == (camera.height, camera.width) and goal.mask.any()
+    raw_pipeline = Pipeline(small_spec(task={"plugin": "rope_reshape", "params": {
+        "library_size": 4, "max_steps": 3, "settle_targets": False}}))
+    drawn_pipeline = Pipeline(small_spec(task={"plugin": "rope_reshape", "params": {
+        "library_size": 4, "max_steps": 3, "target_grid": "drawn"}}))
+    try:
+        library = raw_pipeline.goals("evaluate-1")[0]
+        assert library.mask is None and drawn_pipeline.goals("evaluate-1")[0].mask is None
+        collected = pipeline.settled_goal(library, seed=77)
+        # the rope laid out the way the target was collected is seen exactly as the target
+        _, _, state = pipeline.reset(Scenario(name="as-collected", goal=collected, initial=library, seed=77))
+        assert overlap_score(state.values) == 1.0
+        assert np.array_equal(state.target_grid, state.current_grid)
+    finally:
+        raw_pipeline.close()
+        drawn_pipeline.close()
+
+
+def test_the_oracle_plans_with_the_simulator_and_leaves_the_scene_as_it_was(pipeline):
+    from manipipe.core.simulated_model import SimulatedTransitionModel
+    from manipipe.plugins.learners.heuristic.oracle import OraclePolicy
+
+    goal = pipeline.goals("train")[2]
+    _, _, state = pipeline.reset(Scenario(name="plan", goal=goal, seed=31))
+    assert isinstance(pipeline.policy.model, SimulatedTransitionModel) and pipeline.policy.model.available
+    oracle = OraclePolicy({"plateau_branches": 0}, action_space=pipeline.action_space)
+    model = SimulatedTransitionModel(pipeline)
+    oracle.bind_model(model)
+    vertices = pipeline.scene.vertices().copy()
+    rng_state = pipeline.perception_rng.bit_generator.state
+    decision = oracle.decide(state, rng=spawn_rng(0, "plan"))
+    assert decision.source == "simulator"
+    graspable = np.flatnonzero(state.values.reshape(-1) >= 2)
+    assert model.predictions == len(graspable)
+    # deciding moved nothing: same rope, same perception RNG
+    assert np.array_equal(pipeline.scene.vertices(), vertices)
+    assert pipeline.perception_rng.bit_generator.state == rng_state
+    outcomes = {int(a): model.predict(state, int(a)) for a in graspable}
+    values = {a: p.rho_after + (1.0 if p.terminated else 0.0) for a, p in outcomes.items() if not p.failed}
+    assert decision.action in values and values[decision.action] == max(values.values())
+    # the prediction is what acting does
+    _, _, _, record = pipeline.act(state, decision.action, goal)
+    assert record.rho_after == outcomes[decision.action].rho_after
+    # without a simulator the oracle falls back to its drag model
+    oracle.bind_model(None)
+    assert oracle.decide(state, rng=spawn_rng(0, "plan")).source != "simulator"

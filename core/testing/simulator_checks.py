@@ -32,6 +32,7 @@ __all__ = [
     "check_simulator_robot_kinematics",
     "check_simulator_scene_interface",
     "check_simulator_settles",
+    "check_simulator_snapshot_round_trip",
     "check_simulator_void_grasp",
 ]
 
@@ -41,6 +42,7 @@ _SETTLE_CHECK_TIME = 0.5
 _STILL_DISPLACEMENT = 0.01
 _IMAGE_TOLERANCE = 2.0
 _MASK_TOLERANCE = 0.02
+_REPEAT_TOLERANCE = 1e-9
 
 
 def _simulator(component: Component) -> Simulator:
@@ -255,6 +257,47 @@ def check_simulator_pick_lift_release(component: Component) -> None:
         _healthy(component, scene, "after a pick, lift and release")
 
 
+def check_simulator_snapshot_round_trip(component: Component) -> None:
+    """A scene that ``supports_snapshots`` repeats a pick and drop after ``restore_state`` (else: nothing to check).
+
+    Repeats are compared within a nanometre: the engine's floating point may differ in the last bit.
+    """
+    with _scene(component) as scene:
+        vertices = _vertices(component, scene.reset(seed=8))
+        if not scene.supports_snapshots:
+            return
+        config = _rope_config(scene)
+        z = config.table.height
+        k = len(vertices) // 3
+        snapshot = scene.save_state()
+
+        def pick_and_drop() -> np.ndarray:
+            robot = scene.robot
+            _move(component, robot, np.array([vertices[k, 0], vertices[k, 1], z + config.gripper.grasp_height]),
+                  linear=False, what="move_to(the vertex)")
+            robot.close_gripper()
+            _move(component, robot, np.array([vertices[k, 0] + 0.03, vertices[k, 1], z + 0.03]),
+                  linear=True, what="move_to(aside)")
+            robot.open_gripper()
+            scene.settle(max_time=0.3)
+            return _vertices(component, scene.observe())
+
+        first = pick_and_drop()
+        scene.restore_state(snapshot)
+        if scene.robot.joint_positions().shape != (scene.robot.dof,):
+            _fail(component, "after restore_state() the robot must report its joint positions")
+        restored = _vertices(component, scene.observe())
+        if not np.allclose(restored, vertices, rtol=0.0, atol=_REPEAT_TOLERANCE):
+            _fail(component, f"restore_state() must return the rope to the saved state; it is "
+                  f"{float(np.abs(restored - vertices).max()):.3g} m off")
+        again = pick_and_drop()
+        scene.discard_state(snapshot)
+        if not np.allclose(again, first, rtol=0.0, atol=_REPEAT_TOLERANCE):
+            _fail(component, f"a pick and drop after restore_state() must repeat the first (within "
+                  f"{_REPEAT_TOLERANCE:g} m); it differs by "
+                  f"{float(np.abs(again - first).max()):.3g} m")
+
+
 def check_simulator_void_grasp(component: Component) -> None:
     """Closing the gripper far from the rope catches nothing (``attached is None``) and says so."""
     with _scene(component) as scene:
@@ -368,6 +411,7 @@ SIMULATOR_CHECKS: tuple[Check, ...] = (
     check_simulator_observation,
     check_simulator_projection_matches_mask,
     check_simulator_settles,
+    check_simulator_snapshot_round_trip,
     check_simulator_pick_lift_release,
     check_simulator_void_grasp,
     check_simulator_go_home_out_of_view,

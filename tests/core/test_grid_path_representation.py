@@ -342,3 +342,26 @@ def test_library_goals_of_another_seed_get_their_own_target_grid():
         fresh = represent(GridPathRepresentation({}), Percept(found=False, reason="none"), goal)
         np.testing.assert_array_equal(state.target_grid, fresh.target_grid, err_msg=goal.name)
         np.testing.assert_array_equal(state.target_path, fresh.target_path, err_msg=goal.name)
+
+
+# --- collected targets (a perceived mask) -----------------------------------------------------
+
+
+def test_a_collected_target_uses_its_perceived_mask_not_the_drawn_path():
+    rep = GridPathRepresentation({})
+    mask = vertical_band_mask(30, 40)  # grid column 3, nothing like the row-4 path
+    collected = ShapeGoal(name="collected", points=row4_goal().points, family="test", mask=mask)
+    state = represent(rep, Percept(found=False, reason="none"), collected)
+    expected = np.zeros((ROWS, COLS), dtype=np.uint8)
+    expected[:, 3] = 1
+    assert np.array_equal(state.target_grid, expected)
+    assert np.array_equal(state.target_mask, mask)
+    drawn = represent(rep, Percept(found=False, reason="none"), row4_goal())
+    assert drawn.target_grid[4].all() and drawn.target_grid.sum() == COLS  # the same points drawn: row 4
+
+
+def test_a_collected_mask_of_another_camera_size_is_refused():
+    rep = GridPathRepresentation({})
+    goal = ShapeGoal(name="small", points=row4_goal().points, mask=np.zeros((50, 80), dtype=bool))
+    with pytest.raises(InvalidInputError, match=r"target 'small' has a 80x50 mask but the camera is 160x100"):
+        represent(rep, Percept(found=False, reason="none"), goal)

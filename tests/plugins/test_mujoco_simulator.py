@@ -399,6 +399,27 @@ def test_the_kit_catches_a_camera_that_does_not_match_the_render():
         check_simulator_observation(broken)
 
 
+class _ForgetfulScene(MujocoRopeScene):
+    """Restores the positions but not the velocities: a snapshot that does not repeat the run."""
+
+    def restore_state(self, snapshot):
+        super().restore_state(snapshot)
+        self.data.qvel[:] += 0.05
+
+
+class _ForgetfulSimulator(MujocoSimulator):
+    def _create_scene(self, config, *, seed):
+        return _ForgetfulScene(self.config.scene, settings=self.config, seed=seed)
+
+
+def test_the_kit_catches_a_snapshot_that_does_not_repeat_the_run():
+    from manipipe.core.testing.simulator_checks import check_simulator_snapshot_round_trip
+
+    check_simulator_snapshot_round_trip(MujocoSimulator(CONTRACT_PARAMS))
+    with pytest.raises(ContractViolationError, match="must repeat the first"):
+        check_simulator_snapshot_round_trip(_ForgetfulSimulator(CONTRACT_PARAMS))
+
+
 def test_registered_in_the_registry():
     from manipipe.registry import get_registry
 
@@ -470,3 +491,28 @@ def test_auto_selection_works_after_mujoco_was_imported_without_mujoco_gl(tmp_pa
                           check=False, cwd=tmp_path)
     assert done.returncode == 0, done.stderr[-2000:]
     assert done.stdout.strip().splitlines()[-1] in rendering.CANDIDATES
+
+
+def test_a_restored_state_repeats_the_run_exactly(scene):
+    scene.reset(seed=6)
+    snapshot = scene.save_state()
+    assert scene.supports_snapshots
+
+    def run() -> np.ndarray:
+        results = pick_and_drop(scene, 4, np.array([0.05, 0.05]))
+        assert results[2].attached == "rope_4"
+        scene.settle(max_time=0.3)
+        return scene.vertices()
+
+    first, time_first = run(), float(scene.data.time)
+    scene.restore_state(snapshot)
+    assert float(scene.data.time) == snapshot.physics[0] and scene.robot.attached is None
+    assert np.allclose(run(), first, rtol=0.0, atol=1e-9) and float(scene.data.time) == time_first
+    v = scene.vertices()[2]
+    scene.robot.move_to(Pose.from_xyz_yaw(v[0], v[1], 0.004))
+    scene.robot.close_gripper()
+    with pytest.raises(ManipipeError, match="open the gripper"):
+        scene.save_state()
+    scene.reset(seed=7)
+    scene.restore_state(snapshot)  # still valid after a reset
+    assert np.allclose(run(), first, rtol=0.0, atol=1e-9)
