@@ -114,6 +114,41 @@ def test_learns_which_cell_pays():
     assert max(q[i, j] for i, j in cells if (i, j) != (4, 7)) < 3.0
 
 
+def test_mirror_augmentation_stores_the_three_mirror_images_of_each_transition():
+    state = grid_state([(1, 2), (1, 3), (2, 3)], target=[(1, 2), (7, 9)])
+    nxt = grid_state([(1, 2), (6, 9), (7, 9)], target=[(1, 2), (7, 9)])
+    p = policy(augment="mirror")
+    p.learn(Transition(state=state, action=1 * 16 + 3, reward=5.0, next_state=nxt, terminated=False), updates=0)
+    assert len(p.buffer) == 4 and p.step == 1  # one learn call: the schedules advance once
+    items = p.buffer.storage.get(list(range(4)))
+    grid, after = torch.as_tensor(state.values), torch.as_tensor(nxt.values)
+    for item, dims, cell in zip(items[1:], [(1,), (0,), (0, 1)], [(1, 12), (8, 3), (8, 12)], strict=True):
+        assert torch.equal(item["observation"].long(), grid.flip(dims))
+        assert torch.equal(item["next", "observation"].long(), after.flip(dims))
+        assert int(item["action"]) == cell[0] * 16 + cell[1]
+        assert bool(item["valid_mask"].reshape(10, 16)[cell])  # the mirrored grasp is still on the rope
+        assert torch.equal(item["next", "action_mask"].reshape(10, 16), (after.flip(dims) >= 2))
+        assert float(item["next", "reward"]) == 5.0
+    plain = policy()
+    plain.learn(Transition(state=state, action=1 * 16 + 3, reward=5.0, next_state=nxt, terminated=False), updates=0)
+    assert len(plain.buffer) == 1
+
+
+def test_mirror_augmentation_generalises_a_learned_cell_to_its_mirror_image():
+    """Trained only on one side of the table, the mirrored replay makes the mirrored grasp the greedy one."""
+    cells = [(4, 2), (4, 3), (4, 4), (4, 5)]
+    state = grid_state(cells, target=[(6, 3)])
+    mirror = grid_state([(4, 15 - j) for _, j in cells], target=[(6, 12)])
+    p = policy(augment="mirror", learning_rate=3e-3, batch_size=16, target_update="hard", hard_update_every=10)
+    rng = np.random.default_rng(2)
+    for _ in range(50):
+        i, j = cells[int(rng.integers(len(cells)))]
+        p.learn(Transition(state=state, action=i * 16 + j, reward=10.0 if (i, j) == (4, 4) else 0.0,
+                           next_state=state, terminated=True), updates=2)
+    assert p.act(state, rng=rng, explore=False) == 4 * 16 + 4
+    assert p.act(mirror, rng=rng, explore=False) == 4 * 16 + 11
+
+
 def test_large_margin_loss_imitates_the_demonstrator():
     """With equal rewards everywhere TD alone has no preference; DQfD's margin makes the demonstrated cell win."""
     cells = [(4, 5), (4, 6), (4, 7), (4, 8)]

@@ -69,6 +69,13 @@ class DQNConfig(ComponentConfig):
         "(cells showing the rope, s in {2, 3}), through TorchRL's action mask. False: all cells, as the paper, "
         "which learns that void grasps are worth 0.",
     )
+    augment: Literal["none", "mirror"] = Field(
+        default="none",
+        description="mirror: also store every transition mirrored left-right, up-down and both (4x the replay per "
+        "transition). Valid when the task is symmetric under mirroring the table about the camera's axis, as the "
+        "rope task under its straight-down camera is (grid cells, grasp and release points and rope physics all "
+        "mirror). none: the paper's replay.",
+    )
     device: Literal["cpu", "cuda", "auto"] = Field(
         default="cpu", description="cpu; cuda (an error when no GPU is available); auto: cuda when available.")
     threads: int | None = Field(

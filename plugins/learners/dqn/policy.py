@@ -216,6 +216,25 @@ class DQNPolicy(GraspPolicy):
             },
         }, batch_size=[])
 
+    def _mirrored(self, item: TensorDict) -> list[TensorDict]:
+        """``item`` mirrored left-right, up-down and both: grids and masks flipped, the action's cell mapped."""
+        rows, cols = self.rows, self.cols
+        i, j = divmod(int(item["action"]), cols)
+        out = []
+        for dims, cell in (((1,), (i, cols - 1 - j)), ((0,), (rows - 1 - i, j)),
+                           ((0, 1), (rows - 1 - i, cols - 1 - j))):
+            def flip(grid: torch.Tensor, flat: bool = False, dims: tuple[int, ...] = dims) -> torch.Tensor:
+                return grid.reshape(rows, cols).flip(dims).reshape(-1) if flat else grid.flip(dims)
+
+            mirrored = item.clone()
+            mirrored["observation"] = flip(item["observation"])
+            mirrored["valid_mask"] = flip(item["valid_mask"], True)
+            mirrored["action"] = torch.tensor(cell[0] * cols + cell[1], dtype=torch.int64)
+            mirrored["next", "observation"] = flip(item["next", "observation"])
+            mirrored["next", "action_mask"] = flip(item["next", "action_mask"], True)
+            out.append(mirrored)
+        return out
+
     def _learn(self, transition: Transition, *, updates: int = 1) -> dict[str, float]:
         """Store the transition, then ``updates`` gradient steps once ``learn_starts`` transitions are stored.
 
@@ -223,7 +242,11 @@ class DQNPolicy(GraspPolicy):
             ``epsilon`` and ``beta`` in force after the step, the buffer size, and when it trained the
             mean ``loss`` and mean ``td_error`` (|target - Q(s, a)|) over the updates.
         """
-        self.buffer.add(self._item(transition).to(self.device))
+        item = self._item(transition)
+        if self.settings.augment == "mirror":
+            self.buffer.extend(torch.stack([item, *self._mirrored(item)]).to(self.device))
+        else:
+            self.buffer.add(item.to(self.device))
         self._step += 1
         metrics: dict[str, float] = {"epsilon": self.epsilon, "beta": self.beta, "replay_size": float(len(self.buffer))}
         if len(self.buffer) < self.settings.learn_starts or updates <= 0:
