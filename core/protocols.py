@@ -18,11 +18,11 @@ import numpy as np
 
 from .dlo.path import self_crossings
 from .errors import InputError
-from .interfaces import GraspPolicy
+from .interfaces import GraspPolicy, Prediction
 from .pipeline import EpisodeResult, Pipeline, StepRecord
 from .seeding import spawn_rng, spawn_seed
 from .spec import EvaluateSpec, TrainSpec
-from .types import Scenario, Transition
+from .types import Scenario, State, Transition
 
 StepCallback = Callable[[str, str, Scenario, StepRecord], None]
 """Called after every transition with (phase, policy name, scenario, record)."""
@@ -41,6 +41,8 @@ class TrainingResult:
     transitions: int
     episodes: list[dict[str, Any]] = field(default_factory=list)
     metrics: list[dict[str, Any]] = field(default_factory=list)
+    planned: int = 0
+    """Transitions learned from the demonstrator's plans (``train.learn_from_plans``), beside the acted ones."""
 
 
 EpisodeCallback = Callable[[dict[str, Any]], None]
@@ -85,7 +87,7 @@ class Trainer:
     def state(self) -> dict[str, Any]:
         """Everything needed to continue from this episode boundary (numpy arrays and plain values)."""
         return {
-            "transitions": self.result.transitions, "episode": self.episode,
+            "transitions": self.result.transitions, "episode": self.episode, "planned": self.result.planned,
             "metrics": self.result.metrics, "episodes": self.result.episodes,
             "rng": {"acting": self.rng.bit_generator.state,
                     "perception": self.pipeline.perception_rng.bit_generator.state},
@@ -105,7 +107,7 @@ class Trainer:
                 raise InputError(f"the checkpoint's {role} is {name!r}, the spec's is {policy.registry_name!r}")
             policy.load_state_dict(state[role]["state"])
         self.result = TrainingResult(transitions=int(state["transitions"]), episodes=list(state["episodes"]),
-                                     metrics=list(state["metrics"]))
+                                     metrics=list(state["metrics"]), planned=int(state.get("planned", 0)))
         self.episode = int(state["episode"])
         self.rng.bit_generator.state = state["rng"]["acting"]
         self.pipeline.perception_rng.bit_generator.state = state["rng"]["perception"]
@@ -121,6 +123,18 @@ class Trainer:
                 self._checkpointed = self.result.transitions
         return self.result
 
+    def _learn_plans(self, plans: list[tuple[State, int, Prediction]], *, taken: tuple[State, int],
+                     threshold: float) -> None:
+        """Store the demonstrator's simulated alternatives (all but the acted step) in the learner, no updates."""
+        for state, action, prediction in plans:
+            if (state is taken[0] and action == taken[1]) or prediction.failed:
+                continue
+            self.learner.learn(Transition(
+                state=state, action=action, reward=prediction.reward, next_state=prediction.next_state,
+                terminated=float(prediction.rho_after or 0.0) >= threshold, truncated=False,
+                info={"phase": "plan"}), updates=0)
+            self.result.planned += 1
+
     def _actor(self, transitions: int) -> GraspPolicy:
         return self.demonstrator if transitions < self.spec.demonstrations else self.learner
 
@@ -132,6 +146,7 @@ class Trainer:
         _, _, state = pipeline.reset(scenario)
         steps: list[StepRecord] = []
         action: int | None = None
+        plans: list[tuple[State, int, Prediction]] = []
         for step in range(spec.change_target_every):
             if self.finished:
                 break
@@ -139,6 +154,7 @@ class Trainer:
             actor = self._actor(result.transitions)
             if action is None:
                 action = actor.act(state, rng=rng, explore=not demonstrating)
+                plans = list(actor.planned)
             _, _, next_state, record = pipeline.act(state, action, goal, step=step)
             record.policy = actor.registry_name
             threshold = curriculum_threshold(spec, result.transitions)
@@ -146,11 +162,14 @@ class Trainer:
             last = (reached or step + 1 >= spec.change_target_every or record.fault is not None
                     or result.transitions + 1 >= self.total)
             next_action: int | None = None
+            next_plans: list[tuple[State, int, Prediction]] = []
             if not last:  # the action actually taken next (SARSA learns from it)
                 next_actor = self._actor(result.transitions + 1)
                 next_action = next_actor.act(next_state, rng=rng, explore=next_actor is learner)
+                next_plans = list(next_actor.planned)
             phase = "demonstration" if demonstrating else "autonomous"
-            if record.fault is None:
+            if spec.learn_from_plans and demonstrating:
+                self._learn_plans(plans, taken=(state, action), threshold=threshold)
                 record.learn_metrics = learner.learn(Transition(
                     state=state, action=action, reward=record.reward, next_state=next_state,
                     terminated=reached, truncated=last and not reached, next_action=next_action,
@@ -164,6 +183,7 @@ class Trainer:
                 self.on_step("train", actor.registry_name, scenario, record)
             state = next_state
             action = next_action
+            plans = next_plans
             if last:
                 break
         summary = EpisodeResult(

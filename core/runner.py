@@ -353,7 +353,7 @@ def _evaluate_with_checkpoints(resolved: ResolvedSpec, pipeline: Pipeline, polic
 def _training_summary(job: TrainingJob) -> dict[str, Any]:
     assert job.result is not None
     return {"transitions": job.result.transitions, "episodes": len(job.result.episodes),
-            "wall_time_s": round(job.wall_time_s, 2),
+            "planned_transitions": job.result.planned, "wall_time_s": round(job.wall_time_s, 2),
             "transitions_per_s": round(job.result.transitions / max(job.wall_time_s, 1e-9), 3)}
 
 
@@ -445,6 +445,10 @@ def report_markdown(resolved: ResolvedSpec, summary: dict[str, Any], training: T
         lines += ["## Training", "",
                   f"{t['transitions']} transitions in {t['episodes']} episodes, training wall time "
                   f"{t['wall_time_s']} s ({t['transitions_per_s']} transitions/s): {phases}.", ""]
+        if t.get("planned_transitions"):
+            lines += [f"Learned also from {t['planned_transitions']} transitions the demonstrator simulated while "
+                      f"planning (`train.learn_from_plans`): {t['transitions'] + t['planned_transitions']} "
+                      f"environment transitions in all, beyond the paper's budget of acted transitions.", ""]
         for name, b in summary.get("baseline_training", {}).items():
             lines += [f"Baseline `{name}` trained with the same protocol: {b['transitions']} transitions, "
                       f"{b['wall_time_s']} s.", ""]

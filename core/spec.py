@@ -73,6 +73,11 @@ class TrainSpec(SpecModel):
     threshold_step: float = Field(0.1, ge=0.0, le=1.0, description="Threshold increment (delta rho).")
     threshold_every: int = Field(50, ge=1, description="Raise the threshold every this many transitions.")
     updates_per_transition: int = Field(1, ge=0, description="Gradient updates per recorded transition.")
+    learn_from_plans: bool = Field(
+        False, description="Also give the learner every step the demonstrator simulated while planning (its "
+        "alternatives, with their real simulated outcomes) as transitions, stored without extra gradient updates. "
+        "They are environment transitions too: the report counts them beside the acted ones (off: the paper's "
+        "protocol, which learns only from the acted transitions).")
     checkpoint_every: int = Field(50, ge=1, description="Checkpoint every this many transitions.")
 
     @model_validator(mode="after")

@@ -15,7 +15,7 @@ from ..errors import InvalidInputError
 from ..spaces import DiscreteSpace
 from ..types import State, Transition
 from .component import Component
-from .model import TransitionModel
+from .model import Prediction, TransitionModel
 
 
 class GraspPolicy(Component):
@@ -42,6 +42,9 @@ class GraspPolicy(Component):
             )
         self.action_space = action_space
         self.model: TransitionModel | None = None
+        self.planned: list[tuple[State, int, Prediction]] = []
+        """What the last :meth:`act` call predicted with the lent model: ``(state, action, prediction)``
+        for every simulated step (empty for policies that do not plan)."""
 
     def bind_model(self, model: TransitionModel | None) -> None:
         """Lend (or, with None, take back) a transition model of the live scene for planning."""
@@ -54,6 +57,7 @@ class GraspPolicy(Component):
         """Choose an action in ``state`` (never mutating it); ``explore=False`` is the greedy policy."""
         if not isinstance(state, State):
             raise InvalidInputError(f"{self.registry_name}: act() takes a State, got {type(state).__name__}")
+        self.planned = []
         action = self._act(state, rng=rng, explore=explore)
         return self.action_space.check(action, owner=self.registry_name)
 

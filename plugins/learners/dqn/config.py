@@ -54,7 +54,8 @@ class DQNConfig(ComponentConfig):
     priority_beta_steps: int = Field(default=500, ge=1, description="Learn calls over which beta is annealed.")
     epsilon: EpsilonSchedule = Field(
         default=EpsilonSchedule(start=0.7, end=0.1, steps=500),
-        description="epsilon-greedy exploration (the paper: 0.7 annealed to 0.1), advanced once per learn call.",
+        description="epsilon-greedy exploration (the paper: 0.7 annealed to 0.1), advanced once per learn call "
+        "(not for a demonstrator's planned alternatives, phase 'plan').",
     )
     demonstration_margin: float = Field(
         default=0.0, ge=0.0,

@@ -247,7 +247,8 @@ class DQNPolicy(GraspPolicy):
             self.buffer.extend(torch.stack([item, *self._mirrored(item)]).to(self.device))
         else:
             self.buffer.add(item.to(self.device))
-        self._step += 1
+        if transition.info.get("phase") != "plan":  # a planned alternative was not acted: schedules stay
+            self._step += 1
         metrics: dict[str, float] = {"epsilon": self.epsilon, "beta": self.beta, "replay_size": float(len(self.buffer))}
         if len(self.buffer) < self.settings.learn_starts or updates <= 0:
             return metrics

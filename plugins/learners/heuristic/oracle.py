@@ -269,6 +269,7 @@ class OraclePolicy(GraspPolicy):
         outcomes: list[tuple[float, int]] = []
         for action in cells:
             prediction = model.predict(state, action)
+            self.planned.append((state, action, prediction))
             if not prediction.failed:
                 outcomes.append((self._outcome_value(prediction, error_now), action))
         if not outcomes:
@@ -284,6 +285,7 @@ class OraclePolicy(GraspPolicy):
                         continue
                     for second in np.flatnonzero(after.values.reshape(-1) >= 2):
                         prediction = model.predict(after, int(second))
+                        self.planned.append((after, int(second), prediction))
                         value = -np.inf if prediction.failed else self._outcome_value(prediction, error_now)
                         if value > best_pair:
                             best_pair, best_action = value, first
