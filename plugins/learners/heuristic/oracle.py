@@ -1,5 +1,18 @@
 """The ``oracle`` demonstrator: the grasp whose predicted pick-and-drop scores best, else the farthest point.
 
+Simulated lookahead (``model="simulator"``, default, when the pipeline lends the policy its
+simulator as a :class:`~manipipe.core.interfaces.model.TransitionModel`): every graspable cell
+(s in {2, 3}; with ``candidates`` only that many, the best by the drag model below) is executed
+from the current state in the pipeline's own simulator and rolled back, and scored by its real
+outcome::
+
+    value = rho(next state) + 1 [success] + shape_weight * (e_now - e_next) / e_now
+
+The best value wins (ties: the lower cell index). When no cell raises rho (a plateau), the
+``plateau_branches`` best first moves are each followed by every second move, and the first move
+of the best pair is taken. Every simulated step is kept in ``planned`` (for
+``train.learn_from_plans``). Without a lent model the drag-model lookahead below decides.
+
 Farthest-point rule (the demonstrator of the paper's Sec. V-F, made greedy and repeatable):
 
 1. Pair every rope point with its target point by the paper's projection (Sec. V-C): point ``k`` of
