@@ -170,6 +170,7 @@ class Trainer:
             phase = "demonstration" if demonstrating else "autonomous"
             if spec.learn_from_plans and demonstrating:
                 self._learn_plans(plans, taken=(state, action), threshold=threshold)
+            if record.fault is None:
                 record.learn_metrics = learner.learn(Transition(
                     state=state, action=action, reward=record.reward, next_state=next_state,
                     terminated=reached, truncated=last and not reached, next_action=next_action,
