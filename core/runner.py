@@ -492,8 +492,8 @@ def report_markdown(resolved: ResolvedSpec, summary: dict[str, Any], training: T
                       f"{sum(tip['rho']) / max(1, len(tip['rho'])):.3f})")
             if tip.get("collected"):
                 lines += [f"Every target was collected from the simulated rope (a configuration it held, seen through "
-                          f"the pipeline's perception), so every scenario is solvable; {relaid}: that is how "
-                          f"sensitive the threshold is to millimetres of settling.", ""]
+                          f"the pipeline's perception), so every scenario is solvable. As a measure of how sensitive "
+                          f"the threshold is to millimetres of settling: {relaid}.", ""]
             else:
                 lines += [f"Reachable at best: {relaid}; no policy can solve more.", ""]
         lines += scenario_table(evaluations)

@@ -128,6 +128,8 @@ def test_run_writes_the_run_directory(tmp_path, cli):
     assert "success_rate.png" in figures and any(name.startswith("eval-000_oracle") for name in figures)
     report = (run_dir / "report.md").read_text()
     assert "| `oracle` |" in report and "| paper (DQN" in report
+    assert summary["target_in_place"]["collected"] is True and len(summary["target_in_place"]["rho"]) == 1
+    assert "Every target was collected from the simulated rope" in report and "Reachable at best" not in report
 
 
 def test_gymnasium_env_checker_passes():
