@@ -115,6 +115,8 @@ class OracleDecision:
         index: the chosen rope point's index in rope order (None for ``free_point``).
         distance: its displacement to its projected target point (metres or pixels).
         settled: whether every compared point was within the tolerance of its target.
+        value: for ``simulator``, the best single move's simulated value (rho, +1 for a success, plus
+            the shape term).
     """
 
     action: int
@@ -122,6 +124,7 @@ class OracleDecision:
     index: int | None = None
     distance: float | None = None
     settled: bool = False
+    value: float | None = None
 
 
 def displacements(current: FloatArray, target: FloatArray) -> FloatArray:
@@ -302,7 +305,7 @@ class OraclePolicy(GraspPolicy):
                         value = -np.inf if prediction.failed else self._outcome_value(prediction, error_now)
                         if value > best_pair:
                             best_pair, best_action = value, first
-        return OracleDecision(action=best_action, source="simulator", distance=best_value)
+        return OracleDecision(action=best_action, source="simulator", value=best_value)
 
     def _outcome_value(self, prediction: Prediction, error_now: float | None) -> float:
         """A simulated outcome's score: its overlap, +1 for a success, plus the shape term."""
