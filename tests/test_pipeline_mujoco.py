@@ -259,15 +259,16 @@ def test_the_oracle_plans_with_the_simulator_and_leaves_the_scene_as_it_was(pipe
 def test_learning_from_the_demonstrators_plans_stores_its_simulated_alternatives():
     resolved = small_spec(policy={"plugin": "dqn", "params": {"channels": 4, "conv_layers": 2, "batch_size": 4,
                                                               "learn_starts": 1000}},
-                          train={"demonstrations": 2, "autonomous": 0, "change_target_every": 2, "targets": 1,
+                          train={"demonstrations": 2, "autonomous": 1, "change_target_every": 2, "targets": 1,
                                  "learn_from_plans": True})
     pipe = Pipeline(resolved)
     try:
         trainer_result = train(pipe, resolved.spec.train)
         learner = pipe.policy
-        assert trainer_result.transitions == 2 and trainer_result.planned > 0
-        assert len(learner.buffer) == 2 + trainer_result.planned
-        assert learner.step == 2  # only acted transitions advance the learner's schedules
+        assert trainer_result.transitions == 3 and trainer_result.planned > 0
+        # every acted transition (the autonomous one too) plus the demonstrator's alternatives
+        assert len(learner.buffer) == 3 + trainer_result.planned
+        assert learner.step == 3  # only acted transitions advance the learner's schedules
         stored = learner.buffer.storage.get(list(range(len(learner.buffer))))
         assert int(stored["demonstration"].sum()) == 2  # alternatives are not demonstrations
         assert len(set(stored["action"].tolist())) > 2  # they cover other cells than the two acted
