@@ -251,6 +251,15 @@ def test_the_oracle_plans_with_the_simulator_and_leaves_the_scene_as_it_was(pipe
     # the prediction is what acting does
     _, _, _, record = pipeline.act(state, decision.action, goal)
     assert record.rho_after == outcomes[decision.action].rho_after
+    # candidates: only the best cells by the drag model are simulated
+    capped = OraclePolicy({"plateau_branches": 0, "candidates": 2}, action_space=pipeline.action_space)
+    capped_model = SimulatedTransitionModel(pipeline)
+    capped.bind_model(capped_model)
+    _, _, state = pipeline.reset(Scenario(name="plan", goal=goal, seed=31))
+    assert capped.decide(state, rng=spawn_rng(0, "plan")).source == "simulator"
+    assert capped_model.predictions == 2 and len(capped.planned) == 2
+    capped.act(state, rng=spawn_rng(0, "plan"))  # each decision starts its own list
+    assert len(capped.planned) == 2 and {a for _, a, _ in capped.planned} <= set(graspable.tolist())
     # without a simulator the oracle falls back to its drag model
     oracle.bind_model(None)
     assert oracle.decide(state, rng=spawn_rng(0, "plan")).source != "simulator"

@@ -158,7 +158,8 @@ class OraclePolicy(GraspPolicy):
         return cast(OracleConfig, self.config)
 
     def decide(self, state: State, *, rng: np.random.Generator) -> OracleDecision:
-        """The oracle's choice in ``state`` with its reason (``act`` returns its ``action``)."""
+        """The oracle's choice in ``state`` with its reason (``act`` returns its ``action``); fills ``planned``."""
+        self.planned = []
         owner = self.registry_name
         values = grid_values(state, self.action_space, owner=owner)
         if isinstance(state, RopeState):
