@@ -15,6 +15,7 @@ from contextlib import contextmanager
 import numpy as np
 
 from ..camera import CameraModel
+from ..errors import ManipipeError
 from ..interfaces import Component, Robot, Scene, Simulator
 from ..scenes.rope_on_table import RopeOnTableConfig
 from ..types import GoalContext, GripperResult, Observation, Pose, PrimitiveResult, SceneHealth
@@ -261,6 +262,8 @@ def check_simulator_snapshot_round_trip(component: Component) -> None:
     """A scene that ``supports_snapshots`` repeats a pick and drop after ``restore_state`` (else: nothing to check).
 
     Repeats are compared within a nanometre: the engine's floating point may differ in the last bit.
+    The snapshot must stay valid after a reset, and ``save_state`` must refuse while the gripper holds
+    the rope (a grasp is not part of a snapshot).
     """
     with _scene(component) as scene:
         vertices = _vertices(component, scene.reset(seed=8))
@@ -290,12 +293,26 @@ def check_simulator_snapshot_round_trip(component: Component) -> None:
         if not np.allclose(restored, vertices, rtol=0.0, atol=_REPEAT_TOLERANCE):
             _fail(component, f"restore_state() must return the rope to the saved state; it is "
                   f"{float(np.abs(restored - vertices).max()):.3g} m off")
-        again = pick_and_drop()
+        for when in ("after restore_state()", "after a reset and restore_state()"):
+            again = pick_and_drop()
+            if not np.allclose(again, first, rtol=0.0, atol=_REPEAT_TOLERANCE):
+                _fail(component, f"a pick and drop {when} must repeat the first (within {_REPEAT_TOLERANCE:g} m); "
+                      f"it differs by {float(np.abs(again - first).max()):.3g} m")
+            held = np.array([again[k, 0], again[k, 1], z + config.gripper.grasp_height])
+            _move(component, scene.robot, held, linear=False, what="move_to(a vertex)")
+            grip = scene.robot.close_gripper()
+            if grip.attached is None:
+                _fail(component, f"closing the gripper on rope vertex {k} caught nothing ({grip.message})")
+            try:
+                scene.save_state()
+            except ManipipeError:
+                pass
+            else:
+                _fail(component, "save_state() while the gripper holds the rope must raise ManipipeError")
+            scene.robot.open_gripper()
+            scene.reset(seed=9)
+            scene.restore_state(snapshot)  # a snapshot stays valid after a reset
         scene.discard_state(snapshot)
-        if not np.allclose(again, first, rtol=0.0, atol=_REPEAT_TOLERANCE):
-            _fail(component, f"a pick and drop after restore_state() must repeat the first (within "
-                  f"{_REPEAT_TOLERANCE:g} m); it differs by "
-                  f"{float(np.abs(again - first).max()):.3g} m")
 
 
 def check_simulator_void_grasp(component: Component) -> None:

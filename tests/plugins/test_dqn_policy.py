@@ -98,16 +98,22 @@ def test_exploration_stays_on_valid_cells_and_uses_only_the_given_rng():
     assert a == b
 
 
+def train_on_one_paying_cell(p: DQNPolicy, state: State, cells: list[tuple[int, int]], paying: tuple[int, int], *,
+                             rng: np.random.Generator, transitions: int) -> None:
+    """Terminal grasps of random ``cells`` in ``state``: reward 10 for ``paying``, 0 for the others, 2 updates each."""
+    for _ in range(transitions):
+        i, j = cells[int(rng.integers(len(cells)))]
+        p.learn(Transition(state=state, action=i * 16 + j, reward=10.0 if (i, j) == paying else 0.0,
+                           next_state=state, terminated=True), updates=2)
+
+
 def test_learns_which_cell_pays():
     """Reward 10 for grasping cell (4, 7), 0 elsewhere (terminal): after training the greedy action is (4, 7)."""
     cells = [(4, 5), (4, 6), (4, 7), (4, 8), (4, 9)]
     state = grid_state(cells, target=[(6, 6)])
     p = policy(learning_rate=3e-3, batch_size=16, target_update="hard", hard_update_every=10)
     rng = np.random.default_rng(1)
-    for _ in range(60):
-        i, j = cells[int(rng.integers(len(cells)))]
-        p.learn(Transition(state=state, action=i * 16 + j, reward=10.0 if (i, j) == (4, 7) else 0.0,
-                           next_state=state, terminated=True), updates=2)
+    train_on_one_paying_cell(p, state, cells, (4, 7), rng=rng, transitions=60)
     assert p.act(state, rng=rng, explore=False) == 4 * 16 + 7
     q = p.action_values(state)
     assert q[4, 7] == pytest.approx(10.0, abs=2.5)
@@ -141,10 +147,7 @@ def test_mirror_augmentation_generalises_a_learned_cell_to_its_mirror_image():
     mirror = grid_state([(4, 15 - j) for _, j in cells], target=[(6, 12)])
     p = policy(augment="mirror", learning_rate=3e-3, batch_size=16, target_update="hard", hard_update_every=10)
     rng = np.random.default_rng(2)
-    for _ in range(50):
-        i, j = cells[int(rng.integers(len(cells)))]
-        p.learn(Transition(state=state, action=i * 16 + j, reward=10.0 if (i, j) == (4, 4) else 0.0,
-                           next_state=state, terminated=True), updates=2)
+    train_on_one_paying_cell(p, state, cells, (4, 4), rng=rng, transitions=50)
     assert p.act(state, rng=rng, explore=False) == 4 * 16 + 4
     assert p.act(mirror, rng=rng, explore=False) == 4 * 16 + 11
 

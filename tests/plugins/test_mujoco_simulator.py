@@ -508,11 +508,4 @@ def test_a_restored_state_repeats_the_run_exactly(scene):
     scene.restore_state(snapshot)
     assert float(scene.data.time) == snapshot.physics[0] and scene.robot.attached is None
     assert np.allclose(run(), first, rtol=0.0, atol=1e-9) and float(scene.data.time) == time_first
-    v = scene.vertices()[2]
-    scene.robot.move_to(Pose.from_xyz_yaw(v[0], v[1], 0.004))
-    scene.robot.close_gripper()
-    with pytest.raises(ManipipeError, match="open the gripper"):
-        scene.save_state()
-    scene.reset(seed=7)
-    scene.restore_state(snapshot)  # still valid after a reset
-    assert np.allclose(run(), first, rtol=0.0, atol=1e-9)
+    # refusing a snapshot while holding, and restoring after a reset: check_simulator_snapshot_round_trip

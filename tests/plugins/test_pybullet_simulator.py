@@ -614,11 +614,4 @@ def test_a_restored_state_repeats_the_run_exactly(scene):
     scene.restore_state(snapshot)
     assert scene.time == snapshot.time and np.array_equal(scene.robot.joint_positions(), snapshot.gripper)
     assert np.array_equal(run(), first) and scene.time == time_first
-    v = scene.vertices()[2]
-    scene.robot.move_to(Pose.from_xyz_yaw(v[0], v[1], 0.004))
-    scene.robot.close_gripper()
-    with pytest.raises(ManipipeError, match="open the gripper"):
-        scene.save_state()
-    scene.reset(seed=7)
-    scene.restore_state(snapshot)  # still valid after a reset
-    assert np.array_equal(run(), first)
+    # refusing a snapshot while holding, and restoring after a reset: check_simulator_snapshot_round_trip
