@@ -465,3 +465,31 @@ def success_curve(curves: Mapping[str, Sequence[float]], path: Path, *, referenc
     axis.legend(fontsize=7)
     fig.tight_layout()
     return _save(fig, path, dpi=110)
+
+
+def training_budget_curve(rows: Sequence[Mapping[str, Any]], path: Path, *, title: str = "",
+                          references: Mapping[str, tuple[float, float]] | None = None) -> Path:
+    """Write success within each milestone against training transitions (rows of :func:`runner.budget_curve`).
+
+    Each row needs ``transitions`` and ``success_within`` (milestone -> fraction); ``references`` maps a
+    label to a (transitions, fraction) point drawn as a star (a published result).
+    """
+    plt = _pyplot()
+    fig, axis = plt.subplots(figsize=(5.5, 3.6))
+    xs = np.asarray([float(row["transitions"]) for row in rows])
+    milestones = list(rows[0]["success_within"]) if rows else []
+    for milestone in milestones:
+        rates = np.asarray([float(row["success_within"][milestone]) for row in rows]) * 100.0
+        axis.plot(xs, rates, marker="o", label=f"within {milestone} steps")
+    for label, (transitions, rate) in (references or {}).items():
+        axis.scatter([transitions], [rate * 100.0], marker="*", s=90, color="black", zorder=5)
+        axis.annotate(label, (transitions, rate * 100.0), textcoords="offset points", xytext=(4, -10), fontsize=7)
+    axis.set_xlabel("training transitions")
+    axis.set_ylabel("scenarios solved (%)")
+    axis.set_ylim(-2, 102)
+    axis.grid(alpha=0.3)
+    axis.legend(fontsize=7)
+    if title:
+        axis.set_title(title, fontsize=9)
+    fig.tight_layout()
+    return _save(fig, path, dpi=110)

@@ -43,12 +43,18 @@ class TrainingResult:
     metrics: list[dict[str, Any]] = field(default_factory=list)
     planned: int = 0
     """Transitions learned from the demonstrator's plans (``train.learn_from_plans``), beside the acted ones."""
+    budget: list[dict[str, Any]] = field(default_factory=list)
+    """The learner's evaluations during training (``train.evaluate_at``): ``points`` (the budgets it stands
+    for), ``transitions`` (the count it was evaluated at: the first episode boundary at or after them),
+    ``planned`` (plan transitions learned by then) and ``records`` (one episode summary per held-out scenario)."""
 
 
 EpisodeCallback = Callable[[dict[str, Any]], None]
 """Called after every finished training episode with its JSON summary."""
 CheckpointCallback = Callable[["Trainer"], None]
 """Called at an episode boundary every ``checkpoint_every`` transitions, and when training ends."""
+BudgetEvaluator = Callable[["Trainer"], list[dict[str, Any]]]
+"""Evaluates the trainer's learner on the held-out scenarios; returns one episode summary per scenario."""
 
 
 class Trainer:
@@ -62,7 +68,8 @@ class Trainer:
 
     def __init__(self, pipeline: Pipeline, spec: TrainSpec, *, learner: GraspPolicy | None = None,
                  on_step: StepCallback | None = None, on_episode: EpisodeCallback | None = None,
-                 on_checkpoint: CheckpointCallback | None = None) -> None:
+                 on_checkpoint: CheckpointCallback | None = None,
+                 evaluate_budget: BudgetEvaluator | None = None) -> None:
         self.pipeline = pipeline
         self.spec = spec
         self.learner = learner if learner is not None else pipeline.policy
@@ -72,6 +79,7 @@ class Trainer:
         self.result = TrainingResult(transitions=0)
         self.episode = 0
         self.on_step, self.on_episode, self.on_checkpoint = on_step, on_episode, on_checkpoint
+        self.evaluate_budget = evaluate_budget
         self._checkpointed = 0
 
     @property
@@ -88,7 +96,7 @@ class Trainer:
         """Everything needed to continue from this episode boundary (numpy arrays and plain values)."""
         return {
             "transitions": self.result.transitions, "episode": self.episode, "planned": self.result.planned,
-            "metrics": self.result.metrics, "episodes": self.result.episodes,
+            "metrics": self.result.metrics, "episodes": self.result.episodes, "budget": self.result.budget,
             "rng": {"acting": self.rng.bit_generator.state,
                     "perception": self.pipeline.perception_rng.bit_generator.state},
             "learner": {"name": self.learner.registry_name, "state": self.learner.state_dict()},
@@ -107,7 +115,8 @@ class Trainer:
                 raise InputError(f"the checkpoint's {role} is {name!r}, the spec's is {policy.registry_name!r}")
             policy.load_state_dict(state[role]["state"])
         self.result = TrainingResult(transitions=int(state["transitions"]), episodes=list(state["episodes"]),
-                                     metrics=list(state["metrics"]), planned=int(state.get("planned", 0)))
+                                     metrics=list(state["metrics"]), planned=int(state.get("planned", 0)),
+                                     budget=list(state.get("budget", [])))
         self.episode = int(state["episode"])
         self.rng.bit_generator.state = state["rng"]["acting"]
         self.pipeline.perception_rng.bit_generator.state = state["rng"]["perception"]
@@ -117,11 +126,31 @@ class Trainer:
         """Run episodes until every transition is done; checkpoint along the way."""
         while not self.finished:
             self._run_episode()
+            self._evaluate_budget()
             due = self.result.transitions - self._checkpointed >= self.spec.checkpoint_every
             if self.on_checkpoint is not None and (due or self.finished):
                 self.on_checkpoint(self)
                 self._checkpointed = self.result.transitions
         return self.result
+
+    def _evaluate_budget(self) -> None:
+        """Evaluate the learner once the next ``evaluate_at`` count is reached.
+
+        Not at the end: the final evaluation is the curve's last point. The training's perception RNG is
+        left as it was, so training goes on exactly as without the evaluation.
+        """
+        if self.evaluate_budget is None or self.finished:
+            return
+        done = {int(point) for entry in self.result.budget for point in entry["points"]}
+        due = [n for n in self.spec.evaluate_at if n <= self.result.transitions and n not in done]
+        if not due:
+            return
+        perception = self.pipeline.perception_rng.bit_generator.state
+        records = self.evaluate_budget(self)
+        self.pipeline.perception_rng.bit_generator.state = perception
+        # One evaluation serves every count this episode passed.
+        self.result.budget.append({"points": due, "transitions": self.result.transitions,
+                                   "planned": self.result.planned, "records": records})
 
     def _learn_plans(self, plans: list[tuple[State, int, Prediction]], *, taken: tuple[State, int],
                      threshold: float) -> None:

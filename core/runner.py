@@ -27,11 +27,13 @@ from .protocols import (
     target_in_place,
 )
 from .rundir import atomic_write_text, create_run_dir
-from .spec import ResolvedSpec, load_spec
+from .spec import EvaluateSpec, ResolvedSpec, load_spec
 from .types import Scenario
 
 PAPER_RESULTS = {12: 0.767, 18: 0.867}
 """The DLO paper's success rates (DQN, 30 scenarios): 76.7 % within 12 steps, 86.7 % within 18."""
+PAPER_TRANSITIONS = 500
+"""The DLO paper's training budget: 200 demonstrated and 300 autonomous transitions."""
 
 
 class MetricsLog:
@@ -182,8 +184,10 @@ def _train_jobs(resolved: ResolvedSpec, pipeline: Pipeline, jobs: Sequence[Train
                 "learner": job.name, "trainer": to_safe(trainer.state()), "metrics_bytes": log.size(),
                 "train_wall_time_s": previous + time.perf_counter() - started, "spec": spec.model_dump(mode="json")})
 
+        main = job is jobs[0] and bool(spec.train.evaluate_at)
         trainer = Trainer(pipeline, spec.train, learner=job.learner, on_step=on_step, on_episode=on_episode,
-                          on_checkpoint=on_checkpoint)
+                          on_checkpoint=on_checkpoint,
+                          evaluate_budget=_budget_evaluator(resolved, pipeline, job, log) if main else None)
         if payload is not None:
             trainer.restore(from_safe(payload["trainer"]))
             bar.update(trainer.result.transitions)
@@ -193,6 +197,57 @@ def _train_jobs(resolved: ResolvedSpec, pipeline: Pipeline, jobs: Sequence[Train
         job.result = trainer.run()
         bar.close()
         job.wall_time_s = previous + time.perf_counter() - started
+
+
+def _evaluate_settings(resolved: ResolvedSpec) -> EvaluateSpec:
+    """The spec's evaluate section, or its defaults when it has none."""
+    return resolved.spec.evaluate if resolved.spec.evaluate is not None else EvaluateSpec.model_validate({})
+
+
+def _budget_evaluator(resolved: ResolvedSpec, pipeline: Pipeline, job: TrainingJob,
+                      log: MetricsLog) -> Any:
+    """The ``train.evaluate_at`` evaluation of ``job``'s learner: greedy, on the held-out scenarios."""
+    settings = _evaluate_settings(resolved)
+
+    def evaluate_budget(trainer: Trainer) -> list[dict[str, Any]]:
+        at = trainer.result.transitions
+        scenarios = evaluation_scenarios(pipeline, settings)
+        bar = _progress(len(scenarios), f"evaluate {job.name} after {at} transitions", "episode")
+
+        def on_step(phase: str, policy: str, scenario: Scenario, record: StepRecord) -> None:
+            log.write({"type": "transition", "phase": "budget", "policy": policy, "after_transitions": at,
+                       "scenario": scenario.name, "goal": scenario.goal.name, **record.to_json()})
+
+        def on_episode(name: str, index: int, episode: EpisodeResult) -> None:
+            log.write({"type": "episode", "phase": "budget", "policy": name, "after_transitions": at,
+                       **episode.to_json()})
+            bar.update(1)
+
+        result = evaluate(pipeline, settings, policies={job.name: job.learner}, scenarios=scenarios,
+                          on_step=on_step, on_episode=on_episode)[job.name]
+        bar.close()
+        return result.records
+
+    return evaluate_budget
+
+
+def budget_curve(training: TrainingResult, final: PolicyEvaluation | None,
+                 milestones: Sequence[int]) -> list[dict[str, Any]]:
+    """Success of the learner against its training budget: each ``evaluate_at`` evaluation, then the final one.
+
+    Returns:
+        One row per evaluation: ``transitions``, ``planned``, ``final`` (the run's main evaluation) and the
+        :meth:`PolicyEvaluation.summary` fields.
+    """
+    rows = []
+    for entry in training.budget:
+        result = PolicyEvaluation(policy="", records=entry["records"], milestones=milestones)
+        rows.append({"transitions": int(entry["transitions"]), "planned": int(entry["planned"]), "final": False,
+                     **result.summary()})
+    if final is not None:
+        rows.append({"transitions": training.transitions, "planned": training.planned, "final": True,
+                     **final.summary()})
+    return rows
 
 
 EVALUATION_CHECKPOINT = Path("checkpoints") / "evaluation.json"
@@ -275,6 +330,18 @@ def run_pipeline(resolved: ResolvedSpec, run_dir: Path, *, resume: bool = False)
             # A collected target is a configuration the rope held, so it bounds nothing below 100 %.
             figures += write_figures(run_dir, evaluations, max_steps=spec.evaluate.max_steps,
                                      ceiling=None if collected else solvable / max(1, len(in_place)))
+        if training is not None and training.budget:
+            from .figures import training_budget_curve
+
+            curve = budget_curve(training, evaluations.get(main_name), _evaluate_settings(resolved).milestones)
+            summary["train"]["budget_curve"] = [{k: v for k, v in row.items() if k != "policy"} for row in curve]
+            milestones = [str(m) for m in _evaluate_settings(resolved).milestones]
+            path = training_budget_curve(
+                curve, run_dir / "figures" / "budget_curve.png",
+                title=f"{spec.name}: {main_name} against its training budget",
+                references={f"paper <{m}": (PAPER_TRANSITIONS, rate) for m, rate in PAPER_RESULTS.items()
+                            if str(m) in milestones})
+            figures.append(str(path.relative_to(run_dir)))
         summary["figures"] = figures
     finally:
         log.close()
@@ -420,6 +487,29 @@ def headline(evaluations: dict[str, PolicyEvaluation]) -> list[str]:
     return lines
 
 
+def budget_lines(curve: Sequence[dict[str, Any]], figures: Sequence[str]) -> list[str]:
+    """The report's "success against training budget" table (``train.evaluate_at``), or nothing."""
+    if not curve:
+        return []
+    milestones = list(curve[0]["success_within"])
+    header = ["training transitions", "of them planned", *[f"within {m} steps" for m in milestones], "final rho",
+              "void grasps"]
+    lines = ["### Success against training budget", "",
+             "The learner evaluated greedily on the same held-out scenarios during training (`train.evaluate_at`, "
+             "at the first episode boundary at or after each count) and at the end (the evaluation below). "
+             "Acted transitions; the planned ones (`train.learn_from_plans`) are counted apart.", "",
+             "| " + " | ".join(header) + " |", "|" + " --- |" * len(header)]
+    for row in curve:
+        rates = [f"{row['success_within'][m]:.1%}" for m in milestones]
+        label = f"{row['transitions']}" + (" (end)" if row["final"] else "")
+        rho = "-" if row["mean_final_rho"] is None else f"{row['mean_final_rho']:.3f}"
+        lines.append(f"| {label} | {row['planned']} | " + " | ".join(rates) + f" | {rho} | {row['void_grasps']} |")
+    lines.append("")
+    if "figures/budget_curve.png" in figures:
+        lines += ["![success against training budget](figures/budget_curve.png)", ""]
+    return lines
+
+
 def report_markdown(resolved: ResolvedSpec, summary: dict[str, Any], training: TrainingResult | None,
                     evaluations: dict[str, PolicyEvaluation]) -> str:
     """The run's report: set-up, training, evaluation tables against the paper, figures."""
@@ -454,6 +544,7 @@ def report_markdown(resolved: ResolvedSpec, summary: dict[str, Any], training: T
                       f"{b['wall_time_s']} s.", ""]
         if "figures/training_curves.png" in summary.get("figures", []):
             lines += ["![training curves](figures/training_curves.png)", ""]
+        lines += budget_lines(t.get("budget_curve", []), summary.get("figures", []))
     if evaluations:
         ev = spec.evaluate
         assert ev is not None
@@ -498,6 +589,7 @@ def report_markdown(resolved: ResolvedSpec, summary: dict[str, Any], training: T
                 lines += [f"Reachable at best: {relaid}; no policy can solve more.", ""]
         lines += scenario_table(evaluations)
         lines += ["## Figures", ""]
-        lines += [f"![{Path(f).stem}]({f})" for f in summary.get("figures", []) if "training_curves" not in f]
+        lines += [f"![{Path(f).stem}]({f})" for f in summary.get("figures", [])
+                  if "training_curves" not in f and "budget_curve" not in f]
         lines.append("")
     return "\n".join(lines)

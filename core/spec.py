@@ -79,6 +79,13 @@ class TrainSpec(SpecModel):
         "They are environment transitions too: the report counts them beside the acted ones (off: the paper's "
         "protocol, which learns only from the acted transitions).")
     checkpoint_every: int = Field(50, ge=1, description="Checkpoint every this many transitions.")
+    evaluate_at: list[int] = Field(
+        default_factory=list,
+        description="Training budgets (transition counts, ascending, below demonstrations + autonomous) at which "
+        "the learner is also evaluated greedily on the held-out scenarios of the evaluate section: a learning curve "
+        "of success against training budget, in the report. Each runs at the first episode boundary at or after "
+        "its count; training goes on exactly as without it (episodes reset the scene from their own seeds and "
+        "the perception RNG is put back).")
 
     @model_validator(mode="after")
     def _threshold_order(self) -> TrainSpec:
@@ -86,6 +93,17 @@ class TrainSpec(SpecModel):
             raise ValueError(
                 f"threshold_end ({self.threshold_end}) must be >= threshold_start ({self.threshold_start})"
             )
+        return self
+
+    @model_validator(mode="after")
+    def _budgets_inside_training(self) -> TrainSpec:
+        points, total = self.evaluate_at, self.demonstrations + self.autonomous
+        if any(n < 1 for n in points) or points != sorted(set(points)):
+            raise ValueError(f"evaluate_at must be distinct positive transition counts in ascending order, got "
+                             f"{points}")
+        if points and points[-1] >= total:
+            raise ValueError(f"evaluate_at: {points[-1]} is not below the {total} training transitions "
+                             f"(demonstrations + autonomous); the final evaluation is the last point of the curve")
         return self
 
 

@@ -9,7 +9,7 @@ import pytest
 import yaml
 
 from manipipe.core.pipeline import Pipeline
-from manipipe.core.protocols import evaluate, evaluation_scenarios, train
+from manipipe.core.protocols import Trainer, evaluate, evaluation_scenarios, train
 from manipipe.core.seeding import spawn_rng
 from manipipe.core.spec import load_spec_text
 from manipipe.core.types import Scenario
@@ -96,6 +96,83 @@ def test_training_protocol_with_q_learning_learns():
         assert pipe.policy.state_dict()["values"].shape[0] >= 1
     finally:
         pipe.close()
+
+
+def _q_learning_spec(**train_changes):
+    return small_spec(policy={"plugin": "q_learning"}, evaluate={**SMALL["evaluate"], "baselines": []},
+                      train={"demonstrations": 2, "autonomous": 2, "change_target_every": 2, "targets": 2,
+                             "threshold_start": 0.99, "threshold_end": 0.99, **train_changes})
+
+
+def _trained(resolved, **hooks):
+    pipe = Pipeline(resolved)
+    try:
+        trainer = Trainer(pipe, resolved.spec.train, **hooks)
+        result = trainer.run()
+        return result, pipe.policy.state_dict(), pipe
+    finally:
+        pipe.close()
+
+
+def test_evaluating_at_a_training_budget_matches_a_run_trained_to_it_and_leaves_training_unchanged():
+    def evaluate_budget(trainer):
+        return evaluate(trainer.pipeline, trainer.pipeline.resolved.spec.evaluate,
+                        policies={"q_learning": trainer.learner})["q_learning"].records
+
+    with_budget, learned, _ = _trained(_q_learning_spec(evaluate_at=[1]), evaluate_budget=evaluate_budget)
+    without, learned_without, _ = _trained(_q_learning_spec())
+    # Training goes on exactly as without the evaluation: same transitions, same learned values.
+    assert with_budget.metrics == without.metrics
+    np.testing.assert_array_equal(learned["values"], learned_without["values"])
+    # One evaluation, at the first episode boundary at or after 1 transition (episodes of 2 here).
+    assert [(e["points"], e["transitions"]) for e in with_budget.budget] == [([1], 2)]
+    records = with_budget.budget[0]["records"]
+    assert len(records) == SMALL["evaluate"]["scenarios"]
+    # It is the evaluation of the learner trained on those 2 transitions alone.
+    short = _q_learning_spec(autonomous=0)
+    pipe = Pipeline(short)
+    try:
+        train(pipe, short.spec.train)
+        assert evaluate(pipe, short.spec.evaluate, policies={"q_learning": pipe.policy})["q_learning"].records \
+            == records
+    finally:
+        pipe.close()
+
+
+def test_the_report_shows_success_against_training_budget(tmp_path, cli):
+    spec = tmp_path / "small.yaml"
+    data = json.loads(json.dumps(SMALL))
+    data.update(policy={"plugin": "q_learning"}, train={"demonstrations": 2, "autonomous": 2, "targets": 2,
+                                                         "change_target_every": 2, "threshold_start": 0.99,
+                                                         "threshold_end": 0.99})
+    data["evaluate"].update(scenarios=1, baselines=[])
+    spec.write_text(yaml.safe_dump(data))
+    code, _out, err = cli("run", str(spec), "--out", str(tmp_path / "runs"), "-o", "train.evaluate_at=[1,2]")
+    assert code == 0, err
+    run_dir = next((tmp_path / "runs").iterdir())
+    summary = json.loads((run_dir / "summary.json").read_text())
+    curve = summary["train"]["budget_curve"]
+    # Episodes of 2 transitions: one evaluation at 2 stands for both counts, then the final one at 4.
+    assert [(row["transitions"], row["final"]) for row in curve] == [(2, False), (4, True)]
+    assert curve[-1]["success_within"] == summary["evaluate"]["q_learning"]["success_within"]
+    assert (run_dir / "figures" / "budget_curve.png").is_file()
+    budget_episodes = [json.loads(line) for line in (run_dir / "metrics.jsonl").read_text().splitlines()]
+    assert [r["after_transitions"] for r in budget_episodes if r["type"] == "episode" and r["phase"] == "budget"] \
+        == [curve[0]["transitions"]]
+    report = (run_dir / "report.md").read_text()
+    assert "### Success against training budget" in report and "| 4 (end) | 0 |" in report
+
+
+@pytest.mark.parametrize(("points", "message"), [("[3,2]", "ascending"), ("[4]", "not below the 4 training")])
+def test_evaluate_at_outside_the_training_is_one_clear_line(tmp_path, cli, problem_line, points, message):
+    spec = tmp_path / "small.yaml"
+    data = json.loads(json.dumps(SMALL))
+    data["train"] = {"demonstrations": 2, "autonomous": 2}
+    spec.write_text(yaml.safe_dump(data))
+    code, out, err = cli("validate", str(spec), "-o", f"train.evaluate_at={points}")
+    assert code == 2
+    lines = (out + err).strip().splitlines()
+    assert len(lines) == 1 and message in lines[0] and "train" in lines[0], lines
 
 
 def test_evaluation_is_deterministic_for_a_seed():

@@ -25,7 +25,7 @@ SMALL = [
     "-o", "simulator.params.scene.rope.segments=10",
     "-o", "simulator.params.scene.camera.width=128", "-o", "simulator.params.scene.camera.height=80",
     "-o", "train.demonstrations=6", "-o", "train.autonomous=8", "-o", "train.checkpoint_every=3",
-    "-o", "train.change_target_every=4", "-o", "train.updates_per_transition=2",
+    "-o", "train.change_target_every=4", "-o", "train.updates_per_transition=2", "-o", "train.evaluate_at=[5]",
     "-o", "policy.params.channels=8", "-o", "policy.params.batch_size=8", "-o", "policy.params.learn_starts=4",
     "-o", "evaluate.scenarios=2", "-o", "evaluate.max_steps=2", "-o", "evaluate.figures=1",
     "-o", "evaluate.baselines=[random]",
@@ -111,6 +111,8 @@ def test_resumed_run_repeats_the_uninterrupted_numbers(runs: dict[str, Path], ki
     sb = json.loads((resumed / "summary.json").read_text())
     assert sa["evaluate"] == sb["evaluate"]
     assert sa["train"]["transitions"] == sb["train"]["transitions"] == 14
+    assert len(sa["train"]["budget_curve"]) == 2 and sa["train"]["budget_curve"][0]["transitions"] >= 5
+    assert sa["train"]["budget_curve"] == sb["train"]["budget_curve"]
     assert sorted(sa["figures"]) == sorted(sb["figures"])
     assert all((resumed / f).is_file() for f in sb["figures"])
 
