@@ -4,11 +4,14 @@ from __future__ import annotations
 
 import abc
 import itertools
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
 from ..types import FloatArray, GripperResult, Pose, PrimitiveResult
+
+if TYPE_CHECKING:
+    from ..kinematics import KinematicModel
 
 
 class Robot(abc.ABC):
@@ -43,6 +46,14 @@ class Robot(abc.ABC):
     @abc.abstractmethod
     def forward_kinematics(self, q: FloatArray) -> Pose:
         """The grasp-frame pose at configuration ``q``."""
+
+    @property
+    def kinematics(self) -> KinematicModel | None:
+        """Forward kinematics and the grasp frame's Jacobian (an arm's; None for a floating gripper).
+
+        Planners solve IK and Cartesian lines with it (:mod:`manipipe.core.kinematics`).
+        """
+        return None
 
     @abc.abstractmethod
     def inverse_kinematics(self, pose: Pose, *, seed: FloatArray | None = None) -> FloatArray | None:

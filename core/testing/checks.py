@@ -588,13 +588,15 @@ ROLE_CHECKS: dict[str, tuple[Check, ...]] = {
     "primitive": (),
     "planner": (),
 }
-"""Role-specific checks; the simulator suite lives in ``simulator_checks``; primitive and planner suites grow
-with the arm backends."""
+"""Role-specific checks; the simulator suite lives in ``simulator_checks``, the planner suite in ``planner_checks``
+(on the planar arm of ``planar_arm``); the primitive suite grows with the arm backends."""
 
 
+from .planner_checks import PLANNER_CHECKS  # noqa: E402 - it imports this module's helpers
 from .simulator_checks import SIMULATOR_CHECKS  # noqa: E402 - it imports this module's helpers
 
 ROLE_CHECKS["simulator"] = SIMULATOR_CHECKS
+ROLE_CHECKS["planner"] = PLANNER_CHECKS
 
 
 def checks_for(component: Component) -> tuple[Check, ...]:

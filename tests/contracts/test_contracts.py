@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from manipipe.core.interfaces import GraspPolicy, Perception
+from manipipe.core.interfaces import GraspPolicy, Perception, Planner
 from manipipe.core.spaces import DiscreteSpace
 from manipipe.core.testing import ContractError, check_component, parametrize_with_checks
-from manipipe.core.types import Observation, Percept, State
+from manipipe.core.types import Observation, Percept, PlanResult, PlanStatus, Pose, State
 from manipipe.registry import get_registry
 
 SPACE = DiscreteSpace.grid(10, 16)
@@ -29,7 +29,7 @@ COMPONENTS = registered_components()
 
 def test_every_role_of_the_foundation_is_covered():
     roles = {c.role for c in COMPONENTS}
-    assert {"perception", "representation", "policy", "release", "task"} <= roles
+    assert {"perception", "representation", "policy", "release", "task", "planner"} <= roles
 
 
 @parametrize_with_checks(COMPONENTS)
@@ -67,3 +67,25 @@ def test_the_kit_fails_a_perception_that_raises():
     message = str(info.value)
     assert "check_perception_reports_nothing_found" in message and "return Percept(found=False" in message
     assert "check_perception_finds_object" in message
+
+
+class StraightLinePlanner(Planner):
+    """Returns the straight joint line, never checking collisions; IK by the robot."""
+
+    def _plan(self, *, robot, start, goal, time_limit):
+        if isinstance(goal, Pose):
+            goal = robot.inverse_kinematics(goal, seed=start)
+            if goal is None:
+                return PlanResult(status=PlanStatus.NO_IK_SOLUTION)
+        return PlanResult(status=PlanStatus.SOLVED, path=np.stack([start, goal]))
+
+
+def test_the_kit_fails_a_planner_that_ignores_collisions():
+    with pytest.raises(ContractError) as info:
+        check_component(StraightLinePlanner())
+    message = str(info.value)
+    assert "check_planner_goes_round_an_obstacle_or_says_blocked" in message and "collides" in message
+    assert "check_planner_reports_an_invalid_start" in message
+    assert "check_planner_reports_an_invalid_goal" in message
+    assert "check_planner_stops_at_its_time_limit" in message
+    assert "check_planner_joins_start_and_goal" not in message
