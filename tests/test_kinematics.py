@@ -9,13 +9,13 @@ from manipipe.core.kinematics import cartesian_path, orientation_error, quaterni
 from manipipe.core.scenes.robot_descriptions import arm_description
 from manipipe.core.types import Pose
 
-DOWN = np.array([0.0, 1.0, 0.0, 0.0])
-"""Grasp frame pointing down (180 degrees about x)."""
+DOWN = np.array([1.0, 0.0, 0.0, 0.0])
+"""The tool frame of a top-down grasp (z up, the fingers pointing down)."""
 
 
 def _down(yaw: float) -> np.ndarray:
-    """Top-down orientation turned by ``yaw`` about the world z axis."""
-    return np.array([0.0, np.cos(yaw / 2), np.sin(yaw / 2), 0.0])
+    """Top-down tool orientation turned by ``yaw`` about the world z axis."""
+    return np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
 
 
 @pytest.fixture(scope="module")

@@ -29,7 +29,10 @@ class ArmDescription:
         relative_path: the description file inside that directory.
         arm_joints: the actuated arm joints, base to wrist.
         finger_joints: the gripper's finger joints.
-        grasp_frame: the link (URDF) between the fingertips, the frame primitives place.
+        grasp_frame: the link (URDF) between the fingertips.
+        tool_quaternion: rotation ``(w, x, y, z)`` from the grasp-frame link to the tool frame robots
+            expose: z up when the fingers point down, like the floating gripper's, so a top-down
+            grasp is a pure-yaw pose for every robot.
         finger_open: finger joint value with the gripper open.
         home: arm joint values of the home pose (out of the overhead camera's view when the base
             stands beside the table).
@@ -42,6 +45,7 @@ class ArmDescription:
     arm_joints: tuple[str, ...]
     finger_joints: tuple[str, ...]
     grasp_frame: str
+    tool_quaternion: tuple[float, float, float, float]
     finger_open: float
     home: tuple[float, ...]
     licence: str
@@ -65,7 +69,7 @@ ARMS: dict[str, ArmDescription] = {
         name="panda", package="pybullet_data", relative_path="franka_panda/panda.urdf",
         arm_joints=tuple(f"panda_joint{i}" for i in range(1, 8)),
         finger_joints=("panda_finger_joint1", "panda_finger_joint2"),
-        grasp_frame="panda_grasptarget", finger_open=0.04,
+        grasp_frame="panda_grasptarget", tool_quaternion=(0.0, 1.0, 0.0, 0.0), finger_open=0.04,
         home=(0.0, -1.2, 0.0, -2.6, 0.0, 1.5, 0.785), licence="Apache-2.0 (pybullet_data/franka_panda/LICENSE.txt)",
     ),
 }

@@ -111,6 +111,23 @@ class GripperConfig(ComponentConfig):
                                 description="Height above z* of the fingers at the bottom of a descent (m).")
 
 
+class ArmConfig(ComponentConfig):
+    """A robot arm instead of the floating gripper (``robot: arm``), its base beside the camera's view."""
+
+    name: Literal["panda"] = Field(default="panda", description="The arm's description (core/scenes/"
+                                   "robot_descriptions.py): panda (Franka Emika Panda, pybullet_data, Apache-2.0).")
+    base: tuple[float, float] | None = Field(
+        default=None, description="Table-plane position of the base (m); None: beside the view's -y edge, "
+        "0.1 m outside it, at the camera's x.")
+    yaw: float | None = Field(default=None, description="Base rotation about z (rad); None: facing the view's centre.")
+    home: tuple[float, ...] | None = Field(
+        default=None, description="Joint values of the home pose, out of the camera's view; None: the arm's own "
+        "folded pose (core/scenes/robot_descriptions.py), which with the default base is out of view.")
+    joint_speed: float = Field(default=2.0, gt=0.0, le=10.0, description="Fastest joint's speed along a path (rad/s).")
+    clearance: float = Field(default=0.01, ge=0.0, le=0.03,
+                             description="Distance (m) the arm keeps from the table and obstacles when planning.")
+
+
 class SettleConfig(ComponentConfig):
     """When the scene is still: every rope vertex slower than ``velocity`` for ``hold`` seconds."""
 
@@ -137,6 +154,10 @@ class RopeOnTableConfig(SceneConfig):
     lighting: LightingConfig = Field(default_factory=LightingConfig)
     appearance: AppearanceConfig = Field(default_factory=AppearanceConfig)
     gripper: GripperConfig = Field(default_factory=GripperConfig)
+    robot: Literal["floating_gripper", "arm"] = Field(
+        default="floating_gripper", description="floating_gripper: the fast default (a top-down gripper that moves "
+        "itself); arm: the arm of the arm section, moved through the spec's planner.")
+    arm: ArmConfig = Field(default_factory=ArmConfig)
     settle: SettleConfig = Field(default_factory=SettleConfig)
     health: HealthConfig = Field(default_factory=HealthConfig)
     initial: Literal["random", "library"] = Field(
@@ -152,6 +173,14 @@ class RopeOnTableConfig(SceneConfig):
         if self.rope.length > 2.0 * (width + height):
             raise ValueError(f"a {self.rope.length} m rope cannot lie inside a {width:.2f} x {height:.2f} m view")
         return self
+
+    def arm_base(self) -> tuple[tuple[float, float, float], float]:
+        """Where the arm's base stands (x, y, z at the table top) and its yaw (see :class:`ArmConfig`)."""
+        x, y = self.camera.look_at
+        _, height = self.camera.view_extent()
+        base = self.arm.base if self.arm.base is not None else (x, y - 0.5 * height - 0.1)
+        yaw = self.arm.yaw if self.arm.yaw is not None else math.atan2(y - base[1], x - base[0])
+        return (float(base[0]), float(base[1]), float(self.table.height)), float(yaw)
 
     def camera_model(self) -> CameraModel:
         """The overhead camera's pinhole model."""

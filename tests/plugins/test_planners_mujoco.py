@@ -12,7 +12,7 @@ from manipipe.plugins.planners.ik.planner import IKPlanner
 from manipipe.plugins.planners.ompl.planner import OMPLPlanner
 from manipipe.plugins.simulators.mujoco.workcell import Box, MujocoWorkcell
 
-DOWN = np.array([0.0, 1.0, 0.0, 0.0])
+DOWN = np.array([1.0, 0.0, 0.0, 0.0])  # the tool frame of a top-down grasp
 WALL = Box(name="wall", centre=(0.5, 0.0, 0.15), half=(0.02, 0.25, 0.15))
 LEFT = np.array([0.4, -0.2, 0.2])
 RIGHT = np.array([0.6, 0.2, 0.2])

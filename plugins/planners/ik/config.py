@@ -24,6 +24,9 @@ class IKPlannerConfig(ComponentConfig):
     max_joint_step: float = Field(default=0.25, gt=0.0, le=3.2,
                                   description="Largest joint change (rad) between neighbouring waypoints: more is "
                                   "a branch flip, not a line.")
+    joint_fallback: bool = Field(
+        default=True, description="When the Cartesian line to a goal pose breaks (a joint limit or a singularity on "
+        "the way), go along a straight joint-space line to the goal's IK solution instead, if it is collision-free.")
     resolution: float = Field(default=0.01, gt=0.0, le=1.0,
                               description="Joint-space distance (rad) between collision checks along the path.")
     time_limit: float = Field(default=1.0, gt=0.0, le=600.0, description="Seconds before a plan gives up.")

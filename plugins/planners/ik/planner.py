@@ -3,7 +3,9 @@
 A goal pose is reached along a straight Cartesian line from the current grasp-frame pose (position
 linear, orientation slerped; :func:`manipipe.core.kinematics.cartesian_path`), each waypoint solved
 from the previous solution so the joints move continuously; the primitives' approach, descend
-and lift segments are such lines. A goal configuration is reached along a straight joint-space
+and lift segments are such lines. Where that line breaks (a joint limit or a singularity on the
+way) the planner goes along a straight joint-space line to the goal's IK solution instead
+(``joint_fallback``). A goal configuration is reached along a straight joint-space
 line. Every path is re-checked for collisions every ``resolution`` radians.
 """
 
@@ -72,9 +74,15 @@ class IKPlanner(Planner):
                                       max_joint_step=cfg.max_joint_step, position_tolerance=cfg.position_tolerance,
                                       orientation_tolerance=cfg.orientation_tolerance)
                 if line.path is None:
-                    return result(PlanStatus.FAILED, message=f"the straight line breaks at waypoint {line.failed_at} "
-                                                             f"of {len(line.waypoints)} ({line.failure})")
-                path = line.path
+                    broken = (f"the straight line breaks at waypoint {line.failed_at} of {len(line.waypoints)} "
+                              f"({line.failure})")
+                    if not cfg.joint_fallback:
+                        return result(PlanStatus.FAILED, message=broken)
+                    path = np.stack([start, end.q])
+                    if not robot.is_path_valid(path, resolution=cfg.resolution):
+                        return result(PlanStatus.FAILED, message=f"{broken}, and the joint-space line is blocked")
+                else:
+                    path = line.path
         else:
             if not robot.is_state_valid(goal):
                 return result(PlanStatus.GOAL_INVALID, message="the goal configuration is in collision or outside "

@@ -141,6 +141,8 @@ class MujocoArm(Robot):
         self._finger_qpos = np.array([model.jnt_qposadr[j] for j in fingers_ids if j >= 0], dtype=np.int64)
         self._finger_dofs = np.array([model.jnt_dofadr[j] for j in fingers_ids if j >= 0], dtype=np.int64)
         self._finger_value = description.finger_open
+        self._command = np.array(host.data.qpos[self._qpos], dtype=float)
+        self._velocity = np.zeros(len(self._qpos))
         self._grasp_body = self._kinematics.body
         arm_bodies = {b for b in range(model.nbody) if (mujoco.mj_id2name(model, obj.mjOBJ_BODY, b) or "")
                       .startswith(prefix)}
@@ -219,11 +221,22 @@ class MujocoArm(Robot):
         return not bool(np.any(touching & ~own & (dist < -depth)) or np.any(own & (dist < -_PENETRATION)))
 
     # ------------------------------------------------------------------ motion
+    def place(self, q: FloatArray) -> None:
+        """Put the arm at ``q`` at once, at rest, fingers open and holding nothing (a scene reset)."""
+        self.open_gripper()
+        self._set(np.asarray(q, dtype=float))
+
     def _set(self, q: FloatArray, velocity: FloatArray | None = None) -> None:
-        """Put the arm at ``q`` (moving at ``velocity``) and hold the fingers where they are commanded."""
+        """Command the arm to ``q`` (moving at ``velocity``) and put it there."""
+        self._command = np.array(q, dtype=float)
+        self._velocity = np.zeros(self.dof) if velocity is None else np.array(velocity, dtype=float)
+        self.hold()
+
+    def hold(self) -> None:
+        """Put the arm and fingers where they are commanded (a host calls this before every physics step)."""
         data = self._host.data
-        data.qpos[self._qpos] = q
-        data.qvel[self._dofs] = 0.0 if velocity is None else velocity
+        data.qpos[self._qpos] = self._command
+        data.qvel[self._dofs] = self._velocity
         if self._finger_qpos.size:
             data.qpos[self._finger_qpos] = self._finger_value
             data.qvel[self._finger_dofs] = 0.0

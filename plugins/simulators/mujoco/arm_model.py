@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from manipipe.core.kinematics import quaternion_to_matrix
 from manipipe.core.scenes.robot_descriptions import ArmDescription, resolved_urdf
 from manipipe.core.types import FloatArray
 
@@ -60,6 +61,7 @@ class MujocoArmKinematics:
         ranges[~limited] = [-2.0 * np.pi, 2.0 * np.pi]  # a continuous joint: one turn either way
         ranges.setflags(write=False)
         self._limits = ranges
+        self._tool = quaternion_to_matrix(np.asarray(description.tool_quaternion, dtype=float))
         self._jacp = np.zeros((3, model.nv))
         self._jacr = np.zeros((3, model.nv))
 
@@ -73,10 +75,10 @@ class MujocoArmKinematics:
         mujoco.mj_kinematics(self.model, self.data)
 
     def forward(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """Grasp-frame position and rotation matrix at ``q``."""
+        """Tool-frame position and rotation matrix at ``q``."""
         self._place(q)
         return (np.array(self.data.xpos[self.body], dtype=float),
-                np.array(self.data.xmat[self.body], dtype=float).reshape(3, 3))
+                np.array(self.data.xmat[self.body], dtype=float).reshape(3, 3) @ self._tool)
 
     def jacobian(self, q: FloatArray) -> FloatArray:
         """``(6, dof)`` world-frame Jacobian of the grasp frame's origin (linear, then angular)."""

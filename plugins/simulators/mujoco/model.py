@@ -23,7 +23,7 @@ from manipipe.core.scenes.rope_on_table import RopeOnTableConfig
 from .config import MujocoConfig
 from .rendering import import_mujoco
 
-__all__ = ["CAMERA", "GRIPPER_GROUP", "ROPE", "Distractor", "RopeModel", "build_model", "distractors",
+__all__ = ["ARM_PREFIX", "CAMERA", "GRIPPER_GROUP", "ROPE", "Distractor", "RopeModel", "build_model", "distractors",
            "home_position", "table_texture"]
 
 mujoco = import_mujoco()
@@ -40,6 +40,9 @@ GRIPPER_GROUP = 5
 """Geom group of the gripper's geom, which the renderer hides."""
 
 TABLE_THICKNESS = 0.04
+TABLE_AFFINITY = 3
+"""The table collides with the rope (bit 1) and an arm's geoms (bit 2, :data:`.arm.ARM_COLLISION_BIT`)."""
+ARM_PREFIX = "arm/"
 
 
 def _f(value: float) -> str:
@@ -119,7 +122,7 @@ def _mjcf(settings: MujocoConfig, scene: RopeOnTableConfig, parts: tuple[Distrac
            specular="{_v([light.specular] * 3)}" castshadow="{str(light.shadows).lower()}"/>
     <camera name="{CAMERA}" pos="{_v((x, y, table.height + camera.distance))}" fovy="{_f(camera.fovy_deg)}"/>
     <geom name="table" type="box" size="{_v((table.size_x / 2, table.size_y / 2, TABLE_THICKNESS / 2))}"
-          pos="{_v((x, y, table.height - TABLE_THICKNESS / 2))}" {table_look}
+          pos="{_v((x, y, table.height - TABLE_THICKNESS / 2))}" {table_look} conaffinity="{TABLE_AFFINITY}"
           friction="{_v((table.friction, 0.005, 0.0001))}"/>
     {distractor_xml}
     <flexcomp name="{ROPE}" type="grid" dim="1" count="{rope.segments + 1} 1 1"
@@ -164,6 +167,13 @@ def build_model(settings: MujocoConfig, scene: RopeOnTableConfig, *, seed: int) 
         mat.texrepeat = [1.0, 1.0]
         mat.specular = 0.1
         mat.rgba = [1.0, 1.0, 1.0, 1.0]
+    if scene.robot == "arm":
+        from manipipe.core.scenes.robot_descriptions import arm_description
+
+        from .arm import add_arm
+
+        base, yaw = scene.arm_base()
+        add_arm(spec, arm_description(scene.arm.name), base=np.array(base), yaw=yaw, prefix=ARM_PREFIX)
     model = spec.compile()
     return _index(model, scene, home=home, parts=parts, texture=texture)
 

@@ -19,6 +19,7 @@ from manipipe.core.camera import CameraModel
 from manipipe.core.errors import InvalidInputError, ManipipeError
 from manipipe.core.interfaces.simulator import Scene
 from manipipe.core.scenes.health import rope_fault
+from manipipe.core.scenes.robot_descriptions import arm_description
 from manipipe.core.scenes.rope_on_table import RopeOnTableConfig
 from manipipe.core.scenes.rope_shapes import chain_along, initial_heights, initial_shape, random_rope
 from manipipe.core.scenes.rope_simulator import RopeSimulator
@@ -33,9 +34,10 @@ from manipipe.core.types import (
 )
 from manipipe.core.validation import integer
 
+from .arm import GRASP_EQUALITY, FingerBox, MujocoArm
 from .config import MujocoConfig
 from .gripper import MujocoFloatingGripper
-from .model import CAMERA, GRIPPER_GROUP, RopeModel, build_model
+from .model import ARM_PREFIX, CAMERA, GRIPPER_GROUP, RopeModel, build_model
 from .rendering import OffscreenRenderer, import_mujoco
 
 __all__ = ["MujocoRopeScene", "MujocoSimulator", "Snapshot", "chain_along", "random_rope"]
@@ -73,18 +75,38 @@ class MujocoRopeScene(Scene):
         self.model: Any = self.rope_model.model
         self.data: Any = mujoco.MjData(self.model)
         self.camera: CameraModel = config.camera_model()
-        self._gripper = MujocoFloatingGripper(self)
+        self._gripper: MujocoFloatingGripper | MujocoArm = (
+            self._build_arm() if config.robot == "arm" else MujocoFloatingGripper(self))
         self._renderer: OffscreenRenderer | None = None
         self._closed = False
         self._centre = np.array([*config.camera.look_at, config.table.height])
         self._warnings = [int(getattr(mujoco.mjtWarning, name)) for name in _WARNINGS]
+        if isinstance(self._gripper, MujocoArm):
+            self._gripper.place(self._gripper.home)
         mujoco.mj_forward(self.model, self.data)
+
+    def _build_arm(self) -> MujocoArm:
+        description = arm_description(self.config.arm.name)
+        home = self.config.arm.home if self.config.arm.home is not None else description.home
+        if len(home) != len(description.arm_joints):
+            raise InvalidInputError(f"arm.home: {description.name} has {len(description.arm_joints)} arm joints, got "
+                                    f"{len(home)} values")
+        grasp = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_EQUALITY, GRASP_EQUALITY)
+        return MujocoArm(self, description, home=np.array(home, dtype=float), prefix=ARM_PREFIX,
+                         joint_speed=self.config.arm.joint_speed, clearance=self.config.arm.clearance,
+                         grasp_eq=grasp, fingers=FingerBox(across=description.finger_open,
+                                                           length=max(0.03, self.config.gripper.reach)))
 
     # ------------------------------------------------------------------ state access
     @property
-    def robot(self) -> MujocoFloatingGripper:
-        """The floating gripper."""
+    def robot(self) -> MujocoFloatingGripper | MujocoArm:
+        """The floating gripper, or the arm (``robot: arm``)."""
         return self._gripper
+
+    def graspable(self) -> tuple[FloatArray, list[int], list[str]]:
+        """The rope's vertices: positions, body ids and names (``rope_<i>``), what an arm's fingers can catch."""
+        bodies = [int(b) for b in self.rope_model.vertex_bodies]
+        return self.vertices(), bodies, [f"rope_{i}" for i in range(len(bodies))]
 
     @property
     def closed(self) -> bool:
@@ -101,7 +123,13 @@ class MujocoRopeScene(Scene):
         return np.asarray(np.linalg.norm(self.data.qvel[self.rope_model.vertex_dofs], axis=1), dtype=np.float64)
 
     def step(self, count: int = 1) -> None:
-        """Advance physics by ``count`` timesteps."""
+        """Advance physics by ``count`` timesteps (an arm held where it is commanded at each)."""
+        if isinstance(self._gripper, MujocoArm):
+            for _ in range(count):
+                self._gripper.hold()
+                mujoco.mj_step(self.model, self.data)
+                self._gripper.hold()
+            return
         mujoco.mj_step(self.model, self.data, count)
 
     def _check_open(self) -> None:
@@ -124,6 +152,8 @@ class MujocoRopeScene(Scene):
         model.eq_obj2id[rm.grasp_eq] = 0
         data.mocap_pos[rm.gripper_mocap] = rm.home
         data.mocap_quat[rm.gripper_mocap] = (1.0, 0.0, 0.0, 0.0)
+        if isinstance(self._gripper, MujocoArm):
+            self._gripper.place(self._gripper.home)
         z = initial_heights(self.config, shape, stack=self.settings.self_collision)
         data.qpos[rm.vertex_qpos] = np.column_stack([shape, z]) - rm.vertex_origin
         mujoco.mj_forward(model, data)
@@ -229,7 +259,7 @@ class MujocoRopeScene(Scene):
             rope_vertices=self.vertices(),
             rope_mask=mask,
             extras={
-                "attached": None if attached is None else f"rope_{attached}",
+                "attached": attached if attached is None or isinstance(attached, str) else f"rope_{attached}",
                 "gripper": self._gripper.joint_positions(),
                 "vertex_speeds": self.vertex_speeds(),
             },

@@ -79,8 +79,11 @@ class MujocoWorkcell:
         mujoco.mj_forward(self.model, self.data)
 
     def step(self, count: int = 1) -> None:
-        """Advance physics by ``count`` timesteps."""
-        mujoco.mj_step(self.model, self.data, count)
+        """Advance physics by ``count`` timesteps, the arm held where it is commanded."""
+        for _ in range(count):
+            self.arm.hold()
+            mujoco.mj_step(self.model, self.data)
+            self.arm.hold()
 
     def fault(self) -> str | None:
         """A non-finite state, or None."""

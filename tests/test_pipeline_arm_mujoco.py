@@ -1,0 +1,72 @@
+"""The rope pipeline with the Panda arm on the real MuJoCo: simulator kit, pick-and-drop through both planners."""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import pytest
+import yaml
+
+from manipipe.core.pipeline import Pipeline
+from manipipe.core.protocols import evaluation_scenarios
+from manipipe.core.seeding import spawn_rng
+from manipipe.core.spec import load_spec_text
+from manipipe.core.testing import check_component
+from manipipe.plugins.simulators.mujoco import CONTRACT_PARAMS
+from manipipe.registry import get_registry
+
+ARM_SCENE = {"robot": "arm", "rope": {"segments": 10, "length": 0.4, "radius": 0.01},
+             "camera": {"width": 160, "height": 100}, "settle": {"max_time": 1.0}}
+
+
+def test_the_arm_scene_passes_the_simulator_kit():
+    params = copy.deepcopy(CONTRACT_PARAMS)
+    params["scene"]["robot"] = "arm"  # type: ignore[index]
+    check_component(get_registry().build("simulator", "mujoco", params))
+
+
+def test_the_arm_at_home_is_out_of_the_cameras_view():
+    registry = get_registry()
+    plain = {k: v for k, v in ARM_SCENE.items() if k != "robot"}
+    with_arm = registry.build("simulator", "mujoco", {"scene": ARM_SCENE}).create_scene(seed=1)
+    without = registry.build("simulator", "mujoco", {"scene": plain}).create_scene(seed=1)
+    try:
+        seen, bare = with_arm.reset(seed=3), without.reset(seed=3)
+        np.testing.assert_array_equal(seen.image().rgb, bare.image().rgb)
+        arm = with_arm.robot
+        assert arm.kind == "arm" and arm.is_state_valid(arm.joint_positions())
+    finally:
+        with_arm.close()
+        without.close()
+
+
+@pytest.mark.parametrize("planner", ["ompl", "ik"])
+def test_picks_and_drops_move_the_rope_through_the_planner(planner):
+    spec = {
+        "name": "arm", "seed": 3,
+        "simulator": {"plugin": "mujoco", "params": {"scene": ARM_SCENE}},
+        "perception": {"plugin": "threshold", "params": {"open_kernel": 0, "min_area_px": 10}},
+        "representation": {"plugin": "grid_path", "params": {"target_width_m": 0.02}},
+        "policy": {"plugin": "random_free_point"},
+        "release": {"plugin": "projection"},
+        "planner": {"plugin": planner},
+        "task": {"plugin": "rope_reshape", "params": {"library_size": 4, "max_steps": 2}},
+        "evaluate": {"scenarios": 1, "max_steps": 2, "milestones": [2], "baselines": []},
+    }
+    resolved = load_spec_text(yaml.safe_dump(spec), file="<arm spec>")
+    pipe = Pipeline(resolved)
+    try:
+        scenario = evaluation_scenarios(pipe, resolved.spec.evaluate)[0]
+        before = pipe.reset(scenario)[0].ground_truth.rope_vertices
+        episode = pipe.run_episode(scenario, rng=spawn_rng(0, "arm"), max_steps=2)
+        after = pipe.scene.observe().ground_truth.rope_vertices
+        picked = [s for s in episode.steps if s.pick is not None and s.pick.success]
+        assert picked, [s.pick for s in episode.steps]
+        assert all(s.drop is not None and s.drop.success for s in picked), [s.drop for s in picked]
+        assert all(s.fault is None for s in episode.steps)
+        assert float(np.max(np.linalg.norm(after - before, axis=1))) > 0.02  # the arm moved the rope
+        arm = pipe.scene.robot
+        np.testing.assert_allclose(arm.joint_positions(), arm.home, atol=1e-9)  # parked again
+    finally:
+        pipe.close()
