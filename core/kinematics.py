@@ -25,6 +25,7 @@ __all__ = [
     "IKSolution",
     "KinematicModel",
     "cartesian_path",
+    "matrix_to_quaternion",
     "orientation_error",
     "quaternion_to_matrix",
     "slerp",
@@ -249,7 +250,7 @@ def cartesian_path(
     """
     start_q = np.asarray(start_q, dtype=float)
     start_position, start_rotation = model.forward(start_q)
-    start_quaternion = _matrix_to_quaternion(start_rotation)
+    start_quaternion = matrix_to_quaternion(start_rotation)
     goal_position = np.asarray(goal.position, dtype=float)
     count = max(1, math.ceil(float(np.linalg.norm(goal_position - start_position)) / step))
     waypoints = [Pose(position=start_position + (goal_position - start_position) * (k / count),
@@ -271,7 +272,7 @@ def cartesian_path(
     return CartesianPath(path=np.asarray(path), waypoints=waypoints, max_position_error=worst)
 
 
-def _matrix_to_quaternion(rotation: FloatArray) -> FloatArray:
+def matrix_to_quaternion(rotation: FloatArray) -> FloatArray:
     """The unit quaternion ``(w, x, y, z)`` of a rotation matrix (Shepperd's method)."""
     m = np.asarray(rotation, dtype=float)
     trace = float(np.trace(m))
