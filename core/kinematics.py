@@ -13,6 +13,7 @@ refuses a path whose joints jump between neighbouring waypoints (a branch flip i
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -26,6 +27,7 @@ __all__ = [
     "KinematicModel",
     "cartesian_path",
     "matrix_to_quaternion",
+    "numerical_jacobian",
     "orientation_error",
     "quaternion_to_matrix",
     "slerp",
@@ -113,6 +115,24 @@ def slerp(a: FloatArray, b: FloatArray, t: float) -> FloatArray:
     theta = math.acos(dot)
     out = (math.sin((1.0 - t) * theta) * qa + math.sin(t * theta) * qb) / math.sin(theta)
     return np.asarray(out, dtype=float)
+
+
+def numerical_jacobian(forward: Callable[[FloatArray], tuple[FloatArray, FloatArray]], q: FloatArray, *,
+                       step: float = 1e-6) -> FloatArray:
+    """``(6, dof)`` world-frame Jacobian of ``forward`` at ``q`` by central differences (linear, then angular).
+
+    For engines whose own Jacobian is of another point or frame; ``2 dof`` forward evaluations.
+    """
+    values = np.asarray(q, dtype=float)
+    jac = np.zeros((6, values.size))
+    for i in range(values.size):
+        dq = np.zeros(values.size)
+        dq[i] = step
+        p_plus, r_plus = forward(values + dq)
+        p_minus, r_minus = forward(values - dq)
+        jac[:3, i] = (p_plus - p_minus) / (2.0 * step)
+        jac[3:, i] = orientation_error(r_minus, r_plus) / (2.0 * step)
+    return jac
 
 
 def _errors(model: KinematicModel, q: FloatArray, position: FloatArray,

@@ -26,7 +26,9 @@ from numpy.typing import NDArray
 from manipipe.core.camera import CameraModel
 from manipipe.core.errors import InvalidInputError, ManipipeError
 from manipipe.core.interfaces.simulator import Scene
+from manipipe.core.scenes.arm import FingerBox
 from manipipe.core.scenes.health import rope_fault
+from manipipe.core.scenes.robot_descriptions import arm_description
 from manipipe.core.scenes.rope_on_table import RopeOnTableConfig
 from manipipe.core.scenes.rope_shapes import initial_heights, initial_shape
 from manipipe.core.scenes.rope_simulator import RopeSimulator
@@ -41,9 +43,19 @@ from manipipe.core.types import (
 )
 from manipipe.core.validation import integer
 
+from .arm import PybulletArm, PybulletArmTwin, load_arm
 from .config import PybulletConfig
 from .gripper import PybulletFloatingGripper
-from .model import RopeWorld, bending_torques, build_world, capsule_poses, cross, frames, import_pybullet
+from .model import (
+    TABLE_THICKNESS,
+    RopeWorld,
+    bending_torques,
+    build_world,
+    capsule_poses,
+    cross,
+    frames,
+    import_pybullet,
+)
 from .rendering import TinyRenderer, flat_colour
 
 __all__ = ["CAMERA", "PybulletRopeScene", "PybulletSimulator", "Snapshot"]
@@ -102,13 +114,37 @@ class PybulletRopeScene(Scene):
         except BaseException:
             self.close()
             raise
-        self._gripper = PybulletFloatingGripper(self)
+        self._gripper: PybulletFloatingGripper | PybulletArm = (
+            self._build_arm() if config.robot == "arm" else PybulletFloatingGripper(self))
         self._read()
+
+    def _build_arm(self) -> PybulletArm:
+        """Load the arm beside the view (live and in its kinematic twin, with the table), parked at home."""
+        config = self.config
+        description = arm_description(config.arm.name)
+        base, yaw = config.arm_base()
+        home = config.arm.home if config.arm.home is not None else description.home
+        if len(home) != len(description.arm_joints):
+            raise InvalidInputError(f"arm.home: {description.name} has {len(description.arm_joints)} arm joints, got "
+                                    f"{len(home)} values")
+        x, y = config.camera.look_at
+        table = ((x, y, config.table.height - TABLE_THICKNESS / 2.0),
+                 (config.table.size_x / 2.0, config.table.size_y / 2.0, TABLE_THICKNESS / 2.0))
+        twin = PybulletArmTwin(description, base=base, yaw=yaw, boxes=[table])
+        body = load_arm(description, client=self.client, base=base, yaw=yaw)
+        arm = PybulletArm(self, description, body=body, twin=twin, capsules=self.world.capsules.tolist(),
+                          half_length=self.world.half_length, home=np.array(home, dtype=float),
+                          timestep=self.settings.timestep, grasp_max_force=self.settings.grasp_max_force,
+                          joint_speed=config.arm.joint_speed, clearance=config.arm.clearance,
+                          fingers=FingerBox(across=description.finger_open, length=max(0.03, config.gripper.reach)))
+        arm.place(arm.home)
+        self._initial = int(p.saveState(physicsClientId=self.client))  # the built world includes the parked arm
+        return arm
 
     # ------------------------------------------------------------------ state access
     @property
-    def robot(self) -> PybulletFloatingGripper:
-        """The floating gripper."""
+    def robot(self) -> PybulletFloatingGripper | PybulletArm:
+        """The floating gripper, or the arm (``robot: arm``)."""
         return self._gripper
 
     @property
@@ -196,6 +232,8 @@ class PybulletRopeScene(Scene):
         client, world, settings = self.client, self.world, self.settings
         bodies = world.capsules.tolist()
         bend = world.stiffness > 0.0 or world.twist_stiffness > 0.0 or world.joint_damping > 0.0
+        robot = getattr(self, "_gripper", None)
+        arm = robot if isinstance(robot, PybulletArm) else None
         for _ in range(count * world.substeps):
             if bend:
                 axes, directors = frames(self._quats)
@@ -205,7 +243,11 @@ class PybulletRopeScene(Scene):
                 if np.all(np.isfinite(torques)):
                     for body, torque in zip(bodies, torques.tolist(), strict=True):
                         p.applyExternalTorque(body, -1, torque, p.WORLD_FRAME, physicsClientId=client)
+            if arm is not None:
+                arm.hold()
             p.stepSimulation(physicsClientId=client)
+            if arm is not None:
+                arm.hold()
             self._read()
         self._time += count * settings.timestep
 
@@ -243,7 +285,10 @@ class PybulletRopeScene(Scene):
         shape = initial_shape(self.config, rng, scenario)
         self._gripper.open_gripper()
         p.restoreState(stateId=self._initial, physicsClientId=self.client)
-        self._gripper._reset()
+        if isinstance(self._gripper, PybulletArm):
+            self._gripper.place(self._gripper.home)
+        else:
+            self._gripper._reset()
         self._time = 0.0
         z = initial_heights(self.config, shape, stack=self.settings.self_collision)
         self.place(np.column_stack([shape, z]))
@@ -269,7 +314,10 @@ class PybulletRopeScene(Scene):
         self._check_open()
         self._gripper.open_gripper()
         p.restoreState(stateId=snapshot.state, physicsClientId=self.client)
-        self._gripper._set(snapshot.gripper)
+        if isinstance(self._gripper, PybulletArm):
+            self._gripper.place(snapshot.gripper)
+        else:
+            self._gripper._set(snapshot.gripper)
         self._time = snapshot.time
         self._read()
 
@@ -348,7 +396,7 @@ class PybulletRopeScene(Scene):
             rope_vertices=self.vertices(),
             rope_mask=self.rope_mask(frame.segmentation),
             extras={
-                "attached": None if attached is None else f"rope_{attached}",
+                "attached": attached if attached is None or isinstance(attached, str) else f"rope_{attached}",
                 "gripper": self._gripper.joint_positions(),
                 "vertex_speeds": self.vertex_speeds(),
             },
@@ -366,6 +414,9 @@ class PybulletRopeScene(Scene):
         if self._closed:
             return
         self._closed = True
+        robot = getattr(self, "_gripper", None)
+        if isinstance(robot, PybulletArm):
+            robot.close()
         with contextlib.suppress(p.error):  # already disconnected (interpreter shutdown)
             p.disconnect(physicsClientId=self.client)
 

@@ -1,4 +1,4 @@
-"""The rope pipeline with the Panda arm on the real MuJoCo: simulator kit, pick-and-drop through both planners."""
+"""The rope pipeline with the Panda arm on the real MuJoCo and PyBullet: simulator kit, view, planners."""
 
 from __future__ import annotations
 
@@ -13,24 +13,27 @@ from manipipe.core.protocols import evaluation_scenarios
 from manipipe.core.seeding import spawn_rng
 from manipipe.core.spec import load_spec_text
 from manipipe.core.testing import check_component
-from manipipe.plugins.simulators.mujoco import CONTRACT_PARAMS
+from manipipe.plugins.simulators import mujoco, pybullet
 from manipipe.registry import get_registry
 
-ARM_SCENE = {"robot": "arm", "rope": {"segments": 10, "length": 0.4, "radius": 0.01},
+ARM_SCENE = {"robot": "arm", "rope": {"segments": 20, "length": 0.4, "radius": 0.01},
              "camera": {"width": 160, "height": 100}, "settle": {"max_time": 1.0}}
+ENGINES = {"mujoco": mujoco.CONTRACT_PARAMS, "pybullet": pybullet.CONTRACT_PARAMS}
 
 
-def test_the_arm_scene_passes_the_simulator_kit():
-    params = copy.deepcopy(CONTRACT_PARAMS)
+@pytest.mark.parametrize("engine", sorted(ENGINES))
+def test_the_arm_scene_passes_the_simulator_kit(engine):
+    params = copy.deepcopy(ENGINES[engine])
     params["scene"]["robot"] = "arm"  # type: ignore[index]
-    check_component(get_registry().build("simulator", "mujoco", params))
+    check_component(get_registry().build("simulator", engine, params))
 
 
-def test_the_arm_at_home_is_out_of_the_cameras_view():
+@pytest.mark.parametrize("engine", sorted(ENGINES))
+def test_the_arm_at_home_is_out_of_the_cameras_view(engine):
     registry = get_registry()
     plain = {k: v for k, v in ARM_SCENE.items() if k != "robot"}
-    with_arm = registry.build("simulator", "mujoco", {"scene": ARM_SCENE}).create_scene(seed=1)
-    without = registry.build("simulator", "mujoco", {"scene": plain}).create_scene(seed=1)
+    with_arm = registry.build("simulator", engine, {"scene": ARM_SCENE}).create_scene(seed=1)
+    without = registry.build("simulator", engine, {"scene": plain}).create_scene(seed=1)
     try:
         seen, bare = with_arm.reset(seed=3), without.reset(seed=3)
         np.testing.assert_array_equal(seen.image().rgb, bare.image().rgb)
@@ -41,25 +44,26 @@ def test_the_arm_at_home_is_out_of_the_cameras_view():
         without.close()
 
 
+@pytest.mark.parametrize("engine", sorted(ENGINES))
 @pytest.mark.parametrize("planner", ["ompl", "ik"])
-def test_picks_and_drops_move_the_rope_through_the_planner(planner):
+def test_picks_and_drops_move_the_rope_through_the_planner(engine, planner):
     spec = {
         "name": "arm", "seed": 3,
-        "simulator": {"plugin": "mujoco", "params": {"scene": ARM_SCENE}},
+        "simulator": {"plugin": engine, "params": {"scene": ARM_SCENE}},
         "perception": {"plugin": "threshold", "params": {"open_kernel": 0, "min_area_px": 10}},
         "representation": {"plugin": "grid_path", "params": {"target_width_m": 0.02}},
         "policy": {"plugin": "random_free_point"},
         "release": {"plugin": "projection"},
         "planner": {"plugin": planner},
-        "task": {"plugin": "rope_reshape", "params": {"library_size": 4, "max_steps": 2}},
-        "evaluate": {"scenarios": 1, "max_steps": 2, "milestones": [2], "baselines": []},
+        "task": {"plugin": "rope_reshape", "params": {"library_size": 4, "max_steps": 3}},
+        "evaluate": {"scenarios": 1, "max_steps": 3, "milestones": [3], "baselines": []},
     }
     resolved = load_spec_text(yaml.safe_dump(spec), file="<arm spec>")
     pipe = Pipeline(resolved)
     try:
         scenario = evaluation_scenarios(pipe, resolved.spec.evaluate)[0]
         before = pipe.reset(scenario)[0].ground_truth.rope_vertices
-        episode = pipe.run_episode(scenario, rng=spawn_rng(0, "arm"), max_steps=2)
+        episode = pipe.run_episode(scenario, rng=spawn_rng(0, "arm"), max_steps=3)
         after = pipe.scene.observe().ground_truth.rope_vertices
         picked = [s for s in episode.steps if s.pick is not None and s.pick.success]
         assert picked, [s.pick for s in episode.steps]
