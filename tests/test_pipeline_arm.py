@@ -74,3 +74,44 @@ def test_picks_and_drops_move_the_rope_through_the_planner(engine, planner):
         np.testing.assert_allclose(arm.joint_positions(), arm.home, atol=1e-9)  # parked again
     finally:
         pipe.close()
+
+
+def _strictly_clear(arm, path, resolution=0.002):
+    """The strict collision test (no clearance) every ``resolution`` rad along ``path``."""
+    for a, b in zip(path[:-1], path[1:], strict=True):
+        for t in np.linspace(0.0, 1.0, max(2, int(np.ceil(np.linalg.norm(b - a) / resolution)) + 1)):
+            if not arm.is_collision_free(a + t * (b - a)):
+                return False
+    return True
+
+
+@pytest.mark.parametrize("engine", sorted(ENGINES))
+def test_ik_within_a_millimetre_clear_paths_and_failure_statuses_on_the_arm_scene(engine):
+    from manipipe.core.types import PlanStatus, Pose
+    from manipipe.plugins.planners.ik.planner import IKPlanner
+    from manipipe.plugins.planners.ompl.planner import OMPLPlanner
+
+    scene = get_registry().build("simulator", engine, {"scene": ARM_SCENE}).create_scene(seed=1)
+    try:
+        scene.reset(seed=3)
+        arm = scene.robot
+        rng = np.random.default_rng(5)
+        for _ in range(15):  # top-down targets over the table in view
+            target = Pose.from_xyz_yaw(float(rng.uniform(-0.2, 0.2)), float(rng.uniform(-0.12, 0.12)),
+                                       float(rng.uniform(0.01, 0.1)), yaw=float(rng.uniform(-1.5, 1.5)))
+            q = arm.inverse_kinematics(target)
+            assert q is not None
+            assert np.linalg.norm(arm.forward_kinematics(q).position - target.position) < 1e-3
+        start = arm.joint_positions()
+        approach = Pose.from_xyz_yaw(0.1, 0.05, 0.05, yaw=0.3)
+        for planner in (OMPLPlanner({"seed": 2}), IKPlanner()):
+            plan = planner.plan(robot=arm, start=start, goal=approach)
+            assert plan.solved and plan.path is not None, (planner, plan.message)
+            assert _strictly_clear(arm, plan.path)
+            assert np.linalg.norm(arm.forward_kinematics(plan.path[-1]).position - approach.position) < 1e-3
+            sunk = planner.plan(robot=arm, start=start, goal=Pose.from_xyz_yaw(0.1, 0.05, -0.03))
+            assert sunk.status is PlanStatus.GOAL_INVALID and sunk.path is None, (planner, sunk.message)
+            far = planner.plan(robot=arm, start=start, goal=Pose.from_xyz_yaw(1.5, 0.0, 0.1))
+            assert far.status is PlanStatus.NO_IK_SOLUTION and far.path is None, (planner, far.message)
+    finally:
+        scene.close()
