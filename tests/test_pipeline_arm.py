@@ -76,14 +76,6 @@ def test_picks_and_drops_move_the_rope_through_the_planner(engine, planner):
         pipe.close()
 
 
-def _strictly_clear(arm, path, resolution=0.002):
-    """The strict collision test (no clearance) every ``resolution`` rad along ``path``."""
-    for a, b in zip(path[:-1], path[1:], strict=True):
-        for t in np.linspace(0.0, 1.0, max(2, int(np.ceil(np.linalg.norm(b - a) / resolution)) + 1)):
-            if not arm.is_collision_free(a + t * (b - a)):
-                return False
-    return True
-
 
 @pytest.mark.parametrize("engine", sorted(ENGINES))
 def test_ik_within_a_millimetre_clear_paths_and_failure_statuses_on_the_arm_scene(engine):
@@ -107,7 +99,7 @@ def test_ik_within_a_millimetre_clear_paths_and_failure_statuses_on_the_arm_scen
         for planner in (OMPLPlanner({"seed": 2}), IKPlanner()):
             plan = planner.plan(robot=arm, start=start, goal=approach)
             assert plan.solved and plan.path is not None, (planner, plan.message)
-            assert _strictly_clear(arm, plan.path)
+            assert arm.is_path_collision_free(plan.path, resolution=0.002)
             assert np.linalg.norm(arm.forward_kinematics(plan.path[-1]).position - approach.position) < 1e-3
             sunk = planner.plan(robot=arm, start=start, goal=Pose.from_xyz_yaw(0.1, 0.05, -0.03))
             assert sunk.status is PlanStatus.GOAL_INVALID and sunk.path is None, (planner, sunk.message)

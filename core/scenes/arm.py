@@ -20,6 +20,7 @@ catch, attach and release it.
 from __future__ import annotations
 
 import abc
+import itertools
 import math
 from dataclasses import dataclass
 from typing import Literal
@@ -152,6 +153,14 @@ class ArmRobot(Robot):
     def is_collision_free(self, q: FloatArray) -> bool:
         """Inside the limits and no link penetrating anything (the strict test, no clearance)."""
         return self._within_limits(q) and self._clear(np.asarray(q, dtype=float), 0.0)
+
+    def is_path_collision_free(self, path: FloatArray, *, resolution: float) -> bool:
+        """The strict test every ``resolution`` (joint-space distance) along each segment of ``path``."""
+        for a, b in itertools.pairwise(np.asarray(path, dtype=float)):
+            steps = max(1, math.ceil(float(np.linalg.norm(b - a)) / resolution))
+            if not all(self.is_collision_free(a + t * (b - a)) for t in np.linspace(0.0, 1.0, steps + 1)):
+                return False
+        return True
 
     # ------------------------------------------------------------------ motion
     def place(self, q: FloatArray) -> None:

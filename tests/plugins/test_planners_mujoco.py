@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import itertools
-
 import numpy as np
 import pytest
 
@@ -18,14 +16,6 @@ LEFT = np.array([0.4, -0.2, 0.2])
 RIGHT = np.array([0.6, 0.2, 0.2])
 DENSE = 0.002
 
-
-def collision_free(arm, path, resolution=DENSE):
-    """The strict test (no clearance) every ``resolution`` rad along ``path``."""
-    for a, b in itertools.pairwise(path):
-        for t in np.linspace(0.0, 1.0, max(2, int(np.ceil(np.linalg.norm(b - a) / resolution)) + 1)):
-            if not arm.is_collision_free(a + t * (b - a)):
-                return False
-    return True
 
 
 @pytest.fixture
@@ -47,8 +37,9 @@ def test_ompl_goes_round_the_wall_and_the_path_stays_clear_when_rechecked_densel
     result = OMPLPlanner({"planner": name, "time_limit": 10.0}).plan(robot=arm, start=start, goal=goal)
     assert result.status is PlanStatus.SOLVED, result.message
     assert result.path is not None and np.allclose(result.path[0], start)
-    assert collision_free(arm, result.path)
-    assert not collision_free(arm, np.stack([start, result.path[-1]]))  # the wall is in the way
+    assert arm.is_path_collision_free(result.path, resolution=DENSE)
+    # the wall is in the way of the straight joint line
+    assert not arm.is_path_collision_free(np.stack([start, result.path[-1]]), resolution=DENSE)
     executed = arm.execute_path(result.path)
     assert executed.success
     assert np.linalg.norm(arm.end_effector_pose().position - RIGHT) < 1e-3
