@@ -35,6 +35,8 @@ from .robot_descriptions import ArmDescription
 __all__ = ["ArmRobot", "FingerBox"]
 
 _LIMIT_TOL = 1e-9
+_PIECE = 0.05
+"""Longest joint change (rad) of one timed piece of a path."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -55,6 +57,7 @@ class ArmRobot(Robot):
         home: the home configuration (out of the camera's view).
         timestep: the host's physics timestep (s).
         joint_speed: the fastest joint's speed along a path (rad/s).
+        tool_speed: the tool frame's fastest speed along a path (m/s): what is held is not yanked.
         fingers: what counts as between the fingers.
         clearance: metres an arm link keeps from everything else in a valid configuration.
         seed: seed of the IK restarts.
@@ -63,13 +66,15 @@ class ArmRobot(Robot):
     kind: Literal["floating_gripper", "arm"] = "arm"
 
     def __init__(self, description: ArmDescription, kinematics: KinematicModel, *, home: FloatArray,
-                 timestep: float, joint_speed: float = 1.0, fingers: FingerBox | None = None,
+                 timestep: float, joint_speed: float = 1.0, tool_speed: float = 0.25,
+                 fingers: FingerBox | None = None,
                  clearance: float = 0.01, seed: int = 0) -> None:
         self.description = description
         self._kinematics = kinematics
         self.home = np.asarray(home, dtype=float)
         self.timestep = float(timestep)
         self.joint_speed = float(joint_speed)
+        self.tool_speed = float(tool_speed)
         self.fingers = fingers or FingerBox(across=description.finger_open)
         self.clearance = float(clearance)
         self.rng = np.random.default_rng(seed)
@@ -102,8 +107,8 @@ class ArmRobot(Robot):
         """Positions ``(K, 3)`` and names of what the fingers may catch."""
 
     @abc.abstractmethod
-    def _attach(self, index: int) -> None:
-        """Hold graspable thing ``index`` at the tool frame."""
+    def _attach(self, index: int, offset: FloatArray) -> None:
+        """Hold graspable thing ``index`` where it is: at ``offset`` (m) in the grasp link's frame."""
 
     @abc.abstractmethod
     def _release(self) -> None:
@@ -169,24 +174,35 @@ class ArmRobot(Robot):
         self._command(np.asarray(q, dtype=float), np.zeros(self.dof), self._finger_value)
 
     def execute_path(self, path: FloatArray) -> PrimitiveResult:
-        """Follow ``path`` (``(K, dof)``), each segment at ``joint_speed`` for its fastest joint, stepping physics."""
+        """Follow ``path`` (``(K, dof)``), stepping physics.
+
+        No joint moves faster than ``joint_speed`` and the tool frame no faster than ``tool_speed``: each
+        segment is cut into pieces of at most 0.05 rad, each timed by the slower of the two limits.
+        """
         waypoints = np.asarray(path, dtype=float)
         if waypoints.ndim != 2 or waypoints.shape[1] != self.dof or len(waypoints) == 0:
             return PrimitiveResult(success=False, failure="bad_path",
                                    message=f"a path must be (K, {self.dof}) joint values, got {waypoints.shape}")
         dt = self.timestep
         current = self.joint_positions()
+        tool = self._kinematics.forward(current)[0]
         executed = [current]
         steps_done = 0
         for target in waypoints:
-            delta = target - current
-            steps = max(1, math.ceil(float(np.max(np.abs(delta))) / (self.joint_speed * dt) - 1e-9))
-            velocity = delta / (steps * dt)
-            for k in range(1, steps + 1):
-                self._command(current + delta * (k / steps), velocity, self._finger_value)
-                self._step()
-                steps_done += 1
-            current = target
+            begin = current
+            pieces = max(1, math.ceil(float(np.max(np.abs(target - begin))) / _PIECE))
+            for piece in range(1, pieces + 1):
+                end = begin + (target - begin) * (piece / pieces) if piece < pieces else target
+                reached = self._kinematics.forward(end)[0]
+                duration = max(float(np.max(np.abs(end - current))) / self.joint_speed,
+                               float(np.linalg.norm(reached - tool)) / self.tool_speed)
+                steps = max(1, math.ceil(duration / dt - 1e-9))
+                velocity = (end - current) / (steps * dt)
+                for k in range(1, steps + 1):
+                    self._command(current + (end - current) * (k / steps), velocity, self._finger_value)
+                    self._step()
+                steps_done += steps
+                current, tool = end, reached
             executed.append(target)
             fault = self._fault()
             if fault is not None:
@@ -236,7 +252,8 @@ class ArmRobot(Robot):
             return GripperResult(attached=None, message=f"void grasp: nothing between the fingers (nearest "
                                                         f"{nearest * 1000:.1f} mm from the tool frame)")
         index = int(np.flatnonzero(inside)[np.argmin(np.linalg.norm(local[inside], axis=1))])
-        self._attach(index)
+        link_rotation = quaternion_to_matrix(np.asarray(self.description.tool_quaternion, dtype=float))
+        self._attach(index, link_rotation @ local[index])
         self.attached = names[index]
         return GripperResult(attached=names[index],
                              message=f"holding {names[index]} ({np.linalg.norm(local[index]) * 1000:.1f} mm from "

@@ -98,6 +98,7 @@ class MujocoArm(ArmRobot):
         home: the home configuration (out of the camera's view).
         prefix: the prefix the arm was attached with.
         joint_speed: the fastest joint's speed along a path (rad/s).
+        tool_speed: the tool frame's fastest speed along a path (m/s).
         fingers: what counts as between the fingers.
         grasp_eq: id of the scene's ``connect`` equality that holds a caught body, or -1 (none).
         seed: seed of IK restarts.
@@ -106,14 +107,15 @@ class MujocoArm(ArmRobot):
     """
 
     def __init__(self, host: ArmHost, description: ArmDescription, *, home: FloatArray, prefix: str = "arm/",
-                 joint_speed: float = 1.0, fingers: FingerBox | None = None, grasp_eq: int = -1,
-                 seed: int = 0, clearance: float = 0.01) -> None:
+                 joint_speed: float = 1.0, tool_speed: float = 0.25, fingers: FingerBox | None = None,
+                 grasp_eq: int = -1, seed: int = 0, clearance: float = 0.01) -> None:
         if not 0.0 <= clearance <= DETECTION_MARGIN:
             raise ValueError(f"clearance must be within [0, {DETECTION_MARGIN}] m, got {clearance}")
         model = host.model
         kinematics = MujocoArmKinematics(model, description, prefix=prefix)
         super().__init__(description, kinematics, home=home, timestep=float(model.opt.timestep),
-                         joint_speed=joint_speed, fingers=fingers, clearance=clearance, seed=seed)
+                         joint_speed=joint_speed, tool_speed=tool_speed, fingers=fingers, clearance=clearance,
+                         seed=seed)
         self._host = host
         self._qpos, self._dofs = kinematics.qpos, kinematics.dofs
         obj = mujoco.mjtObj
@@ -177,14 +179,15 @@ class MujocoArm(ArmRobot):
         positions, self._bodies, names = self._host.graspable()
         return positions, names
 
-    def _attach(self, index: int) -> None:
+    def _attach(self, index: int, offset: FloatArray) -> None:
         if self.grasp_eq < 0:
             return
         model, data = self._host.model, self._host.data
         data.eq_active[self.grasp_eq] = 0
         model.eq_obj1id[self.grasp_eq] = self._grasp_body
         model.eq_obj2id[self.grasp_eq] = self._bodies[index]
-        model.eq_data[self.grasp_eq, :6] = 0.0
+        model.eq_data[self.grasp_eq, :3] = offset  # held where it lies between the fingers: no snap
+        model.eq_data[self.grasp_eq, 3:6] = 0.0
         data.eq_active[self.grasp_eq] = 1
 
     def _release(self) -> None:

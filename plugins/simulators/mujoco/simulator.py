@@ -93,7 +93,8 @@ class MujocoRopeScene(Scene):
                                     f"{len(home)} values")
         grasp = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_EQUALITY, GRASP_EQUALITY)
         return MujocoArm(self, description, home=np.array(home, dtype=float), prefix=ARM_PREFIX,
-                         joint_speed=self.config.arm.joint_speed, clearance=self.config.arm.clearance,
+                         joint_speed=self.config.arm.joint_speed, tool_speed=self.config.gripper.speed,
+                         clearance=self.config.arm.clearance,
                          grasp_eq=grasp, fingers=FingerBox(across=description.finger_open,
                                                            length=max(0.03, self.config.gripper.reach)))
 

@@ -209,15 +209,15 @@ class PybulletArm(ArmRobot):
         home: the home configuration.
         timestep: the scene's timestep (s).
         grasp_max_force: the grasp constraint's force limit (N).
-        joint_speed, fingers, clearance, seed: see :class:`ArmRobot`.
+        joint_speed, tool_speed, fingers, clearance, seed: see :class:`ArmRobot`.
     """
 
     def __init__(self, host: PybulletArmHost, description: ArmDescription, *, body: int, twin: PybulletArmTwin,
                  capsules: Sequence[int], half_length: float, home: FloatArray, timestep: float,
-                 grasp_max_force: float, joint_speed: float = 1.0, fingers: FingerBox | None = None,
-                 clearance: float = 0.01, seed: int = 0) -> None:
-        super().__init__(description, twin, home=home, timestep=timestep, joint_speed=joint_speed, fingers=fingers,
-                         clearance=clearance, seed=seed)
+                 grasp_max_force: float, joint_speed: float = 1.0, tool_speed: float = 0.25,
+                 fingers: FingerBox | None = None, clearance: float = 0.01, seed: int = 0) -> None:
+        super().__init__(description, twin, home=home, timestep=timestep, joint_speed=joint_speed,
+                         tool_speed=tool_speed, fingers=fingers, clearance=clearance, seed=seed)
         self._host = host
         self.body = int(body)
         self.twin = twin
@@ -265,12 +265,13 @@ class PybulletArm(ArmRobot):
         vertices = self._host.vertices()
         return vertices, [f"rope_{i}" for i in range(len(vertices))]
 
-    def _attach(self, index: int) -> None:
+    def _attach(self, index: int, offset: FloatArray) -> None:
         client = self._host.client
         segment = min(index, len(self._capsules) - 1)
         pivot = [0.0, 0.0, -self._half_length if index < len(self._capsules) else self._half_length]
+        # Held where it lies between the fingers (the grasp link has no inertial offset): no snap.
         constraint = p.createConstraint(self.body, self.joints.grasp_link, self._capsules[segment], -1,
-                                        p.JOINT_POINT2POINT, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], pivot,
+                                        p.JOINT_POINT2POINT, [0.0, 0.0, 0.0], [float(v) for v in offset], pivot,
                                         physicsClientId=client)
         p.changeConstraint(constraint, maxForce=self._max_force, physicsClientId=client)
         self._constraint = int(constraint)

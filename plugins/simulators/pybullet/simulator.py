@@ -135,7 +135,8 @@ class PybulletRopeScene(Scene):
         arm = PybulletArm(self, description, body=body, twin=twin, capsules=self.world.capsules.tolist(),
                           half_length=self.world.half_length, home=np.array(home, dtype=float),
                           timestep=self.settings.timestep, grasp_max_force=self.settings.grasp_max_force,
-                          joint_speed=config.arm.joint_speed, clearance=config.arm.clearance,
+                          joint_speed=config.arm.joint_speed, tool_speed=config.gripper.speed,
+                          clearance=config.arm.clearance,
                           fingers=FingerBox(across=description.finger_open, length=max(0.03, config.gripper.reach)))
         arm.place(arm.home)
         self._initial = int(p.saveState(physicsClientId=self.client))  # the built world includes the parked arm
