@@ -1,7 +1,8 @@
 # The rope-reshaping pipeline with a robot arm on MuJoCo: the Franka Panda (pybullet_data's URDF,
 # Apache-2.0) beside the camera's view, parked out of view before each image, moved between the
 # approach points by OMPL's RRTConnect in joint space (the scene's collision checker as validity),
-# descending and lifting along Cartesian straight lines solved by damped-least-squares IK.
+# descending and lifting along Cartesian straight lines solved by damped-least-squares IK. The
+# planned paths are simplified (shortcut): an unsimplified RRT path wanders and whips the held rope.
 # The floating gripper (examples/dlo_reshape_mujoco.yaml) stays the fast default.
 name: dlo_reshape_arm_mujoco
 seed: 7
@@ -37,7 +38,7 @@ release:
 
 planner:
   plugin: ompl
-  params: {planner: RRTConnect, time_limit: 2.0, resolution: 0.001}
+  params: {planner: RRTConnect, time_limit: 2.0, resolution: 0.001, simplify: true}
 
 task:
   plugin: rope_reshape
