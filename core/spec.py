@@ -103,7 +103,8 @@ class TrainSpec(SpecModel):
                              f"{points}")
         if points and points[-1] >= total:
             raise ValueError(f"evaluate_at: {points[-1]} is not below the {total} training transitions "
-                             f"(demonstrations + autonomous); the final evaluation is the last point of the curve")
+                             f"(demonstrations + autonomous; the final evaluation is the curve's last point): lower "
+                             f"it, or drop the curve with -o 'train.evaluate_at=[]'")
         return self
 
 
