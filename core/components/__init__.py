@@ -39,3 +39,13 @@ def manipipe_register(registry: ComponentRegistry) -> None:
         factory="manipipe.core.components.primitives:DropPrimitive", config=PrimitiveConfig,
         description="Carry to above the release point, lower, open the gripper, retreat",
     )
+    registry.add(
+        "primitive", "place",
+        factory="manipipe.core.components.primitives:PlacePrimitive", config=PrimitiveConfig,
+        description="Put down what is held at the target: carry above it, lower, open, retreat (fails holding nothing)",
+    )
+    registry.add(
+        "primitive", "move",
+        factory="manipipe.core.components.primitives:MovePrimitive", config=PrimitiveConfig,
+        description="Take the tool frame to the target pose (through the planner for an arm)",
+    )

@@ -1,8 +1,11 @@
-"""The ``pick`` and ``drop`` motion primitives (paper Sec. III), for a floating gripper or an arm.
+"""The ``pick``, ``drop``, ``place`` and ``move`` motion primitives (paper Sec. III).
 
-Both approach from above at ``z* + approach_height``, move along a vertical straight line to the
-table, act, and rise back. With an arm, moves between approach points go through the planner and
-the vertical segments are Cartesian straight lines; the floating gripper moves directly.
+For a floating gripper or an arm. ``pick``, ``drop`` and ``place`` approach from above at
+``z* + approach_height``, move along a vertical straight line to the table, act, and rise back;
+``move`` takes the tool frame to a pose.
+With an arm, moves between approach points go through the planner and the vertical segments are
+Cartesian straight lines; the floating gripper moves directly. ``drop`` lets go of whatever is held
+(or nothing); ``place`` puts down what is held and fails when nothing is.
 """
 
 from __future__ import annotations
@@ -90,3 +93,31 @@ class DropPrimitive(MotionPrimitive):
         if not retreat.success:
             return _combine(done, success=False, failure=retreat.failure, message=retreat.message)
         return _combine(done, success=True)
+
+
+class PlacePrimitive(DropPrimitive):
+    """Put down what is held at the target (carry above it, lower, open, retreat); nothing held fails."""
+
+    action = "place"
+
+    def _execute(self, *, robot: Robot, target: Pose, planner: Planner | None) -> PrimitiveResult:
+        held = robot.holding
+        if held is None:
+            return PrimitiveResult(success=False, failure="nothing_held", message="place: the gripper holds nothing")
+        result = super()._execute(robot=robot, target=target, planner=planner)
+        if result.success:
+            info = dict(result.info)
+            info["placed"] = held
+            return PrimitiveResult(success=True, trajectory=result.trajectory, sim_time=result.sim_time, info=info)
+        return result
+
+
+class MovePrimitive(MotionPrimitive):
+    """Take the tool frame to the target pose: planned for an arm, straight for the floating gripper."""
+
+    Config = PrimitiveConfig
+    config: PrimitiveConfig
+    action = "move"
+
+    def _execute(self, *, robot: Robot, target: Pose, planner: Planner | None) -> PrimitiveResult:
+        return move(robot, target, planner=planner, linear=False)

@@ -48,6 +48,15 @@ class Robot(abc.ABC):
         """The grasp-frame pose at configuration ``q``."""
 
     @property
+    def holding(self) -> str | None:
+        """What the fingers hold (``rope_<i>`` or an object's name), or None.
+
+        Reads the ``attached`` attribute robots keep (a vertex index or a name).
+        """
+        attached = getattr(self, "attached", None)
+        return attached if attached is None or isinstance(attached, str) else f"rope_{attached}"
+
+    @property
     def kinematics(self) -> KinematicModel | None:
         """Forward kinematics and the grasp frame's Jacobian (an arm's; None for a floating gripper).
 

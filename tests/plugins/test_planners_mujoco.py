@@ -104,3 +104,26 @@ def test_the_fingers_catch_only_what_lies_between_them(cell):
     assert arm.move_to(Pose(position=RIGHT, quaternion=DOWN), linear=True).success
     cube = cell.data.xpos[cell.graspable()[1][0]]
     assert cube[2] > 0.15  # lifted with the hand
+
+
+def test_place_and_move_primitives_through_the_planner():
+    from manipipe.registry import get_registry
+
+    cell = MujocoWorkcell(objects=[("cube", (0.6, 0.2, 0.01))])  # no wall: the arm cannot reach down behind it
+    registry = get_registry()
+    pick, place, move = (registry.build("primitive", name, {}) for name in ("pick", "place", "move"))
+    arm, ompl = cell.arm, OMPLPlanner({"time_limit": 10.0, "simplify": True})
+    assert arm.execute_path(_start(cell)[None]).success
+    nothing = place.execute(robot=arm, target=Pose(position=np.array([0.6, -0.2, 0.0])), planner=ompl)
+    assert not nothing.success and nothing.failure == "nothing_held"
+    moved = move.execute(robot=arm, target=Pose(position=RIGHT), planner=ompl)
+    assert moved.success and np.linalg.norm(arm.end_effector_pose().position - RIGHT) < 1e-3
+    picked = pick.execute(robot=arm, target=Pose(position=np.array([0.6, 0.2, 0.01])), planner=ompl)
+    assert picked.success and arm.holding == "cube"
+    spot = np.array([0.45, -0.2, 0.01])
+    placed = place.execute(robot=arm, target=Pose(position=spot), planner=ompl)
+    assert placed.success and placed.info["placed"] == "cube" and arm.holding is None
+    cell.step(250)  # let it settle
+    cube = cell.data.xpos[cell.graspable()[1][0]]
+    assert np.linalg.norm(cube[:2] - [0.6, 0.2]) > 0.4  # carried away from where it was, put down on the table
+    assert abs(cube[2] - 0.01) < 2e-3

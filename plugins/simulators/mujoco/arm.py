@@ -131,6 +131,8 @@ class MujocoArm(ArmRobot):
         self._check = mujoco.MjData(model)
         self.grasp_eq = int(grasp_eq)
         self._bodies: list[int] = []
+        self._held_body = -1
+        self._held_affinity: list[tuple[int, int]] = []
 
     # ------------------------------------------------------------------ hooks
     def _read_joints(self) -> FloatArray:
@@ -158,7 +160,10 @@ class MujocoArm(ArmRobot):
         return self._host.fault()
 
     def _clear(self, q: FloatArray, clearance: float) -> bool:
-        """No arm geom within ``clearance`` of anything else (a private ``MjData``), none in another arm geom."""
+        """No arm geom within ``clearance`` of anything else but what it holds, none in another arm geom.
+
+        Checked in a private ``MjData`` holding the scene's state with the arm at ``q``.
+        """
         model, check = self._host.model, self._check
         check.qpos[:] = self._host.data.qpos
         check.qpos[self._qpos] = q
@@ -171,6 +176,8 @@ class MujocoArm(ArmRobot):
         dist = np.asarray(check.contact.dist[:count])
         arm = (geoms >= 0) & self._arm_geom[np.clip(geoms, 0, None)]
         touching = arm.any(axis=1)
+        if self._held_body >= 0:  # what the fingers hold touches them
+            touching &= ~(model.geom_bodyid[np.clip(geoms, 0, None)] == self._held_body).any(axis=1)
         own = arm.all(axis=1)  # the arm's own links: near-touching by design, so only a penetration counts
         limit = clearance if clearance > 0.0 else -_PENETRATION
         return not bool(np.any(touching & ~own & (dist < limit)) or np.any(own & (dist < -_PENETRATION)))
@@ -186,10 +193,20 @@ class MujocoArm(ArmRobot):
         data.eq_active[self.grasp_eq] = 0
         model.eq_obj1id[self.grasp_eq] = self._grasp_body
         model.eq_obj2id[self.grasp_eq] = self._bodies[index]
+        self._held_body = self._bodies[index]
+        # The closed fingers hold it, they do not squeeze it away: no arm contact while it is held.
+        held = np.flatnonzero(model.geom_bodyid == self._held_body)
+        self._held_affinity = [(int(g), int(model.geom_conaffinity[g])) for g in held]
+        for g, affinity in self._held_affinity:
+            model.geom_conaffinity[g] = affinity & ~ARM_COLLISION_BIT
         model.eq_data[self.grasp_eq, :3] = offset  # held where it lies between the fingers: no snap
         model.eq_data[self.grasp_eq, 3:6] = 0.0
         data.eq_active[self.grasp_eq] = 1
 
     def _release(self) -> None:
+        for g, affinity in self._held_affinity:
+            self._host.model.geom_conaffinity[g] = affinity
+        self._held_affinity = []
+        self._held_body = -1
         if self.grasp_eq >= 0:
             self._host.data.eq_active[self.grasp_eq] = 0

@@ -255,12 +255,11 @@ class MujocoRopeScene(Scene):
         mujoco.mj_forward(self.model, self.data)
         rgb = renderer.rgb(self.data)
         mask = renderer.mask(self.data, objtype=int(mujoco.mjtObj.mjOBJ_FLEX), objid=self.rope_model.flex_id)
-        attached = self._gripper.attached
         truth = GroundTruth(
             rope_vertices=self.vertices(),
             rope_mask=mask,
             extras={
-                "attached": attached if attached is None or isinstance(attached, str) else f"rope_{attached}",
+                "attached": self._gripper.holding,
                 "gripper": self._gripper.joint_positions(),
                 "vertex_speeds": self.vertex_speeds(),
             },

@@ -392,12 +392,11 @@ class PybulletRopeScene(Scene):
         """The overhead RGB frame, the rope's vertices and its segmentation mask (the gripper has no body)."""
         self._check_open()
         frame = self._renderer.render()
-        attached = self._gripper.attached
         truth = GroundTruth(
             rope_vertices=self.vertices(),
             rope_mask=self.rope_mask(frame.segmentation),
             extras={
-                "attached": attached if attached is None or isinstance(attached, str) else f"rope_{attached}",
+                "attached": self._gripper.holding,
                 "gripper": self._gripper.joint_positions(),
                 "vertex_speeds": self.vertex_speeds(),
             },
