@@ -589,14 +589,17 @@ ROLE_CHECKS: dict[str, tuple[Check, ...]] = {
     "planner": (),
 }
 """Role-specific checks; the simulator suite lives in ``simulator_checks``, the planner suite in ``planner_checks``
-(on the planar arm of ``planar_arm``); the primitive suite grows with the arm backends."""
+(on the planar arm of ``planar_arm``), the primitive suite in ``primitive_checks`` (on the point gripper of
+``point_gripper``)."""
 
 
 from .planner_checks import PLANNER_CHECKS  # noqa: E402 - it imports this module's helpers
+from .primitive_checks import PRIMITIVE_CHECKS  # noqa: E402 - it imports this module's helpers
 from .simulator_checks import SIMULATOR_CHECKS  # noqa: E402 - it imports this module's helpers
 
 ROLE_CHECKS["simulator"] = SIMULATOR_CHECKS
 ROLE_CHECKS["planner"] = PLANNER_CHECKS
+ROLE_CHECKS["primitive"] = PRIMITIVE_CHECKS
 
 
 def checks_for(component: Component) -> tuple[Check, ...]:

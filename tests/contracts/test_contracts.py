@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from manipipe.core.interfaces import GraspPolicy, Perception, Planner
+from manipipe.core.interfaces import GraspPolicy, MotionPrimitive, Perception, Planner
 from manipipe.core.spaces import DiscreteSpace
 from manipipe.core.testing import ContractError, check_component, parametrize_with_checks
-from manipipe.core.types import Observation, Percept, PlanResult, PlanStatus, Pose, State
+from manipipe.core.types import Observation, Percept, PlanResult, PlanStatus, Pose, PrimitiveResult, State
 from manipipe.registry import get_registry
 
 SPACE = DiscreteSpace.grid(10, 16)
@@ -89,3 +89,25 @@ def test_the_kit_fails_a_planner_that_ignores_collisions():
     assert "check_planner_reports_an_invalid_goal" in message
     assert "check_planner_stops_at_its_time_limit" in message
     assert "check_planner_joins_start_and_goal" not in message
+
+
+class CarelessPick(MotionPrimitive):
+    """Closes wherever it is, calls every grasp a success and raises when a move fails."""
+
+    action = "pick"
+
+    def _execute(self, *, robot, target, planner):
+        moved = robot.move_to(target, linear=True)
+        if not moved.success:
+            raise RuntimeError(moved.message)
+        robot.close_gripper()
+        return PrimitiveResult(success=True)
+
+
+def test_the_kit_fails_a_careless_pick():
+    with pytest.raises(ContractError) as info:
+        check_component(CarelessPick())
+    message = str(info.value)
+    assert "check_primitive_does_its_action" in message and "left the part on the table" in message
+    assert "check_primitive_reports_a_blocked_move" in message and "raised RuntimeError" in message
+    assert "check_primitive_rejects_bad_input" not in message  # the base class checks the inputs
