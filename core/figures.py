@@ -442,6 +442,18 @@ def training_curves(metrics: Sequence[Mapping[str, Any]], path: Path, *, title: 
     return _save(_training_curves_figure(metrics, title), path, dpi=100)
 
 
+def _solved_axes(axis: Any, references: Mapping[str, tuple[float, float]] | None, *, xlabel: str) -> None:
+    """Stars at the published results, the labels, a 0-100 % scale, grid and legend of a success plot."""
+    for label, (x, rate) in (references or {}).items():
+        axis.scatter([x], [rate * 100.0], marker="*", s=90, color="black", zorder=5)
+        axis.annotate(label, (x, rate * 100.0), textcoords="offset points", xytext=(4, -10), fontsize=7)
+    axis.set_xlabel(xlabel)
+    axis.set_ylabel("scenarios solved (%)")
+    axis.set_ylim(-2, 102)
+    axis.grid(alpha=0.3)
+    axis.legend(fontsize=7)
+
+
 def success_curve(curves: Mapping[str, Sequence[float]], path: Path, *, references: Mapping[str, tuple[int, float]]
                   | None = None, ceiling: float | None = None) -> Path:
     """Write success rate versus step budget, one line per policy (``curves[name][k-1]`` = rate within k steps).
@@ -455,14 +467,7 @@ def success_curve(curves: Mapping[str, Sequence[float]], path: Path, *, referenc
                      label="rope laid in the target (ceiling)")
     for name, rates in curves.items():
         axis.plot(np.arange(1, len(rates) + 1), np.asarray(rates) * 100.0, marker=".", label=name)
-    for label, (steps, rate) in (references or {}).items():
-        axis.scatter([steps], [rate * 100.0], marker="*", s=90, color="black", zorder=5)
-        axis.annotate(label, (steps, rate * 100.0), textcoords="offset points", xytext=(4, -10), fontsize=7)
-    axis.set_xlabel("step budget")
-    axis.set_ylabel("scenarios solved (%)")
-    axis.set_ylim(-2, 102)
-    axis.grid(alpha=0.3)
-    axis.legend(fontsize=7)
+    _solved_axes(axis, references, xlabel="step budget")
     fig.tight_layout()
     return _save(fig, path, dpi=110)
 
@@ -481,14 +486,7 @@ def training_budget_curve(rows: Sequence[Mapping[str, Any]], path: Path, *, titl
     for milestone in milestones:
         rates = np.asarray([float(row["success_within"][milestone]) for row in rows]) * 100.0
         axis.plot(xs, rates, marker="o", label=f"within {milestone} steps")
-    for label, (transitions, rate) in (references or {}).items():
-        axis.scatter([transitions], [rate * 100.0], marker="*", s=90, color="black", zorder=5)
-        axis.annotate(label, (transitions, rate * 100.0), textcoords="offset points", xytext=(4, -10), fontsize=7)
-    axis.set_xlabel("training transitions")
-    axis.set_ylabel("scenarios solved (%)")
-    axis.set_ylim(-2, 102)
-    axis.grid(alpha=0.3)
-    axis.legend(fontsize=7)
+    _solved_axes(axis, references, xlabel="training transitions")
     if title:
         axis.set_title(title, fontsize=9)
     fig.tight_layout()

@@ -85,7 +85,7 @@ def test_the_kit_fails_a_planner_that_ignores_collisions():
         check_component(StraightLinePlanner())
     message = str(info.value)
     assert "check_planner_goes_round_an_obstacle_or_says_blocked" in message and "collides" in message
-    assert "check_planner_reports_an_invalid_start" in message
+    assert "check_planner_reports_an_invalid_start" not in message  # the Planner base class refuses such a start
     assert "check_planner_reports_an_invalid_goal" in message
     assert "check_planner_stops_at_its_time_limit" in message
     assert "check_planner_joins_start_and_goal" not in message

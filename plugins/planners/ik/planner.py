@@ -48,11 +48,8 @@ class IKPlanner(Planner):
         began = time.perf_counter()
 
         def result(status: PlanStatus, path: FloatArray | None = None, message: str = "") -> PlanResult:
-            return PlanResult(status=status, path=path, planning_time=time.perf_counter() - began, message=message)
+            return PlanResult(status=status, path=path, message=message)
 
-        if not robot.is_state_valid(start):
-            return result(PlanStatus.START_INVALID, message="the start configuration is in collision or outside "
-                                                            "the joint limits")
         if isinstance(goal, Pose):
             kinematics = robot.kinematics
             if kinematics is None:

@@ -107,11 +107,8 @@ class OMPLPlanner(Planner):
         began = time.perf_counter()
 
         def result(status: PlanStatus, path: FloatArray | None = None, message: str = "") -> PlanResult:
-            return PlanResult(status=status, path=path, planning_time=time.perf_counter() - began, message=message)
+            return PlanResult(status=status, path=path, message=message)
 
-        if not robot.is_state_valid(start):
-            return result(PlanStatus.START_INVALID, message="the start configuration is in collision or outside "
-                                                            "the joint limits")
         if isinstance(goal, Pose):
             target, status, message = self._goal_configuration(robot, start, goal)
             if target is None:
