@@ -107,3 +107,22 @@ def test_ik_within_a_millimetre_clear_paths_and_failure_statuses_on_the_arm_scen
             assert far.status is PlanStatus.NO_IK_SOLUTION and far.path is None, (planner, far.message)
     finally:
         scene.close()
+
+
+@pytest.mark.parametrize("engine", sorted(ENGINES))
+def test_a_restored_snapshot_holds_the_arm_where_it_was_saved(engine):
+    from manipipe.core.types import Pose
+
+    scene = get_registry().build("simulator", engine, {"scene": ARM_SCENE}).create_scene(seed=1)
+    try:
+        scene.reset(seed=3)
+        arm = scene.robot
+        assert arm.move_to(Pose.from_xyz_yaw(0.05, 0.0, 0.1)).success
+        saved_at = arm.joint_positions()
+        snapshot = scene.save_state()
+        assert arm.go_home().success
+        scene.restore_state(snapshot)
+        scene.step(10)
+        np.testing.assert_allclose(arm.joint_positions(), saved_at, atol=1e-9)
+    finally:
+        scene.close()

@@ -185,6 +185,8 @@ class MujocoRopeScene(Scene):
         self._gripper.open_gripper()
         mujoco.mj_setState(self.model, self.data, snapshot.physics, mujoco.mjtState.mjSTATE_FULLPHYSICS)
         mujoco.mj_setState(self.model, self.data, snapshot.warmstart, mujoco.mjtState.mjSTATE_WARMSTART)
+        if isinstance(self._gripper, MujocoArm):  # hold the arm where the snapshot has it
+            self._gripper.place(self._gripper.joint_positions())
         mujoco.mj_forward(self.model, self.data)
 
     # ------------------------------------------------------------------ physics
