@@ -35,7 +35,6 @@ class PlanarArm(Robot):
                  start: Sequence[float] = (0.3, 0.5, -0.5)) -> None:
         self.obstacles = np.asarray(obstacles, dtype=float).reshape(-1, 3)
         self.q = np.asarray(start, dtype=float)
-        self.checks = 0
         self.rng = np.random.default_rng(0)
 
     # ------------------------------------------------------------------ kinematics
@@ -93,7 +92,6 @@ class PlanarArm(Robot):
     # ------------------------------------------------------------------ collision checking
     def is_state_valid(self, q: FloatArray) -> bool:
         """Inside the limits, and no link within an obstacle's radius."""
-        self.checks += 1
         values = np.asarray(q, dtype=float)
         if values.shape != (3,) or not np.all(np.isfinite(values)):
             return False

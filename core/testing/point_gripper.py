@@ -41,7 +41,6 @@ class PointGripper(Robot):
         self.kind = kind
         self.q = np.array([0.0, 0.0, 0.3])
         self.attached: str | None = None
-        self.moves: list[FloatArray] = []
 
     @property
     def joint_limits(self) -> FloatArray:
@@ -81,7 +80,6 @@ class PointGripper(Robot):
         if self.attached is not None:
             self.points[self.attached] = self.points[self.attached] + (goal - self.q)
         self.q = goal.copy()
-        self.moves.append(goal.copy())
         return PrimitiveResult(success=True, trajectory=np.asarray(path, dtype=float), sim_time=0.1)
 
     def close_gripper(self) -> GripperResult:
