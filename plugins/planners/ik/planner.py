@@ -47,26 +47,25 @@ class IKPlanner(Planner):
         cfg = self.config
         began = time.perf_counter()
 
-        def result(status: PlanStatus, path: FloatArray | None = None, message: str = "") -> PlanResult:
-            return PlanResult(status=status, path=path, message=message)
-
         if isinstance(goal, Pose):
             kinematics = robot.kinematics
             if kinematics is None:
                 target = robot.inverse_kinematics(goal, seed=start)
                 if target is None:
-                    return result(PlanStatus.NO_IK_SOLUTION, message="the goal pose is out of reach")
+                    return PlanResult(status=PlanStatus.NO_IK_SOLUTION, message="the goal pose is out of reach")
                 path = np.stack([start, target])
             else:
                 end = solve_ik(kinematics, goal, seed=start, rng=self.rng, restarts=cfg.restarts,
                                position_tolerance=cfg.position_tolerance,
                                orientation_tolerance=cfg.orientation_tolerance, max_iterations=cfg.max_iterations)
                 if not end.success:
-                    return result(PlanStatus.NO_IK_SOLUTION,
-                                  message=f"no IK solution within tolerance (best {end.position_error * 1000:.2f} mm, "
-                                          f"{np.degrees(end.orientation_error):.2f} deg)")
+                    return PlanResult(
+                        status=PlanStatus.NO_IK_SOLUTION,
+                        message=f"no IK solution within tolerance (best {end.position_error * 1000:.2f} mm, "
+                                f"{np.degrees(end.orientation_error):.2f} deg)")
                 if not robot.is_state_valid(end.q):
-                    return result(PlanStatus.GOAL_INVALID, message="the goal pose's IK solution is in collision")
+                    return PlanResult(status=PlanStatus.GOAL_INVALID,
+                                      message="the goal pose's IK solution is in collision")
                 line = cartesian_path(kinematics, start, goal, rng=self.rng, step=cfg.cartesian_step,
                                       max_joint_step=cfg.max_joint_step, position_tolerance=cfg.position_tolerance,
                                       orientation_tolerance=cfg.orientation_tolerance)
@@ -74,20 +73,21 @@ class IKPlanner(Planner):
                     broken = (f"the straight line breaks at waypoint {line.failed_at} of {len(line.waypoints)} "
                               f"({line.failure})")
                     if not cfg.joint_fallback:
-                        return result(PlanStatus.FAILED, message=broken)
+                        return PlanResult(status=PlanStatus.FAILED, message=broken)
                     path = np.stack([start, end.q])
                     if not robot.is_path_valid(path, resolution=cfg.resolution):
-                        return result(PlanStatus.FAILED, message=f"{broken}, and the joint-space line is blocked")
+                        return PlanResult(status=PlanStatus.FAILED,
+                                          message=f"{broken}, and the joint-space line is blocked")
                 else:
                     path = line.path
         else:
             if not robot.is_state_valid(goal):
-                return result(PlanStatus.GOAL_INVALID, message="the goal configuration is in collision or outside "
-                                                               "the joint limits")
+                return PlanResult(status=PlanStatus.GOAL_INVALID,
+                                  message="the goal configuration is in collision or outside the joint limits")
             path = np.stack([start, goal])
         limit = time_limit if time_limit is not None else cfg.time_limit
         if time.perf_counter() - began > limit:
-            return result(PlanStatus.TIMEOUT, message=f"over the {limit} s time limit")
+            return PlanResult(status=PlanStatus.TIMEOUT, message=f"over the {limit} s time limit")
         if not robot.is_path_valid(path, resolution=cfg.resolution):
-            return result(PlanStatus.FAILED, message="the straight path is blocked (a collision along it)")
-        return result(PlanStatus.SOLVED, path=path)
+            return PlanResult(status=PlanStatus.FAILED, message="the straight path is blocked (a collision along it)")
+        return PlanResult(status=PlanStatus.SOLVED, path=path)

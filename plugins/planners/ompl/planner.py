@@ -106,26 +106,23 @@ class OMPLPlanner(Planner):
         cfg = self.config
         began = time.perf_counter()
 
-        def result(status: PlanStatus, path: FloatArray | None = None, message: str = "") -> PlanResult:
-            return PlanResult(status=status, path=path, message=message)
-
         if isinstance(goal, Pose):
             target, status, message = self._goal_configuration(robot, start, goal)
             if target is None:
-                return result(status, message=message)
+                return PlanResult(status=status, message=message)
         else:
             target = goal
             if not robot.is_state_valid(target):
-                return result(PlanStatus.GOAL_INVALID, message="the goal configuration is in collision or outside "
-                                                               "the joint limits")
+                return PlanResult(status=PlanStatus.GOAL_INVALID,
+                                  message="the goal configuration is in collision or outside the joint limits")
         limit = time_limit if time_limit is not None else cfg.time_limit
         remaining = limit - (time.perf_counter() - began)
         if remaining <= 0.0:
-            return result(PlanStatus.TIMEOUT, message=f"the goal IK used the whole {limit} s")
+            return PlanResult(status=PlanStatus.TIMEOUT, message=f"the goal IK used the whole {limit} s")
         path, message = self._search(robot, start, target, remaining)
         if path is None:
-            return result(PlanStatus.TIMEOUT, message=message)
-        return result(PlanStatus.SOLVED, path=path)
+            return PlanResult(status=PlanStatus.TIMEOUT, message=message)
+        return PlanResult(status=PlanStatus.SOLVED, path=path)
 
     def _search(self, robot: Robot, start: FloatArray, goal: FloatArray, seconds: float,
                 ) -> tuple[FloatArray | None, str]:
