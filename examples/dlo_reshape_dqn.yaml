@@ -69,9 +69,8 @@ train:
   threshold_every: 50
   updates_per_transition: 4
   checkpoint_every: 50
-  # The learner is also evaluated after the demonstrations alone (the report's budget table); for what a
-  # larger budget does: -o train.autonomous=1800 -o 'train.evaluate_at=[500,1000,1500]'
-  evaluate_at: [200]
+  # For what a larger budget does (the report's "Success against training budget" table and figure):
+  #   -o train.autonomous=1800 -o 'train.evaluate_at=[500,1000,1500]'
 
 evaluate:
   scenarios: 30
