@@ -125,5 +125,5 @@ def test_place_and_move_primitives_through_the_planner():
     assert placed.success and placed.info["placed"] == "cube" and arm.holding is None
     cell.step(250)  # let it settle
     cube = cell.data.xpos[cell.graspable()[1][0]]
-    assert np.linalg.norm(cube[:2] - [0.6, 0.2]) > 0.4  # carried away from where it was, put down on the table
+    assert np.linalg.norm(cube[:2] - spot[:2]) < 2e-3  # put down where it was to go
     assert abs(cube[2] - 0.01) < 2e-3

@@ -7,8 +7,9 @@ the MuJoCo side of :class:`~manipipe.core.scenes.arm.ArmRobot`:
 - kinematics on a private ``MjData`` (:class:`~.arm_model.MujocoArmKinematics`), so planning never
   disturbs the live scene;
 - collision checking in another private ``MjData`` holding the scene's current state with the arm
-  at ``q`` (``mj_collision``; arm geoms report contacts up to :data:`DETECTION_MARGIN` out, so a
-  clearance can be asked for; the arm's own links count only when they interpenetrate);
+  at ``q`` (``mj_collision``, with the arm geoms' margin raised to :data:`DETECTION_MARGIN` for the
+  check only, so a clearance can be asked for; the arm's own links count only when they
+  interpenetrate);
 - the joints set every timestep (:meth:`MujocoArm.hold`, called by the host around each step);
 - a caught rope vertex or object held by an inactive ``connect`` equality re-targeted to it.
 """
@@ -40,8 +41,8 @@ GRASP_EQUALITY = "arm_grasp"
 _PENETRATION = 1e-4
 """A contact deeper than this (m) is a collision."""
 DETECTION_MARGIN = 0.03
-"""Arm geoms report contacts this far out (m), inactive in the physics (gap = margin), so clearances up to it
-can be checked."""
+"""In a collision check, arm geoms report contacts this far out (m), so clearances up to it can be checked
+(the live physics never sees the margin: it is set only around the check)."""
 
 
 class ArmHost(Protocol):
@@ -75,8 +76,6 @@ def add_arm(spec: Any, description: ArmDescription, *, base: FloatArray, yaw: fl
     for geom in child.geoms:
         geom.contype = ARM_COLLISION_BIT
         geom.conaffinity = ARM_COLLISION_BIT
-        geom.margin = DETECTION_MARGIN
-        geom.gap = DETECTION_MARGIN
     for body in child.bodies:
         body.gravcomp = 1.0
     frame = spec.worldbody.add_frame(pos=[float(v) for v in base],
@@ -128,6 +127,7 @@ class MujocoArm(ArmRobot):
         arm_bodies = {b for b in range(model.nbody) if (mujoco.mj_id2name(model, obj.mjOBJ_BODY, b) or "")
                       .startswith(prefix)}
         self._arm_geom = np.array([int(model.geom_bodyid[g]) in arm_bodies for g in range(model.ngeom)], dtype=bool)
+        self._arm_geom_ids = np.flatnonzero(self._arm_geom)
         self._check = mujoco.MjData(model)
         self.grasp_eq = int(grasp_eq)
         self._bodies: list[int] = []
@@ -168,7 +168,13 @@ class MujocoArm(ArmRobot):
         check.qpos[:] = self._host.data.qpos
         check.qpos[self._qpos] = q
         mujoco.mj_kinematics(model, check)
-        mujoco.mj_collision(model, check)
+        arm_geoms = self._arm_geom_ids
+        margins = model.geom_margin[arm_geoms].copy()
+        model.geom_margin[arm_geoms] = DETECTION_MARGIN  # contacts out to the margin, for this check only
+        try:
+            mujoco.mj_collision(model, check)
+        finally:
+            model.geom_margin[arm_geoms] = margins
         count = int(check.ncon)
         if count == 0:
             return True
