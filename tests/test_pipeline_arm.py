@@ -13,6 +13,9 @@ from manipipe.core.protocols import evaluation_scenarios
 from manipipe.core.seeding import spawn_rng
 from manipipe.core.spec import load_spec_text
 from manipipe.core.testing import check_component
+from manipipe.core.types import PlanStatus, Pose
+from manipipe.plugins.planners.ik.planner import IKPlanner
+from manipipe.plugins.planners.ompl.planner import OMPLPlanner
 from manipipe.plugins.simulators import mujoco, pybullet
 from manipipe.registry import get_registry
 
@@ -77,52 +80,43 @@ def test_picks_and_drops_move_the_rope_through_the_planner(engine, planner):
 
 
 
-@pytest.mark.parametrize("engine", sorted(ENGINES))
-def test_ik_within_a_millimetre_clear_paths_and_failure_statuses_on_the_arm_scene(engine):
-    from manipipe.core.types import PlanStatus, Pose
-    from manipipe.plugins.planners.ik.planner import IKPlanner
-    from manipipe.plugins.planners.ompl.planner import OMPLPlanner
-
-    scene = get_registry().build("simulator", engine, {"scene": ARM_SCENE}).create_scene(seed=1)
-    try:
-        scene.reset(seed=3)
-        arm = scene.robot
-        rng = np.random.default_rng(5)
-        for _ in range(15):  # top-down targets over the table in view
-            target = Pose.from_xyz_yaw(float(rng.uniform(-0.2, 0.2)), float(rng.uniform(-0.12, 0.12)),
-                                       float(rng.uniform(0.01, 0.1)), yaw=float(rng.uniform(-1.5, 1.5)))
-            q = arm.inverse_kinematics(target)
-            assert q is not None
-            assert np.linalg.norm(arm.forward_kinematics(q).position - target.position) < 1e-3
-        start = arm.joint_positions()
-        approach = Pose.from_xyz_yaw(0.1, 0.05, 0.05, yaw=0.3)
-        for planner in (OMPLPlanner({"seed": 2}), IKPlanner()):
-            plan = planner.plan(robot=arm, start=start, goal=approach)
-            assert plan.solved and plan.path is not None, (planner, plan.message)
-            assert arm.is_path_collision_free(plan.path, resolution=0.002)
-            assert np.linalg.norm(arm.forward_kinematics(plan.path[-1]).position - approach.position) < 1e-3
-            sunk = planner.plan(robot=arm, start=start, goal=Pose.from_xyz_yaw(0.1, 0.05, -0.03))
-            assert sunk.status is PlanStatus.GOAL_INVALID and sunk.path is None, (planner, sunk.message)
-            far = planner.plan(robot=arm, start=start, goal=Pose.from_xyz_yaw(1.5, 0.0, 0.1))
-            assert far.status is PlanStatus.NO_IK_SOLUTION and far.path is None, (planner, far.message)
-    finally:
-        scene.close()
+@pytest.fixture(params=sorted(ENGINES))
+def arm_scene(request):
+    """A reset arm scene of each engine, closed afterwards."""
+    scene = get_registry().build("simulator", request.param, {"scene": ARM_SCENE}).create_scene(seed=1)
+    scene.reset(seed=3)
+    yield scene
+    scene.close()
 
 
-@pytest.mark.parametrize("engine", sorted(ENGINES))
-def test_a_restored_snapshot_holds_the_arm_where_it_was_saved(engine):
-    from manipipe.core.types import Pose
+def test_ik_within_a_millimetre_clear_paths_and_failure_statuses_on_the_arm_scene(arm_scene):
+    arm = arm_scene.robot
+    rng = np.random.default_rng(5)
+    for _ in range(15):  # top-down targets over the table in view
+        target = Pose.from_xyz_yaw(float(rng.uniform(-0.2, 0.2)), float(rng.uniform(-0.12, 0.12)),
+                                   float(rng.uniform(0.01, 0.1)), yaw=float(rng.uniform(-1.5, 1.5)))
+        q = arm.inverse_kinematics(target)
+        assert q is not None
+        assert np.linalg.norm(arm.forward_kinematics(q).position - target.position) < 1e-3
+    start = arm.joint_positions()
+    approach = Pose.from_xyz_yaw(0.1, 0.05, 0.05, yaw=0.3)
+    for planner in (OMPLPlanner({"seed": 2}), IKPlanner()):
+        plan = planner.plan(robot=arm, start=start, goal=approach)
+        assert plan.solved and plan.path is not None, (planner, plan.message)
+        assert arm.is_path_collision_free(plan.path, resolution=0.002)
+        assert np.linalg.norm(arm.forward_kinematics(plan.path[-1]).position - approach.position) < 1e-3
+        sunk = planner.plan(robot=arm, start=start, goal=Pose.from_xyz_yaw(0.1, 0.05, -0.03))
+        assert sunk.status is PlanStatus.GOAL_INVALID and sunk.path is None, (planner, sunk.message)
+        far = planner.plan(robot=arm, start=start, goal=Pose.from_xyz_yaw(1.5, 0.0, 0.1))
+        assert far.status is PlanStatus.NO_IK_SOLUTION and far.path is None, (planner, far.message)
 
-    scene = get_registry().build("simulator", engine, {"scene": ARM_SCENE}).create_scene(seed=1)
-    try:
-        scene.reset(seed=3)
-        arm = scene.robot
-        assert arm.move_to(Pose.from_xyz_yaw(0.05, 0.0, 0.1)).success
-        saved_at = arm.joint_positions()
-        snapshot = scene.save_state()
-        assert arm.go_home().success
-        scene.restore_state(snapshot)
-        scene.step(10)
-        np.testing.assert_allclose(arm.joint_positions(), saved_at, atol=1e-9)
-    finally:
-        scene.close()
+
+def test_a_restored_snapshot_holds_the_arm_where_it_was_saved(arm_scene):
+    scene, arm = arm_scene, arm_scene.robot
+    assert arm.move_to(Pose.from_xyz_yaw(0.05, 0.0, 0.1)).success
+    saved_at = arm.joint_positions()
+    snapshot = scene.save_state()
+    assert arm.go_home().success
+    scene.restore_state(snapshot)
+    scene.step(10)
+    np.testing.assert_allclose(arm.joint_positions(), saved_at, atol=1e-9)

@@ -42,6 +42,15 @@ def _fail(component: Component, message: str) -> None:
     raise ContractViolationError(f"{type(component).__name__}: {message}")
 
 
+def _expect_input_error(component: Component, what: str, call: Callable[[], object]) -> None:
+    """Fail unless ``call()`` raises an :class:`InputError` (``what`` names the bad input in the message)."""
+    try:
+        call()
+    except InputError:
+        return
+    _fail(component, f"{what} did not raise an InputError")
+
+
 def fresh(component: Component) -> Component:
     """A new instance of ``component``'s class with the same config and constructor keywords."""
     cls = type(component)

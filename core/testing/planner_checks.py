@@ -10,10 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import InputError
 from ..interfaces import Component, Planner
 from ..types import PlanResult, PlanStatus, Pose
-from .checks import Check, _fail, fresh
+from .checks import Check, _expect_input_error, _fail, fresh
 from .planar_arm import PlanarArm
 
 __all__ = [
@@ -165,13 +164,10 @@ def check_planner_rejects_bad_input(component: Component) -> None:
     if planner is None:
         return
     arm = PlanarArm()
-    for kwargs in ({"start": np.zeros(5), "goal": np.zeros(3)},
-                   {"start": np.zeros(3), "goal": np.zeros(3), "time_limit": -1.0}):
-        try:
-            planner.plan(robot=arm, **kwargs)
-        except InputError:
-            continue
-        _fail(component, f"plan({kwargs}) did not raise an InputError")
+    _expect_input_error(component, "a start of 5 values for a 3-joint arm",
+                        lambda: planner.plan(robot=arm, start=np.zeros(5), goal=np.zeros(3)))
+    _expect_input_error(component, "time_limit=-1",
+                        lambda: planner.plan(robot=arm, start=np.zeros(3), goal=np.zeros(3), time_limit=-1.0))
 
 
 PLANNER_CHECKS: tuple[Check, ...] = (

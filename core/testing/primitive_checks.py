@@ -11,10 +11,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import InputError
 from ..interfaces import Component, MotionPrimitive
 from ..types import Pose
-from .checks import Check, _fail, fresh
+from .checks import Check, _expect_input_error, _fail, fresh
 from .point_gripper import PointGripper
 
 __all__ = [
@@ -102,13 +101,10 @@ def check_primitive_rejects_bad_input(component: Component) -> None:
     primitive = _primitive(component)
     if primitive is None:
         return
-    for robot, target, what in ((PointGripper(), TARGET, "a numpy target"),
-                                (PointGripper(kind="arm"), Pose(position=TARGET), "an arm without a planner")):
-        try:
-            primitive.execute(robot=robot, target=target)  # type: ignore[arg-type]
-        except InputError:
-            continue
-        _fail(component, f"{what} did not raise an InputError")
+    _expect_input_error(component, "a numpy target",
+                        lambda: primitive.execute(robot=PointGripper(), target=TARGET))  # type: ignore[arg-type]
+    _expect_input_error(component, "an arm without a planner",
+                        lambda: primitive.execute(robot=PointGripper(kind="arm"), target=Pose(position=TARGET)))
 
 
 PRIMITIVE_CHECKS: tuple[Check, ...] = (
