@@ -1,9 +1,11 @@
-"""Gymnasium environment ``manipipe/RopeReshape-v0``: the rope pipeline with the grasp cell as the action.
+"""A spec's pipeline as a Gymnasium environment, for any task: spaces come from the representation.
 
-Observation: the state grid ``s = 2 M_t + M*`` (``uint8``, values 0..3, shape ``(rows, cols)``).
-Action: the grasp cell, ``Discrete(rows * cols)`` (row-major). Everything else in a decision
-step (perception, grasp point, projection release, pick and drop, settle, Eq. 3 reward) is the
-spec's pipeline. ``info`` reports rho, void grasps, perception failures and simulator faults.
+Observation: the decision state's ``values`` (the representation's ``state_space``, as the
+smallest unsigned integer type that holds it). Action: ``Discrete(n)`` over the representation's
+action space. Everything else in a decision step (perception, grasp and release targets, the
+task's primitives, reward) is the spec's pipeline. ``info`` reports the task's progress, its
+step metrics, void grasps, perception failures and simulator faults. Tasks register their own ids
+(e.g. ``manipipe/RopeReshape-v0``) with :class:`PipelineEnv` or a subclass as the entry point.
 """
 
 from __future__ import annotations
@@ -15,12 +17,13 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from .episode import StepRecord
 from .errors import InputError
 from .pipeline import Pipeline
 from .spec import ResolvedSpec, load_spec, load_spec_text
 from .types import Goal, Observation, Scenario, State
 
-ENV_ID = "manipipe/RopeReshape-v0"
+__all__ = ["PipelineEnv"]
 
 
 def _resolve(spec: str | os.PathLike[str] | ResolvedSpec | dict[str, Any], overrides: tuple[str, ...]) -> ResolvedSpec:
@@ -33,8 +36,8 @@ def _resolve(spec: str | os.PathLike[str] | ResolvedSpec | dict[str, Any], overr
     return load_spec(spec, overrides=overrides)
 
 
-class RopeReshapeEnv(gym.Env[np.ndarray, np.int64]):
-    """The rope-reshaping pipeline of a spec as a Gymnasium environment.
+class PipelineEnv(gym.Env[np.ndarray, np.int64]):
+    """The pipeline of a spec as a Gymnasium environment (the policy section is not used: the agent acts).
 
     Args:
         spec: a spec file, a :class:`ResolvedSpec`, or a spec as a dict.
@@ -50,7 +53,8 @@ class RopeReshapeEnv(gym.Env[np.ndarray, np.int64]):
             raise InputError(f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}")
         self.pipeline = Pipeline(_resolve(spec, tuple(overrides)))
         space = self.pipeline.representation.state_space
-        self.observation_space = spaces.Box(low=space.low, high=space.high, shape=space.shape, dtype=np.uint8)
+        self._dtype = np.min_scalar_type(max(int(space.high), 0)) if int(space.low) >= 0 else np.int64
+        self.observation_space = spaces.Box(low=space.low, high=space.high, shape=space.shape, dtype=self._dtype)
         self.action_space = spaces.Discrete(self.pipeline.action_space.n)
         self.render_mode = render_mode
         self._goals: list[Goal] | None = None
@@ -60,13 +64,17 @@ class RopeReshapeEnv(gym.Env[np.ndarray, np.int64]):
         self._steps = 0
 
     def _info(self, state: State, **extra: Any) -> dict[str, Any]:
-        from .dlo.state import overlap_score
+        task = self.pipeline.task
+        return {task.progress_metric: float(task.progress(state)), "step": self._steps, **extra}
 
-        return {"rho": float(overlap_score(state.values)), "step": self._steps, **extra}
+    def _step_info(self, record: StepRecord) -> dict[str, Any]:
+        """What ``info`` reports of a step beside the progress (subclasses add their task's names)."""
+        return {"void_grasp": record.void_grasp, "perception_failed": record.perception_failed, "fault": record.fault,
+                "metrics": dict(record.metrics)}
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None,
               ) -> tuple[np.ndarray, dict[str, Any]]:
-        """Start an episode: a seeded random initial rope and a goal (``options={"goal": index}`` to choose)."""
+        """Start an episode: a seeded initial configuration and a goal (``options={"goal": index}`` to choose)."""
         super().reset(seed=seed)
         if self._goals is None:
             self._goals = self.pipeline.goals("train")
@@ -78,10 +86,10 @@ class RopeReshapeEnv(gym.Env[np.ndarray, np.int64]):
         scenario = Scenario(name=f"gym-{index}", goal=self._goal, seed=int(self.np_random.integers(2**31 - 1)))
         self._observation, _, self._state = self.pipeline.reset(scenario)
         self._steps = 0
-        return self._state.values.astype(np.uint8), self._info(self._state, goal=self._goal.name)
+        return self._state.values.astype(self._dtype), self._info(self._state, goal=self._goal.name)
 
     def step(self, action: np.int64) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
-        """Grasp cell ``action``, release by the spec's rule, and return the new grid and Eq. 3 reward."""
+        """Execute ``action`` through the spec's pipeline; return the new state values and the task's reward."""
         if self._state is None or self._goal is None:
             raise InputError("call reset() before step()")
         if not self.action_space.contains(action):
@@ -91,9 +99,8 @@ class RopeReshapeEnv(gym.Env[np.ndarray, np.int64]):
         if observation.images:
             self._observation = observation
         self._state = next_state
-        info = self._info(next_state, void_grasp=record.void_grasp, perception_failed=record.perception_failed,
-                          fault=record.fault, reward_rho_before=record.rho_before)
-        return next_state.values.astype(np.uint8), record.reward, record.terminated, record.truncated, info
+        info = self._info(next_state, **self._step_info(record))
+        return next_state.values.astype(self._dtype), record.reward, record.terminated, record.truncated, info
 
     def render(self) -> np.ndarray | None:
         """The last camera image (``render_mode="rgb_array"``)."""

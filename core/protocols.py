@@ -1,11 +1,12 @@
-"""The training and evaluation protocols of the rope-reshaping paper (Sec. V-F and VI), on a Pipeline.
+"""The training and evaluation protocols, on a Pipeline, for any task.
 
-Training: phase 1, the demonstrator acts and the learner learns from what it sees; phase 2, the
-learner acts (exploring). Targets come from the task's training goals and change every
-``change_target_every`` transitions or when rho reaches the current threshold, which rises from
+Training (learning from demonstration, then autonomously, with a curriculum): phase 1, the
+demonstrator acts and the learner learns from what it sees; phase 2, the learner acts
+(exploring). Goals come from the task's training goals and change every ``change_target_every``
+transitions or when the task's progress score reaches the current threshold, which rises from
 ``threshold_start`` by ``threshold_step`` every ``threshold_every`` transitions up to
-``threshold_end``. Evaluation: held-out scenarios (initial shapes and target placements from
-their own seeded streams), steps until success, success within each milestone, failures by cause.
+``threshold_end``. Evaluation: held-out scenarios (initial configurations and goals from their
+own seeded streams), steps until success, success within each milestone, failures by cause.
 """
 
 from __future__ import annotations
@@ -16,10 +17,10 @@ from typing import Any
 
 import numpy as np
 
-from .dlo.path import self_crossings
+from .episode import EpisodeControl, EpisodeResult, StepRecord, learn_transition, run_episode
 from .errors import InputError
 from .interfaces import GraspPolicy, Prediction
-from .pipeline import EpisodeResult, Pipeline, StepRecord
+from .pipeline import Pipeline
 from .seeding import spawn_rng, spawn_seed
 from .spec import EvaluateSpec, TrainSpec
 from .types import Scenario, State, Transition
@@ -29,7 +30,7 @@ StepCallback = Callable[[str, str, Scenario, StepRecord], None]
 
 
 def curriculum_threshold(train: TrainSpec, transitions: int) -> float:
-    """rho_Th after ``transitions`` transitions: start, raised by step every ``threshold_every``, capped at end."""
+    """The progress threshold after ``transitions``: start, raised by step every ``threshold_every``, capped at end."""
     raised = train.threshold_start + train.threshold_step * (transitions // train.threshold_every)
     return float(min(train.threshold_end, raised))
 
@@ -155,12 +156,13 @@ class Trainer:
     def _learn_plans(self, plans: list[tuple[State, int, Prediction]], *, taken: tuple[State, int],
                      threshold: float) -> None:
         """Store the demonstrator's simulated alternatives (all but the acted step) in the learner, no updates."""
+        task = self.pipeline.task
         for state, action, prediction in plans:
             if (state is taken[0] and action == taken[1]) or prediction.failed:
                 continue
             self.learner.learn(Transition(
                 state=state, action=action, reward=prediction.reward, next_state=prediction.next_state,
-                terminated=float(prediction.rho_after or 0.0) >= threshold, truncated=False,
+                terminated=task.progress(prediction.next_state) >= threshold, truncated=False,
                 info={"phase": "plan"}), updates=0)
             self.result.planned += 1
 
@@ -168,62 +170,82 @@ class Trainer:
         return self.demonstrator if transitions < self.spec.demonstrations else self.learner
 
     def _run_episode(self) -> None:
-        spec, pipeline, learner, rng, result = self.spec, self.pipeline, self.learner, self.rng, self.result
+        pipeline, result = self.pipeline, self.result
         goal = self.goals[self.episode % len(self.goals)]
         scenario = Scenario(name=f"train-{self.episode:04d}", goal=goal,
                             seed=spawn_seed(pipeline.seed, "train", self.episode))
-        _, _, state = pipeline.reset(scenario)
-        steps: list[StepRecord] = []
-        action: int | None = None
-        plans: list[tuple[State, int, Prediction]] = []
-        for step in range(spec.change_target_every):
-            if self.finished:
-                break
-            demonstrating = result.transitions < spec.demonstrations
-            actor = self._actor(result.transitions)
-            if action is None:
-                action = actor.act(state, rng=rng, explore=not demonstrating)
-                plans = list(actor.planned)
-            _, _, next_state, record = pipeline.act(state, action, goal, step=step)
-            record.policy = actor.registry_name
-            threshold = curriculum_threshold(spec, result.transitions)
-            reached = record.rho_after >= threshold
-            last = (reached or step + 1 >= spec.change_target_every or record.fault is not None
-                    or result.transitions + 1 >= self.total)
-            next_action: int | None = None
-            next_plans: list[tuple[State, int, Prediction]] = []
-            if not last:  # the action actually taken next (SARSA learns from it)
-                next_actor = self._actor(result.transitions + 1)
-                next_action = next_actor.act(next_state, rng=rng, explore=next_actor is learner)
-                next_plans = list(next_actor.planned)
-            phase = "demonstration" if demonstrating else "autonomous"
-            if spec.learn_from_plans and demonstrating:
-                self._learn_plans(plans, taken=(state, action), threshold=threshold)
-            if record.fault is None:
-                record.learn_metrics = learner.learn(Transition(
-                    state=state, action=action, reward=record.reward, next_state=next_state,
-                    terminated=reached, truncated=last and not reached, next_action=next_action,
-                    info={"phase": phase}), updates=spec.updates_per_transition)
-            result.metrics.append({"transition": result.transitions, "threshold": threshold, "phase": phase,
-                                   "reward": record.reward, "rho": record.rho_after, "void_grasp": record.void_grasp,
-                                   **record.learn_metrics})
-            result.transitions += 1
-            steps.append(record)
+        control = TrainingControl(self)
+
+        def on_step(record: StepRecord) -> None:
             if self.on_step is not None:
-                self.on_step("train", actor.registry_name, scenario, record)
-            state = next_state
-            action = next_action
-            plans = next_plans
-            if last:
-                break
+                self.on_step("train", record.policy, scenario, record)
+
+        episode = run_episode(pipeline.stepper, scenario, control, rng=self.rng, on_step=on_step)
+        steps = episode.steps
+        final = control.last_progress
         summary = EpisodeResult(
-            scenario=scenario, steps=steps, success=bool(steps) and steps[-1].rho_after >= curriculum_threshold(
-                spec, max(0, result.transitions - 1)),
-            steps_to_success=None, final_rho=steps[-1].rho_after if steps else 0.0, failure=None).to_json()
+            scenario=scenario, steps=steps,
+            success=bool(steps) and final >= curriculum_threshold(self.spec, max(0, result.transitions - 1)),
+            steps_to_success=None, final_progress=final if steps else 0.0, failure=None,
+            progress_name=pipeline.task.progress_metric).to_json()
         result.episodes.append(summary)
         if self.on_episode is not None:
             self.on_episode(summary)
         self.episode += 1
+
+
+class TrainingControl(EpisodeControl):
+    """A training episode: the demonstrator or the learner acts by the transition count; the curriculum stops it.
+
+    The episode ends when the task's progress reaches the curriculum threshold (a terminal transition
+    for the learner), after ``change_target_every`` steps, on a simulator fault or when the budget is spent.
+    """
+
+    def __init__(self, trainer: Trainer) -> None:
+        spec = trainer.spec
+        super().__init__(trainer.learner, explore=True,
+                         limit=min(spec.change_target_every, trainer.total - trainer.result.transitions))
+        self.trainer = trainer
+        self.start = trainer.result.transitions
+        self.threshold = curriculum_threshold(spec, self.start)
+        self.reached = False
+        self.last = False
+        self.last_progress = 0.0
+
+    def actor(self, step: int) -> GraspPolicy:
+        """The demonstrator during the first ``demonstrations`` transitions, then the learner."""
+        return self.trainer._actor(self.start + step)
+
+    def explore(self, actor: GraspPolicy) -> bool:
+        """The learner explores; the demonstrator does not."""
+        return actor is self.trainer.learner
+
+    def done(self, record: StepRecord, *, step: int, next_state: State) -> bool:
+        """Done at the curriculum threshold, the episode's or the budget's last step, or a fault."""
+        trainer = self.trainer
+        self.threshold = curriculum_threshold(trainer.spec, trainer.result.transitions)
+        self.last_progress = trainer.pipeline.task.progress(next_state)
+        self.reached = self.last_progress >= self.threshold
+        self.last = self.reached or step + 1 >= self.limit or record.fault is not None
+        return self.last
+
+    def learn(self, *, step: int, state: State, action: int, record: StepRecord, next_state: State,
+              next_action: int | None, planned: list[Any]) -> None:
+        """Learn from the step (and the demonstrator's plans); keep the training metrics row."""
+        trainer = self.trainer
+        spec, result = trainer.spec, trainer.result
+        demonstrating = result.transitions < spec.demonstrations
+        phase = "demonstration" if demonstrating else "autonomous"
+        if spec.learn_from_plans and demonstrating:
+            trainer._learn_plans(planned, taken=(state, action), threshold=self.threshold)
+        learn_transition(trainer.learner, state=state, action=action, record=record, next_state=next_state,
+                         next_action=next_action, terminated=self.reached, truncated=self.last and not self.reached,
+                         info={"phase": phase}, updates=spec.updates_per_transition)
+        progress_name = trainer.pipeline.task.progress_metric
+        result.metrics.append({"transition": result.transitions, "threshold": self.threshold, "phase": phase,
+                               "reward": record.reward, progress_name: self.last_progress,
+                               "void_grasp": record.void_grasp, **record.learn_metrics})
+        result.transitions += 1
 
 
 def train(pipeline: Pipeline, spec: TrainSpec, *, on_step: StepCallback | None = None) -> TrainingResult:
@@ -252,6 +274,8 @@ class PolicyEvaluation:
     records: list[dict[str, Any]]
     milestones: Sequence[int]
     episodes: list[EpisodeResult] = field(default_factory=list)
+    progress_name: str = "progress"
+    """The task's progress metric (records hold ``final_<progress_name>``)."""
 
     def success_within(self, steps: int) -> float:
         """Fraction of scenarios solved in at most ``steps`` steps."""
@@ -278,7 +302,8 @@ class PolicyEvaluation:
             "success_within": {str(m): self.success_within(m) for m in self.milestones},
             "mean_steps_to_success": float(np.mean(solved)) if solved else None,
             "median_steps_to_success": float(np.median(solved)) if solved else None,
-            "mean_final_rho": float(np.mean([r["final_rho"] for r in self.records])) if self.records else None,
+            f"mean_final_{self.progress_name}": float(np.mean([r[f"final_{self.progress_name}"]
+                                                                for r in self.records])) if self.records else None,
             "failures": self.failures(),
             "void_grasps": int(sum(r["void_grasps"] for r in self.records)),
             "perception_failures": int(sum(r["perception_failures"] for r in self.records)),
@@ -288,39 +313,6 @@ class PolicyEvaluation:
 
 EvaluationCallback = Callable[[str, int, EpisodeResult], None]
 """Called after every evaluated episode with (policy name, scenario index, episode)."""
-
-
-def target_in_place(pipeline: Pipeline, scenarios: Sequence[Scenario]) -> list[float]:
-    """The overlap score of each scenario's target with the rope laid out along the target's path and settled.
-
-    For a drawn target (no perceived mask) this bounds what any policy can reach: a scenario whose
-    in-place score is not above the task's success threshold cannot be solved, because the settled
-    rope's grid cells never all match the drawn target's. A collected target is itself a
-    configuration the rope held, so every scenario is solvable; re-laying the rope along its path
-    moves it by millimetres as it settles again, and the score says how sensitive the threshold is
-    to that.
-    """
-    from .dlo.state import overlap_score
-
-    scores = []
-    for index, scenario in enumerate(scenarios):
-        placed = Scenario(name=f"{scenario.name}-in-place", goal=scenario.goal, initial=scenario.goal,
-                          seed=spawn_seed(pipeline.seed, "in-place", index))
-        _, _, state = pipeline.reset(placed)
-        scores.append(float(overlap_score(state.values)))
-    return scores
-
-
-def _failure_cause(pipeline: Pipeline, episode: EpisodeResult) -> str | None:
-    """Refine a failure: a rope lying across itself (and not in a target that does) counts as tangled."""
-    if episode.success or episode.failure != "max_steps":
-        return episode.failure
-    truth = pipeline.scene.observe().ground_truth
-    goal_points = getattr(episode.scenario.goal, "points", None)
-    if (truth is not None and truth.rope_vertices is not None and goal_points is not None
-            and self_crossings(truth.rope_vertices[:, :2]) > self_crossings(goal_points)):
-        return "tangled"
-    return episode.failure
 
 
 def evaluate(
@@ -356,10 +348,13 @@ def evaluate(
             episode = pipeline.run_episode(scenario, policy=policy, rng=rng, explore=False,
                                            max_steps=spec.max_steps, keep_frames=name == frames_for
                                            and index < spec.figures, on_step=report)
-            episode.failure = _failure_cause(pipeline, episode)
+            if not episode.success:
+                episode.failure = pipeline.task.diagnose_failure(episode.failure, scene=pipeline.scene,
+                                                                 goal=scenario.goal)
             episodes.append(episode)
             records.append(episode.to_json())
             if on_episode is not None:
                 on_episode(name, index, episode)
-        results[name] = PolicyEvaluation(policy=name, records=records, milestones=spec.milestones, episodes=episodes)
+        results[name] = PolicyEvaluation(policy=name, records=records, milestones=spec.milestones, episodes=episodes,
+                                         progress_name=pipeline.task.progress_metric)
     return results

@@ -15,25 +15,21 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
 
+from .episode import EpisodeResult, StepRecord
 from .errors import InputError
 from .interfaces import GraspPolicy
-from .pipeline import EpisodeResult, Pipeline, StepRecord
+from .pipeline import Pipeline
 from .protocols import (
     PolicyEvaluation,
     Trainer,
     TrainingResult,
     evaluate,
     evaluation_scenarios,
-    target_in_place,
 )
+from .report import headline, report_markdown, write_success_figure
 from .rundir import atomic_write_text, create_run_dir
 from .spec import EvaluateSpec, ResolvedSpec, load_spec
 from .types import Scenario
-
-PAPER_RESULTS = {12: 0.767, 18: 0.867}
-"""The DLO paper's success rates (DQN, 30 scenarios): 76.7 % within 12 steps, 86.7 % within 18."""
-PAPER_TRANSITIONS = 500
-"""The DLO paper's training budget: 200 demonstrated and 300 autonomous transitions."""
 
 
 class MetricsLog:
@@ -232,7 +228,7 @@ def _budget_evaluator(resolved: ResolvedSpec, pipeline: Pipeline, job: TrainingJ
 
 
 def budget_curve(training: TrainingResult, final: PolicyEvaluation | None,
-                 milestones: Sequence[int]) -> list[dict[str, Any]]:
+                 milestones: Sequence[int], *, progress_name: str = "progress") -> list[dict[str, Any]]:
     """Success of the learner against its training budget: each ``evaluate_at`` evaluation, then the final one.
 
     Returns:
@@ -241,7 +237,8 @@ def budget_curve(training: TrainingResult, final: PolicyEvaluation | None,
     """
     rows = []
     for entry in training.budget:
-        result = PolicyEvaluation(policy="", records=entry["records"], milestones=milestones)
+        result = PolicyEvaluation(policy="", records=entry["records"], milestones=milestones,
+                                  progress_name=progress_name)
         rows.append({"transitions": int(entry["transitions"]), "planned": int(entry["planned"]), "final": False,
                      **result.summary()})
     if final is not None:
@@ -312,7 +309,9 @@ def run_pipeline(resolved: ResolvedSpec, run_dir: Path, *, resume: bool = False)
                 from .figures import training_curves
 
                 path = training_curves(training.metrics, run_dir / "figures" / "training_curves.png",
-                                       title=f"{spec.name}: training of {main_name}")
+                                       title=f"{spec.name}: training of {main_name}",
+                                       progress_key=pipeline.task.progress_metric,
+                                       progress_label=pipeline.task.progress_label)
                 figures.append(str(path.relative_to(run_dir)))
         if spec.evaluate is not None:
             evaluations, episode_figures, wall = _evaluate_with_checkpoints(
@@ -321,26 +320,22 @@ def run_pipeline(resolved: ResolvedSpec, run_dir: Path, *, resume: bool = False)
             summary["evaluate_wall_time_s"] = round(wall, 2)
             figures += episode_figures
             scenarios = evaluation_scenarios(pipeline, spec.evaluate)
-            in_place = target_in_place(pipeline, scenarios)
-            threshold = float(getattr(pipeline.task.config, "success_threshold", 0.9))
-            solvable = sum(r > threshold for r in in_place)
-            collected = all(getattr(s.goal, "mask", None) is not None for s in scenarios)
-            summary["target_in_place"] = {"rho": [round(r, 4) for r in in_place], "threshold": threshold,
-                                          "solvable": solvable, "collected": collected}
-            # A collected target is a configuration the rope held, so it bounds nothing below 100 %.
-            figures += write_figures(run_dir, evaluations, max_steps=spec.evaluate.max_steps,
-                                     ceiling=None if collected else solvable / max(1, len(in_place)))
+            summary.update(pipeline.task.evaluation_extras(
+                scenarios=scenarios, reset=lambda scenario: pipeline.reset(scenario)[2], seed=pipeline.seed))
+            figures += write_success_figure(run_dir, evaluations, task=pipeline.task,
+                                            max_steps=spec.evaluate.max_steps, summary=summary)
         if training is not None and training.budget:
             from .figures import training_budget_curve
 
-            curve = budget_curve(training, evaluations.get(main_name), _evaluate_settings(resolved).milestones)
+            curve = budget_curve(training, evaluations.get(main_name), _evaluate_settings(resolved).milestones,
+                                 progress_name=pipeline.task.progress_metric)
             summary["train"]["budget_curve"] = [{k: v for k, v in row.items() if k != "policy"} for row in curve]
-            milestones = [str(m) for m in _evaluate_settings(resolved).milestones]
+            milestones = [int(m) for m in _evaluate_settings(resolved).milestones]
             path = training_budget_curve(
                 curve, run_dir / "figures" / "budget_curve.png",
                 title=f"{spec.name}: {main_name} against its training budget",
-                references={f"paper <{m}": (PAPER_TRANSITIONS, rate) for m, rate in PAPER_RESULTS.items()
-                            if str(m) in milestones})
+                references={f"{ref.short} <{m}": (ref.budget, rate) for ref in pipeline.task.published_results()
+                            if ref.budget is not None for m, rate in ref.success_within.items() if m in milestones})
             figures.append(str(path.relative_to(run_dir)))
         summary["figures"] = figures
     finally:
@@ -349,7 +344,8 @@ def run_pipeline(resolved: ResolvedSpec, run_dir: Path, *, resume: bool = False)
     summary["wall_time_s"] = round(time.perf_counter() - started, 2)
     summary["headline"] = headline(evaluations)
     atomic_write_text(run_dir / "summary.json", json.dumps(summary, indent=2, default=_json_default) + "\n")
-    atomic_write_text(run_dir / "report.md", report_markdown(resolved, summary, training, evaluations))
+    atomic_write_text(run_dir / "report.md", report_markdown(resolved, summary, training, evaluations,
+                                                             task=pipeline.task))
     return summary
 
 
@@ -402,7 +398,8 @@ def _evaluate_with_checkpoints(resolved: ResolvedSpec, pipeline: Pipeline, polic
     def on_episode(name: str, index: int, episode: EpisodeResult) -> None:
         log.write({"type": "episode", "phase": "evaluate", "policy": name, **episode.to_json()})
         if episode.frames:
-            figures.extend(episode_figures(run_dir, episode, policy=name))
+            figures.extend(str(path.relative_to(run_dir)) for path in pipeline.task.episode_figures(
+                episode, directory=run_dir / "figures", policy=name))
         records[name].append(episode.to_json())
         bar.update(1)
         atomic_write_text(run_dir / EVALUATION_CHECKPOINT, json.dumps({
@@ -424,172 +421,3 @@ def _training_summary(job: TrainingJob) -> dict[str, Any]:
             "transitions_per_s": round(job.result.transitions / max(job.wall_time_s, 1e-9), 3)}
 
 
-def success_rates(result: PolicyEvaluation, max_steps: int) -> list[float]:
-    """Fraction solved within k steps, for k = 1 .. max_steps."""
-    return [result.success_within(k) for k in range(1, max_steps + 1)]
-
-
-def episode_figures(run_dir: Path, episode: EpisodeResult, *, policy: str) -> list[str]:
-    """An episode's Fig. 4-style montage (with the Q-value map when the policy has one) and its binarized sequence."""
-    from .figures import binarized_sequence, episode_montage
-
-    figures = run_dir / "figures"
-    outcome = f"solved in {episode.steps_to_success} steps" if episode.success else \
-        f"not solved ({episode.failure}), rho={episode.final_rho:.2f}"
-    montage = episode_montage(episode.frames, figures / f"{episode.scenario.name}_{policy}.png",
-                              title=f"{policy} on {episode.scenario.name} (target {episode.scenario.goal.name}): "
-                                    f"{outcome}")
-    sequence = binarized_sequence(episode.frames, figures / f"{episode.scenario.name}_{policy}_sequence.png",
-                                  title=f"{policy}, {episode.scenario.name}: {outcome}")
-    return [str(montage.relative_to(run_dir)), str(sequence.relative_to(run_dir))]
-
-
-def write_figures(run_dir: Path, evaluations: dict[str, PolicyEvaluation], *, max_steps: int,
-                  ceiling: float | None = None) -> list[str]:
-    """The success-rate-versus-step-budget curve of every policy beside the paper's (and the ceiling); its path."""
-    from .figures import success_curve
-
-    curves = {name: success_rates(result, max_steps) for name, result in evaluations.items()}
-    references = {f"paper DQN <{k}": (k, rate) for k, rate in PAPER_RESULTS.items() if k <= max_steps}
-    path = success_curve(curves, run_dir / "figures" / "success_rate.png", references=references, ceiling=ceiling)
-    return [str(path.relative_to(run_dir))]
-
-
-def scenario_table(evaluations: dict[str, PolicyEvaluation]) -> list[str]:
-    """Markdown lines: per scenario and target, each policy's steps to success (or its final rho)."""
-    names = list(evaluations)
-    first = evaluations[names[0]].records if names else []
-    if not first:
-        return []
-    lines = ["### Per scenario", "", "Steps to rho > threshold, or `-` with the final rho when not solved.", "",
-             "| scenario | target | " + " | ".join(f"`{n}`" for n in names) + " |",
-             "|" + " --- |" * (2 + len(names))]
-    for index, record in enumerate(first):
-        cells = []
-        for name in names:
-            records = evaluations[name].records
-            if index >= len(records):
-                cells.append("")
-                continue
-            r = records[index]
-            cells.append(str(r["steps_to_success"]) if r["success"] else f"- ({r['final_rho']:.2f})")
-        lines.append(f"| {record['scenario']} | {record['goal']} | " + " | ".join(cells) + " |")
-    lines.append("")
-    return lines
-
-
-def headline(evaluations: dict[str, PolicyEvaluation]) -> list[str]:
-    """One line per evaluated policy: success within each milestone."""
-    lines = []
-    for name, result in evaluations.items():
-        rates = ", ".join(f"{result.success_within(m):.1%} within {m}" for m in result.milestones)
-        lines.append(f"{name}: {rates} steps ({len(result.records)} scenarios)")
-    return lines
-
-
-def budget_lines(curve: Sequence[dict[str, Any]], figures: Sequence[str]) -> list[str]:
-    """The report's "success against training budget" table (``train.evaluate_at``), or nothing."""
-    if not curve:
-        return []
-    milestones = list(curve[0]["success_within"])
-    header = ["training transitions", "of them planned", *[f"within {m} steps" for m in milestones], "final rho",
-              "void grasps"]
-    lines = ["### Success against training budget", "",
-             "The learner evaluated greedily on the same held-out scenarios during training (`train.evaluate_at`, "
-             "at the first episode boundary at or after each count) and at the end (the evaluation below). "
-             "Acted transitions; the planned ones (`train.learn_from_plans`) are counted apart.", "",
-             "| " + " | ".join(header) + " |", "|" + " --- |" * len(header)]
-    for row in curve:
-        rates = [f"{row['success_within'][m]:.1%}" for m in milestones]
-        label = f"{row['transitions']}" + (" (end)" if row["final"] else "")
-        rho = "-" if row["mean_final_rho"] is None else f"{row['mean_final_rho']:.3f}"
-        lines.append(f"| {label} | {row['planned']} | " + " | ".join(rates) + f" | {rho} | {row['void_grasps']} |")
-    lines.append("")
-    if "figures/budget_curve.png" in figures:
-        lines += ["![success against training budget](figures/budget_curve.png)", ""]
-    return lines
-
-
-def report_markdown(resolved: ResolvedSpec, summary: dict[str, Any], training: TrainingResult | None,
-                    evaluations: dict[str, PolicyEvaluation]) -> str:
-    """The run's report: set-up, training, evaluation tables against the paper, figures."""
-    spec = resolved.spec
-    lines = [f"# {spec.name}", "", spec.description or "", "",
-             f"- spec: `{resolved.file}` (resolved copy: `spec.yaml`), seed {spec.seed}",
-             f"- overrides: {', '.join(f'`{o}`' for o in resolved.overrides) or 'none'}",
-             f"- wall time: {summary['wall_time_s']} s", ""]
-    components = [(section, getattr(spec, section)) for section in
-                  ("simulator", "perception", "representation", "policy", "release", "task", "planner")]
-    lines += ["| stage | component |", "| --- | --- |"]
-    lines += [f"| {section} | `{c.plugin}` |" for section, c in components if c is not None]
-    lines.append("")
-    if training is not None and "train" in summary:
-        t = summary["train"]
-        tr = spec.train
-        assert tr is not None
-        phases = (f"{tr.demonstrations} demonstrations by `{tr.demonstrator}` then {tr.autonomous} autonomous "
-                  f"transitions, {tr.updates_per_transition} gradient update(s) per transition; targets change every "
-                  f"{tr.change_target_every} transitions or when rho reaches the threshold "
-                  f"({tr.threshold_start} rising by {tr.threshold_step} every {tr.threshold_every} "
-                  f"to {tr.threshold_end})")
-        lines += ["## Training", "",
-                  f"{t['transitions']} transitions in {t['episodes']} episodes, training wall time "
-                  f"{t['wall_time_s']} s ({t['transitions_per_s']} transitions/s): {phases}.", ""]
-        if t.get("planned_transitions"):
-            lines += [f"Learned also from {t['planned_transitions']} transitions the demonstrator simulated while "
-                      f"planning (`train.learn_from_plans`): {t['transitions'] + t['planned_transitions']} "
-                      f"environment transitions in all, beyond the paper's budget of acted transitions.", ""]
-        for name, b in summary.get("baseline_training", {}).items():
-            lines += [f"Baseline `{name}` trained with the same protocol: {b['transitions']} transitions, "
-                      f"{b['wall_time_s']} s.", ""]
-        if "figures/training_curves.png" in summary.get("figures", []):
-            lines += ["![training curves](figures/training_curves.png)", ""]
-        lines += budget_lines(t.get("budget_curve", []), summary.get("figures", []))
-    if evaluations:
-        ev = spec.evaluate
-        assert ev is not None
-        lines += ["## Evaluation", "",
-                  f"{ev.scenarios} held-out scenarios (seed {ev.seed}), at most {ev.max_steps} steps, success when "
-                  "the overlap score exceeds the task's threshold.", ""]
-        header = ["policy", *[f"within {m} steps" for m in ev.milestones], "mean steps (solved)", "final rho",
-                  "failures", "void grasps", "perception failures"]
-        lines += ["| " + " | ".join(header) + " |", "|" + " --- |" * len(header)]
-        for name, result in evaluations.items():
-            s = result.summary()
-            failures = ", ".join(f"{k}: {v}" for k, v in sorted(s["failures"].items())) or "none"
-            mean_steps = "-" if s["mean_steps_to_success"] is None else f"{s['mean_steps_to_success']:.1f}"
-            rates = [f"{result.success_within(m):.1%} ({round(result.success_within(m) * len(result.records))}/"
-                     f"{len(result.records)})" for m in ev.milestones]
-            lines.append(f"| `{name}` | " + " | ".join(rates) + f" | {mean_steps} | {s['mean_final_rho']:.3f} | "
-                         f"{failures} | {s['void_grasps']} | {s['perception_failures']} |")
-        paper = [f"{PAPER_RESULTS[m]:.1%}" if m in PAPER_RESULTS else "-" for m in ev.milestones]
-        lines.append("| paper (DQN, real robot, < N steps) | " + " | ".join(paper)
-                     + " | - | - | tangled: 4/30 | - | - |")
-        lines.append("")
-        if spec.policy is not None and spec.policy.plugin in evaluations:
-            main = evaluations[spec.policy.plugin]
-            ours = ", ".join(f"{main.success_within(m):.1%} within {m}" for m in ev.milestones)
-            trained = (f" after {summary['train']['transitions']} training transitions "
-                       f"(training wall time {summary['train']['wall_time_s']} s)") if "train" in summary else ""
-            gaps = ", ".join(f"{(main.success_within(m) - PAPER_RESULTS[m]) * 100:+.1f} points within {m}"
-                             for m in ev.milestones if m in PAPER_RESULTS)
-            lines += [f"Paper (DQN, 200 + 300 transitions, 30 scenarios): 76.7 % within 12 (< 12 steps), 86.7 % "
-                      f"within 18. Ours, `{spec.policy.plugin}`{trained}: {ours}"
-                      + (f" ({gaps} against the paper)." if gaps else "."), ""]
-        if "target_in_place" in summary:
-            tip = summary["target_in_place"]
-            relaid = (f"a rope laid out along each scenario's target path and let settle scores rho > "
-                      f"{tip['threshold']} in {tip['solvable']}/{len(tip['rho'])} scenarios (mean rho "
-                      f"{sum(tip['rho']) / max(1, len(tip['rho'])):.3f})")
-            if tip.get("collected"):
-                lines += [f"Every target was collected from the simulated rope (a configuration it held, seen through "
-                          f"the pipeline's perception), so every scenario is solvable. As a measure of how sensitive "
-                          f"the threshold is to millimetres of settling: {relaid}.", ""]
-            else:
-                lines += [f"Reachable at best: {relaid}; no policy can solve more.", ""]
-        lines += scenario_table(evaluations)
-        lines += ["## Figures", ""]
-        lines += [f"![{Path(f).stem}]({f})" for f in summary.get("figures", [])
-                  if "training_curves" not in f and "budget_curve" not in f]
-        lines.append("")
-    return "\n".join(lines)

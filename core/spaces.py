@@ -58,7 +58,7 @@ class DiscreteSpace:
 class IntegerBoxSpace:
     """Integer arrays of ``shape`` with every element in ``[low, high]`` (a state space).
 
-    The rope task's state ``s = 2 M_t + M*`` lives in ``IntegerBoxSpace((rows, cols), 0, 3)``.
+    A grid state with values 0..3 lives in ``IntegerBoxSpace((rows, cols), 0, 3)``.
     """
 
     shape: tuple[int, ...]

@@ -154,6 +154,12 @@ class GoalContext:
     table_height: float = 0.0
     perception: Any = None
     """The pipeline's Perception component, for goals given as images (None when there is none)."""
+    scene: Any = None
+    """The pipeline's live Scene, for tasks that collect goals from the simulated world (None without one)."""
+    seed: int = 0
+    """The run's master seed (tasks derive the seeds of what they simulate for goals from it)."""
+    stream: str = ""
+    """Which goal set is made: ``train`` or ``evaluate-<seed>`` (tasks keep the streams' draws apart)."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -204,7 +210,7 @@ class RopeState(State):
     @property
     def overlap(self) -> float:
         """The overlap score rho of this state."""
-        from .dlo.state import overlap_score
+        from manipipe.plugins.tasks.rope_reshape.dlo.state import overlap_score
 
         return overlap_score(self.values)
 
@@ -242,7 +248,7 @@ class Transition:
 
     ``next_action`` is the action chosen in ``next_state`` (on-policy learners such as SARSA need
     it; None at the end of an episode). ``info`` carries what happened (void grasp, perception or
-    simulator failure, rho before and after).
+    simulator failure, the task's metrics).
     """
 
     state: State
@@ -307,6 +313,42 @@ class PrimitiveResult:
     trajectory: FloatArray | None = None
     sim_time: float = 0.0
     info: Mapping[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Execution:
+    """What a task's :meth:`~manipipe.core.interfaces.task.Task.execute` did for one decision.
+
+    Attributes:
+        results: each primitive it ran, by name, in the order run.
+        sim_time: simulated seconds of everything it did (primitives, going home, waiting).
+        fault: a simulator fault's reason (the step failed and the scene needs a reset), or None.
+    """
+
+    results: Mapping[str, PrimitiveResult] = field(default_factory=dict)
+    sim_time: float = 0.0
+    fault: str | None = None
+
+
+@dataclass(frozen=True, kw_only=True)
+class PublishedResult:
+    """A published result a task's reports are set beside (a paper's table).
+
+    Attributes:
+        label: the row label in the report's evaluation table.
+        short: the label of its points in figures.
+        success_within: success rate (fraction) within each step budget.
+        budget: the training transitions it took (a point on the training-budget figure), if known.
+        failures: what the report's failures column shows for it.
+        summary: one sentence: what it is and its numbers.
+    """
+
+    label: str
+    short: str
+    success_within: Mapping[int, float]
+    budget: int | None = None
+    failures: str = "-"
+    summary: str = ""
 
 
 @dataclass(frozen=True, kw_only=True)

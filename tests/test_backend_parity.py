@@ -57,12 +57,12 @@ pytest.importorskip("mujoco")
 pytest.importorskip("pybullet")
 
 from manipipe.core.components.primitives import DropPrimitive, PickPrimitive
-from manipipe.core.dlo.path import resample_path
 from manipipe.core.types import Pose, Scenario, ShapeGoal
 from manipipe.plugins.simulators.mujoco.model import build_model
 from manipipe.plugins.simulators.mujoco.simulator import MujocoSimulator
 from manipipe.plugins.simulators.pybullet.rendering import projection_matrix, view_matrix
 from manipipe.plugins.simulators.pybullet.simulator import PybulletSimulator
+from manipipe.plugins.tasks.rope_reshape.dlo.path import resample_path
 
 SCENE: dict[str, Any] = {"rope": {"segments": 20}, "camera": {"width": 160, "height": 100}}
 

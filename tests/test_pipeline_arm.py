@@ -68,9 +68,10 @@ def test_picks_and_drops_move_the_rope_through_the_planner(engine, planner):
         before = pipe.reset(scenario)[0].ground_truth.rope_vertices
         episode = pipe.run_episode(scenario, rng=spawn_rng(0, "arm"), max_steps=3)
         after = pipe.scene.observe().ground_truth.rope_vertices
-        picked = [s for s in episode.steps if s.pick is not None and s.pick.success]
-        assert picked, [s.pick for s in episode.steps]
-        assert all(s.drop is not None and s.drop.success for s in picked), [s.drop for s in picked]
+        picked = [s for s in episode.steps if "pick" in s.results and s.results["pick"].success]
+        assert picked, [s.results.get("pick") for s in episode.steps]
+        assert all("drop" in s.results and s.results["drop"].success for s in picked), \
+            [s.results.get("drop") for s in picked]
         assert all(s.fault is None for s in episode.steps)
         assert float(np.max(np.linalg.norm(after - before, axis=1))) > 0.02  # the arm moved the rope
         arm = pipe.scene.robot

@@ -52,7 +52,7 @@ def test_an_episode_runs_through_the_loop(pipeline):
     assert 1 <= len(episode.steps) <= 2
     for record in episode.steps:
         assert record.fault is None
-        assert 0.0 <= record.rho_before <= 1.0 and 0.0 <= record.rho_after <= 1.0
+        assert 0.0 <= record.metrics["rho_before"] <= 1.0 and 0.0 <= record.metrics["rho_after"] <= 1.0
         assert np.isfinite(record.reward)
         assert record.grasp.world is not None and record.release.world is not None
         assert record.sim_time > 0
@@ -67,8 +67,8 @@ def test_a_void_grasp_is_reported_with_reward_zero(pipeline):
     empty = np.flatnonzero(state.values.reshape(-1) == 0)
     assert empty.size
     _, _, next_state, record = pipeline.act(state, int(empty[0]), goal)
-    assert record.void_grasp and record.pick is not None and record.pick.failure == "void_grasp"
-    assert record.drop is None and record.reward == 0.0 and record.fault is None
+    assert record.void_grasp and "pick" in record.results and record.results["pick"].failure == "void_grasp"
+    assert "drop" not in record.results and record.reward == 0.0 and record.fault is None
     assert next_state.values.shape == state.values.shape
 
 
@@ -80,7 +80,7 @@ def test_the_oracle_improves_overlap_on_average(pipeline):
         action = pipeline.policy.act(state, rng=spawn_rng(seed, "oracle"))
         _, _, _, record = pipeline.act(state, action, goal)
         assert not record.void_grasp
-        gains.append(record.rho_after - record.rho_before)
+        gains.append(record.metrics["rho_after"] - record.metrics["rho_before"])
     assert np.mean(gains) > 0
 
 
@@ -181,7 +181,7 @@ def test_evaluation_is_deterministic_for_a_seed():
         pipe = Pipeline(resolved)
         try:
             results = evaluate(pipe, resolved.spec.evaluate, policies={"oracle": pipe.policy})
-            return [(s.action, round(s.rho_after, 9), s.reward) for s in results["oracle"].episodes[0].steps]
+            return [(s.action, round(s.metrics["rho_after"], 9), s.reward) for s in results["oracle"].episodes[0].steps]
         finally:
             pipe.close()
 
@@ -213,7 +213,7 @@ def test_gymnasium_env_checker_passes():
     import gymnasium as gym
     from gymnasium.utils.env_checker import check_env
 
-    import manipipe.core  # noqa: F401  (registers the environment)
+    import manipipe.plugins.tasks.rope_reshape  # noqa: F401  (registers the environment)
 
     env = gym.make("manipipe/RopeReshape-v0", spec=small_spec())
     try:
@@ -231,7 +231,7 @@ def test_torchrl_check_env_specs_passes():
     from torchrl.envs import GymWrapper
     from torchrl.envs.utils import check_env_specs
 
-    from manipipe.core.gym_env import RopeReshapeEnv
+    from manipipe.plugins.tasks.rope_reshape.gym_env import RopeReshapeEnv
 
     env = GymWrapper(RopeReshapeEnv(small_spec()), categorical_action_encoding=True)
     try:
@@ -281,7 +281,7 @@ def test_settled_targets_are_shapes_the_rope_holds():
 
 def test_a_collected_target_is_what_the_camera_saw_of_the_rope_in_it(pipeline):
     """target_grid 'perceived': M* is the perceived image of the rope in the target, so that rope scores rho = 1."""
-    from manipipe.core.dlo.state import overlap_score
+    from manipipe.plugins.tasks.rope_reshape.dlo.state import overlap_score
 
     goal = pipeline.goals("evaluate-1")[0]
     camera = pipeline.scene.goal_context().camera
@@ -293,7 +293,7 @@ def test_a_collected_target_is_what_the_camera_saw_of_the_rope_in_it(pipeline):
     try:
         library = raw_pipeline.goals("evaluate-1")[0]
         assert library.mask is None and drawn_pipeline.goals("evaluate-1")[0].mask is None
-        collected = pipeline.settled_goal(library, seed=77)
+        collected = pipeline.task.collect_goal(library, scene=pipeline.scene, perception=pipeline.perception, seed=77)
         # the rope laid out the way the target was collected is seen exactly as the target
         _, _, state = pipeline.reset(Scenario(name="as-collected", goal=collected, initial=library, seed=77))
         assert overlap_score(state.values) == 1.0
@@ -305,7 +305,7 @@ def test_a_collected_target_is_what_the_camera_saw_of_the_rope_in_it(pipeline):
 
 def test_the_oracle_plans_with_the_simulator_and_leaves_the_scene_as_it_was(pipeline):
     from manipipe.core.simulated_model import SimulatedTransitionModel
-    from manipipe.plugins.learners.heuristic.oracle import OraclePolicy
+    from manipipe.plugins.tasks.rope_reshape.baselines.oracle import OraclePolicy
 
     goal = pipeline.goals("train")[2]
     _, _, state = pipeline.reset(Scenario(name="plan", goal=goal, seed=31))
@@ -323,11 +323,11 @@ def test_the_oracle_plans_with_the_simulator_and_leaves_the_scene_as_it_was(pipe
     assert np.array_equal(pipeline.scene.vertices(), vertices)
     assert pipeline.perception_rng.bit_generator.state == rng_state
     outcomes = {int(a): model.predict(state, int(a)) for a in graspable}
-    values = {a: p.rho_after + (1.0 if p.terminated else 0.0) for a, p in outcomes.items() if not p.failed}
+    values = {a: p.metrics["rho_after"] + (1.0 if p.terminated else 0.0) for a, p in outcomes.items() if not p.failed}
     assert decision.action in values and values[decision.action] == max(values.values())
     # the prediction is what acting does
     _, _, _, record = pipeline.act(state, decision.action, goal)
-    assert record.rho_after == outcomes[decision.action].rho_after
+    assert record.metrics["rho_after"] == outcomes[decision.action].metrics["rho_after"]
     # candidates: only the best cells by the drag model are simulated
     capped = OraclePolicy({"plateau_branches": 0, "candidates": 2}, action_space=pipeline.action_space)
     capped_model = SimulatedTransitionModel(pipeline)

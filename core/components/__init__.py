@@ -1,4 +1,4 @@
-"""Registration of core's reference components: ``grid_path``, ``projection``, ``rope_reshape``, ``pick``, ``drop``.
+"""Registration of core's generic components: the ``pick``, ``drop``, ``place`` and ``move`` primitives.
 
 Light on purpose: the classes are named as strings and imported only when built.
 """
@@ -8,27 +8,12 @@ from __future__ import annotations
 from manipipe.registry.components import ComponentRegistry
 from manipipe.registry.hookspecs import hookimpl
 
-from .config import GridPathConfig, PrimitiveConfig, ProjectionReleaseConfig, RopeReshapeConfig
+from .config import PrimitiveConfig
 
 
 @hookimpl
 def manipipe_register(registry: ComponentRegistry) -> None:
-    """Add core's reference components."""
-    registry.add(
-        "representation", "grid_path",
-        factory="manipipe.core.components.grid_path:GridPathRepresentation", config=GridPathConfig,
-        description="Spatial grid matrix + ordered key-point path; state s = 2 M_t + M* (Eq. 1)",
-    )
-    registry.add(
-        "release", "projection",
-        factory="manipipe.core.components.projection_release:PathProjectionRelease", config=ProjectionReleaseConfig,
-        description="Release at the projection s = floor(k m / n + 1/2) onto the target path, angle by line fit",
-    )
-    registry.add(
-        "task", "rope_reshape",
-        factory="manipipe.core.components.rope_reshape:RopeReshapeTask", config=RopeReshapeConfig,
-        description="Rope reshaping: target library, Eq. 3 reward (k = 10), success when rho > 0.9",
-    )
+    """Add core's motion primitives."""
     registry.add(
         "primitive", "pick",
         factory="manipipe.core.components.primitives:PickPrimitive", config=PrimitiveConfig,

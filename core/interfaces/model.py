@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import abc
+from collections.abc import Mapping
 from contextlib import AbstractContextManager
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from ..types import State
 
@@ -16,16 +17,16 @@ class Prediction:
     Attributes:
         next_state: the state after the action (the input state when the step failed).
         reward: the task's reward for the step.
-        rho_after: the overlap score after the step (None for tasks without one).
+        metrics: the task's metrics of the step (:meth:`~manipipe.core.interfaces.task.Task.metrics`).
         terminated: whether the task would count the step as a success.
-        failed: whether the step failed (a simulator fault or a lost rope); ``message`` says why.
+        failed: whether the step failed (a simulator fault, or perception lost the object); ``message`` says why.
         message: the failure's reason ("" when none).
     """
 
     next_state: State
     reward: float
-    rho_after: float | None
     terminated: bool
+    metrics: Mapping[str, float] = field(default_factory=dict)
     failed: bool = False
     message: str = ""
 

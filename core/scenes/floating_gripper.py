@@ -1,25 +1,91 @@
 """The top-down floating gripper both rope backends share: limits, kinematics, move_to, execute_path.
 
-Configuration ``q = (x, y, z, yaw)`` of the fingers' point (the grasp frame). A backend supplies
-``_travel(goal)``, the straight-line move that steps its physics, and the fingers.
+Configuration ``q = (x, y, z, yaw)`` of the fingers' point (the grasp frame). The straight-line
+move that steps physics (``_travel``) lives here too: it drives the scene through
+:class:`GripperScene` (one physics step, the fault, the fastest vertex's speed, moving the clock
+on); a backend supplies ``_set`` (put the fingers at a configuration) and the fingers.
 """
 
 from __future__ import annotations
 
 import abc
 import math
-from typing import Literal
+from typing import Literal, Protocol
 
 import numpy as np
 
 from ..interfaces.robot import Robot
 from ..types import FloatArray, Pose, PrimitiveResult
 from .rope_on_table import RopeOnTableConfig
+from .settling import SteppingSettings, StillnessCriterion, whole_timesteps
 
-__all__ = ["FloatingGripper", "gripper_limits", "wrap_yaw"]
+__all__ = ["FloatingGripper", "GripperScene", "GripperSpeed", "MotionConfig", "MotionSettings", "gripper_limits",
+           "wrap_yaw"]
 
 _LIMIT_TOL = 1e-9
 _TILT_TOL = 1e-6
+
+
+class MotionSettings(SteppingSettings, Protocol):
+    """The backend numerics a move reads: the stepping ones and the turning speed."""
+
+    @property
+    def yaw_speed(self) -> float:
+        """Gripper rotation speed (rad/s)."""
+        ...
+
+
+class GripperSpeed(Protocol):
+    """The gripper section of a scene config: how fast the fingers travel."""
+
+    @property
+    def speed(self) -> float:
+        """Cartesian speed (m/s)."""
+        ...
+
+
+class MotionConfig(Protocol):
+    """What a move reads from the backend-neutral scene config: the gripper's speed and the stillness criterion."""
+
+    @property
+    def gripper(self) -> GripperSpeed:
+        """The gripper section."""
+        ...
+
+    @property
+    def settle(self) -> StillnessCriterion:
+        """When the bodies count as still (the rest of a move is skipped once they are, holding nothing)."""
+        ...
+
+
+class GripperScene(Protocol):
+    """What a floating gripper's move reads from and drives in its scene."""
+
+    @property
+    def config(self) -> MotionConfig:
+        """The backend-neutral scene config."""
+        ...
+
+    @property
+    def settings(self) -> MotionSettings:
+        """The simulator's numerics."""
+        ...
+
+    def step(self, count: int = 1) -> None:
+        """Advance physics by ``count`` timesteps."""
+        ...
+
+    def fastest_vertex(self) -> float:
+        """The largest vertex speed (m/s)."""
+        ...
+
+    def fault(self) -> str | None:
+        """Why the state is broken, or None when it is sound."""
+        ...
+
+    def advance_clock(self, seconds: float) -> None:
+        """Move the simulated clock on by ``seconds`` without stepping physics."""
+        ...
 
 
 def wrap_yaw(angle: float) -> float:
@@ -48,10 +114,63 @@ class FloatingGripper(Robot):
 
     kind: Literal["floating_gripper", "arm"] = "floating_gripper"
     _limits: FloatArray
+    _scene: GripperScene
+    attached: int | None
+    """Index of the held vertex, or None."""
 
     @abc.abstractmethod
+    def _set(self, q: FloatArray) -> None:
+        """Put the fingers at configuration ``q`` without stepping physics (a backend hook)."""
+
     def _travel(self, goal: FloatArray) -> PrimitiveResult:
-        """Move in a straight line (and the shortest turn) to configuration ``goal``, stepping physics."""
+        """Move in a straight line (and shortest turn) to ``goal``, stepping physics every timestep.
+
+        Holding nothing, the gripper touches nothing: once the scene has been still (every vertex
+        slower than ``settle.velocity`` for ``settle.hold`` s) the rest of the move is not stepped;
+        the clock still advances by the whole move.
+
+        Args:
+            goal: The ``(x, y, z, yaw)`` configuration to reach.
+
+        Returns:
+            The executed ``(K, 4)`` configurations and simulated time; ``failure="simulator_fault"``
+            (with the reason) when the state is broken before or during the move.
+        """
+        scene = self._scene
+        fault = scene.fault()
+        if fault is not None:
+            return PrimitiveResult(success=False, failure="simulator_fault", message=fault)
+        start = self.joint_positions()
+        delta = goal[:3] - start[:3]
+        turn = wrap_yaw(float(goal[3]) - float(start[3]))
+        config, settings = scene.config, scene.settings
+        stillness = config.settle
+        dt = settings.timestep
+        duration = max(float(np.linalg.norm(delta)) / config.gripper.speed, abs(turn) / settings.yaw_speed)
+        steps = max(1, whole_timesteps(duration, dt))
+        s = np.arange(steps + 1) / steps
+        trajectory = np.empty((steps + 1, 4))
+        trajectory[:, :3] = start[:3] + s[:, None] * delta
+        trajectory[:, 3] = (float(start[3]) + s * turn + math.pi) % (2.0 * math.pi) - math.pi
+        trajectory[0] = start
+        interval = settings.health_interval
+        hold = max(1, whole_timesteps(stillness.hold, dt))
+        still = 0
+        for k in range(1, steps + 1):
+            if self.attached is None and still >= hold:
+                self._set(trajectory[-1])
+                scene.advance_clock((steps - k + 1) * dt)
+                break
+            self._set(trajectory[k])
+            scene.step()
+            if self.attached is None:
+                still = still + 1 if scene.fastest_vertex() < stillness.velocity else 0
+            if k % interval == 0 or k == steps:
+                fault = scene.fault()
+                if fault is not None:
+                    return PrimitiveResult(success=False, failure="simulator_fault", message=fault,
+                                           trajectory=trajectory[: k + 1], sim_time=k * dt)
+        return PrimitiveResult(success=True, trajectory=trajectory, sim_time=steps * dt)
 
     def forward_kinematics(self, q: FloatArray) -> Pose:
         """The identity: ``q`` is already the grasp-frame position and yaw."""

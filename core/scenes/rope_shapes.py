@@ -13,8 +13,9 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from ..dlo.path import as_path
-from ..dlo.targets import SHAPES, target_library
+from manipipe.plugins.tasks.rope_reshape.dlo.path import as_path
+from manipipe.plugins.tasks.rope_reshape.dlo.targets import SHAPES, target_library
+
 from ..errors import InputError, InvalidInputError
 from ..types import FloatArray, Scenario, ShapeGoal
 from .rope_on_table import RopeOnTableConfig

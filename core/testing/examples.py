@@ -12,8 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from manipipe.plugins.tasks.rope_reshape.dlo.raster import rasterize_path
+
 from ..camera import CameraModel
-from ..dlo.raster import rasterize_path
 from ..spaces import DiscreteSpace
 from ..types import CameraImage, GroundTruth, Observation, Percept, RopeState, ShapeGoal, State, Transition
 
@@ -84,7 +85,7 @@ def example_rope_state(
     rng: np.random.Generator, *, rows: int = 10, cols: int = 16, width: int = 32, height: int = 20
 ) -> RopeState:
     """A rope state of the example rope and goal, made by core's ``grid_path`` representation."""
-    from ..components.grid_path import GridPathRepresentation
+    from manipipe.plugins.tasks.rope_reshape.representation import GridPathRepresentation
 
     observation, path_px = example_rope_observation(rng, width=width, height=height)
     mask = observation.ground_truth.rope_mask if observation.ground_truth else None

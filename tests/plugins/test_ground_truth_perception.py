@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from manipipe.core.dlo.path import path_length
 from manipipe.core.testing.examples import example_blank_observation, example_rope_observation
 from manipipe.core.types import GroundTruth, Observation
 from manipipe.plugins.perception.ground_truth.perception import GroundTruthPerception
+from manipipe.plugins.tasks.rope_reshape.dlo.path import path_length
 
 
 def test_path_is_the_projected_vertices_in_order_and_the_mask_is_the_ground_truth() -> None:

@@ -6,9 +6,9 @@ from typing import ClassVar
 
 import numpy as np
 
-from manipipe.core.dlo.path import resample_path
 from manipipe.core.interfaces.perception import Perception
 from manipipe.core.types import Observation, Percept
+from manipipe.plugins.tasks.rope_reshape.dlo.path import resample_path
 
 from .config import GroundTruthConfig
 

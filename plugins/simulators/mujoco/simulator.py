@@ -8,7 +8,6 @@ and settles it; ``observe`` renders the overhead camera and the ground-truth rop
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -17,12 +16,12 @@ from numpy.typing import NDArray
 
 from manipipe.core.camera import CameraModel
 from manipipe.core.errors import InvalidInputError, ManipipeError
-from manipipe.core.interfaces.simulator import Scene
 from manipipe.core.scenes.health import rope_fault
 from manipipe.core.scenes.robot_descriptions import arm_description
-from manipipe.core.scenes.rope_on_table import RopeOnTableConfig
+from manipipe.core.scenes.rope_on_table import RopeOnTableConfig, SettleConfig
 from manipipe.core.scenes.rope_shapes import chain_along, initial_heights, initial_shape, random_rope
 from manipipe.core.scenes.rope_simulator import RopeSimulator
+from manipipe.core.scenes.settling import SettlingScene
 from manipipe.core.types import (
     CameraImage,
     FloatArray,
@@ -56,7 +55,7 @@ class Snapshot:
 
 
 # ----------------------------------------------------------------------------- the scene
-class MujocoRopeScene(Scene):
+class MujocoRopeScene(SettlingScene):
     """A live MuJoCo ``rope_on_table`` scene: flex rope, table, overhead camera and floating gripper.
 
     Args:
@@ -66,6 +65,7 @@ class MujocoRopeScene(Scene):
     """
 
     config: RopeOnTableConfig
+    settings: MujocoConfig
 
     def __init__(self, config: RopeOnTableConfig, *, settings: MujocoConfig, seed: int) -> None:
         self.config = config
@@ -123,6 +123,10 @@ class MujocoRopeScene(Scene):
         """``(N,)`` speeds (m/s) of the rope's vertices."""
         return np.asarray(np.linalg.norm(self.data.qvel[self.rope_model.vertex_dofs], axis=1), dtype=np.float64)
 
+    def fastest_vertex(self) -> float:
+        """The largest vertex speed (m/s)."""
+        return float(self.vertex_speeds().max())
+
     def step(self, count: int = 1) -> None:
         """Advance physics by ``count`` timesteps (an arm held where it is commanded at each)."""
         if isinstance(self._gripper, MujocoArm):
@@ -132,6 +136,10 @@ class MujocoRopeScene(Scene):
                 self._gripper.hold()
             return
         mujoco.mj_step(self.model, self.data, count)
+
+    def advance_clock(self, seconds: float) -> None:
+        """Move the simulated clock on without stepping (a move the gripper makes over a still scene)."""
+        self.data.time += seconds
 
     def _check_open(self) -> None:
         if self._closed:
@@ -190,34 +198,10 @@ class MujocoRopeScene(Scene):
         mujoco.mj_forward(self.model, self.data)
 
     # ------------------------------------------------------------------ physics
-    def settle(self, *, max_time: float) -> float:
-        """Step until every vertex is slower than ``settle.velocity`` for ``settle.hold`` s, or ``max_time`` passes.
-
-        Returns:
-            The simulated seconds stepped (none when the state is already broken; stops early when it breaks).
-        """
-        self._check_open()
-        if not (isinstance(max_time, int | float) and math.isfinite(max_time) and max_time >= 0.0):
-            raise InvalidInputError(f"max_time: expected a finite number >= 0, got {max_time!r}")
-        if self.fault() is not None:
-            return 0.0
-        dt = self.settings.timestep
-        limit = math.ceil(max_time / dt - 1e-9)
-        hold = max(1, math.ceil(self.config.settle.hold / dt - 1e-9))
-        threshold = self.config.settle.velocity
-        interval = self.settings.health_interval
-        still = 0
-        for k in range(1, limit + 1):
-            self.step()
-            fastest = float(self.vertex_speeds().max())
-            if not math.isfinite(fastest):
-                return k * dt
-            still = still + 1 if fastest < threshold else 0
-            if still >= hold:
-                return k * dt
-            if k % interval == 0 and self.fault() is not None:
-                return k * dt
-        return limit * dt
+    @property
+    def _stillness(self) -> SettleConfig:
+        """The stillness criterion :meth:`settle` stops at (the scene config's ``settle``)."""
+        return self.config.settle
 
     def fault(self) -> str | None:
         """Why the state is broken, or None when it is sound (see :meth:`health`)."""

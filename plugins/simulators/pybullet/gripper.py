@@ -11,12 +11,11 @@ grasp.
 
 from __future__ import annotations
 
-import math
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from manipipe.core.scenes.floating_gripper import FloatingGripper, gripper_limits, wrap_yaw
+from manipipe.core.scenes.floating_gripper import FloatingGripper, gripper_limits
 from manipipe.core.types import FloatArray, GripperResult, Pose, PrimitiveResult
 
 from .model import import_pybullet
@@ -36,6 +35,8 @@ class PybulletFloatingGripper(FloatingGripper):
     Args:
         scene: the live scene it belongs to.
     """
+
+    _scene: PybulletRopeScene
 
     def __init__(self, scene: PybulletRopeScene) -> None:
         self._scene = scene
@@ -71,48 +72,6 @@ class PybulletFloatingGripper(FloatingGripper):
             scene = self._scene
             p.changeConstraint(self._constraint, jointChildPivot=self._q[:3].tolist(),
                                maxForce=scene.settings.grasp_max_force, physicsClientId=scene.client)
-
-    def _travel(self, goal: FloatArray) -> PrimitiveResult:
-        """Move in a straight line (and shortest turn) to ``goal``, stepping physics every timestep.
-
-        Holding nothing, the gripper touches nothing: once the rope has been still (every vertex
-        slower than ``settle.velocity`` for ``settle.hold`` s) the rest of the move is not stepped;
-        the clock still advances by the whole move.
-        """
-        scene = self._scene
-        fault = scene.fault()
-        if fault is not None:
-            return PrimitiveResult(success=False, failure="simulator_fault", message=fault)
-        start = self.joint_positions()
-        delta = goal[:3] - start[:3]
-        turn = wrap_yaw(float(goal[3]) - float(start[3]))
-        settings, settle = scene.settings, scene.config.settle
-        dt = settings.timestep
-        duration = max(float(np.linalg.norm(delta)) / scene.config.gripper.speed, abs(turn) / settings.yaw_speed)
-        steps = max(1, math.ceil(duration / dt - 1e-9))
-        s = np.arange(steps + 1) / steps
-        trajectory = np.empty((steps + 1, 4))
-        trajectory[:, :3] = start[:3] + s[:, None] * delta
-        trajectory[:, 3] = (float(start[3]) + s * turn + math.pi) % (2.0 * math.pi) - math.pi
-        trajectory[0] = start
-        interval = settings.health_interval
-        hold = max(1, math.ceil(settle.hold / dt - 1e-9))
-        still = 0
-        for k in range(1, steps + 1):
-            if self.attached is None and still >= hold:
-                self._set(trajectory[-1])
-                scene.advance_clock((steps - k + 1) * dt)
-                break
-            self._set(trajectory[k])
-            scene.step()
-            if self.attached is None:
-                still = still + 1 if scene.fastest_vertex() < settle.velocity else 0
-            if k % interval == 0 or k == steps:
-                fault = scene.fault()
-                if fault is not None:
-                    return PrimitiveResult(success=False, failure="simulator_fault", message=fault,
-                                           trajectory=trajectory[: k + 1], sim_time=k * dt)
-        return PrimitiveResult(success=True, trajectory=trajectory, sim_time=steps * dt)
 
     # ------------------------------------------------------------------ fingers
     def close_gripper(self) -> GripperResult:

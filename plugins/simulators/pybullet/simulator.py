@@ -17,7 +17,6 @@ MuJoCo rope's vertices.
 from __future__ import annotations
 
 import contextlib
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,13 +24,13 @@ from numpy.typing import NDArray
 
 from manipipe.core.camera import CameraModel
 from manipipe.core.errors import InvalidInputError, ManipipeError
-from manipipe.core.interfaces.simulator import Scene
 from manipipe.core.scenes.arm import FingerBox
 from manipipe.core.scenes.health import rope_fault
 from manipipe.core.scenes.robot_descriptions import arm_description
-from manipipe.core.scenes.rope_on_table import RopeOnTableConfig
+from manipipe.core.scenes.rope_on_table import RopeOnTableConfig, SettleConfig
 from manipipe.core.scenes.rope_shapes import initial_heights, initial_shape
 from manipipe.core.scenes.rope_simulator import RopeSimulator
+from manipipe.core.scenes.settling import SettlingScene
 from manipipe.core.types import (
     CameraImage,
     FloatArray,
@@ -75,7 +74,7 @@ class Snapshot:
     gripper: FloatArray
 
 
-class PybulletRopeScene(Scene):
+class PybulletRopeScene(SettlingScene):
     """A live PyBullet ``rope_on_table`` scene: capsule-chain rope, table, overhead camera and floating gripper.
 
     Args:
@@ -85,6 +84,7 @@ class PybulletRopeScene(Scene):
     """
 
     config: RopeOnTableConfig
+    settings: PybulletConfig
 
     def __init__(self, config: RopeOnTableConfig, *, settings: PybulletConfig, seed: int) -> None:
         self.config = config
@@ -328,34 +328,10 @@ class PybulletRopeScene(Scene):
         p.removeState(snapshot.state, physicsClientId=self.client)
 
     # ------------------------------------------------------------------ physics
-    def settle(self, *, max_time: float) -> float:
-        """Step until every vertex is slower than ``settle.velocity`` for ``settle.hold`` s, or ``max_time`` passes.
-
-        Returns:
-            The simulated seconds stepped (none when the state is already broken; stops early when it breaks).
-        """
-        self._check_open()
-        if not (isinstance(max_time, int | float) and math.isfinite(max_time) and max_time >= 0.0):
-            raise InvalidInputError(f"max_time: expected a finite number >= 0, got {max_time!r}")
-        if self.fault() is not None:
-            return 0.0
-        dt = self.settings.timestep
-        limit = math.ceil(max_time / dt - 1e-9)
-        hold = max(1, math.ceil(self.config.settle.hold / dt - 1e-9))
-        threshold = self.config.settle.velocity
-        interval = self.settings.health_interval
-        still = 0
-        for k in range(1, limit + 1):
-            self.step()
-            fastest = self.fastest_vertex()
-            if not math.isfinite(fastest):
-                return k * dt
-            still = still + 1 if fastest < threshold else 0
-            if still >= hold:
-                return k * dt
-            if k % interval == 0 and self.fault() is not None:
-                return k * dt
-        return limit * dt
+    @property
+    def _stillness(self) -> SettleConfig:
+        """The stillness criterion :meth:`settle` stops at (the scene config's ``settle``)."""
+        return self.config.settle
 
     def fault(self) -> str | None:
         """Why the state is broken, or None when it is sound (see :meth:`health`)."""

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from manipipe.core.dlo.state import CELL_CURRENT_ONLY, CELL_OVERLAP, CELL_TARGET_ONLY
 from manipipe.core.errors import InvalidInputError
 from manipipe.core.interfaces import GraspPolicy
 from manipipe.core.types import State
+from manipipe.plugins.tasks.rope_reshape.dlo.state import CELL_CURRENT_ONLY, CELL_OVERLAP, CELL_TARGET_ONLY
 
 from .config import FarthestCellConfig
 
