@@ -2,7 +2,7 @@
 
 Groups (one report table each):
 
-* ``spatial_grid``: :func:`manipipe.core.dlo.grid.spatial_grid` vs. a numpy reshape-mean;
+* ``spatial_grid``: :func:`manipipe.plugins.tasks.rope_reshape.dlo.grid.spatial_grid` vs. a numpy reshape-mean;
 * ``threshold_perception``: the ``threshold`` plugin's ``perceive`` vs. a plain OpenCV script
   (Otsu + morphology + largest component + skimage skeleton, no key-point ordering);
 * ``grid_path``: the ``grid_path`` representation's ``represent`` on a 960x600 percept;
@@ -26,16 +26,18 @@ import numpy as np
 from numpy.typing import NDArray
 from skimage.morphology import skeletonize
 
-from benchmarks.common import Benchmark, Prepared
+from benchmarks.common import Benchmark, Prepared, benchmark_with_baseline
+from benchmarks.plain_rope_script import ellipse_kernel, otsu_rope_mask, reshape_mean_grid
 from manipipe.core.camera import CameraModel
-from manipipe.core.components.grid_path import GridPathRepresentation
-from manipipe.core.dlo.grid import spatial_grid
 from manipipe.core.spaces import DiscreteSpace
 from manipipe.core.spec import load_spec
 from manipipe.core.testing.examples import example_rope_state
-from manipipe.core.types import CameraImage, GroundTruth, Observation, Percept, RopeState, ShapeGoal, Transition
+from manipipe.core.types import CameraImage, GroundTruth, Observation, Percept, ShapeGoal, Transition
 from manipipe.plugins.learners.tabular.q_learning import QLearningPolicy
 from manipipe.plugins.perception.threshold.segmenter import ThresholdPerception
+from manipipe.plugins.tasks.rope_reshape.dlo.grid import spatial_grid
+from manipipe.plugins.tasks.rope_reshape.representation import GridPathRepresentation
+from manipipe.plugins.tasks.rope_reshape.state import RopeState
 from manipipe.registry import load_plugins
 
 PACKAGES = ("opencv-python-headless", "scikit-image", "pydantic", "PyYAML", "pluggy")
@@ -152,25 +154,16 @@ def _size_params(width: int, height: int) -> dict[str, int]:
 # --------------------------------------------------------------------------------------- spatial grid
 
 
-def reshape_mean_grid(mask: NDArray[np.bool_], rows: int = ROWS, cols: int = COLS,
-                      threshold: float = GRID_THRESHOLD) -> NDArray[np.uint8]:
-    """Plain baseline of :func:`spatial_grid` for sizes that divide: window means by reshape, then threshold."""
-    h, w = mask.shape
-    means = mask.reshape(rows, h // rows, cols, w // cols).mean(axis=(1, 3))
-    grid: NDArray[np.uint8] = (means >= threshold).astype(np.uint8)
-    return grid
-
-
 def _grid_setup(width: int, height: int, *, baseline: bool) -> Callable[[np.random.Generator], Prepared]:
     def setup(rng: np.random.Generator) -> Prepared:
         mask = synthetic_rope(rng, width=width, height=height).mask
         expected = spatial_grid(mask, rows=ROWS, cols=COLS, threshold=GRID_THRESHOLD)
-        got = reshape_mean_grid(mask)
+        got = reshape_mean_grid(mask, ROWS, COLS, GRID_THRESHOLD)
         if not np.array_equal(expected, got):
             raise RuntimeError("the reshape-mean baseline disagrees with spatial_grid")
         info = {"mask_px": int(mask.sum()), "occupied_cells": int(expected.sum())}
         if baseline:
-            return Prepared(lambda: reshape_mean_grid(mask), info)
+            return Prepared(lambda: reshape_mean_grid(mask, ROWS, COLS, GRID_THRESHOLD), info)
         return Prepared(lambda: spatial_grid(mask, rows=ROWS, cols=COLS, threshold=GRID_THRESHOLD), info)
 
     return setup
@@ -181,26 +174,17 @@ def _grid_benchmarks() -> list[Benchmark]:
     for width, height in SIZES:
         tag = f"{width}x{height}"
         params = {**_size_params(width, height), "threshold": GRID_THRESHOLD}
-        pixels = float(width * height)
-        out.append(Benchmark(
-            name=f"spatial_grid_{tag}", group="spatial_grid", setup=_grid_setup(width, height, baseline=False),
-            params=params, baseline=f"numpy_reshape_mean_{tag}", throughput_items=pixels,
-            throughput_unit="px/s",
+        out += benchmark_with_baseline(
+            name=f"spatial_grid_{tag}", baseline_name=f"numpy_reshape_mean_{tag}", group="spatial_grid",
+            setup=_grid_setup(width, height, baseline=False), baseline_setup=_grid_setup(width, height, baseline=True),
             description="spatial_grid(mask) on a bool rope mask: validation, exact window edges, integer reduceat",
-        ))
-        out.append(Benchmark(
-            name=f"numpy_reshape_mean_{tag}", group="spatial_grid", setup=_grid_setup(width, height, baseline=True),
-            params=params, throughput_items=pixels, throughput_unit="px/s",
-            description="baseline: mask.reshape(rows, h/rows, cols, w/cols).mean(axis=(1, 3)) >= threshold",
-        ))
+            baseline_description="baseline: mask.reshape(rows, h/rows, cols, w/cols).mean(axis=(1, 3)) >= threshold",
+            params=params, throughput_items=float(width * height), throughput_unit="px/s",
+        )
     return out
 
 
 # ----------------------------------------------------------------------------------------- perception
-
-
-def _ellipse(size: int) -> NDArray[np.uint8]:
-    return np.asarray(cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size)), dtype=np.uint8)
 
 
 def opencv_rope_script(rgb: NDArray[np.uint8], open_kernel: NDArray[np.uint8],
@@ -214,14 +198,7 @@ def opencv_rope_script(rgb: NDArray[np.uint8], open_kernel: NDArray[np.uint8],
     Returns:
         The rope mask and its skeleton.
     """
-    gray = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
-    gray = cv2.GaussianBlur(gray, (3, 3), 0)
-    _, fg = cv2.threshold(gray, 0, 1, cv2.THRESH_BINARY_INV + cv2.THRESH_OTSU)
-    fg = cv2.morphologyEx(fg, cv2.MORPH_OPEN, open_kernel)
-    fg = cv2.morphologyEx(fg, cv2.MORPH_CLOSE, close_kernel)
-    n_labels, labels, stats, _ = cv2.connectedComponentsWithStats(fg, connectivity=8)
-    largest = 1 + int(np.argmax(stats[1:n_labels, cv2.CC_STAT_AREA]))
-    mask = labels == largest
+    mask = otsu_rope_mask(rgb, blur=3, open_kernel=open_kernel, close_kernel=close_kernel)
     return mask, np.asarray(skeletonize(mask), dtype=np.bool_)  # type: ignore[no-untyped-call]
 
 
@@ -235,7 +212,8 @@ def _perceive_setup(width: int, height: int, *, baseline: bool) -> Callable[[np.
         percept = perception.perceive(observation, rng=percept_rng)
         if not percept.found or percept.mask is None or percept.path is None:
             raise RuntimeError(f"the threshold plugin found no rope in the synthetic image: {percept.reason}")
-        open_k, close_k = _ellipse(perception.config.open_kernel), _ellipse(perception.config.close_kernel)
+        open_k = ellipse_kernel(perception.config.open_kernel)
+        close_k = ellipse_kernel(perception.config.close_kernel)
         mask, skeleton = opencv_rope_script(rgb, open_k, close_k)
         if not np.array_equal(mask, percept.mask):
             raise RuntimeError("the OpenCV baseline's mask differs from the plugin's")
@@ -255,20 +233,17 @@ def _perception_benchmarks() -> list[Benchmark]:
     for width, height in SIZES:
         tag = f"{width}x{height}"
         params = {"width": width, "height": height, "rope_px": rope_thickness_px(height)}
-        out.append(Benchmark(
-            name=f"threshold_perceive_{tag}", group="threshold_perception",
-            setup=_perceive_setup(width, height, baseline=False), params={**params, "config": "defaults"},
-            baseline=f"opencv_otsu_skeleton_{tag}", throughput_items=1.0, throughput_unit="frames/s",
+        out += benchmark_with_baseline(
+            name=f"threshold_perceive_{tag}", baseline_name=f"opencv_otsu_skeleton_{tag}",
+            group="threshold_perception", setup=_perceive_setup(width, height, baseline=False),
+            baseline_setup=_perceive_setup(width, height, baseline=True),
             description="ThresholdPerception({}).perceive(): checks, mask, skeleton walk, end fitting, "
                         "64 resampled key points",
-        ))
-        out.append(Benchmark(
-            name=f"opencv_otsu_skeleton_{tag}", group="threshold_perception",
-            setup=_perceive_setup(width, height, baseline=True), params=params,
-            throughput_items=1.0, throughput_unit="frames/s",
-            description="baseline: plain OpenCV Otsu + open/close + largest component + skimage skeletonize, "
-                        "no ordering",
-        ))
+            baseline_description="baseline: plain OpenCV Otsu + open/close + largest component + skimage "
+                                 "skeletonize, no ordering",
+            params={**params, "config": "defaults"}, baseline_params=params, throughput_items=1.0,
+            throughput_unit="frames/s",
+        )
     return out
 
 
@@ -303,25 +278,26 @@ def _represent_setup(width: int, height: int, *, new_goal: bool) -> Callable[[np
     return setup
 
 
+_REPRESENT_VARIANTS = (
+    ("grid_path_represent", False, "cached",
+     "represent(percept, goal): current grid, path orientation, state checks; the goal's target view is cached "
+     "(every step but the first on a target)"),
+    ("grid_path_represent_new_goal", True, "new every call",
+     "represent() with a goal not seen before: also projects, rasterises and grids the target (the first step "
+     "after a target change)"),
+)
+"""Per ``grid_path`` benchmark: name prefix, whether every call brings a new goal, the target param, description."""
+
+
 def _representation_benchmarks() -> list[Benchmark]:
     width, height = SIZES[0]
     tag = f"{width}x{height}"
     params = {**_size_params(width, height), "keypoints": 64}
     return [
-        Benchmark(
-            name=f"grid_path_represent_{tag}", group="grid_path",
-            setup=_represent_setup(width, height, new_goal=False), params={**params, "target": "cached"},
-            throughput_items=1.0, throughput_unit="states/s",
-            description="represent(percept, goal): current grid, path orientation, state checks; the goal's "
-                        "target view is cached (every step but the first on a target)",
-        ),
-        Benchmark(
-            name=f"grid_path_represent_new_goal_{tag}", group="grid_path",
-            setup=_represent_setup(width, height, new_goal=True), params={**params, "target": "new every call"},
-            throughput_items=1.0, throughput_unit="states/s",
-            description="represent() with a goal not seen before: also projects, rasterises and grids the "
-                        "target (the first step after a target change)",
-        ),
+        Benchmark(name=f"{prefix}_{tag}", group="grid_path", setup=_represent_setup(width, height, new_goal=new_goal),
+                  params={**params, "target": target}, throughput_items=1.0, throughput_unit="states/s",
+                  description=description)
+        for prefix, new_goal, target, description in _REPRESENT_VARIANTS
     ]
 
 
@@ -388,19 +364,14 @@ def _q_setup(*, baseline: bool) -> Callable[[np.random.Generator], Prepared]:
 def _q_benchmarks() -> list[Benchmark]:
     params = {"rows": ROWS, "cols": COLS, "states": Q_STATES, "transitions": Q_TRANSITIONS, "alpha": Q_ALPHA,
               "gamma": Q_GAMMA}
-    return [
-        Benchmark(
-            name="q_learning_learn", group="q_learning", setup=_q_setup(baseline=False), params=params,
-            baseline="dict_q_update", batch=Q_TRANSITIONS, throughput_items=1.0, throughput_unit="updates/s",
-            description="QLearningPolicy.learn(Transition) on RopeState grids: checks, BLAKE2b state keys, "
-                        "TD update, epsilon schedule",
-        ),
-        Benchmark(
-            name="dict_q_update", group="q_learning", setup=_q_setup(baseline=True), params=params,
-            batch=Q_TRANSITIONS, throughput_items=1.0, throughput_unit="updates/s",
-            description="baseline: dict[values.tobytes()] -> numpy row of Q-values, the same TD update",
-        ),
-    ]
+    return benchmark_with_baseline(
+        name="q_learning_learn", baseline_name="dict_q_update", group="q_learning", setup=_q_setup(baseline=False),
+        baseline_setup=_q_setup(baseline=True),
+        description="QLearningPolicy.learn(Transition) on RopeState grids: checks, BLAKE2b state keys, "
+                    "TD update, epsilon schedule",
+        baseline_description="baseline: dict[values.tobytes()] -> numpy row of Q-values, the same TD update",
+        params=params, batch=Q_TRANSITIONS, throughput_items=1.0, throughput_unit="updates/s",
+    )
 
 
 # ------------------------------------------------------------------------------------ spec and plugins

@@ -26,7 +26,9 @@ __all__ = [
     "Benchmark",
     "Prepared",
     "Settings",
+    "SetupFunction",
     "Stats",
+    "benchmark_with_baseline",
     "format_rate",
     "format_seconds",
     "make_rng",
@@ -56,6 +58,10 @@ class Prepared:
     info: Mapping[str, Any] = field(default_factory=dict)
 
 
+SetupFunction = Callable[[np.random.Generator], Callable[[], object] | Prepared]
+"""What ``Benchmark.setup`` is: ``setup(rng) -> func`` or ``-> Prepared``, run untimed."""
+
+
 @dataclass(frozen=True, kw_only=True)
 class Benchmark:
     """One thing to time.
@@ -80,7 +86,7 @@ class Benchmark:
 
     name: str
     group: str
-    setup: Callable[[np.random.Generator], Callable[[], object] | Prepared]
+    setup: SetupFunction
     params: Mapping[str, Any] = field(default_factory=dict)
     description: str = ""
     baseline: str | None = None
@@ -101,6 +107,52 @@ class Benchmark:
         """Run ``setup`` with ``make_rng(seed)`` and return the function to time with its info."""
         made = self.setup(make_rng(self.seed))
         return made if isinstance(made, Prepared) else Prepared(func=made)
+
+
+def benchmark_with_baseline(
+    *,
+    name: str,
+    baseline_name: str,
+    group: str,
+    setup: SetupFunction,
+    baseline_setup: SetupFunction,
+    description: str,
+    baseline_description: str,
+    params: Mapping[str, Any],
+    baseline_params: Mapping[str, Any] | None = None,
+    batch: int = 1,
+    throughput_items: float | None = None,
+    throughput_unit: str = "",
+) -> list[Benchmark]:
+    """A benchmark and the plain baseline it is compared with, in that order, in one group.
+
+    Both share ``batch`` and the throughput; the first names the second as its ``baseline``.
+
+    Args:
+        name: the benchmark's name.
+        baseline_name: the baseline's name.
+        group: the report table of both.
+        setup: the benchmark's setup.
+        baseline_setup: the baseline's setup.
+        description: what the benchmark measures.
+        baseline_description: what the baseline measures.
+        params: the benchmark's params.
+        baseline_params: the baseline's params (None: the same as ``params``).
+        batch: calls of the measured API per invocation, on both sides.
+        throughput_items: items one call processes, on both sides (None: no throughput).
+        throughput_unit: unit of the throughput.
+
+    Returns:
+        ``[benchmark, baseline]``.
+    """
+    return [
+        Benchmark(name=name, group=group, setup=setup, params=params, description=description,
+                  baseline=baseline_name, batch=batch, throughput_items=throughput_items,
+                  throughput_unit=throughput_unit),
+        Benchmark(name=baseline_name, group=group, setup=baseline_setup,
+                  params=params if baseline_params is None else baseline_params, description=baseline_description,
+                  batch=batch, throughput_items=throughput_items, throughput_unit=throughput_unit),
+    ]
 
 
 @dataclass(frozen=True)

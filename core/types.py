@@ -129,7 +129,7 @@ class Goal:
 
 @dataclass(frozen=True, kw_only=True)
 class ShapeGoal(Goal):
-    """A target rope shape as an ordered key-point path on the table plane (metres).
+    """A target shape of a deformable body as an ordered key-point path on the work plane (metres).
 
     Attributes:
         points: ``(m, 2)`` ordered key points on the table plane.
@@ -175,44 +175,6 @@ class State:
 
     values: NDArray[Any]
     valid_actions: BoolArray | None = None
-
-
-@dataclass(frozen=True, kw_only=True)
-class RopeState(State):
-    """The rope task's state: ``values`` is ``s = 2 M_t + M*`` plus what the decision process needs.
-
-    Attributes:
-        current_grid: ``M_t``, the current shape's spatial grid (0/1).
-        target_grid: ``M*``, the target's spatial grid (0/1).
-        current_path: ordered key points of the current shape in pixels (None if perception failed).
-        target_path: ordered key points of the target in pixels, oriented so that its first point
-            A* is the target end closest to A, the current path's first point.
-        current_mask / target_mask: full-resolution masks in the camera image.
-        camera: the camera that took the image (pixel <-> table plane).
-        table_height: ``z*``, the height of the table plane.
-        goal: the goal the target came from.
-        ground_truth: privileged simulator state (oracle and evaluation only).
-        target_world: the target path on the table plane (metres), oriented like ``target_path``.
-    """
-
-    current_grid: NDArray[np.uint8]
-    target_grid: NDArray[np.uint8]
-    current_path: FloatArray | None
-    target_path: FloatArray
-    current_mask: BoolArray | None = None
-    target_mask: BoolArray | None = None
-    camera: CameraModel | None = None
-    table_height: float = 0.0
-    goal: ShapeGoal | None = None
-    ground_truth: GroundTruth | None = None
-    target_world: FloatArray | None = None
-
-    @property
-    def overlap(self) -> float:
-        """The overlap score rho of this state."""
-        from manipipe.plugins.tasks.rope_reshape.dlo.state import overlap_score
-
-        return overlap_score(self.values)
 
 
 @dataclass(frozen=True, kw_only=True)

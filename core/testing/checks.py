@@ -16,6 +16,8 @@ from typing import Any
 import numpy as np
 from pydantic import ValidationError
 
+from manipipe.plugins.tasks.rope_reshape.state import RopeState
+
 from ..config import ComponentConfig
 from ..errors import InputError, InvalidInputError
 from ..interfaces import (
@@ -28,7 +30,7 @@ from ..interfaces import (
     Task,
 )
 from ..spaces import DiscreteSpace, IntegerBoxSpace
-from ..types import GoalContext, GraspTarget, Observation, Percept, RopeState, State
+from ..types import GoalContext, GraspTarget, Observation, Percept, State
 from .examples import ContractExamples, default_examples, example_camera, example_transitions
 
 Check = Callable[[Component], None]

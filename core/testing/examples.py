@@ -13,10 +13,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from manipipe.plugins.tasks.rope_reshape.dlo.raster import rasterize_path
+from manipipe.plugins.tasks.rope_reshape.state import RopeState
 
 from ..camera import CameraModel
 from ..spaces import DiscreteSpace
-from ..types import CameraImage, GroundTruth, Observation, Percept, RopeState, ShapeGoal, State, Transition
+from ..types import CameraImage, GroundTruth, Observation, Percept, ShapeGoal, State, Transition
 
 TABLE_HEIGHT = 0.0
 ROPE_LENGTH = 0.5

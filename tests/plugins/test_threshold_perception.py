@@ -13,7 +13,8 @@ from manipipe.core.camera import CameraModel
 from manipipe.core.errors import InputError, InvalidInputError
 from manipipe.core.types import CameraImage, Observation, Percept
 from manipipe.plugins.perception.threshold import ThresholdConfig, manipipe_register
-from manipipe.plugins.perception.threshold.segmenter import ThresholdPerception, longest_skeleton_path
+from manipipe.plugins.perception.threshold.segmenter import ThresholdPerception
+from manipipe.plugins.perception.threshold.skeleton import longest_skeleton_path
 
 LIGHT, DARK = (225, 220, 210), (40, 35, 30)
 

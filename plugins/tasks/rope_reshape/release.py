@@ -6,13 +6,14 @@ import numpy as np
 
 from manipipe.core.errors import InvalidInputError
 from manipipe.core.interfaces.release import ReleaseRule
-from manipipe.core.types import GraspTarget, ReleaseTarget, RopeState, State
+from manipipe.core.types import GraspTarget, ReleaseTarget, State
 
 from .config import ProjectionReleaseConfig
 from .dlo.grid import cell_bounds, cell_of_pixel
 from .dlo.path import path_tangent
 from .dlo.release import plan_projection_release, projection_index
 from .representation import image_angle_to_world_yaw
+from .state import RopeState
 
 
 class PathProjectionRelease(ReleaseRule):

@@ -10,7 +10,7 @@ from manipipe.core.camera import CameraModel
 from manipipe.core.errors import InvalidInputError
 from manipipe.core.interfaces.representation import ShapeRepresentation
 from manipipe.core.spaces import DiscreteSpace, IntegerBoxSpace
-from manipipe.core.types import FloatArray, Goal, GraspTarget, Observation, Percept, RopeState, ShapeGoal, State
+from manipipe.core.types import FloatArray, Goal, GraspTarget, Observation, Percept, ShapeGoal, State
 
 from .config import GridPathConfig
 from .dlo.grid import cell_bounds, cell_center, key_point_in_cell, spatial_grid
@@ -18,6 +18,7 @@ from .dlo.path import orient_like, path_tangent
 from .dlo.raster import rasterize_path
 from .dlo.release import oriented_angle, window_line_angle
 from .dlo.state import combine_state
+from .state import RopeState
 
 
 def metres_to_pixels(camera: CameraModel, *, at: FloatArray, length: float) -> float:

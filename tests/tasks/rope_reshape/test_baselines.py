@@ -8,7 +8,7 @@ import pytest
 from manipipe.core.camera import CameraModel
 from manipipe.core.errors import InvalidInputError
 from manipipe.core.spaces import DiscreteSpace
-from manipipe.core.types import GroundTruth, RopeState, State
+from manipipe.core.types import GroundTruth, State
 from manipipe.plugins.learners.heuristic import manipipe_register as register_heuristic
 from manipipe.plugins.learners.heuristic.random_policy import RandomPolicy
 from manipipe.plugins.tasks.rope_reshape import manipipe_register as register_rope
@@ -18,6 +18,7 @@ from manipipe.plugins.tasks.rope_reshape.baselines.random_free_point import Rand
 from manipipe.plugins.tasks.rope_reshape.dlo.grid import spatial_grid
 from manipipe.plugins.tasks.rope_reshape.dlo.raster import rasterize_path
 from manipipe.plugins.tasks.rope_reshape.dlo.state import combine_state
+from manipipe.plugins.tasks.rope_reshape.state import RopeState
 from manipipe.registry.components import ComponentRegistry
 
 ROWS, COLS = 10, 16

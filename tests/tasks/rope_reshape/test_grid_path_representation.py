@@ -14,8 +14,9 @@ import pytest
 
 from manipipe.core.camera import CameraModel
 from manipipe.core.errors import InvalidInputError
-from manipipe.core.types import CameraImage, Goal, GoalContext, Observation, Percept, RopeState, ShapeGoal
+from manipipe.core.types import CameraImage, Goal, GoalContext, Observation, Percept, ShapeGoal
 from manipipe.plugins.tasks.rope_reshape.representation import GridPathRepresentation
+from manipipe.plugins.tasks.rope_reshape.state import RopeState
 from manipipe.plugins.tasks.rope_reshape.task import RopeReshapeTask
 
 W, H = 160, 100

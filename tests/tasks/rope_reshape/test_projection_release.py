@@ -18,9 +18,10 @@ import pytest
 
 from manipipe.core.camera import CameraModel
 from manipipe.core.errors import InputError, InvalidInputError
-from manipipe.core.types import CameraImage, GraspTarget, Observation, Percept, RopeState, ShapeGoal, State
+from manipipe.core.types import CameraImage, GraspTarget, Observation, Percept, ShapeGoal, State
 from manipipe.plugins.tasks.rope_reshape.release import PathProjectionRelease
 from manipipe.plugins.tasks.rope_reshape.representation import GridPathRepresentation
+from manipipe.plugins.tasks.rope_reshape.state import RopeState
 
 W, H = 160, 100
 ROWS, COLS = 10, 16

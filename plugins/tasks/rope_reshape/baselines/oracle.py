@@ -69,7 +69,7 @@ from manipipe.core.config import ComponentConfig
 from manipipe.core.errors import InvalidInputError
 from manipipe.core.interfaces.model import Prediction
 from manipipe.core.interfaces.policy import GraspPolicy
-from manipipe.core.types import RopeState, State
+from manipipe.core.types import State
 
 from ..config import OracleConfig
 from ..dlo.drag import stiff_drag
@@ -78,6 +78,7 @@ from ..dlo.path import orient_like, self_crossings
 from ..dlo.raster import rasterize_path
 from ..dlo.release import projection_index
 from ..dlo.state import combine_state, overlap_score
+from ..state import RopeState
 from .path_order import image_size_of, pixel_actions, pixel_points
 from .random_free_point import free_point_action, grid_values
 

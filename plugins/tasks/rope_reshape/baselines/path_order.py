@@ -14,13 +14,14 @@ from manipipe.core.config import ComponentConfig
 from manipipe.core.errors import InvalidInputError
 from manipipe.core.interfaces.policy import GraspPolicy
 from manipipe.core.spaces import DiscreteSpace
-from manipipe.core.types import RopeState, State
+from manipipe.core.types import State
 
 from ..config import PathOrderConfig
 from ..dlo.grid import cell_of_pixel
 from ..dlo.path import orient_like
 from ..dlo.release import projection_index
 from ..dlo.state import CELL_CURRENT_ONLY
+from ..state import RopeState
 from .random_free_point import free_point_action, grid_values
 
 __all__ = ["PathOrderPolicy", "image_size_of", "pixel_actions", "pixel_points"]
