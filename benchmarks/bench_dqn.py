@@ -490,8 +490,8 @@ def profile_run(world: TrainWorld) -> dict[str, Any]:
     pipeline = world.pipeline
     timer.wrap(world.policy, "learn", "learn")
     timer.wrap(world.policy, "act", "choose")
-    timer.wrap(pipeline, "act", "pipeline_act")
-    timer.wrap(pipeline, "reset", "pipeline_reset")
+    timer.wrap(pipeline.stepper, "act", "pipeline_act")  # every decision step: the trainer's and the lookahead's
+    timer.wrap(pipeline.stepper, "reset", "pipeline_reset")
     started = time.perf_counter()
     try:
         transitions, updates = world.run(timer)
@@ -543,7 +543,7 @@ def _train_benchmarks() -> list[Benchmark]:
         throughput_items=1, throughput_unit="transitions/s",
         description="Trainer(pipeline, spec.train).run() of examples/dlo_reshape_dqn.yaml on MuJoCo, learner "
                     "reseeded per run, learn_starts=1: oracle demonstrations then epsilon-greedy DQN acts, "
-                    "Pipeline.act (pick and drop, settle, observe, threshold perception, grid_path, reward), "
+                    "the decision step (pick and drop, settle, observe, threshold perception, grid_path, reward), "
                     "policy.learn with 4 updates per transition; per transition (info: time shares)")]
 
 

@@ -31,10 +31,10 @@ from benchmarks.plain_rope_script import ellipse_kernel, otsu_rope_mask, reshape
 from manipipe.core.camera import CameraModel
 from manipipe.core.spaces import DiscreteSpace
 from manipipe.core.spec import load_spec
-from manipipe.core.testing.examples import example_rope_state
 from manipipe.core.types import CameraImage, GroundTruth, Observation, Percept, ShapeGoal, Transition
 from manipipe.plugins.learners.tabular.q_learning import QLearningPolicy
 from manipipe.plugins.perception.threshold.segmenter import ThresholdPerception
+from manipipe.plugins.tasks.rope_reshape.contract_examples import example_rope_state
 from manipipe.plugins.tasks.rope_reshape.dlo.grid import spatial_grid
 from manipipe.plugins.tasks.rope_reshape.representation import GridPathRepresentation
 from manipipe.plugins.tasks.rope_reshape.state import RopeState
@@ -135,7 +135,7 @@ def synthetic_rope(rng: np.random.Generator, *, width: int, height: int) -> Synt
     mask = drawn.astype(bool)
     observation = Observation(
         images={"top": CameraImage(rgb=rgb, camera=camera)},
-        ground_truth=GroundTruth(rope_vertices=world, rope_mask=mask),
+        ground_truth=GroundTruth(cable_vertices=world, cable_mask=mask),
         table_height=0.0,
     )
     return SyntheticRope(observation=observation, mask=mask, path_px=path_px, world=world, thickness_px=thickness)

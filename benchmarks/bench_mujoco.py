@@ -50,9 +50,9 @@ from benchmarks.plain_rope_script import (
     yaw_quat,
 )
 from manipipe.core.types import FloatArray, Pose
-from manipipe.plugins.simulators.mujoco.model import CAMERA, GRIPPER_GROUP, RopeModel, build_model
+from manipipe.plugins.simulators.mujoco.model import CAMERA, GRIPPER_GROUP, CableModel, build_model
 from manipipe.plugins.simulators.mujoco.rendering import OffscreenRenderer, import_mujoco, select_backend
-from manipipe.plugins.simulators.mujoco.simulator import MujocoRopeScene, MujocoSimulator
+from manipipe.plugins.simulators.mujoco.simulator import MujocoScene, MujocoSimulator
 
 PACKAGES = ("mujoco", "opencv-python-headless", "scikit-image", "PyOpenGL")
 """Distributions whose versions the runner records for this module."""
@@ -80,7 +80,7 @@ class PlainScript(PlainRopeScript[FloatArray]):
     stepping.
     """
 
-    def __init__(self, model: Any, ids: RopeModel, constants: Constants, *, width: int, height: int) -> None:
+    def __init__(self, model: Any, ids: CableModel, constants: Constants, *, width: int, height: int) -> None:
         super().__init__(constants)
         self.m = model
         self.d = mujoco.MjData(model)
@@ -204,7 +204,7 @@ class PlainScript(PlainRopeScript[FloatArray]):
 # -------------------------------------------------------------------------------------------- the world
 
 
-class MujocoWorld(World[MujocoRopeScene, FloatArray, PlainScript]):
+class MujocoWorld(World[MujocoScene, FloatArray, PlainScript]):
     """The example spec's pipeline, its recorded steps (MuJoCo integration states) and the plain script."""
 
     vertex_tolerance_m: ClassVar[float] = 1e-6
@@ -229,17 +229,17 @@ def get_state(model: Any, data: Any) -> FloatArray:
     return state
 
 
-def _plain_script(scene: MujocoRopeScene, constants: Constants, *, width: int, height: int) -> PlainScript:
+def _plain_script(scene: MujocoScene, constants: Constants, *, width: int, height: int) -> PlainScript:
     """A plain script on its own compiled copy of the scene's model (the same MJCF, the same seed)."""
     select_backend(scene.settings.render_backend)
-    rope_model = build_model(scene.settings, scene.config, seed=scene.seed)
-    plain = PlainScript(rope_model.model, rope_model, constants, width=width, height=height)
+    cable_model = build_model(scene.settings, scene.config)
+    plain = PlainScript(cable_model.model, cable_model, constants, width=width, height=height)
     plain.restore(get_state(scene.model, scene.data))
     plain.find_segid()
     return plain
 
 
-def _camera_plain_script(scene: MujocoRopeScene, constants: Constants) -> PlainScript:
+def _camera_plain_script(scene: MujocoScene, constants: Constants) -> PlainScript:
     """A plain script rendering at the scene camera's size."""
     return _plain_script(scene, constants, width=scene.config.camera.width, height=scene.config.camera.height)
 
@@ -247,7 +247,7 @@ def _camera_plain_script(scene: MujocoRopeScene, constants: Constants) -> PlainS
 @functools.cache
 def world() -> MujocoWorld:
     """Build the example spec's pipeline, record its oracle steps, build the plain script (once per process)."""
-    return record_world(MujocoWorld, SPEC_FILE, MujocoRopeScene, policy_stream="bench_mujoco",
+    return record_world(MujocoWorld, SPEC_FILE, MujocoScene, policy_stream="bench_mujoco",
                         save_state=lambda scene, _: get_state(scene.model, scene.data),
                         constants=Constants.of_framework, plain=_camera_plain_script)
 
@@ -384,7 +384,7 @@ def _physics_benchmarks() -> list[Benchmark]:
 class Camera:
     """A framework scene, a framework renderer and a plain script at one image size, and a settled state."""
 
-    scene: MujocoRopeScene
+    scene: MujocoScene
     renderer: OffscreenRenderer
     plain: PlainScript
     at_rest: FloatArray
@@ -415,14 +415,14 @@ def _render_setup(width: int, height: int, what: str, *, baseline: bool) -> Call
         mujoco.mj_setState(scene.model, scene.data, cam.at_rest, STATE_SPEC)
         scene.robot.open_gripper()
         plain.restore(cam.at_rest)
-        flex, objtype = scene.rope_model.flex_id, int(mujoco.mjtObj.mjOBJ_FLEX)
+        flex, objtype = scene.cable_model.flex_id, int(mujoco.mjtObj.mjOBJ_FLEX)
         mujoco.mj_forward(scene.model, scene.data)
         mujoco.mj_forward(plain.m, plain.d)
         observation = scene.observe()
         rgb, mask = plain.observe()
         truth = observation.ground_truth
-        assert truth is not None and truth.rope_mask is not None
-        if not (np.array_equal(rgb, observation.image().rgb) and np.array_equal(mask, truth.rope_mask)
+        assert truth is not None and truth.cable_mask is not None
+        if not (np.array_equal(rgb, observation.image().rgb) and np.array_equal(mask, truth.cable_mask)
                 and np.array_equal(plain.rgb(), renderer.rgb(scene.data))
                 and np.array_equal(plain.segmentation(), renderer.mask(scene.data, objtype=objtype, objid=flex))):
             raise RuntimeError(f"{width}x{height}: the plain renders differ from the framework's")

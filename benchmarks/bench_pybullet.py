@@ -57,7 +57,7 @@ from manipipe.core.components.primitives import DropPrimitive, PickPrimitive
 from manipipe.core.pipeline import Pipeline
 from manipipe.core.types import FloatArray, Pose
 from manipipe.plugins.simulators.pybullet.model import bending_torques, build_world, frames, import_pybullet
-from manipipe.plugins.simulators.pybullet.simulator import PybulletRopeScene, PybulletSimulator, Snapshot
+from manipipe.plugins.simulators.pybullet.simulator import PybulletScene, PybulletSimulator, Snapshot
 
 PACKAGES = ("pybullet", "mujoco", "opencv-python-headless", "scikit-image")
 """Distributions whose versions the runner records for this module."""
@@ -90,12 +90,12 @@ class PlainScript(PlainRopeScript[SavedState]):
     Bullet step the rod torques are applied from the bodies' state read after the previous one.
     """
 
-    def __init__(self, scene: PybulletRopeScene, constants: PybulletConstants, *, view: list[float],
+    def __init__(self, scene: PybulletScene, constants: PybulletConstants, *, view: list[float],
                  projection: list[float], light: dict[str, Any]) -> None:
         super().__init__(constants)
         self.client = int(p.connect(p.DIRECT))
         atexit.register(self.close)
-        self.world = build_world(scene.settings, scene.config, seed=scene.seed, client=self.client)
+        self.world = build_world(scene.settings, scene.config, client=self.client)
         self.grasp_force = constants.grasp_force
         self.bodies = self.world.capsules.tolist()
         self.first, self.last = self.bodies[0], self.bodies[-1]
@@ -212,7 +212,7 @@ class PlainScript(PlainRopeScript[SavedState]):
 # -------------------------------------------------------------------------------------------- the world
 
 
-class PybulletWorld(World[PybulletRopeScene, SavedState, PlainScript]):
+class PybulletWorld(World[PybulletScene, SavedState, PlainScript]):
     """The spec's pipeline, its recorded steps (scene snapshots and ``.bullet`` files) and the plain script."""
 
     vertex_tolerance_m: ClassVar[float] = 1e-9
@@ -225,18 +225,18 @@ _TMP = Path(tempfile.mkdtemp(prefix="manipipe-bench-pybullet-"))
 atexit.register(shutil.rmtree, _TMP, True)
 
 
-def _constants(scene: PybulletRopeScene, pipeline: Pipeline) -> PybulletConstants:
+def _constants(scene: PybulletScene, pipeline: Pipeline) -> PybulletConstants:
     return PybulletConstants.of_framework(scene, pipeline, grasp_force=scene.settings.grasp_max_force)
 
 
-def _plain_script(scene: PybulletRopeScene, constants: Constants) -> PlainScript:
+def _plain_script(scene: PybulletScene, constants: Constants) -> PlainScript:
     assert isinstance(constants, PybulletConstants)
     renderer = scene._renderer
     light = dict(renderer._light)
     return PlainScript(scene, constants, view=list(renderer.view), projection=list(renderer.projection), light=light)
 
 
-def _save_state(scene: PybulletRopeScene, index: int) -> SavedState:
+def _save_state(scene: PybulletScene, index: int) -> SavedState:
     path = str(_TMP / f"step{index}.bullet")
     p.saveBullet(path, physicsClientId=scene.client)
     return SavedState(snapshot=scene.save_state(), file=path)
@@ -245,7 +245,7 @@ def _save_state(scene: PybulletRopeScene, index: int) -> SavedState:
 @functools.cache
 def world() -> PybulletWorld:
     """Build the spec's pipeline, record its oracle steps, build the plain script (once per process)."""
-    return record_world(PybulletWorld, SPEC_FILE, PybulletRopeScene, policy_stream="bench_pybullet",
+    return record_world(PybulletWorld, SPEC_FILE, PybulletScene, policy_stream="bench_pybullet",
                         save_state=_save_state, constants=_constants, plain=_plain_script)
 
 
@@ -345,8 +345,8 @@ def _observe_setup(engine: str, width: int, height: int) -> Callable[[np.random.
         side.restore()
         observation = side.scene.observe()
         truth = observation.ground_truth
-        assert truth is not None and truth.rope_mask is not None
-        return Prepared(side.scene.observe, {"rope_px": int(truth.rope_mask.sum())})
+        assert truth is not None and truth.cable_mask is not None
+        return Prepared(side.scene.observe, {"rope_px": int(truth.cable_mask.sum())})
 
     return setup
 

@@ -13,7 +13,8 @@ the engine lives here, once:
   and the plain script, with the sequences both sides time and the check that they agree;
 * the decision-step benchmark pair of each engine (:func:`decision_step_benchmarks`).
 
-Everything here uses numpy, OpenCV, scikit-image and manipipe's core only (no engine import).
+Everything here uses numpy, OpenCV, scikit-image, manipipe's core and the rope task package only (no engine
+import).
 """
 
 from __future__ import annotations
@@ -34,10 +35,12 @@ from benchmarks.common import Benchmark, Prepared, benchmark_with_baseline
 from manipipe.core.interfaces.simulator import Simulator
 from manipipe.core.pipeline import Pipeline
 from manipipe.core.protocols import evaluation_scenarios
-from manipipe.core.scenes.rope_on_table import RopeOnTableConfig
+from manipipe.core.scenes.description import SceneDescription
 from manipipe.core.seeding import spawn_rng, spawn_seed
 from manipipe.core.spec import load_spec
 from manipipe.core.types import FloatArray, Observation, Scenario
+from manipipe.plugins.tasks.rope_reshape.scene import build_scene
+from manipipe.plugins.tasks.rope_reshape.scene_config import RopeOnTableConfig
 from manipipe.plugins.tasks.rope_reshape.state import RopeState
 from manipipe.plugins.tasks.rope_reshape.task import SETTLE_TIME  # re-exported for the engine modules
 
@@ -81,8 +84,8 @@ class RopeScene(Protocol):
     """What the shared code uses of an engine's rope scene."""
 
     @property
-    def config(self) -> RopeOnTableConfig:
-        """The backend-neutral scene config."""
+    def config(self) -> SceneDescription:
+        """The backend-neutral scene description the engine compiled."""
         ...
 
     def reset(self, *, seed: int, scenario: Scenario | None = None) -> Observation:
@@ -472,10 +475,18 @@ class World(abc.ABC, Generic[SceneT, StateT, ScriptT]):
 
     def scene_with_camera(self, simulator_type: Callable[[dict[str, Any]], Simulator], width: int,
                           height: int) -> SceneT:
-        """A new scene of the spec's simulator with a ``width x height`` camera, reset to the scenario."""
-        params = self.pipeline.resolved.configs["simulator"].model_dump()
-        params["scene"]["camera"].update(width=width, height=height)
-        made = simulator_type(params).create_scene(seed=spawn_seed(self.pipeline.seed, "scene"))
+        """A new scene of the spec's simulator with a ``width x height`` camera, reset to the scenario.
+
+        The spec's simulator params and its task's scene params (``task.params.scene``) with only
+        the camera's image size changed, compiled with the spec's scene seed.
+        """
+        scene_params = getattr(self.pipeline.resolved.configs["task"], "scene", None)
+        if not isinstance(scene_params, RopeOnTableConfig):
+            raise RuntimeError(f"the spec's task.params.scene is a {type(scene_params).__name__}, not a rope scene")
+        params = scene_params.model_dump()
+        params["camera"].update(width=width, height=height)
+        simulator = simulator_type(self.pipeline.resolved.configs["simulator"].model_dump())
+        made = build_scene(simulator, params, seed=spawn_seed(self.pipeline.seed, "scene"))
         assert isinstance(made, type(self.scene))
         made.reset(seed=self.scenario.seed, scenario=self.scenario)
         return made
@@ -547,11 +558,11 @@ WorldT = TypeVar("WorldT", bound=World[Any, Any, Any])
 def _frame_problems(frame: PlainFrame, observation: Observation, next_state: RopeState) -> list[str]:
     """How the plain script's frame, mask, rope mask and grid differ from the framework's."""
     truth = observation.ground_truth
-    assert truth is not None and truth.rope_mask is not None and next_state.current_mask is not None
+    assert truth is not None and truth.cable_mask is not None and next_state.current_mask is not None
     problems = []
     if not np.array_equal(frame.rgb, observation.image().rgb):
         problems.append("RGB frames differ")
-    if not np.array_equal(frame.mask, truth.rope_mask):
+    if not np.array_equal(frame.mask, truth.cable_mask):
         problems.append("segmentation masks differ")
     if not np.array_equal(frame.rope, next_state.current_mask):
         problems.append("perceived rope masks differ")

@@ -327,7 +327,9 @@ def thumbnail_frame(rgb: np.ndarray, grid: np.ndarray, grasp_px: np.ndarray | No
     stride = max(1, int(np.ceil(rgb.shape[1] / THUMBNAIL_WIDTH)))
     small_mask = None if mask is None or mask.shape[:2] != rgb.shape[:2] else np.array(mask[::stride, ::stride],
                                                                                         dtype=bool)
-    q_map = None if q_values is None else np.array(q_values, dtype=float).reshape(np.shape(grid))
+    q_map = None
+    if q_values is not None and np.size(q_values) == np.size(grid):  # action values that map onto the state's cells
+        q_map = np.array(q_values, dtype=float).reshape(np.shape(grid))
     cell = None if action_cell is None or len(action_cell) != 2 else (int(action_cell[0]), int(action_cell[1]))
 
     def scaled(p: np.ndarray | None) -> np.ndarray | None:

@@ -5,7 +5,7 @@ smallest unsigned integer type that holds it). Action: ``Discrete(n)`` over the 
 action space. Everything else in a decision step (perception, grasp and release targets, the
 task's primitives, reward) is the spec's pipeline. ``info`` reports the task's progress, its
 step metrics, void grasps, perception failures and simulator faults. Tasks register their own ids
-(e.g. ``manipipe/RopeReshape-v0``) with :class:`PipelineEnv` or a subclass as the entry point.
+with :class:`PipelineEnv` or a subclass of it as the entry point.
 """
 
 from __future__ import annotations

@@ -92,7 +92,8 @@ class Pipeline:
     def scene(self) -> Scene:
         """The live scene (built on first use)."""
         if self._scene is None:
-            self._scene = self.simulator.create_scene(seed=spawn_seed(self.seed, "scene"))
+            seed = spawn_seed(self.seed, "scene")
+            self._scene = self.simulator.create_scene(self.task.scene_description(seed=seed), seed=seed)
         return self._scene
 
     def goals(self, stream: str = "train") -> list[Goal]:

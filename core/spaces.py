@@ -13,7 +13,7 @@ from .errors import InvalidInputError
 class DiscreteSpace:
     """``n`` discrete actions ``0 .. n-1``, optionally laid out on a grid of ``shape``.
 
-    For the rope task the actions are the cells of the ``rows x cols`` spatial grid, numbered in
+    For a grid representation the actions are the cells of the ``rows x cols`` grid, numbered in
     row-major order (``a = i * cols + j``), so ``shape == (rows, cols)``.
     """
 

@@ -61,16 +61,20 @@ class PluginsSpec(SpecModel):
 
 
 class TrainSpec(SpecModel):
-    """The training protocol (the DLO paper's defaults, section V-F)."""
+    """The training protocol: demonstrations, then autonomous transitions, with a curriculum on the task's progress.
+
+    The defaults are the reshaping paper's (section V-F); the threshold applies to the task's
+    progress score (:meth:`~manipipe.core.interfaces.task.Task.progress`).
+    """
 
     demonstrations: int = Field(200, ge=0, description="Phase 1: transitions recorded while the demonstrator acts.")
     autonomous: int = Field(300, ge=0, description="Phase 2: transitions while the learner acts.")
     demonstrator: str = Field("oracle", description="Policy that acts during phase 1.")
     targets: int = Field(30, ge=1, description="Number of target shapes drawn from the library.")
     change_target_every: int = Field(15, ge=1, description="Change target after this many transitions.")
-    threshold_start: float = Field(0.5, gt=0.0, le=1.0, description="Initial overlap threshold rho_Th.")
-    threshold_end: float = Field(0.8, gt=0.0, le=1.0, description="Final overlap threshold.")
-    threshold_step: float = Field(0.1, ge=0.0, le=1.0, description="Threshold increment (delta rho).")
+    threshold_start: float = Field(0.5, gt=0.0, le=1.0, description="Initial progress threshold of the curriculum.")
+    threshold_end: float = Field(0.8, gt=0.0, le=1.0, description="Final progress threshold.")
+    threshold_step: float = Field(0.1, ge=0.0, le=1.0, description="Threshold increment.")
     threshold_every: int = Field(50, ge=1, description="Raise the threshold every this many transitions.")
     updates_per_transition: int = Field(1, ge=0, description="Gradient updates per recorded transition.")
     learn_from_plans: bool = Field(
@@ -114,7 +118,7 @@ class EvaluateSpec(SpecModel):
     scenarios: int = Field(30, ge=1, description="Number of held-out (initial shape, target) scenarios.")
     seed: int = Field(10_000, ge=0, description="Seed of the held-out scenarios (separate from training).")
     max_steps: int = Field(18, ge=1, description="Steps per scenario before it counts as a failure "
-                           "(success is the task's: rho above its success_threshold).")
+                           "(success is the task's own condition).")
     figures: int = Field(6, ge=0, description="Scenarios of the main policy drawn as step montages.")
     milestones: list[int] = Field(default_factory=lambda: [12, 18], description="Report success within N steps.")
     baselines: list[str] = Field(default_factory=list, description="Policies evaluated on the same scenarios.")

@@ -57,14 +57,14 @@ class GroundTruth:
     """Privileged simulator state: for oracles, demonstrators and evaluation, never a learner's state.
 
     Attributes:
-        rope_vertices: ``(N, 3)`` world positions of the rope's vertices, in order along the rope.
-        rope_mask: ``(H, W)`` ground-truth rope mask of the default camera (segmentation render).
-        object_poses: poses of named rigid objects (conveyor task).
+        cable_vertices: ``(N, 3)`` world positions of the cable's vertices, in order along it.
+        cable_mask: ``(H, W)`` ground-truth cable mask of the default camera (segmentation render).
+        object_poses: poses of named rigid objects.
         extras: anything else a backend exposes (contacts, velocities, ...).
     """
 
-    rope_vertices: FloatArray | None = None
-    rope_mask: BoolArray | None = None
+    cable_vertices: FloatArray | None = None
+    cable_mask: BoolArray | None = None
     object_poses: Mapping[str, Pose] = field(default_factory=dict)
     extras: Mapping[str, Any] = field(default_factory=dict)
 
@@ -134,9 +134,9 @@ class ShapeGoal(Goal):
     Attributes:
         points: ``(m, 2)`` ordered key points on the table plane.
         family: the library family the shape belongs to ("" when none).
-        mask: the target as the scene's camera sees it, perceived from an image of the rope laid out
+        mask: the target as the scene's camera sees it, perceived from an image of the body laid out
             in this shape (a *collected* target, as the paper collected its 30 targets from the real
-            rope); the representation reduces it to ``M*`` instead of drawing ``points``. None: drawn.
+            body); a representation uses it instead of drawing ``points``. None: drawn.
     """
 
     points: FloatArray
@@ -148,7 +148,7 @@ class ShapeGoal(Goal):
 class GoalContext:
     """What a task needs from the scene to make goals that are reachable in it."""
 
-    rope_length: float | None = None
+    cable_length: float | None = None
     workspace: tuple[float, float, float, float] | None = None
     camera: CameraModel | None = None
     table_height: float = 0.0
@@ -167,7 +167,7 @@ class State:
     """A decision state.
 
     Attributes:
-        values: the learner's whole view (the Eq. 1 grid for the rope task, a small integer array
+        values: the learner's whole view (an integer grid for a grid representation, a small integer array
             for a discrete task); learners must use nothing else.
         valid_actions: optional flat boolean mask over the action space (True where an action is
             not known to be void), for heuristics and masked exploration.
@@ -251,7 +251,7 @@ class PlanResult:
 
 @dataclass(frozen=True, kw_only=True)
 class GripperResult:
-    """What closing the gripper caught: ``attached`` names the body or rope vertex, or None."""
+    """What closing the gripper caught: ``attached`` names the body or cable vertex, or None."""
 
     attached: str | None
     message: str = ""

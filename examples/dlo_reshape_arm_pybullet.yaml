@@ -12,14 +12,6 @@ description: >
 
 simulator:
   plugin: pybullet
-  params:
-    scene:
-      kind: rope_on_table
-      robot: arm
-      arm: {name: panda, joint_speed: 2.0, clearance: 0.01}
-      rope: {segments: 35, length: 0.5, radius: 0.006}
-      camera: {width: 960, height: 600, fovy_deg: 34.7, distance: 0.8}
-      appearance: {table: plain}
 
 perception:
   plugin: threshold
@@ -42,7 +34,17 @@ planner:
 
 task:
   plugin: rope_reshape
-  params: {library_size: 30, success_threshold: 0.9, max_steps: 12}
+  params:
+    library_size: 30
+    success_threshold: 0.9
+    max_steps: 12
+    scene:
+      kind: rope_on_table
+      robot: arm
+      arm: {name: panda, joint_speed: 2.0, clearance: 0.01}
+      rope: {segments: 35, length: 0.5, radius: 0.006}
+      camera: {width: 960, height: 600, fovy_deg: 34.7, distance: 0.8}
+      appearance: {table: plain}
 
 evaluate:
   scenarios: 3

@@ -15,12 +15,6 @@ description: >
 
 simulator:
   plugin: mujoco
-  params:
-    scene:
-      kind: rope_on_table
-      rope: {segments: 35, length: 0.5, radius: 0.006}
-      camera: {width: 960, height: 600, fovy_deg: 34.7, distance: 0.8}
-      appearance: {table: plain}
 
 perception:
   plugin: threshold
@@ -55,7 +49,15 @@ release:
 
 task:
   plugin: rope_reshape
-  params: {library_size: 30, success_threshold: 0.9, max_steps: 18}
+  params:
+    library_size: 30
+    success_threshold: 0.9
+    max_steps: 18
+    scene:
+      kind: rope_on_table
+      rope: {segments: 35, length: 0.5, radius: 0.006}
+      camera: {width: 960, height: 600, fovy_deg: 34.7, distance: 0.8}
+      appearance: {table: plain}
 
 train:
   demonstrations: 200

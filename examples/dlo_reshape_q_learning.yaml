@@ -5,10 +5,6 @@ seed: 3
 
 simulator:
   plugin: mujoco
-  params:
-    scene:
-      rope: {segments: 35, length: 0.5, radius: 0.006}
-      camera: {width: 480, height: 300}
 
 perception:
   plugin: threshold
@@ -28,6 +24,10 @@ release:
 
 task:
   plugin: rope_reshape
+  params:
+    scene:
+      rope: {segments: 35, length: 0.5, radius: 0.006}
+      camera: {width: 480, height: 300}
 
 train:
   demonstrations: 200

@@ -1,4 +1,4 @@
-"""MuJoCo and PyBullet build the same ``rope_on_table`` scene: appearance, initial rope, camera and rope physics.
+"""MuJoCo and PyBullet compile the same scene description: appearance, initial rope, camera and rope physics.
 
 Rope parity, measured on the 2-core development machine (20-segment 0.5 m rope, 160x100 camera,
 all other parameters the defaults of the shared scene config and of each backend), for the fixed
@@ -63,6 +63,8 @@ from manipipe.plugins.simulators.mujoco.simulator import MujocoSimulator
 from manipipe.plugins.simulators.pybullet.rendering import projection_matrix, view_matrix
 from manipipe.plugins.simulators.pybullet.simulator import PybulletSimulator
 from manipipe.plugins.tasks.rope_reshape.dlo.path import resample_path
+from manipipe.plugins.tasks.rope_reshape.scene import build_scene, describe
+from manipipe.plugins.tasks.rope_reshape.scene_config import RopeOnTableConfig
 
 SCENE: dict[str, Any] = {"rope": {"segments": 20}, "camera": {"width": 160, "height": 100}}
 
@@ -90,43 +92,50 @@ def _arc() -> Scenario:
     return Scenario(name="arc", goal=goal, initial=goal)
 
 
-def _both(scene: dict[str, Any] | None = None) -> tuple[MujocoSimulator, PybulletSimulator]:
-    params = {"scene": {**SCENE, **(scene or {})}}
-    return MujocoSimulator(params), PybulletSimulator(params)
+def _both(scene: dict[str, Any] | None = None) -> tuple[MujocoSimulator, PybulletSimulator, RopeOnTableConfig]:
+    """Both simulators and the rope scene params (:data:`SCENE` with ``scene`` merged in) they both compile."""
+    return MujocoSimulator({}), PybulletSimulator({}), RopeOnTableConfig.model_validate({**SCENE, **(scene or {})})
 
 
 def _distances(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.linalg.norm(resample_path(a[:, :2], KEY_POINTS) - resample_path(b[:, :2], KEY_POINTS), axis=1)
 
 
-def test_a_spec_with_only_a_scene_validates_on_both_plugins():
+def test_the_scene_is_the_tasks_and_both_plugins_refuse_it_as_their_own():
+    from pydantic import ValidationError
+
     from manipipe.registry import get_registry
 
     params = {"scene": {"rope": {"segments": 12}, "appearance": {"table": "textured"}}}
-    configs = [get_registry().validate_params("simulator", name, params) for name in ("mujoco", "pybullet")]
-    assert configs[0].scene == configs[1].scene
+    for name in ("mujoco", "pybullet"):
+        with pytest.raises(ValidationError, match=r"task\.params\.scene"):
+            get_registry().validate_params("simulator", name, params)
+    task = get_registry().validate_params("task", "rope_reshape", params)
+    assert task.scene.rope.segments == 12 and task.scene.appearance.table == "textured"
 
 
 def test_both_backends_draw_the_same_appearance():
-    mj, pb = _both({"appearance": {"table": "cluttered", "texture_size": 32, "distractors": 4}})
+    mj, pb, config = _both({"appearance": {"table": "cluttered", "texture_size": 32, "distractors": 4}})
     try:
-        built = build_model(mj.config, mj.config.scene, seed=5)
-        world = pb.create_scene(seed=5).world
-        assert built.texture is not None and world.appearance.texture is not None
-        assert np.array_equal(built.texture, world.appearance.texture)
-        assert built.distractors == world.appearance.distractors
-        assert len(world.distractor_bodies) == 4
+        described = describe(config, seed=5)
+        built = build_model(mj.config, described)
+        live = pb.create_scene(described, seed=5)
+        assert described.texture is not None and np.array_equal(built.texture, described.texture)
+        assert built.objects == live.config.objects == described.objects and len(described.objects) == 4
+        assert len(live.world.object_bodies) == 4 and live.world.texture is not None
+        again = describe(config, seed=5)  # one scene seed: the same table and clutter on every engine
+        assert np.array_equal(again.texture, described.texture) and again.objects == described.objects
     finally:
         mj.close()
         pb.close()
 
 
 def test_both_backends_lay_the_same_initial_rope():
-    mj, pb = _both()
+    mj, pb, config = _both()
     try:
-        a, b = mj.create_scene(seed=0), pb.create_scene(seed=0)
+        a, b = build_scene(mj, config, seed=0), build_scene(pb, config, seed=0)
         for seed in (0, 1):
-            va, vb = a.reset(seed=seed).ground_truth.rope_vertices, b.reset(seed=seed).ground_truth.rope_vertices
+            va, vb = a.reset(seed=seed).ground_truth.cable_vertices, b.reset(seed=seed).ground_truth.cable_vertices
             assert va.shape == vb.shape == (21, 3)
             assert np.abs(va[:, :2] - vb[:, :2]).max() < 0.002
             assert np.abs(va[:, 2] - vb[:, 2]).max() < 0.001  # both rest on the table
@@ -136,9 +145,9 @@ def test_both_backends_lay_the_same_initial_rope():
 
 
 def test_both_cameras_are_the_camera_model():
-    mj, pb = _both({"camera": {"width": 320, "height": 200, "look_at": (0.03, -0.02)}})
+    mj, pb, config = _both({"camera": {"width": 320, "height": 200, "look_at": (0.03, -0.02)}})
     try:
-        scene = mj.create_scene(seed=0)
+        scene = build_scene(mj, config, seed=0)
         camera = scene.camera
         points = np.array([[0.1, 0.05, 0.0], [-0.3, 0.2, 0.0], [0.25, -0.12, 0.03], [0.03, -0.02, 0.1]])
         expected = camera.project(points)
@@ -152,7 +161,7 @@ def test_both_cameras_are_the_camera_model():
                                          camera.height / 2 - f * local[:, 1] / -local[:, 2]])
         assert np.allclose(mujoco_pixels, expected, atol=1e-6)
         # PyBullet: the OpenGL matrices built from the same CameraModel
-        cam = pb.create_scene(seed=0).camera
+        cam = build_scene(pb, config, seed=0).camera
         assert cam == camera
         clip = (projection_matrix(cam, near=0.01, far=3.0, shift=(0.0, 0.0)) @ view_matrix(cam)
                 @ np.column_stack([points, np.ones(len(points))]).T).T
@@ -169,14 +178,14 @@ def test_the_same_world_points_land_on_both_masks():
     shape = np.array([[0.05, 0.05], [0.3, 0.05], [0.3, 0.2]])
     goal = ShapeGoal(name="L", points=shape)
     scenario = Scenario(name="L", goal=goal, initial=goal)
-    mj, pb = _both({"rope": {"segments": 20, "length": 0.4}})
+    mj, pb, config = _both({"rope": {"segments": 20, "length": 0.4}})
     try:
-        a, b = mj.create_scene(seed=0).reset(seed=0, scenario=scenario), pb.create_scene(seed=0).reset(
+        a, b = build_scene(mj, config, seed=0).reset(seed=0, scenario=scenario), build_scene(pb, config, seed=0).reset(
             seed=0, scenario=scenario)
-        masks = [a.ground_truth.rope_mask, b.ground_truth.rope_mask]
+        masks = [a.ground_truth.cable_mask, b.ground_truth.cable_mask]
         camera = a.image().camera
         assert camera == b.image().camera
-        for vertices in (a.ground_truth.rope_vertices, b.ground_truth.rope_vertices):
+        for vertices in (a.ground_truth.cable_vertices, b.ground_truth.cable_vertices):
             for u, v in camera.project(vertices):
                 for mask in masks:
                     assert mask[int(v), int(u)], (u, v)
@@ -187,12 +196,13 @@ def test_the_same_world_points_land_on_both_masks():
         pb.close()
 
 
-def _run(simulator: MujocoSimulator | PybulletSimulator) -> tuple[list[np.ndarray], list[str | None]]:
+def _run(simulator: MujocoSimulator | PybulletSimulator, config: RopeOnTableConfig,
+         ) -> tuple[list[np.ndarray], list[str | None]]:
     pick, drop = PickPrimitive({}), DropPrimitive({})
-    scene = simulator.create_scene(seed=0)
-    shapes = [scene.reset(seed=0, scenario=_arc()).ground_truth.rope_vertices]
+    scene = build_scene(simulator, config, seed=0)
+    shapes = [scene.reset(seed=0, scenario=_arc()).ground_truth.cable_vertices]
     held: list[str | None] = []
-    z = scene.config.table.height
+    z = scene.config.surface.height
     for (gx, gy), (rx, ry) in MOVES:
         robot = scene.robot
         result = pick.execute(robot=robot, target=Pose.from_xyz_yaw(gx, gy, z), planner=None)
@@ -203,14 +213,14 @@ def _run(simulator: MujocoSimulator | PybulletSimulator) -> tuple[list[np.ndarra
         assert robot.go_home().success
         scene.settle(max_time=2.0)
         assert scene.health().ok, scene.health().reason
-        shapes.append(scene.observe().ground_truth.rope_vertices)
+        shapes.append(scene.observe().ground_truth.cable_vertices)
     return shapes, held
 
 
 def test_the_same_pick_and_drops_leave_both_ropes_in_the_same_place():
-    mj, pb = _both()
+    mj, pb, config = _both()
     try:
-        (a, held_a), (b, held_b) = _run(mj), _run(pb)
+        (a, held_a), (b, held_b) = _run(mj, config), _run(pb, config)
     finally:
         mj.close()
         pb.close()

@@ -13,10 +13,12 @@ from manipipe.core.protocols import evaluation_scenarios
 from manipipe.core.seeding import spawn_rng
 from manipipe.core.spec import load_spec_text
 from manipipe.core.testing import check_component
+from manipipe.core.testing.simulator_checks import contract_scene_description
 from manipipe.core.types import PlanStatus, Pose
 from manipipe.plugins.planners.ik.planner import IKPlanner
 from manipipe.plugins.planners.ompl.planner import OMPLPlanner
 from manipipe.plugins.simulators import mujoco, pybullet
+from manipipe.plugins.tasks.rope_reshape.scene import build_scene
 from manipipe.registry import get_registry
 
 ARM_SCENE = {"robot": "arm", "rope": {"segments": 20, "length": 0.4, "radius": 0.01},
@@ -26,17 +28,17 @@ ENGINES = {"mujoco": mujoco.CONTRACT_PARAMS, "pybullet": pybullet.CONTRACT_PARAM
 
 @pytest.mark.parametrize("engine", sorted(ENGINES))
 def test_the_arm_scene_passes_the_simulator_kit(engine):
-    params = copy.deepcopy(ENGINES[engine])
-    params["scene"]["robot"] = "arm"  # type: ignore[index]
-    check_component(get_registry().build("simulator", engine, params))
+    simulator = get_registry().build("simulator", engine, copy.deepcopy(ENGINES[engine]))
+    simulator.contract_scene = lambda seed: contract_scene_description(seed, robot="arm")  # the kit's scene, an arm
+    check_component(simulator)
 
 
 @pytest.mark.parametrize("engine", sorted(ENGINES))
 def test_the_arm_at_home_is_out_of_the_cameras_view(engine):
     registry = get_registry()
     plain = {k: v for k, v in ARM_SCENE.items() if k != "robot"}
-    with_arm = registry.build("simulator", engine, {"scene": ARM_SCENE}).create_scene(seed=1)
-    without = registry.build("simulator", engine, {"scene": plain}).create_scene(seed=1)
+    with_arm = build_scene(registry.build("simulator", engine, {}), ARM_SCENE, seed=1)
+    without = build_scene(registry.build("simulator", engine, {}), plain, seed=1)
     try:
         seen, bare = with_arm.reset(seed=3), without.reset(seed=3)
         np.testing.assert_array_equal(seen.image().rgb, bare.image().rgb)
@@ -52,22 +54,22 @@ def test_the_arm_at_home_is_out_of_the_cameras_view(engine):
 def test_picks_and_drops_move_the_rope_through_the_planner(engine, planner):
     spec = {
         "name": "arm", "seed": 3,
-        "simulator": {"plugin": engine, "params": {"scene": ARM_SCENE}},
+        "simulator": {"plugin": engine},
         "perception": {"plugin": "threshold", "params": {"open_kernel": 0, "min_area_px": 10}},
         "representation": {"plugin": "grid_path", "params": {"target_width_m": 0.02}},
         "policy": {"plugin": "random_free_point"},
         "release": {"plugin": "projection"},
         "planner": {"plugin": planner},
-        "task": {"plugin": "rope_reshape", "params": {"library_size": 4, "max_steps": 3}},
+        "task": {"plugin": "rope_reshape", "params": {"library_size": 4, "max_steps": 3, "scene": ARM_SCENE}},
         "evaluate": {"scenarios": 1, "max_steps": 3, "milestones": [3], "baselines": []},
     }
     resolved = load_spec_text(yaml.safe_dump(spec), file="<arm spec>")
     pipe = Pipeline(resolved)
     try:
         scenario = evaluation_scenarios(pipe, resolved.spec.evaluate)[0]
-        before = pipe.reset(scenario)[0].ground_truth.rope_vertices
+        before = pipe.reset(scenario)[0].ground_truth.cable_vertices
         episode = pipe.run_episode(scenario, rng=spawn_rng(0, "arm"), max_steps=3)
-        after = pipe.scene.observe().ground_truth.rope_vertices
+        after = pipe.scene.observe().ground_truth.cable_vertices
         picked = [s for s in episode.steps if "pick" in s.results and s.results["pick"].success]
         assert picked, [s.results.get("pick") for s in episode.steps]
         assert all("drop" in s.results and s.results["drop"].success for s in picked), \
@@ -84,7 +86,7 @@ def test_picks_and_drops_move_the_rope_through_the_planner(engine, planner):
 @pytest.fixture(params=sorted(ENGINES))
 def arm_scene(request):
     """A reset arm scene of each engine, closed afterwards."""
-    scene = get_registry().build("simulator", request.param, {"scene": ARM_SCENE}).create_scene(seed=1)
+    scene = build_scene(get_registry().build("simulator", request.param, {}), ARM_SCENE, seed=1)
     scene.reset(seed=3)
     yield scene
     scene.close()

@@ -14,28 +14,33 @@ from manipipe.core.seeding import spawn_rng
 from manipipe.core.spec import load_spec_text
 from manipipe.core.types import Scenario
 
+SCENE = {
+    "rope": {"segments": 10, "length": 0.4, "radius": 0.01},
+    "camera": {"width": 160, "height": 100},
+    "settle": {"max_time": 1.0},
+    "gripper": {"reach": 0.025},  # 4 cm segments: every rope point is within 2 cm of a vertex
+}
+"""The small rope scene every spec of this module runs in (the task's ``scene`` params)."""
+
 SMALL = {
     "name": "small_rope",
     "seed": 3,
-    "simulator": {"plugin": "mujoco", "params": {"scene": {
-        "rope": {"segments": 10, "length": 0.4, "radius": 0.01},
-        "camera": {"width": 160, "height": 100},
-        "settle": {"max_time": 1.0},
-        "gripper": {"reach": 0.025},  # 4 cm segments: every rope point is within 2 cm of a vertex
-    }}},
+    "simulator": {"plugin": "mujoco"},
     "perception": {"plugin": "threshold", "params": {"open_kernel": 0, "min_area_px": 10}},
     "representation": {"plugin": "grid_path", "params": {"target_width_m": 0.02}},
     "policy": {"plugin": "oracle"},
     "release": {"plugin": "projection"},
-    "task": {"plugin": "rope_reshape", "params": {"library_size": 4, "max_steps": 3}},
+    "task": {"plugin": "rope_reshape", "params": {"library_size": 4, "max_steps": 3, "scene": SCENE}},
     "evaluate": {"scenarios": 2, "max_steps": 2, "milestones": [1, 2], "baselines": ["random"], "figures": 1},
 }
 
 
 def small_spec(**changes):
+    """:data:`SMALL` with whole sections replaced; a replaced task keeps the small scene unless it names one."""
     data = json.loads(json.dumps(SMALL))
     for key, value in changes.items():
         data[key] = value
+    data["task"].setdefault("params", {}).setdefault("scene", SCENE)
     return load_spec_text(yaml.safe_dump(data), file="<small spec>")
 
 
@@ -58,7 +63,7 @@ def test_an_episode_runs_through_the_loop(pipeline):
         assert record.sim_time > 0
     assert len(episode.frames) == len(episode.steps) + 1
     truth = pipeline.scene.observe().ground_truth
-    assert truth is not None and np.all(np.isfinite(truth.rope_vertices))
+    assert truth is not None and np.all(np.isfinite(truth.cable_vertices))
 
 
 def test_a_void_grasp_is_reported_with_reward_zero(pipeline):
@@ -270,7 +275,7 @@ def test_settled_targets_are_shapes_the_rope_holds():
         for goal in settled:
             observation = settled_pipeline.scene.reset(seed=5, scenario=Scenario(name="again", goal=goal,
                                                                                   initial=goal, seed=5))
-            vertices = observation.ground_truth.rope_vertices[:, :2]
+            vertices = observation.ground_truth.cable_vertices[:, :2]
             # every vertex of the re-laid rope stays within 1 cm of the target it settled into
             distance = np.min(np.linalg.norm(vertices[:, None, :] - goal.points[None, :, :], axis=2), axis=1)
             assert distance.max() < 0.01, (goal.name, distance.max())

@@ -22,8 +22,8 @@ import torch
 
 MANIPIPE = str(Path(sys.executable).with_name("manipipe"))
 SMALL = [
-    "-o", "simulator.params.scene.rope.segments=10",
-    "-o", "simulator.params.scene.camera.width=128", "-o", "simulator.params.scene.camera.height=80",
+    "-o", "task.params.scene.rope.segments=10",
+    "-o", "task.params.scene.camera.width=128", "-o", "task.params.scene.camera.height=80",
     "-o", "train.demonstrations=6", "-o", "train.autonomous=8", "-o", "train.checkpoint_every=3",
     "-o", "train.change_target_every=4", "-o", "train.updates_per_transition=2", "-o", "train.evaluate_at=[5]",
     "-o", "policy.params.channels=8", "-o", "policy.params.batch_size=8", "-o", "policy.params.learn_starts=4",

@@ -31,6 +31,13 @@ class Component(abc.ABC):  # noqa: B024 - an ABC without abstract methods of its
 
     role: ClassVar[str] = "component"
     Config: ClassVar[type[ComponentConfig]] = ComponentConfig
+    contract_xfail: ClassVar[Mapping[str, str]] = {}
+    """Contract checks this class is known to fail: check function name -> why (empty: none).
+
+    The contract-test kit marks them as strict expected failures (``pytest.mark.xfail``) and
+    ``check_component`` does not count them; a declared check that passes is a failure, so that the
+    declaration is removed once the component is fixed.
+    """
 
     def __init__(self, config: ComponentConfig | Mapping[str, Any] | None = None) -> None:
         self.config: ComponentConfig = self.coerce_config(config)

@@ -14,8 +14,9 @@ from .component import Component
 class ShapeRepresentation(Component):
     """Builds the :class:`State` a policy decides on and maps a chosen action back to a grasp.
 
-    For the rope task it is the spatial grid matrix and key-point path (state = Eq. 1, action =
-    grid cell); for the conveyor task it is a discrete tuple (object speed, alignment, shape).
+    For a deformable object seen by a camera it can be a spatial grid of the current and target
+    shapes and a key-point path (action = grid cell); for objects sensed by proximity sensors, a
+    discrete tuple (object speed, alignment, shape).
     """
 
     role: ClassVar[str] = "representation"

@@ -47,14 +47,17 @@ class Robot(abc.ABC):
     def forward_kinematics(self, q: FloatArray) -> Pose:
         """The grasp-frame pose at configuration ``q``."""
 
+    vertex_prefix: str = "cable"
+    """The name of the cable whose vertex indices an ``attached`` integer counts (vertex ``i`` is ``<prefix>_<i>``)."""
+
     @property
     def holding(self) -> str | None:
-        """What the fingers hold (``rope_<i>`` or an object's name), or None.
+        """What the fingers hold (``<cable>_<i>`` or an object's name), or None.
 
         Reads the ``attached`` attribute robots keep (a vertex index or a name).
         """
         attached = getattr(self, "attached", None)
-        return attached if attached is None or isinstance(attached, str) else f"rope_{attached}"
+        return attached if attached is None or isinstance(attached, str) else f"{self.vertex_prefix}_{attached}"
 
     @property
     def kinematics(self) -> KinematicModel | None:

@@ -1,27 +1,48 @@
-"""Simulators and the live scenes they build from backend-neutral scene configs."""
+"""Simulators and the live scenes they compile from a task's backend-neutral scene description."""
 
 from __future__ import annotations
 
 import abc
-from typing import Any, ClassVar
+import weakref
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any, ClassVar
+
+from pydantic import Field, field_validator
 
 from ..config import ComponentConfig
-from ..errors import ManipipeError
+from ..errors import InputError, ManipipeError
 from ..types import GoalContext, Observation, Scenario, SceneHealth
 from .component import Component
 from .robot import Robot
 
+if TYPE_CHECKING:
+    from ..scenes.description import SceneDescription
+
 
 class SceneConfig(ComponentConfig):
-    """A backend-neutral scene description (``rope_on_table``, ``conveyor``); every backend reads the same one."""
+    """A task's scene params (``kind`` names the scene); the task turns them into a scene description."""
 
     kind: str
+
+
+class SimulatorConfig(ComponentConfig):
+    """Params every simulator shares: its engine's numerics. The scene is the task's (``task.params.scene``)."""
+
+    scene: Any = Field(default=None, description="Not a simulator param: the scene is described by the task, "
+                       "under task.params.scene (an error when given here).")
+
+    @field_validator("scene")
+    @classmethod
+    def _scene_is_the_tasks(cls, value: Any) -> Any:
+        if value is not None:
+            raise ValueError("the scene moved to the task: put this block under task.params.scene")
+        return value
 
 
 class Scene(abc.ABC):
     """A live simulated world: reset it to a scenario, look at it, move its robot, check its health."""
 
-    config: SceneConfig
+    config: SceneDescription
 
     @abc.abstractmethod
     def reset(self, *, seed: int, scenario: Scenario | None = None) -> Observation:
@@ -42,7 +63,7 @@ class Scene(abc.ABC):
 
     @abc.abstractmethod
     def goal_context(self) -> GoalContext:
-        """What tasks need to make goals reachable here (rope length, workspace, camera, table height)."""
+        """What tasks need to make goals reachable here (cable length, workspace, camera, surface height)."""
 
     @abc.abstractmethod
     def health(self) -> SceneHealth:
@@ -75,14 +96,36 @@ class Scene(abc.ABC):
 
 
 class Simulator(Component):
-    """A physics backend (MuJoCo, PyBullet) that builds :class:`Scene` s from backend-neutral configs."""
+    """A physics backend (MuJoCo, PyBullet) that compiles a task's scene description into live :class:`Scene` s.
+
+    Closing the simulator closes every scene it built. A backend implements :meth:`_build_scene`
+    and sets ``engine`` (for messages).
+    """
 
     role: ClassVar[str] = "simulator"
+    engine: ClassVar[str] = "simulator"
 
-    def create_scene(self, config: SceneConfig | None = None, *, seed: int) -> Scene:
-        """Build a scene from ``config`` (the simulator's configured scene when None)."""
-        return self._create_scene(config, seed=seed)
+    def __init__(self, config: ComponentConfig | Mapping[str, Any] | None = None) -> None:
+        super().__init__(config)
+        self._scenes: weakref.WeakSet[Scene] = weakref.WeakSet()
+
+    def create_scene(self, description: SceneDescription, *, seed: int) -> Scene:
+        """Compile ``description`` (a task's :meth:`~manipipe.core.interfaces.task.Task.scene_description`)."""
+        from ..scenes.description import SceneDescription
+
+        if self.closed:
+            raise ManipipeError(f"the {self.engine} simulator is closed")
+        if not isinstance(description, SceneDescription):
+            raise InputError(f"the {self.engine} simulator compiles a SceneDescription (a task's scene), got "
+                             f"{type(description).__name__}")
+        scene = self._build_scene(description, seed=seed)
+        self._scenes.add(scene)
+        return scene
 
     @abc.abstractmethod
-    def _create_scene(self, config: SceneConfig | None, *, seed: int) -> Scene:
-        """Build the scene."""
+    def _build_scene(self, description: SceneDescription, *, seed: int) -> Scene:
+        """Compile the scene."""
+
+    def _close(self) -> None:
+        for scene in list(self._scenes):
+            scene.close()

@@ -25,6 +25,7 @@ from .component import Component
 
 if TYPE_CHECKING:
     from ..episode import EpisodeResult
+    from ..scenes.description import SceneDescription
     from .planner import Planner
     from .primitive import MotionPrimitive
     from .simulator import Scene
@@ -33,6 +34,7 @@ if TYPE_CHECKING:
 class Task(Component):
     """What an application asks of the pipeline; the generic loop calls only these methods.
 
+    - :meth:`scene_description`: the scene, in backend-neutral elements every simulator compiles.
     - :meth:`goals`: the goal set (target shapes, objects to place), made reachable in the scene.
     - :meth:`execute`: how one decision (an action with its grasp and release targets) becomes a
       sequence of motion primitives on the scene's robot, and what the scene does afterwards
@@ -59,6 +61,16 @@ class Task(Component):
     progress_metric: ClassVar[str] = "progress"
     progress_label: ClassVar[str] = ""
     success_description: ClassVar[str] = "the task's success condition holds"
+
+    def scene_description(self, *, seed: int) -> SceneDescription:
+        """The scene this task runs in; what is random in it (textures, clutter) is drawn from ``seed``.
+
+        Raises:
+            InputError: the task describes no scene (it cannot run in a simulator).
+        """
+        from ..errors import InputError
+
+        raise InputError(f"the task {self.registry_name!r} describes no scene, so no simulator can run it")
 
     def goals(self, *, context: GoalContext, rng: np.random.Generator) -> list[Goal]:
         """The task's goal set, made reachable for ``context``."""

@@ -1,25 +1,27 @@
-"""Backend-neutral scene descriptions every simulator backend builds from."""
+"""The backend-neutral scene description every simulator backend compiles, and what backends share."""
 
-from .rope_on_table import (
-    AppearanceConfig,
+from .description import (
+    ArmConfig,
+    CableConfig,
     CameraConfig,
     GripperConfig,
     HealthConfig,
     LightingConfig,
-    RopeConfig,
-    RopeOnTableConfig,
+    RigidObject,
+    SceneDescription,
     SettleConfig,
-    TableConfig,
+    SurfaceConfig,
 )
 
 __all__ = [
-    "AppearanceConfig",
+    "ArmConfig",
+    "CableConfig",
     "CameraConfig",
     "GripperConfig",
     "HealthConfig",
     "LightingConfig",
-    "RopeConfig",
-    "RopeOnTableConfig",
+    "RigidObject",
+    "SceneDescription",
     "SettleConfig",
-    "TableConfig",
+    "SurfaceConfig",
 ]

@@ -1,4 +1,4 @@
-"""The top-down floating gripper both rope backends share: limits, kinematics, move_to, execute_path.
+"""The top-down floating gripper every backend shares: limits, kinematics, move_to, execute_path.
 
 Configuration ``q = (x, y, z, yaw)`` of the fingers' point (the grasp frame). The straight-line
 move that steps physics (``_travel``) lives here too: it drives the scene through
@@ -16,7 +16,7 @@ import numpy as np
 
 from ..interfaces.robot import Robot
 from ..types import FloatArray, Pose, PrimitiveResult
-from .rope_on_table import RopeOnTableConfig
+from .description import SceneDescription
 from .settling import SteppingSettings, StillnessCriterion, whole_timesteps
 
 __all__ = ["FloatingGripper", "GripperScene", "GripperSpeed", "MotionConfig", "MotionSettings", "gripper_limits",
@@ -93,12 +93,13 @@ def wrap_yaw(angle: float) -> float:
     return float((angle + math.pi) % (2.0 * math.pi) - math.pi)
 
 
-def gripper_limits(config: RopeOnTableConfig, home: FloatArray) -> FloatArray:
-    """``(4, 2)`` bounds of ``q``: the table (and the home point) in x, y; table top to below the camera in z."""
-    x0, x1 = config.camera.look_at[0] - config.table.size_x / 2, config.camera.look_at[0] + config.table.size_x / 2
-    y0, y1 = config.camera.look_at[1] - config.table.size_y / 2, config.camera.look_at[1] + config.table.size_y / 2
-    z0 = config.table.height
-    z1 = max(config.table.height + 0.9 * config.camera.distance, float(home[2]))
+def gripper_limits(config: SceneDescription, home: FloatArray) -> FloatArray:
+    """``(4, 2)`` bounds of ``q``: the surface (and the home point) in x, y; its top to below the camera in z."""
+    surface, (x, y) = config.surface, config.camera.look_at
+    x0, x1 = x - surface.size_x / 2, x + surface.size_x / 2
+    y0, y1 = y - surface.size_y / 2, y + surface.size_y / 2
+    z0 = surface.height
+    z1 = max(surface.height + 0.9 * config.camera.distance, float(home[2]))
     limits = np.array([
         [min(x0, home[0]), max(x1, home[0])],
         [min(y0, home[1]), max(y1, home[1])],

@@ -12,7 +12,7 @@ import numpy as np
 
 from ..interfaces import Component, Planner
 from ..types import PlanResult, PlanStatus, Pose
-from .checks import Check, _expect_input_error, _fail, fresh
+from .base import Check, _expect_input_error, _fail, as_role
 from .planar_arm import PlanarArm
 
 __all__ = [
@@ -34,12 +34,6 @@ WALL = (0.25, 0.0, 0.05)
 """An obstacle the first link sweeps for |q1| < 0.2: with q1 limited to +-1.5 it splits the free space."""
 
 
-def _planner(component: Component) -> Planner | None:
-    if not isinstance(component, Planner):
-        return None
-    planner = fresh(component)
-    assert isinstance(planner, Planner)
-    return planner
 
 
 def _check_path(component: Component, arm: PlanarArm, result: PlanResult, start: np.ndarray,
@@ -61,9 +55,7 @@ def _check_path(component: Component, arm: PlanarArm, result: PlanResult, start:
 
 def check_planner_joins_start_and_goal(component: Component) -> None:
     """A joint goal in free space: solved, from the start to the goal, collision-free everywhere."""
-    planner = _planner(component)
-    if planner is None:
-        return
+    planner = as_role(component, Planner, copy=True)
     arm = PlanarArm([(-0.6, -0.6, 0.1)])
     start, goal = np.array([0.3, 0.5, -0.5]), np.array([1.0, -0.4, 0.6])
     _check_path(component, arm, planner.plan(robot=arm, start=start, goal=goal), start, goal)
@@ -71,9 +63,7 @@ def check_planner_joins_start_and_goal(component: Component) -> None:
 
 def check_planner_goes_round_an_obstacle_or_says_blocked(component: Component) -> None:
     """An obstacle on the straight joint-space line: a path that avoids it, or a failure, never a collision."""
-    planner = _planner(component)
-    if planner is None:
-        return
+    planner = as_role(component, Planner, copy=True)
     start, goal = np.array([-0.8, 0.6, 0.6]), np.array([0.8, 0.6, 0.6])
     tip, _ = PlanarArm().forward((start + goal) / 2)
     arm = PlanarArm([(float(tip[0]), float(tip[1]), 0.06)])
@@ -88,9 +78,7 @@ def check_planner_goes_round_an_obstacle_or_says_blocked(component: Component) -
 
 def check_planner_reaches_a_goal_pose(component: Component) -> None:
     """A reachable goal pose: a path whose last configuration puts the grasp frame within 1 mm of it."""
-    planner = _planner(component)
-    if planner is None:
-        return
+    planner = as_role(component, Planner, copy=True)
     arm = PlanarArm()
     start = np.array([0.3, 0.5, -0.5])
     target = arm.forward_kinematics(np.array([0.9, -0.3, 0.4]))
@@ -112,9 +100,7 @@ def _expect(component: Component, result: PlanResult, status: PlanStatus, what: 
 
 def check_planner_reports_an_invalid_start(component: Component) -> None:
     """A start in collision is ``start_invalid``, with no path."""
-    planner = _planner(component)
-    if planner is None:
-        return
+    planner = as_role(component, Planner, copy=True)
     arm = PlanarArm([WALL])
     result = planner.plan(robot=arm, start=np.array([0.0, 0.5, 0.5]), goal=np.array([1.0, 0.5, 0.5]))
     _expect(component, result, PlanStatus.START_INVALID, "a start whose first link crosses an obstacle")
@@ -122,9 +108,7 @@ def check_planner_reports_an_invalid_start(component: Component) -> None:
 
 def check_planner_reports_an_invalid_goal(component: Component) -> None:
     """A goal configuration in collision is ``goal_invalid``, with no path."""
-    planner = _planner(component)
-    if planner is None:
-        return
+    planner = as_role(component, Planner, copy=True)
     arm = PlanarArm([WALL])
     result = planner.plan(robot=arm, start=np.array([1.0, 0.5, 0.5]), goal=np.array([0.0, 0.5, 0.5]))
     _expect(component, result, PlanStatus.GOAL_INVALID, "a goal whose first link crosses an obstacle")
@@ -132,9 +116,7 @@ def check_planner_reports_an_invalid_goal(component: Component) -> None:
 
 def check_planner_reports_an_unreachable_pose(component: Component) -> None:
     """A goal pose beyond the arm's reach is ``no_ik_solution``, with no path."""
-    planner = _planner(component)
-    if planner is None:
-        return
+    planner = as_role(component, Planner, copy=True)
     arm = PlanarArm()
     result = planner.plan(robot=arm, start=np.array([0.3, 0.5, -0.5]), goal=Pose.from_xyz_yaw(3.0, 0.0, 0.0))
     _expect(component, result, PlanStatus.NO_IK_SOLUTION, "a pose 3 m away (the arm reaches 1.2 m)")
@@ -142,9 +124,7 @@ def check_planner_reports_an_unreachable_pose(component: Component) -> None:
 
 def check_planner_stops_at_its_time_limit(component: Component) -> None:
     """A valid goal in a free region the start cannot reach: not solved, no path, back within the limit."""
-    planner = _planner(component)
-    if planner is None:
-        return
+    planner = as_role(component, Planner, copy=True)
     arm = PlanarArm([WALL])
     limit = 0.3
     result = planner.plan(robot=arm, start=np.array([-1.0, 0.5, 0.5]), goal=np.array([1.0, 0.5, 0.5]),
@@ -160,9 +140,7 @@ def check_planner_stops_at_its_time_limit(component: Component) -> None:
 
 def check_planner_rejects_bad_input(component: Component) -> None:
     """A start of the wrong size or a negative time limit is an InputError, not a crash or a plan."""
-    planner = _planner(component)
-    if planner is None:
-        return
+    planner = as_role(component, Planner, copy=True)
     arm = PlanarArm()
     _expect_input_error(component, "a start of 5 values for a 3-joint arm",
                         lambda: planner.plan(robot=arm, start=np.zeros(5), goal=np.zeros(3)))

@@ -13,7 +13,7 @@ import numpy as np
 
 from ..interfaces import Component, MotionPrimitive
 from ..types import Pose
-from .checks import Check, _expect_input_error, _fail, fresh
+from .base import Check, SkipCheck, _expect_input_error, _fail, as_role
 from .point_gripper import PointGripper
 
 __all__ = [
@@ -25,20 +25,15 @@ __all__ = [
 
 TARGET = np.array([0.1, -0.05, 0.0])
 
+KNOWN_ACTIONS = ("pick", "drop", "place", "move")
+"""The primitive actions whose behaviour :func:`check_primitive_does_its_action` knows."""
 
-def _primitive(component: Component) -> MotionPrimitive | None:
-    if not isinstance(component, MotionPrimitive):
-        return None
-    primitive = fresh(component)
-    assert isinstance(primitive, MotionPrimitive)
-    return primitive
+
 
 
 def check_primitive_does_its_action(component: Component) -> None:
     """A pick catches and lifts (void when empty), a drop or place puts down what is held, a move arrives."""
-    primitive = _primitive(component)
-    if primitive is None:
-        return
+    primitive = as_role(component, MotionPrimitive, copy=True)
     action = primitive.action
     if action == "pick":
         robot = PointGripper({"part": TARGET})
@@ -77,13 +72,14 @@ def check_primitive_does_its_action(component: Component) -> None:
         if not result.success or float(np.linalg.norm(robot.q - goal)) > 1e-9:
             _fail(component, f"move: success={result.success}, fingers at {robot.q.round(4).tolist()}, target "
                              f"{goal.tolist()}")
+    else:
+        raise SkipCheck(f"{type(component).__name__}: the kit knows what a {action!r} primitive must do only for "
+                        f"the actions {', '.join(KNOWN_ACTIONS)}")
 
 
 def check_primitive_reports_a_blocked_move(component: Component) -> None:
     """A move the robot refuses (below a forbidden height) is a failed result with its reason, not an error."""
-    primitive = _primitive(component)
-    if primitive is None:
-        return
+    primitive = as_role(component, MotionPrimitive, copy=True)
     robot = PointGripper({"part": TARGET}, forbidden_z_below=0.02)
     if primitive.action in ("drop", "place"):
         robot.attached = "part"
@@ -98,9 +94,7 @@ def check_primitive_reports_a_blocked_move(component: Component) -> None:
 
 def check_primitive_rejects_bad_input(component: Component) -> None:
     """A target that is not a Pose, or an arm without a planner, is an InputError."""
-    primitive = _primitive(component)
-    if primitive is None:
-        return
+    primitive = as_role(component, MotionPrimitive, copy=True)
     _expect_input_error(component, "a numpy target",
                         lambda: primitive.execute(robot=PointGripper(), target=TARGET))  # type: ignore[arg-type]
     _expect_input_error(component, "an arm without a planner",

@@ -1,9 +1,11 @@
-"""Contract checks for simulators that build ``rope_on_table`` scenes (MuJoCo, PyBullet, ...).
+"""Contract checks for simulators that compile scene descriptions with a cable (MuJoCo, PyBullet, ...).
 
-Each check builds scenes from the simulator's own configured scene with ``create_scene(seed=...)``
-(register small contract params: a 10-segment rope under a 64x40 camera keeps the suite to
-seconds), drives them only through the :class:`~manipipe.core.interfaces.simulator.Scene` and
-:class:`~manipipe.core.interfaces.robot.Robot` interfaces, and closes them again.
+Each check compiles the kit's own small scene (:func:`contract_scene_description`: a 10-segment
+cable on a surface under a 64x40 camera, laid in a seeded arc, with a floating gripper; a
+simulator instance may carry its own ``contract_scene(seed) -> SceneDescription``, e.g. the same
+scene with an arm), drives it only through the :class:`~manipipe.core.interfaces.simulator.Scene`
+and :class:`~manipipe.core.interfaces.robot.Robot` interfaces, and closes it again. A check that
+cannot apply (a scene without snapshots, no free spot for a void grasp) raises :class:`SkipCheck`.
 """
 
 from __future__ import annotations
@@ -17,9 +19,10 @@ import numpy as np
 from ..camera import CameraModel
 from ..errors import ManipipeError
 from ..interfaces import Component, Robot, Scene, Simulator
-from ..scenes.rope_on_table import RopeOnTableConfig
+from ..scenes.cable_layout import chain_along
+from ..scenes.description import CableConfig, CameraConfig, SceneDescription, SettleConfig
 from ..types import GoalContext, GripperResult, Observation, Pose, PrimitiveResult, SceneHealth
-from .checks import Check, ContractViolationError, _fail, fresh
+from .base import Check, ContractViolationError, SkipCheck, _fail, as_role, fresh
 
 __all__ = [
     "SIMULATOR_CHECKS",
@@ -35,6 +38,7 @@ __all__ = [
     "check_simulator_settles",
     "check_simulator_snapshot_round_trip",
     "check_simulator_void_grasp",
+    "contract_scene_description",
 ]
 
 _SEED = 11
@@ -46,17 +50,58 @@ _MASK_TOLERANCE = 0.02
 _REPEAT_TOLERANCE = 1e-9
 
 
-def _simulator(component: Component) -> Simulator:
-    if not isinstance(component, Simulator):
-        _fail(component, f"a simulator check needs a Simulator, got {type(component).__name__}")
-    assert isinstance(component, Simulator)
-    return component
+
+
+def _arc_layout(description: SceneDescription, rng: np.random.Generator, scenario: object) -> np.ndarray:
+    """A seeded gentle arc of the cable, inside the view with a margin (the kit's layout)."""
+    del scenario
+    cable = description.cable
+    assert cable is not None
+    x0, x1, y0, y1 = description.workspace()
+    margin = 0.04
+    s = np.linspace(0.0, cable.length, 8 * cable.segments + 1)
+    shape = np.zeros((len(s), 2))
+    for _ in range(200):
+        heading = float(rng.uniform(-math.pi, math.pi))
+        theta = heading + float(rng.uniform(-1.5, 1.5)) / cable.length * s
+        steps = np.column_stack([np.cos(theta), np.sin(theta)])[:-1] * np.diff(s)[:, None]
+        shape = np.vstack([np.zeros((1, 2)), np.cumsum(steps, axis=0)])
+        low, high = shape.min(axis=0), shape.max(axis=0)
+        room = np.array([x1 - x0 - 2 * margin, y1 - y0 - 2 * margin]) - (high - low)
+        if np.all(room > 0):
+            offset = np.array([x0 + margin, y0 + margin]) - low + rng.uniform(0.0, 1.0, size=2) * room
+            return chain_along(shape + offset, cable.segments + 1, cable.segment_length)
+    raise ManipipeError(f"the kit cannot lay a {cable.length} m cable inside the view {description.workspace()}")
+
+
+def contract_scene_description(seed: int = _SEED, *, robot: str = "floating_gripper") -> SceneDescription:
+    """The kit's small scene: a 10-segment 0.4 m cable on a plain surface under a 64x40 camera, short settles.
+
+    Args:
+        seed: unused by the description itself (nothing in it is random); resets draw the layout.
+        robot: ``floating_gripper`` or ``arm`` (the default Panda beside the view).
+    """
+    del seed
+    described = SceneDescription(
+        name="contract_scene", cable=CableConfig(segments=10, length=0.4), cable_name="cable",
+        camera=CameraConfig(width=64, height=40), settle=SettleConfig(max_time=1.0),
+        robot="arm" if robot == "arm" else "floating_gripper")
+    return SceneDescription(**{**described.__dict__, "layout": lambda rng, scenario: _arc_layout(described, rng,
+                                                                                                  scenario)})
+
+
+def _description_for(component: Component, seed: int) -> SceneDescription:
+    own = getattr(component, "contract_scene", None)
+    description = own(seed) if callable(own) else contract_scene_description(seed)
+    if not isinstance(description, SceneDescription):
+        _fail(component, f"contract_scene() must return a SceneDescription, got {type(description).__name__}")
+    return description
 
 
 @contextmanager
 def _scene(component: Component, seed: int = _SEED) -> Iterator[Scene]:
-    """A scene of the component's configured scene, closed afterwards."""
-    scene = _simulator(component).create_scene(seed=seed)
+    """A scene of the kit's (or the component's ``contract_scene``) description, closed afterwards."""
+    scene = as_role(component, Simulator).create_scene(_description_for(component, seed), seed=seed)
     if not isinstance(scene, Scene):
         _fail(component, f"create_scene() must return a Scene, got {type(scene).__name__}")
     try:
@@ -65,28 +110,32 @@ def _scene(component: Component, seed: int = _SEED) -> Iterator[Scene]:
         scene.close()
 
 
-def _rope_config(scene: Scene) -> RopeOnTableConfig:
+def _config(component: Component, scene: Scene) -> SceneDescription:
+    """The scene's description (``scene.config``), with the cable these checks need."""
     config = getattr(scene, "config", None)
-    return config if isinstance(config, RopeOnTableConfig) else RopeOnTableConfig()
+    if not isinstance(config, SceneDescription) or config.cable is None:
+        _fail(component, "scene.config must be the SceneDescription it was compiled from (with its cable)")
+    assert isinstance(config, SceneDescription)
+    return config
 
 
 def _vertices(component: Component, observation: Observation) -> np.ndarray:
     truth = observation.ground_truth
-    if truth is None or truth.rope_vertices is None:
-        _fail(component, "observe() must give ground_truth.rope_vertices (the (N, 3) rope vertices, in order)")
-    assert truth is not None and truth.rope_vertices is not None
-    vertices = np.asarray(truth.rope_vertices)
+    if truth is None or truth.cable_vertices is None:
+        _fail(component, "observe() must give ground_truth.cable_vertices (the (N, 3) cable vertices, in order)")
+    assert truth is not None and truth.cable_vertices is not None
+    vertices = np.asarray(truth.cable_vertices)
     if vertices.ndim != 2 or vertices.shape[1] != 3 or len(vertices) < 2 or not np.all(np.isfinite(vertices)):
-        _fail(component, f"ground_truth.rope_vertices must be a finite (N >= 2, 3) array, got shape {vertices.shape}")
+        _fail(component, f"ground_truth.cable_vertices must be a finite (N >= 2, 3) array, got shape {vertices.shape}")
     return vertices
 
 
 def _mask(component: Component, observation: Observation) -> np.ndarray:
     truth = observation.ground_truth
-    if truth is None or truth.rope_mask is None:
-        _fail(component, "observe() must give ground_truth.rope_mask (the segmentation mask of the rope)")
-    assert truth is not None and truth.rope_mask is not None
-    return np.asarray(truth.rope_mask)
+    if truth is None or truth.cable_mask is None:
+        _fail(component, "observe() must give ground_truth.cable_mask (the segmentation mask of the cable)")
+    assert truth is not None and truth.cable_mask is not None
+    return np.asarray(truth.cable_mask)
 
 
 def _result(component: Component, result: object, what: str) -> PrimitiveResult:
@@ -121,8 +170,8 @@ def check_simulator_scene_interface(component: Component) -> None:
         context = scene.goal_context()
         if not isinstance(context, GoalContext):
             _fail(component, f"goal_context() must return a GoalContext, got {type(context).__name__}")
-        if context.rope_length is None or not (math.isfinite(context.rope_length) and context.rope_length > 0):
-            _fail(component, f"goal_context().rope_length must be a positive length, got {context.rope_length}")
+        if context.cable_length is None or not (math.isfinite(context.cable_length) and context.cable_length > 0):
+            _fail(component, f"goal_context().cable_length must be a positive length, got {context.cable_length}")
         ws = context.workspace
         if ws is None or len(ws) != 4 or not all(math.isfinite(v) for v in ws) or not (ws[0] < ws[1] and ws[2] < ws[3]):
             _fail(component, f"goal_context().workspace must be finite (x_min, x_max, y_min, y_max), got {ws}")
@@ -142,21 +191,20 @@ def check_simulator_reset_deterministic(component: Component) -> None:
     with _scene(component) as scene:
         fresh_scene = _vertices(component, scene.reset(seed=3))
     if not np.array_equal(first, again):
-        _fail(component, "reset(seed=3) twice gave different rope vertices; seed every random draw from the reset seed "
-              f"(max difference {np.abs(first - again).max():.3g} m)")
+        _fail(component, "reset(seed=3) twice gave different cable vertices; seed every random draw from the reset "
+              f"seed (max difference {np.abs(first - again).max():.3g} m)")
     if not np.array_equal(first, fresh_scene):
-        _fail(component, "reset(seed=3) in two scenes gave different rope vertices; keep no state across resets")
+        _fail(component, "reset(seed=3) in two scenes gave different cable vertices; keep no state across resets")
     if np.array_equal(first, other):
-        _fail(component, "reset(seed=3) and reset(seed=4) gave the same rope; the initial shape must follow the seed")
+        _fail(component, "reset(seed=3) and reset(seed=4) gave the same cable; the initial shape must follow the seed")
 
 
 def check_simulator_observation(component: Component) -> None:
-    """``observe`` gives a uint8 RGB frame and a bool rope mask of the camera's size, finite vertices, z* and time."""
+    """``observe`` gives a uint8 RGB frame and a bool cable mask of the camera's size, finite vertices, z* and time."""
     with _scene(component) as scene:
         scene.reset(seed=1)
         observation = scene.observe()
-        config = getattr(scene, "config", None)
-        expected = config.camera_model() if isinstance(config, RopeOnTableConfig) else None
+        expected = _config(component, scene).camera_model()
         context = scene.goal_context()
     frame = observation.image()
     camera = frame.camera
@@ -165,15 +213,15 @@ def check_simulator_observation(component: Component) -> None:
     h, w = camera.height, camera.width
     if frame.rgb.dtype != np.uint8 or frame.rgb.shape != (h, w, 3):
         _fail(component, f"the RGB frame must be uint8 of shape {(h, w, 3)}, got {frame.rgb.dtype} {frame.rgb.shape}")
-    if expected is not None and camera != expected:
-        _fail(component, "the image's camera must equal the scene config's camera_model()")
+    if camera != expected:
+        _fail(component, "the image's camera must equal the scene description's camera_model()")
     if context.camera is not None and camera != context.camera:
         _fail(component, "the image's camera must equal goal_context().camera")
     mask = _mask(component, observation)
     if mask.dtype != np.bool_ or mask.shape != (h, w):
-        _fail(component, f"ground_truth.rope_mask must be bool of shape {(h, w)}, got {mask.dtype} {mask.shape}")
+        _fail(component, f"ground_truth.cable_mask must be bool of shape {(h, w)}, got {mask.dtype} {mask.shape}")
     if not mask.any():
-        _fail(component, "ground_truth.rope_mask has no rope pixels after reset; the rope must lie in view")
+        _fail(component, "ground_truth.cable_mask has no cable pixels after reset; the cable must lie in view")
     _vertices(component, observation)
     if not math.isclose(observation.table_height, context.table_height):
         _fail(component, f"observation.table_height {observation.table_height} != goal_context().table_height "
@@ -183,7 +231,7 @@ def check_simulator_observation(component: Component) -> None:
 
 
 def check_simulator_projection_matches_mask(component: Component) -> None:
-    """Most vertices, projected with the image's CameraModel, land on (or next to) rope pixels of the mask."""
+    """Most vertices, projected with the image's CameraModel, land on (or next to) cable pixels of the mask."""
     with _scene(component) as scene:
         observation = scene.reset(seed=2)
     camera = observation.image().camera
@@ -196,15 +244,15 @@ def check_simulator_projection_matches_mask(component: Component) -> None:
         window = mask[max(r - 1, 0):min(r + 2, h), max(c - 1, 0):min(c + 2, w)]
         hits += bool(window.any())
     if hits < _PROJECTION_HIT_FRACTION * len(pixels):
-        _fail(component, f"only {hits} of {len(pixels)} projected rope vertices fall on mask pixels; the rendered "
+        _fail(component, f"only {hits} of {len(pixels)} projected cable vertices fall on mask pixels; the rendered "
               "camera must match the CameraModel (pose, fovy, pixel centres, image rows top-down)")
 
 
 def check_simulator_settles(component: Component) -> None:
-    """After reset the rope is finite, on the table and still-ish; ``settle`` returns the simulated time it took."""
+    """After reset the cable is finite, on the table and still-ish; ``settle`` returns the simulated time it took."""
     with _scene(component) as scene:
         observation = scene.reset(seed=5)
-        config = _rope_config(scene)
+        config = _config(component, scene)
         before = _vertices(component, observation)
         took = scene.settle(max_time=_SETTLE_CHECK_TIME)
         if not (isinstance(took, float | int) and 0.0 <= took <= _SETTLE_CHECK_TIME + 1e-6):
@@ -213,18 +261,19 @@ def check_simulator_settles(component: Component) -> None:
         _healthy(component, scene, "after reset and settle")
     moved = float(np.linalg.norm(after - before, axis=1).max())
     if moved > _STILL_DISPLACEMENT:
-        _fail(component, f"a rope vertex moved {moved:.3g} m in {_SETTLE_CHECK_TIME} s after reset; reset must settle")
-    z = config.table.height
-    if np.any(after[:, 2] < z - config.rope.radius) or np.any(after[:, 2] > z + 6.0 * config.rope.radius):
-        _fail(component, f"after reset the rope must lie on the table (z* = {z}); vertex heights "
+        _fail(component, f"a cable vertex moved {moved:.3g} m in {_SETTLE_CHECK_TIME} s after reset; reset must settle")
+    z, cable = config.surface.height, config.cable
+    assert cable is not None
+    if np.any(after[:, 2] < z - cable.radius) or np.any(after[:, 2] > z + 6.0 * cable.radius):
+        _fail(component, f"after reset the cable must lie on the table (z* = {z}); vertex heights "
               f"{after[:, 2].min():.4f}..{after[:, 2].max():.4f}")
 
 
 def check_simulator_pick_lift_release(component: Component) -> None:
     """Descending on a vertex and closing attaches it; lifting raises it; opening drops it back on the table."""
     with _scene(component) as scene:
-        config = _rope_config(scene)
-        z = config.table.height
+        config = _config(component, scene)
+        z = config.surface.height
         vertices = _vertices(component, scene.reset(seed=6))
         robot = scene.robot
         k = len(vertices) // 2
@@ -239,7 +288,7 @@ def check_simulator_pick_lift_release(component: Component) -> None:
         if not isinstance(grip, GripperResult):
             _fail(component, f"close_gripper() must return a GripperResult, got {type(grip).__name__}")
         if grip.attached is None:
-            _fail(component, f"closing the gripper on rope vertex {k} caught nothing ({grip.message})")
+            _fail(component, f"closing the gripper on cable vertex {k} caught nothing ({grip.message})")
         again = robot.close_gripper()
         if again.attached != grip.attached:
             _fail(component, f"closing twice must keep holding {grip.attached!r}, got {again.attached!r}")
@@ -251,7 +300,8 @@ def check_simulator_pick_lift_release(component: Component) -> None:
         robot.open_gripper()
         scene.settle(max_time=1.0)
         dropped = _vertices(component, scene.observe())[k, 2]
-        if dropped > z + 4.0 * config.rope.radius:
+        assert config.cable is not None
+        if dropped > z + 4.0 * config.cable.radius:
             _fail(component, f"after open_gripper() the vertex stays at {dropped:.4f} m; it must fall to the table")
         _result(component, robot.go_home(), "go_home()")
         scene.settle(max_time=0.5)
@@ -263,14 +313,14 @@ def check_simulator_snapshot_round_trip(component: Component) -> None:
 
     Repeats are compared within a nanometre: the engine's floating point may differ in the last bit.
     The snapshot must stay valid after a reset, and ``save_state`` must refuse while the gripper holds
-    the rope (a grasp is not part of a snapshot).
+    the cable (a grasp is not part of a snapshot).
     """
     with _scene(component) as scene:
         vertices = _vertices(component, scene.reset(seed=8))
         if not scene.supports_snapshots:
-            return
-        config = _rope_config(scene)
-        z = config.table.height
+            raise SkipCheck(f"{type(scene).__name__} does not support snapshots (supports_snapshots is False)")
+        config = _config(component, scene)
+        z = config.surface.height
         k = len(vertices) // 3
         snapshot = scene.save_state()
 
@@ -291,7 +341,7 @@ def check_simulator_snapshot_round_trip(component: Component) -> None:
             _fail(component, "after restore_state() the robot must report its joint positions")
         restored = _vertices(component, scene.observe())
         if not np.allclose(restored, vertices, rtol=0.0, atol=_REPEAT_TOLERANCE):
-            _fail(component, f"restore_state() must return the rope to the saved state; it is "
+            _fail(component, f"restore_state() must return the cable to the saved state; it is "
                   f"{float(np.abs(restored - vertices).max()):.3g} m off")
         for when in ("after restore_state()", "after a reset and restore_state()"):
             again = pick_and_drop()
@@ -302,13 +352,13 @@ def check_simulator_snapshot_round_trip(component: Component) -> None:
             _move(component, scene.robot, held, linear=False, what="move_to(a vertex)")
             grip = scene.robot.close_gripper()
             if grip.attached is None:
-                _fail(component, f"closing the gripper on rope vertex {k} caught nothing ({grip.message})")
+                _fail(component, f"closing the gripper on cable vertex {k} caught nothing ({grip.message})")
             try:
                 scene.save_state()
             except ManipipeError:
                 pass
             else:
-                _fail(component, "save_state() while the gripper holds the rope must raise ManipipeError")
+                _fail(component, "save_state() while the gripper holds the cable must raise ManipipeError")
             scene.robot.open_gripper()
             scene.reset(seed=9)
             scene.restore_state(snapshot)  # a snapshot stays valid after a reset
@@ -316,24 +366,25 @@ def check_simulator_snapshot_round_trip(component: Component) -> None:
 
 
 def check_simulator_void_grasp(component: Component) -> None:
-    """Closing the gripper far from the rope catches nothing (``attached is None``) and says so."""
+    """Closing the gripper far from the cable catches nothing (``attached is None``) and says so."""
     with _scene(component) as scene:
-        config = _rope_config(scene)
+        config = _config(component, scene)
         vertices = _vertices(component, scene.reset(seed=7))
         x0, x1, y0, y1 = scene.goal_context().workspace or config.workspace()
         grid = np.stack(np.meshgrid(np.linspace(x0, x1, 9)[1:-1], np.linspace(y0, y1, 9)[1:-1]), axis=-1).reshape(-1, 2)
         gaps = np.linalg.norm(grid[:, None, :] - vertices[None, :, :2], axis=2).min(axis=1)
         spot = grid[int(np.argmax(gaps))]
         if gaps.max() < 3.0 * config.gripper.reach:
-            return
+            raise SkipCheck(f"no spot in view lies {3.0 * config.gripper.reach:.3f} m from the cable after this reset")
         robot = scene.robot
-        _move(component, robot, np.array([*spot, config.table.height + config.gripper.grasp_height]), linear=False,
-              what="move_to(away from the rope)")
+        _move(component, robot, np.array([*spot, config.surface.height + config.gripper.grasp_height]), linear=False,
+              what="move_to(away from the cable)")
         grip = robot.close_gripper()
         if not isinstance(grip, GripperResult):
             _fail(component, f"close_gripper() must return a GripperResult, got {type(grip).__name__}")
         if grip.attached is not None:
-            _fail(component, f"closing {gaps.max():.3f} m from the rope attached {grip.attached!r}; it is a void grasp")
+            _fail(component, f"closing {gaps.max():.3f} m from the cable attached {grip.attached!r}; it is a void "
+                  "grasp")
         if not grip.message:
             _fail(component, "a void grasp must say why in GripperResult.message")
         robot.open_gripper()
@@ -343,7 +394,7 @@ def check_simulator_void_grasp(component: Component) -> None:
 def check_simulator_go_home_out_of_view(component: Component) -> None:
     """``go_home`` parks the grasp frame outside the image; images taken at home agree before and after a move."""
     with _scene(component) as scene:
-        config = _rope_config(scene)
+        config = _config(component, scene)
         scene.reset(seed=8)
         robot = scene.robot
         _result(component, robot.go_home(), "go_home()")
@@ -358,7 +409,7 @@ def check_simulator_go_home_out_of_view(component: Component) -> None:
             if 0.0 <= u < camera.width and 0.0 <= v < camera.height:
                 _fail(component, f"go_home() leaves the gripper in view (at pixel {u:.1f}, {v:.1f}); park it outside")
         x0, x1, y0, y1 = config.workspace()
-        _move(component, robot, np.array([(x0 + x1) / 2, (y0 + y1) / 2, config.table.height
+        _move(component, robot, np.array([(x0 + x1) / 2, (y0 + y1) / 2, config.surface.height
                                           + 2.0 * config.gripper.approach_height]), linear=False,
               what="move_to(over the table)")
         _result(component, robot.go_home(), "go_home() again")
@@ -369,13 +420,13 @@ def check_simulator_go_home_out_of_view(component: Component) -> None:
               "average; the gripper must not show in images taken at home")
     changed = float((_mask(component, first) != _mask(component, second)).mean())
     if changed > _MASK_TOLERANCE:
-        _fail(component, f"the rope mask changed on {changed:.1%} of the pixels between two go_home() calls")
+        _fail(component, f"the cable mask changed on {changed:.1%} of the pixels between two go_home() calls")
 
 
 def check_simulator_robot_kinematics(component: Component) -> None:
     """Joint limits are ordered, the current state is valid, IK inverts FK above the table and refuses the absurd."""
     with _scene(component) as scene:
-        config = _rope_config(scene)
+        config = _config(component, scene)
         robot = scene.robot
         limits = np.asarray(robot.joint_limits)
         if limits.ndim != 2 or limits.shape[1] != 2 or not np.all(limits[:, 0] < limits[:, 1]):
@@ -384,7 +435,7 @@ def check_simulator_robot_kinematics(component: Component) -> None:
         if q.shape != (robot.dof,) or not robot.is_state_valid(q):
             _fail(component, f"joint_positions() {q.tolist()} must be a valid ({robot.dof},) configuration")
         x0, x1, y0, y1 = config.workspace()
-        target = Pose.from_xyz_yaw((x0 + x1) / 2, (y0 + y1) / 2, config.table.height
+        target = Pose.from_xyz_yaw((x0 + x1) / 2, (y0 + y1) / 2, config.surface.height
                                    + config.gripper.approach_height, yaw=0.3)
         solution = robot.inverse_kinematics(target)
         if solution is None:
@@ -394,20 +445,20 @@ def check_simulator_robot_kinematics(component: Component) -> None:
         if float(np.linalg.norm(reached.position - target.position)) > 1e-3:
             _fail(component, f"forward_kinematics(inverse_kinematics(p)) is {reached.position.tolist()}, not "
                   f"{target.position.tolist()}")
-        far = Pose.from_xyz_yaw(x1 + 100.0, y1 + 100.0, config.table.height + 100.0)
+        far = Pose.from_xyz_yaw(x1 + 100.0, y1 + 100.0, config.surface.height + 100.0)
         if robot.inverse_kinematics(far) is not None:
             _fail(component, "inverse_kinematics() must return None for a pose 100 m away")
         below = np.array(solution, dtype=float)
         if robot.kind == "floating_gripper":
-            below[2] = config.table.height - 0.05
+            below[2] = config.surface.height - 0.05
             if robot.is_state_valid(below):
                 _fail(component, "is_state_valid() accepted a floating-gripper configuration below the table top")
 
 
 def check_simulator_close_twice(component: Component) -> None:
     """Closing a scene twice is harmless, the simulator builds another one after, and closes with one open."""
-    simulator = _simulator(component)
-    scene = simulator.create_scene(seed=_SEED)
+    simulator = as_role(component, Simulator)
+    scene = simulator.create_scene(_description_for(component, _SEED), seed=_SEED)
     scene.reset(seed=0)
     scene.close()
     scene.close()
@@ -415,7 +466,7 @@ def check_simulator_close_twice(component: Component) -> None:
         other.reset(seed=0)
     clone = fresh(simulator)
     assert isinstance(clone, Simulator)
-    live = clone.create_scene(seed=_SEED)
+    live = clone.create_scene(_description_for(component, _SEED), seed=_SEED)
     live.reset(seed=0)
     clone.close()
     clone.close()

@@ -4,19 +4,19 @@ from __future__ import annotations
 
 import numpy as np
 
-from manipipe.core.testing.examples import example_blank_observation, example_rope_observation
+from manipipe.core.testing.examples import example_blank_observation, example_curve_observation
 from manipipe.core.types import GroundTruth, Observation
 from manipipe.plugins.perception.ground_truth.perception import GroundTruthPerception
 from manipipe.plugins.tasks.rope_reshape.dlo.path import path_length
 
 
 def test_path_is_the_projected_vertices_in_order_and_the_mask_is_the_ground_truth() -> None:
-    observation, _ = example_rope_observation(np.random.default_rng(3), width=64, height=40)
+    observation, _ = example_curve_observation(np.random.default_rng(3), width=64, height=40)
     percept = GroundTruthPerception({"n_keypoints": 30}).perceive(observation, rng=np.random.default_rng(0))
     assert percept.found and percept.path is not None and percept.mask is not None
-    assert observation.ground_truth is not None and observation.ground_truth.rope_vertices is not None
-    np.testing.assert_array_equal(percept.mask, observation.ground_truth.rope_mask)
-    projected = observation.image().camera.project(observation.ground_truth.rope_vertices)
+    assert observation.ground_truth is not None and observation.ground_truth.cable_vertices is not None
+    np.testing.assert_array_equal(percept.mask, observation.ground_truth.cable_mask)
+    projected = observation.image().camera.project(observation.ground_truth.cable_vertices)
     ends = {tuple(np.round(projected[0], 6)), tuple(np.round(projected[-1], 6))}
     assert {tuple(np.round(percept.path[0], 6)), tuple(np.round(percept.path[-1], 6))} == ends
     assert tuple(percept.path[0]) <= tuple(percept.path[-1])
@@ -28,13 +28,13 @@ def test_path_is_the_projected_vertices_in_order_and_the_mask_is_the_ground_trut
 
 def test_a_self_crossing_rope_keeps_its_vertex_order() -> None:
     """Where a rope crosses itself a tracer can take the crossing; the vertex order cannot."""
-    observation, _ = example_rope_observation(np.random.default_rng(1), width=64, height=40)
+    observation, _ = example_curve_observation(np.random.default_rng(1), width=64, height=40)
     t = np.linspace(0.0, 1.0, 41)
     loop = np.column_stack([0.12 * np.sin(2 * np.pi * t), 0.06 * np.sin(4 * np.pi * t), np.zeros_like(t)])  # a figure 8
     truth = observation.ground_truth
     assert truth is not None
     crossing = Observation(images=observation.images, table_height=observation.table_height,
-                           ground_truth=GroundTruth(rope_vertices=loop, rope_mask=truth.rope_mask))
+                           ground_truth=GroundTruth(cable_vertices=loop, cable_mask=truth.cable_mask))
     percept = GroundTruthPerception({"n_keypoints": 81}).perceive(crossing, rng=np.random.default_rng(0))
     assert percept.path is not None
     projected = crossing.image().camera.project(loop)

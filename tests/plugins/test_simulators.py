@@ -29,7 +29,6 @@ import pytest
 from manipipe.core.camera import CameraModel
 from manipipe.core.errors import InputError, ManipipeError
 from manipipe.core.interfaces.simulator import SceneConfig
-from manipipe.core.scenes.appearance import ROPE_COLOUR_DISTANCE
 from manipipe.core.testing.checks import ContractViolationError
 from manipipe.core.testing.simulator_checks import (
     SIMULATOR_CHECKS,
@@ -38,6 +37,8 @@ from manipipe.core.testing.simulator_checks import (
 )
 from manipipe.core.types import Goal, Pose, Scenario, ShapeGoal
 from manipipe.plugins.tasks.rope_reshape.dlo.targets import make_shape
+from manipipe.plugins.tasks.rope_reshape.scene import ROPE_COLOUR_DISTANCE, describe
+from manipipe.plugins.tasks.rope_reshape.scene_config import RopeOnTableConfig
 
 BACKENDS = ("mujoco", "pybullet")
 
@@ -95,7 +96,7 @@ class Backend:
     bad_config: dict[str, Any]
     bad_config_match: str | None
     appearance: Callable[[Any], Any]
-    """The scene's seeded appearance (``texture``, ``distractors``)."""
+    """The scene's seeded appearance (``texture``, ``objects``)."""
     table_top: Callable[[Any], float]
     """The height of the table's top in the live physics."""
     hover: Callable[[Any, np.ndarray], None]
@@ -109,39 +110,61 @@ class Backend:
     saved_time: Callable[[Any], float]
     """The simulated time a snapshot holds."""
 
-    def simulator(self, scene: dict[str, Any] | None = None, **params: Any) -> Any:
-        """The simulator on the :data:`SMALL` scene, with ``scene`` merged in."""
-        return self.simulator_class({"scene": _merge(SMALL, scene or {}), **params})
+    def simulator(self, scene: dict[str, Any] | None = None, **params: Any) -> RopeSceneSimulator:
+        """The simulator (engine ``params``) on the :data:`SMALL` rope scene, with ``scene`` merged in."""
+        return RopeSceneSimulator(self.simulator_class(params), _merge(SMALL, scene or {}))
+
+
+class RopeSceneSimulator:
+    """A real simulator and the rope task's scene params: ``create_scene(seed=s)`` compiles that rope scene.
+
+    The scene is the rope task's (described with the scene seed, as a pipeline does); everything
+    else is the simulator's own.
+    """
+
+    def __init__(self, simulator: Any, scene: dict[str, Any]) -> None:
+        self.simulator = simulator
+        self.scene_params = RopeOnTableConfig.model_validate(scene)
+
+    def create_scene(self, description: Any = None, *, seed: int) -> Any:
+        """The rope scene described with ``seed`` (or ``description``), compiled by the simulator."""
+        if description is None:
+            description = describe(self.scene_params, seed=seed) if isinstance(seed, int) and seed >= 0 else \
+                describe(self.scene_params, seed=0)
+        return self.simulator.create_scene(description, seed=seed)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.simulator, name)
 
 
 def _mujoco() -> Backend:
     engine = pytest.importorskip("mujoco")
     from manipipe.plugins.simulators.mujoco import CONTRACT_PARAMS, MujocoConfig
-    from manipipe.plugins.simulators.mujoco.simulator import MujocoRopeScene, MujocoSimulator
+    from manipipe.plugins.simulators.mujoco.simulator import MujocoScene, MujocoSimulator
 
     def table_top(live: Any) -> float:
         table = live.model.geom("table")
         return float(table.pos[2] + table.size[2])
 
     def hover(live: Any, position: np.ndarray) -> None:
-        live.data.mocap_pos[live.rope_model.gripper_mocap] = position
+        live.data.mocap_pos[live.cable_model.gripper_mocap] = position
 
     def displace(live: Any, i: int, offset: tuple[float, float, float]) -> None:
-        live.data.qpos[live.rope_model.vertex_qpos[i]] += offset
+        live.data.qpos[live.cable_model.vertex_qpos[i]] += offset
 
     def kick(live: Any, i: int, speed: float) -> None:
-        live.data.qvel[live.rope_model.vertex_dofs[i, 0]] = speed
+        live.data.qvel[live.cable_model.vertex_dofs[i, 0]] = speed
 
-    return Backend(name="mujoco", engine=engine, simulator_class=MujocoSimulator, scene_class=MujocoRopeScene,
+    return Backend(name="mujoco", engine=engine, simulator_class=MujocoSimulator, scene_class=MujocoScene,
                    config_class=MujocoConfig, contract_params=CONTRACT_PARAMS, **PER_BACKEND["mujoco"],
-                   appearance=lambda live: live.rope_model, table_top=table_top, hover=hover, displace=displace,
+                   appearance=lambda live: live.config, table_top=table_top, hover=hover, displace=displace,
                    kick=kick, clock=lambda live: float(live.data.time), saved_time=lambda snap: snap.physics[0])
 
 
 def _pybullet() -> Backend:
     p = pytest.importorskip("pybullet")
     from manipipe.plugins.simulators.pybullet import CONTRACT_PARAMS, PybulletConfig
-    from manipipe.plugins.simulators.pybullet.simulator import PybulletRopeScene, PybulletSimulator
+    from manipipe.plugins.simulators.pybullet.simulator import PybulletScene, PybulletSimulator
 
     def table_top(live: Any) -> float:
         _low, high = p.getAABB(live.world.table, -1, physicsClientId=live.client)
@@ -161,9 +184,9 @@ def _pybullet() -> Backend:
                             physicsClientId=live.client)
         live.refresh()
 
-    return Backend(name="pybullet", engine=p, simulator_class=PybulletSimulator, scene_class=PybulletRopeScene,
+    return Backend(name="pybullet", engine=p, simulator_class=PybulletSimulator, scene_class=PybulletScene,
                    config_class=PybulletConfig, contract_params=CONTRACT_PARAMS, **PER_BACKEND["pybullet"],
-                   appearance=lambda live: live.world.appearance, table_top=table_top, hover=hover,
+                   appearance=lambda live: live.config, table_top=table_top, hover=hover,
                    displace=displace, kick=kick, clock=lambda live: live.time, saved_time=lambda snap: snap.time)
 
 
@@ -194,7 +217,7 @@ def pick_and_drop(live: Any, k: int, destination: np.ndarray) -> list[Any]:
     """The paper's primitives with the scene's gripper params: approach, descend, grasp, lift, move, lower, release."""
     cfg = live.config
     robot = live.robot
-    z, up, down = cfg.table.height, cfg.gripper.approach_height, cfg.gripper.grasp_height
+    z, up, down = cfg.surface.height, cfg.gripper.approach_height, cfg.gripper.grasp_height
     v = live.vertices()[k]
     results: list[Any] = [robot.move_to(Pose.from_xyz_yaw(v[0], v[1], z + up)),
                           robot.move_to(Pose.from_xyz_yaw(v[0], v[1], z + down), linear=True)]
@@ -214,21 +237,21 @@ def pick_and_drop(live: Any, k: int, destination: np.ndarray) -> list[Any]:
 @pytest.mark.parametrize("look", LOOKS)
 def test_scene_builds_for_each_appearance(backend, look):
     sim = backend.simulator({"appearance": {"table": look, "distractors": 5}})
-    config = sim.config.scene
+    config = sim.scene_params
     try:
         live = sim.create_scene(seed=3)
         appearance = backend.appearance(live)
         assert (appearance.texture is not None) == (look != "plain")
-        assert len(appearance.distractors) == (5 if look == "cluttered" else 0)
+        assert len(appearance.objects) == (5 if look == "cluttered" else 0)
         rope_colour = np.array(config.rope.colour)
-        for part in appearance.distractors:
+        for part in appearance.objects:
             assert np.linalg.norm(np.array(part.rgba[:3]) - rope_colour) >= ROPE_COLOUR_DISTANCE
             assert part.position[2] - config.table.height <= config.rope.radius
         assert backend.table_top(live) == pytest.approx(config.table.height, abs=backend.table_top_abs)
         obs = live.reset(seed=0)
         rgb = obs.image().rgb
         assert rgb.shape == (60, 96, 3) and rgb.dtype == np.uint8
-        table_px = rgb[~obs.ground_truth.rope_mask]
+        table_px = rgb[~obs.ground_truth.cable_mask]
         if look == "plain":
             assert table_px.std(axis=0).max() < 12
         else:
@@ -242,7 +265,7 @@ def test_same_scene_seed_same_appearance_other_seed_differs(backend):
     try:
         a, b, c = (backend.appearance(sim.create_scene(seed=s)) for s in (1, 1, 2))
         assert a.texture is not None and b.texture is not None and c.texture is not None
-        assert np.array_equal(a.texture, b.texture) and a.distractors == b.distractors
+        assert np.array_equal(a.texture, b.texture) and a.objects == b.objects
         assert not np.array_equal(a.texture, c.texture)
     finally:
         sim.close()
@@ -258,8 +281,8 @@ def test_camera_projection_matches_the_render(backend):
         obs = live.reset(seed=0, scenario=scenario)
         camera = obs.image().camera
         assert camera == live.config.camera_model() == live.goal_context().camera
-        mask = obs.ground_truth.rope_mask
-        pixels = camera.project(obs.ground_truth.rope_vertices)
+        mask = obs.ground_truth.cable_mask
+        pixels = camera.project(obs.ground_truth.cable_vertices)
         hits = [mask[int(v), int(u)] for u, v in pixels]
         assert all(hits), pixels[~np.array(hits)]
         # the mask's pixels straddle the projected centre line: its centroid is the projection's
@@ -277,7 +300,7 @@ def test_observation_hides_the_gripper(backend, scene):
     backend.hover(scene, v + np.array([0.0, 0.0, 0.02]))  # over the rope, no step
     again = scene.observe()
     assert np.array_equal(again.image().rgb, obs.image().rgb)
-    assert np.array_equal(again.ground_truth.rope_mask, obs.ground_truth.rope_mask)
+    assert np.array_equal(again.ground_truth.cable_mask, obs.ground_truth.cable_mask)
     home = robot.go_home()
     assert home.success
     u, w = scene.camera.project(robot.end_effector_pose().position[None])[0]
@@ -291,13 +314,13 @@ def test_grasp_attaches_and_release_lets_go(backend, scene):
     cfg = scene.config
     k = 4
     v = scene.vertices()[k]
-    assert robot.move_to(Pose.from_xyz_yaw(v[0], v[1], cfg.table.height + 0.05)).success
-    down = Pose.from_xyz_yaw(v[0], v[1], cfg.table.height + cfg.gripper.grasp_height)
+    assert robot.move_to(Pose.from_xyz_yaw(v[0], v[1], cfg.surface.height + 0.05)).success
+    down = Pose.from_xyz_yaw(v[0], v[1], cfg.surface.height + cfg.gripper.grasp_height)
     assert robot.move_to(down, linear=True).success
     grip = robot.close_gripper()
     assert grip.attached == f"rope_{k}"
     assert robot.close_gripper().attached == f"rope_{k}"
-    lift = robot.move_to(Pose.from_xyz_yaw(v[0] + 0.02, v[1] + 0.05, cfg.table.height + 0.05), linear=True)
+    lift = robot.move_to(Pose.from_xyz_yaw(v[0] + 0.02, v[1] + 0.05, cfg.surface.height + 0.05), linear=True)
     assert lift.success and lift.trajectory is not None and lift.trajectory.shape[1] == 4
     assert lift.sim_time == pytest.approx((len(lift.trajectory) - 1) * backend.timestep)
     obs = scene.observe()
@@ -306,7 +329,7 @@ def test_grasp_attaches_and_release_lets_go(backend, scene):
     assert np.linalg.norm(held - robot.end_effector_pose().position) < 0.01
     robot.open_gripper()
     scene.settle(max_time=1.0)
-    assert scene.vertices()[k, 2] < cfg.table.height + 2.5 * cfg.rope.radius
+    assert scene.vertices()[k, 2] < cfg.surface.height + 2.5 * cfg.cable.radius
     assert scene.observe().ground_truth.extras["attached"] is None
     assert scene.health().ok
 
@@ -341,7 +364,7 @@ def test_five_random_pick_and_drops_stay_finite(backend):
             vertices = live.vertices()
             assert np.all(np.isfinite(vertices))
             segments = np.linalg.norm(np.diff(vertices, axis=0), axis=1)
-            assert np.all(np.abs(segments / live.config.rope.segment_length - 1.0) < 0.1)
+            assert np.all(np.abs(segments / live.config.cable.segment_length - 1.0) < 0.1)
             assert live.health().ok, live.health().reason
         assert attached == 5
     finally:
@@ -378,7 +401,7 @@ def test_health_detects_faults_and_reset_recovers(backend, scene):
     assert moved.failure == "simulator_fault" and not moved.success
     assert scene.settle(max_time=0.5) == 0.0
     obs = scene.reset(seed=5)
-    assert scene.health().ok and np.all(np.isfinite(obs.ground_truth.rope_vertices))
+    assert scene.health().ok and np.all(np.isfinite(obs.ground_truth.cable_vertices))
     backend.displace(scene, 3, (0.0, 0.0, 0.2))
     assert "stretched" in scene.health().reason
     scene.reset(seed=5)
@@ -392,10 +415,10 @@ def test_reset_is_deterministic(backend):
     sim = backend.simulator()
     try:
         a, b = sim.create_scene(seed=0), sim.create_scene(seed=0)
-        first = a.reset(seed=9).ground_truth.rope_vertices
-        assert np.array_equal(first, b.reset(seed=9).ground_truth.rope_vertices)
-        assert not np.array_equal(first, a.reset(seed=10).ground_truth.rope_vertices)
-        assert np.array_equal(first, a.reset(seed=9).ground_truth.rope_vertices)
+        first = a.reset(seed=9).ground_truth.cable_vertices
+        assert np.array_equal(first, b.reset(seed=9).ground_truth.cable_vertices)
+        assert not np.array_equal(first, a.reset(seed=10).ground_truth.cable_vertices)
+        assert np.array_equal(first, a.reset(seed=9).ground_truth.cable_vertices)
         assert np.array_equal(a.observe().images["top"].rgb, b.observe().images["top"].rgb)
     finally:
         sim.close()
@@ -406,13 +429,13 @@ def test_random_initial_shapes_lie_inside_the_workspace(backend):
     try:
         live = sim.create_scene(seed=0)
         x0, x1, y0, y1 = live.config.workspace()
-        margin = live.config.workspace_margin
+        margin = sim.scene_params.workspace_margin
         for seed in range(6):
             shape = live.initial_shape(np.random.default_rng(seed), None)
             assert np.all(shape[:, 0] >= x0 + margin - 1e-9) and np.all(shape[:, 0] <= x1 - margin + 1e-9)
             assert np.all(shape[:, 1] >= y0 + margin - 1e-9) and np.all(shape[:, 1] <= y1 - margin + 1e-9)
             segments = np.linalg.norm(np.diff(shape, axis=0), axis=1)
-            assert np.allclose(segments, live.config.rope.segment_length)
+            assert np.allclose(segments, live.config.cable.segment_length)
     finally:
         sim.close()
 
@@ -422,7 +445,7 @@ def test_scenario_initial_shape_is_followed(scene):
     points = np.column_stack([0.4 * t - 0.2, 0.08 * np.sin(2 * math.pi * t)])
     goal = ShapeGoal(name="wave", points=points)
     obs = scene.reset(seed=0, scenario=Scenario(name="wave", goal=goal, initial=goal))
-    vertices = obs.ground_truth.rope_vertices
+    vertices = obs.ground_truth.cable_vertices
     gaps = np.linalg.norm(vertices[:, None, :2] - points[None], axis=2).min(axis=1)
     assert gaps.max() < 0.01
     with pytest.raises(InputError):
@@ -439,13 +462,13 @@ def test_library_initial_shapes_settle_healthy(backend):
         for seed in range(4):
             obs = live.reset(seed=seed)
             assert live.health().ok, live.health().reason
-            assert obs.ground_truth.rope_mask.any()
+            assert obs.ground_truth.cable_mask.any()
     finally:
         sim.close()
 
 
 def test_crossing_initial_shape_is_stacked_and_stays_healthy(scene):
-    loop = make_shape("alpha_loop", rope_length=0.5, n_points=128).points
+    loop = make_shape("alpha_loop", cable_length=0.5, n_points=128).points
     goal = ShapeGoal(name="loop", points=loop)
     scene.reset(seed=0, scenario=Scenario(name="loop", goal=goal, initial=goal))
     assert scene.health().ok, scene.health().reason
@@ -474,10 +497,12 @@ def test_a_restored_state_repeats_the_run_exactly(backend, scene):
 
 # ----------------------------------------------------------------------------- config, lifecycle
 def test_config_and_scene_kind_are_validated(backend):
-    config = backend.config_class.model_validate({"scene": {"rope": {"segments": 12}}})
+    config = backend.config_class.model_validate({})
     assert config.timestep == pytest.approx(backend.timestep)
     with pytest.raises(ValueError, match=backend.bad_config_match):
         backend.config_class(**backend.bad_config)
+    with pytest.raises(ValueError, match=r"task\.params\.scene"):  # the scene is the task's, not the simulator's
+        backend.config_class.model_validate({"scene": {"rope": {"segments": 12}}})
     sim = backend.simulator()
     try:
         with pytest.raises(InputError):
@@ -486,7 +511,7 @@ def test_config_and_scene_kind_are_validated(backend):
         class Conveyor(SceneConfig):
             kind: str = "conveyor"
 
-        with pytest.raises(InputError, match="rope_on_table"):
+        with pytest.raises(InputError, match="SceneDescription"):
             sim.create_scene(Conveyor(), seed=0)
     finally:
         sim.close()
@@ -513,7 +538,7 @@ def test_registered_in_the_registry(backend):
     assert entry.requires == (backend.name,) and entry.extra == backend.name
     assert entry.resolve() is backend.simulator_class
     built = get_registry().build("simulator", backend.name, entry.contract_params)
-    assert isinstance(built, backend.simulator_class) and built.config.scene.rope.segments == 10
+    assert isinstance(built, backend.simulator_class) and built.config.timestep == pytest.approx(backend.timestep)
     built.close()
 
 
@@ -537,13 +562,13 @@ def _flipped_camera_simulator(backend: Backend) -> Any:
         def __init__(self, *args: Any, **kwargs: Any) -> None:
             super().__init__(*args, **kwargs)
             cam = self.config.camera
-            self.camera = CameraModel.look_at(eye=(*cam.look_at, self.config.table.height + cam.distance),
-                                              target=(*cam.look_at, self.config.table.height), up=(0.0, -1.0, 0.0),
+            self.camera = CameraModel.look_at(eye=(*cam.look_at, self.config.surface.height + cam.distance),
+                                              target=(*cam.look_at, self.config.surface.height), up=(0.0, -1.0, 0.0),
                                               width=cam.width, height=cam.height, fovy_deg=cam.fovy_deg)
 
     class FlippedSimulator(backend.simulator_class):
-        def _create_scene(self, config, *, seed):
-            return FlippedScene(self.config.scene, settings=self.config, seed=seed)
+        def _build_scene(self, description, *, seed):
+            return FlippedScene(description, settings=self.config, seed=seed)
 
     return FlippedSimulator(backend.contract_params)
 
@@ -551,7 +576,7 @@ def _flipped_camera_simulator(backend: Backend) -> Any:
 def test_the_kit_catches_a_camera_that_does_not_match_the_render(backend):
     broken = _flipped_camera_simulator(backend)
     try:
-        with pytest.raises(ContractViolationError, match="projected rope vertices"):
+        with pytest.raises(ContractViolationError, match="projected cable vertices"):
             check_simulator_projection_matches_mask(broken)
         with pytest.raises(ContractViolationError, match="camera_model"):
             check_simulator_observation(broken)
@@ -565,25 +590,25 @@ def test_the_kit_catches_a_camera_that_does_not_match_the_render(backend):
 def test_mujoco_model_for_each_appearance(backend, look):
     from manipipe.plugins.simulators.mujoco.model import build_model
 
-    config = backend.config_class.model_validate(
-        {"scene": _merge(SMALL, {"appearance": {"table": look, "distractors": 5}})})
-    built = build_model(config, config.scene, seed=3)
+    config = backend.config_class.model_validate({})
+    scene = RopeOnTableConfig.model_validate(_merge(SMALL, {"appearance": {"table": look, "distractors": 5}}))
+    built = build_model(config, describe(scene, seed=3))
     model = built.model
     assert len(built.vertex_bodies) == 11 and model.nflex == 1
     assert model.opt.timestep == pytest.approx(backend.timestep)
     assert (built.texture is not None) == (look != "plain")
-    assert len(built.distractors) == (5 if look == "cluttered" else 0)
-    for i in range(len(built.distractors)):
+    assert len(built.objects) == (5 if look == "cluttered" else 0)
+    for i in range(len(built.objects)):
         gid = model.geom(f"distractor_{i}").id
         assert model.geom_contype[gid] == 0 and model.geom_conaffinity[gid] == 0
     table = model.geom("table")
-    assert table.pos[2] + table.size[2] == pytest.approx(config.scene.table.height)
-    assert table.friction[0] == pytest.approx(config.scene.table.friction)
+    assert table.pos[2] + table.size[2] == pytest.approx(scene.table.height)
+    assert table.friction[0] == pytest.approx(scene.table.friction)
 
 
 @MUJOCO_ONLY
 def test_chain_along_keeps_exact_segment_lengths(backend):
-    from manipipe.plugins.simulators.mujoco.simulator import chain_along
+    from manipipe.core.scenes.cable_layout import chain_along
 
     t = np.linspace(0.0, math.pi, 50)
     arc = np.column_stack([np.cos(t), np.sin(t)]) * 0.1
@@ -604,8 +629,8 @@ def test_the_kit_catches_a_snapshot_that_does_not_repeat_the_run(backend):
             self.data.qvel[:] += 0.05
 
     class ForgetfulSimulator(backend.simulator_class):
-        def _create_scene(self, config, *, seed):
-            return ForgetfulScene(self.config.scene, settings=self.config, seed=seed)
+        def _build_scene(self, description, *, seed):
+            return ForgetfulScene(description, settings=self.config, seed=seed)
 
     check_simulator_snapshot_round_trip(backend.simulator_class(backend.contract_params))
     with pytest.raises(ContractViolationError, match="must repeat the first"):
@@ -670,9 +695,11 @@ def test_auto_selection_works_after_mujoco_was_imported_without_mujoco_gl(backen
     code = (
         "import mujoco\n"
         "from manipipe.plugins.simulators.mujoco.simulator import MujocoSimulator\n"
-        "sim = MujocoSimulator({'scene': {'rope': {'segments': 4}, 'camera': {'width': 32, 'height': 20}}})\n"
-        "obs = sim.create_scene(seed=0).reset(seed=0)\n"
-        "assert obs.ground_truth.rope_mask.any()\n"
+        "from manipipe.plugins.tasks.rope_reshape.scene import build_scene\n"
+        "sim = MujocoSimulator({})\n"
+        "scene = {'rope': {'segments': 4}, 'camera': {'width': 32, 'height': 20}}\n"
+        "obs = build_scene(sim, scene, seed=0).reset(seed=0)\n"
+        "assert obs.ground_truth.cable_mask.any()\n"
         "import os; print(os.environ['MUJOCO_GL'])\n"
         "sim.close()\n"
     )
@@ -695,8 +722,8 @@ def test_pybullet_world_for_each_appearance(backend, look):
         world = live.world
         assert len(world.capsules) == 10 and len(world.joints) == 9
         assert (world.texture is not None) == (look != "plain")
-        assert len(world.distractor_bodies) == len(world.appearance.distractors) == (5 if look == "cluttered" else 0)
-        for body in world.distractor_bodies:
+        assert len(world.object_bodies) == len(live.config.objects) == (5 if look == "cluttered" else 0)
+        for body in world.object_bodies:
             assert p.getCollisionShapeData(body, -1, physicsClientId=live.client) == ()  # visual only
     finally:
         sim.close()
@@ -708,7 +735,7 @@ def test_camera_matrices_are_the_camera_model(backend):
 
     p = backend.engine
     sim = backend.simulator({"camera": {"width": 320, "height": 200, "look_at": (0.05, -0.02)}})
-    cam = sim.config.scene.camera_model()
+    cam = sim.scene_params.camera_model()
     points = np.array([[0.1, 0.05, 0.0], [-0.3, 0.2, 0.0], [0.25, -0.12, 0.03], [0.05, -0.02, 0.1]])
     clip = (projection_matrix(cam, near=0.01, far=3.0, shift=(0.0, 0.0)) @ view_matrix(cam)
             @ np.column_stack([points, np.ones(len(points))]).T).T
@@ -758,7 +785,7 @@ def test_a_flat_plain_table_renders_the_same_pixels_as_its_quad(backend, camera)
         try:
             live = sim.create_scene(seed=0)
             obs = live.reset(seed=1)
-            frames.append((obs.image().rgb, obs.ground_truth.rope_mask, live._renderer.render().segmentation))
+            frames.append((obs.image().rgb, obs.ground_truth.cable_mask, live._renderer.render().segmentation))
         finally:
             sim.close()
     (rgb_a, mask_a, seg_a), (rgb_b, mask_b, seg_b) = frames
@@ -783,16 +810,16 @@ def test_gripper_limits_match_the_mujoco_gripper_logic(scene):
     cfg = scene.config
     limits = scene.robot.joint_limits
     home = scene.world.home
-    assert limits[0].tolist() == [-cfg.table.size_x / 2, cfg.table.size_x / 2]
-    assert limits[1, 1] == pytest.approx(max(cfg.table.size_y / 2, home[1]))
-    assert limits[2].tolist() == pytest.approx([cfg.table.height, cfg.table.height + 0.9 * cfg.camera.distance])
+    assert limits[0].tolist() == [-cfg.surface.size_x / 2, cfg.surface.size_x / 2]
+    assert limits[1, 1] == pytest.approx(max(cfg.surface.size_y / 2, home[1]))
+    assert limits[2].tolist() == pytest.approx([cfg.surface.height, cfg.surface.height + 0.9 * cfg.camera.distance])
 
 
 @PYBULLET_ONLY
 def test_health_detects_a_rope_far_from_the_table_centre(scene):
     scene.reset(seed=5)
     scene.place(scene.vertices() + np.array([3.0, 0.0, 0.0]))
-    assert "from the table centre" in scene.health().reason
+    assert "from the surface centre" in scene.health().reason
     scene.reset(seed=5)
     assert scene.health().ok
 
@@ -811,7 +838,7 @@ def test_a_reset_forgets_what_ran_before(backend):
         first = a.reset(seed=9)
         assert a.robot.attached is None and a.world.texture == texture
         second = b.reset(seed=9)
-        assert np.array_equal(first.ground_truth.rope_vertices, second.ground_truth.rope_vertices)
+        assert np.array_equal(first.ground_truth.cable_vertices, second.ground_truth.cable_vertices)
         assert np.array_equal(first.image().rgb, second.image().rgb)
         assert np.array_equal(pick_and_drop(a, 4, np.array([0.0, 0.1]))[-1].trajectory,
                               pick_and_drop(b, 4, np.array([0.0, 0.1]))[-1].trajectory)
@@ -862,8 +889,9 @@ def test_substeps_keep_fine_ropes_stable(backend):
     from manipipe.plugins.simulators.pybullet.model import stable_substeps
 
     for segments, expected in ((10, 1), (35, 1), (80, 3)):
-        config = backend.config_class.model_validate({"scene": {"rope": {"segments": segments}}})
-        assert stable_substeps(config, config.scene) == expected
+        config = backend.config_class.model_validate({})
+        scene = describe(RopeOnTableConfig.model_validate({"rope": {"segments": segments}}), seed=0)
+        assert stable_substeps(config, scene) == expected
     sim = backend.simulator({"rope": {"segments": 60}, "settle": {"max_time": 0.5}})
     try:
         live = sim.create_scene(seed=0)
@@ -872,7 +900,7 @@ def test_substeps_keep_fine_ropes_stable(backend):
         results = pick_and_drop(live, 30, np.array([0.0, 0.05]))
         assert results[2].attached == "rope_30"
         assert live.health().ok, live.health().reason
-        segments = np.linalg.norm(np.diff(live.vertices(), axis=0), axis=1) / live.config.rope.segment_length
+        segments = np.linalg.norm(np.diff(live.vertices(), axis=0), axis=1) / live.config.cable.segment_length
         assert np.abs(segments - 1.0).max() < 0.05
     finally:
         sim.close()
@@ -886,7 +914,7 @@ def test_each_scene_has_its_own_physics_client(backend):
         a, b = sim.create_scene(seed=0), sim.create_scene(seed=0)
         assert a.client != b.client
         a.reset(seed=1)
-        before = b.reset(seed=2).ground_truth.rope_vertices
+        before = b.reset(seed=2).ground_truth.cable_vertices
         a.robot.move_to(Pose.from_xyz_yaw(0.0, 0.0, 0.1))
         a.step(50)
         assert np.array_equal(b.vertices(), before)
@@ -909,7 +937,7 @@ def test_closing_the_simulator_disconnects_its_scenes_clients(backend):
 def test_registration_module_imports_no_pybullet(backend):
     code = ("import sys\nimport manipipe.plugins.simulators.pybullet as m\n"
             "from manipipe.plugins.simulators.pybullet.config import PybulletConfig\n"
-            "PybulletConfig.model_validate({'scene': {}})\n"
+            "PybulletConfig.model_validate({})\n"
             "assert 'pybullet' not in sys.modules, 'pybullet imported'\n")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=False)
     assert done.returncode == 0, done.stderr[-2000:]

@@ -31,14 +31,14 @@ class GroundTruthPerception(Perception):
         height, width = frame.rgb.shape[:2]
         size = (int(width), int(height))
         truth = observation.ground_truth
-        if truth is None or truth.rope_mask is None or truth.rope_vertices is None:
+        if truth is None or truth.cable_mask is None or truth.cable_vertices is None:
             return Percept(found=False, reason="no ground truth in the observation (ground_truth perception needs "
                            "a simulator's rope mask and vertices)", image_size=size)
-        mask = np.asarray(truth.rope_mask, dtype=bool)
+        mask = np.asarray(truth.cable_mask, dtype=bool)
         if mask.shape != (height, width):
             return Percept(found=False, reason=f"ground-truth mask {mask.shape} does not match the image "
                            f"{(height, width)}", image_size=size)
-        vertices = np.asarray(truth.rope_vertices, dtype=np.float64)
+        vertices = np.asarray(truth.cable_vertices, dtype=np.float64)
         if not mask.any() or len(vertices) < 2:
             return Percept(found=False, reason="no rope in the ground truth", image_size=size)
         pixels = frame.camera.project(vertices)

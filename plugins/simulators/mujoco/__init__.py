@@ -1,4 +1,4 @@
-"""The ``mujoco`` simulator plugin: the rope-on-table scene in MuJoCo 4 (1D flexcomp rope, mocap gripper).
+"""The ``mujoco`` simulator plugin: scene descriptions compiled in MuJoCo 4 (1D flexcomp cable, mocap gripper).
 
 This module is the light registration module: it imports no MuJoCo; the simulator class is
 resolved from a ``"module:attribute"`` string only when it is built.
@@ -17,15 +17,8 @@ if TYPE_CHECKING:
 
 __all__ = ["CONTRACT_PARAMS", "MujocoConfig", "manipipe_register"]
 
-CONTRACT_PARAMS: dict[str, object] = {
-    "scene": {
-        "rope": {"segments": 10},
-        "camera": {"width": 64, "height": 40},
-        "appearance": {"texture_size": 32},
-        "settle": {"max_time": 1.0},
-    },
-}
-"""A small scene for the contract-test kit: a 10-segment rope under a 64x40 camera, short settles."""
+CONTRACT_PARAMS: dict[str, object] = {}
+"""Engine params for the contract-test kit (its scene is the kit's own small scene description)."""
 
 
 @hookimpl
@@ -38,6 +31,7 @@ def manipipe_register(registry: ComponentRegistry) -> None:
         config=MujocoConfig,
         requires=("mujoco",),
         extra="mujoco",
-        description="MuJoCo 4: flexcomp rope on a table, overhead camera (EGL/OSMesa, GT mask), mocap gripper",
+        description="MuJoCo 4: flexcomp cable on a surface, rigid objects, overhead camera (EGL/OSMesa, GT "
+                    "mask), mocap gripper or arm",
         contract_params=CONTRACT_PARAMS,
     )

@@ -6,23 +6,19 @@ from typing import Literal
 
 from pydantic import Field, model_validator
 
-from manipipe.core.config import ComponentConfig
-from manipipe.core.scenes.rope_on_table import RopeOnTableConfig
+from manipipe.core.interfaces.simulator import SimulatorConfig
 
 __all__ = ["MujocoConfig"]
 
 
-class MujocoConfig(ComponentConfig):
-    """How :class:`~manipipe.plugins.simulators.mujoco.simulator.MujocoSimulator` builds and steps its scenes.
+class MujocoConfig(SimulatorConfig):
+    """How :class:`~manipipe.plugins.simulators.mujoco.simulator.MujocoSimulator` compiles and steps scenes.
 
-    The scene itself (table, rope, camera, lights, gripper, settling and health limits) is the
-    backend-neutral :class:`~manipipe.core.scenes.rope_on_table.RopeOnTableConfig`; the other fields
-    are MuJoCo's own numerics.
+    The scene itself (surface, cable, objects, camera, lights, robot, settling and health limits) is
+    the task's backend-neutral :class:`~manipipe.core.scenes.description.SceneDescription`; these
+    fields are MuJoCo's own numerics.
     """
 
-    scene: RopeOnTableConfig = Field(
-        default_factory=RopeOnTableConfig, description="The backend-neutral rope-on-table scene to build."
-    )
     timestep: float = Field(default=0.002, gt=0.0, le=0.01, description="Physics timestep (s).")
     render_backend: Literal["auto", "egl", "osmesa"] = Field(
         default="auto",

@@ -1,9 +1,9 @@
-"""The MuJoCo simulator and its live ``rope_on_table`` scene.
+"""The MuJoCo simulator and its live scenes, compiled from a task's scene description.
 
-A scene holds one compiled model (appearance drawn from the scene seed), its ``MjData``, the
-floating gripper and a lazily created offscreen renderer. ``reset`` lays the rope along the
-scenario's initial shape (or a seeded random or library shape) a few millimetres above the table
-and settles it; ``observe`` renders the overhead camera and the ground-truth rope mask.
+A scene holds one compiled model, its ``MjData``, the robot (floating gripper or arm) and a
+lazily created offscreen renderer. ``reset`` lays the cable where the description's layout says
+(for the reset's seed and scenario) a few millimetres above the surface and settles it;
+``observe`` renders the overhead camera and the ground-truth cable mask.
 """
 
 from __future__ import annotations
@@ -16,11 +16,11 @@ from numpy.typing import NDArray
 
 from manipipe.core.camera import CameraModel
 from manipipe.core.errors import InvalidInputError, ManipipeError
-from manipipe.core.scenes.health import rope_fault
+from manipipe.core.interfaces.simulator import Simulator
+from manipipe.core.scenes.cable_layout import initial_heights
+from manipipe.core.scenes.description import SceneDescription, SettleConfig
+from manipipe.core.scenes.health import cable_fault
 from manipipe.core.scenes.robot_descriptions import arm_description
-from manipipe.core.scenes.rope_on_table import RopeOnTableConfig, SettleConfig
-from manipipe.core.scenes.rope_shapes import chain_along, initial_heights, initial_shape, random_rope
-from manipipe.core.scenes.rope_simulator import RopeSimulator
 from manipipe.core.scenes.settling import SettlingScene
 from manipipe.core.types import (
     CameraImage,
@@ -36,10 +36,10 @@ from manipipe.core.validation import integer
 from .arm import GRASP_EQUALITY, FingerBox, MujocoArm
 from .config import MujocoConfig
 from .gripper import MujocoFloatingGripper
-from .model import ARM_PREFIX, CAMERA, GRIPPER_GROUP, RopeModel, build_model
+from .model import ARM_PREFIX, CAMERA, GRIPPER_GROUP, CableModel, build_model
 from .rendering import OffscreenRenderer, import_mujoco
 
-__all__ = ["MujocoRopeScene", "MujocoSimulator", "Snapshot", "chain_along", "random_rope"]
+__all__ = ["MujocoScene", "MujocoSimulator", "Snapshot"]
 
 mujoco = import_mujoco()
 
@@ -48,38 +48,38 @@ _WARNINGS = ("mjWARN_BADQACC", "mjWARN_BADQPOS", "mjWARN_BADQVEL")
 
 @dataclass(frozen=True)
 class Snapshot:
-    """A saved state of a scene (:meth:`MujocoRopeScene.save_state`): MuJoCo's full physics state and warm start."""
+    """A saved state of a scene (:meth:`MujocoScene.save_state`): MuJoCo's full physics state and warm start."""
 
     physics: FloatArray
     warmstart: FloatArray
 
 
 # ----------------------------------------------------------------------------- the scene
-class MujocoRopeScene(SettlingScene):
-    """A live MuJoCo ``rope_on_table`` scene: flex rope, table, overhead camera and floating gripper.
+class MujocoScene(SettlingScene):
+    """A live MuJoCo scene: a flex cable on a surface, rigid objects, an overhead camera and the robot.
 
     Args:
-        config: the backend-neutral scene.
+        config: the task's backend-neutral scene description.
         settings: the simulator's numerics (timestep, solver, renderer backend, ...).
-        seed: seeds the appearance (texture, distractors).
+        seed: the scene seed the description was made with (kept for reference).
     """
 
-    config: RopeOnTableConfig
+    config: SceneDescription
     settings: MujocoConfig
 
-    def __init__(self, config: RopeOnTableConfig, *, settings: MujocoConfig, seed: int) -> None:
+    def __init__(self, config: SceneDescription, *, settings: MujocoConfig, seed: int) -> None:
         self.config = config
         self.settings = settings
         self.seed = integer("seed", seed, minimum=0)
-        self.rope_model: RopeModel = build_model(settings, config, seed=self.seed)
-        self.model: Any = self.rope_model.model
+        self.cable_model: CableModel = build_model(settings, config)
+        self.model: Any = self.cable_model.model
         self.data: Any = mujoco.MjData(self.model)
         self.camera: CameraModel = config.camera_model()
         self._gripper: MujocoFloatingGripper | MujocoArm = (
             self._build_arm() if config.robot == "arm" else MujocoFloatingGripper(self))
         self._renderer: OffscreenRenderer | None = None
         self._closed = False
-        self._centre = np.array([*config.camera.look_at, config.table.height])
+        self._centre = np.array([*config.camera.look_at, config.surface.height])
         self._warnings = [int(getattr(mujoco.mjtWarning, name)) for name in _WARNINGS]
         if isinstance(self._gripper, MujocoArm):
             self._gripper.place(self._gripper.home)
@@ -105,9 +105,9 @@ class MujocoRopeScene(SettlingScene):
         return self._gripper
 
     def graspable(self) -> tuple[FloatArray, list[int], list[str]]:
-        """The rope's vertices: positions, body ids and names (``rope_<i>``), what an arm's fingers can catch."""
-        bodies = [int(b) for b in self.rope_model.vertex_bodies]
-        return self.vertices(), bodies, [f"rope_{i}" for i in range(len(bodies))]
+        """The cable's vertices: positions, body ids and names (``<cable>_<i>``), what an arm's fingers can catch."""
+        bodies = [int(b) for b in self.cable_model.vertex_bodies]
+        return self.vertices(), bodies, [f"{self.config.cable_name}_{i}" for i in range(len(bodies))]
 
     @property
     def closed(self) -> bool:
@@ -115,17 +115,18 @@ class MujocoRopeScene(SettlingScene):
         return self._closed
 
     def vertices(self) -> FloatArray:
-        """``(N, 3)`` world positions of the rope's vertices (from the current ``qpos``)."""
-        rm = self.rope_model
+        """``(N, 3)`` world positions of the cable's vertices (from the current ``qpos``)."""
+        rm = self.cable_model
         return np.asarray(rm.vertex_origin + self.data.qpos[rm.vertex_qpos], dtype=np.float64)
 
     def vertex_speeds(self) -> FloatArray:
-        """``(N,)`` speeds (m/s) of the rope's vertices."""
-        return np.asarray(np.linalg.norm(self.data.qvel[self.rope_model.vertex_dofs], axis=1), dtype=np.float64)
+        """``(N,)`` speeds (m/s) of the cable's vertices."""
+        return np.asarray(np.linalg.norm(self.data.qvel[self.cable_model.vertex_dofs], axis=1), dtype=np.float64)
 
     def fastest_vertex(self) -> float:
-        """The largest vertex speed (m/s)."""
-        return float(self.vertex_speeds().max())
+        """The largest cable vertex speed (m/s); 0 without a cable."""
+        speeds = self.vertex_speeds()
+        return float(speeds.max()) if speeds.size else 0.0
 
     def step(self, count: int = 1) -> None:
         """Advance physics by ``count`` timesteps (an arm held where it is commanded at each)."""
@@ -147,15 +148,18 @@ class MujocoRopeScene(SettlingScene):
 
     # ------------------------------------------------------------------ reset
     def initial_shape(self, rng: np.random.Generator, scenario: Scenario | None) -> FloatArray:
-        """The ``(N, 2)`` table-plane vertex positions a reset lays the rope along (see :func:`initial_shape`)."""
-        return initial_shape(self.config, rng, scenario)
+        """The ``(N, 2)`` surface-plane vertex positions a reset lays the cable along (the description's layout)."""
+        layout = self.config.layout
+        if layout is None:
+            raise InvalidInputError(f"scene {self.config.name!r}: the description has a cable but no layout")
+        return layout(rng, scenario)
 
     def reset(self, *, seed: int, scenario: Scenario | None = None) -> Observation:
-        """Lay the rope along the scenario's initial shape (seeded random without one), settle and observe."""
+        """Lay the cable where the layout says for ``seed`` and ``scenario``, settle and observe."""
         self._check_open()
         rng = np.random.default_rng(integer("seed", seed, minimum=0))
-        shape = self.initial_shape(rng, scenario)
-        rm, model, data = self.rope_model, self.model, self.data
+        shape = self.initial_shape(rng, scenario) if self.config.cable is not None else None
+        rm, model, data = self.cable_model, self.model, self.data
         mujoco.mj_resetData(model, data)
         self._gripper.open_gripper()
         model.eq_obj2id[rm.grasp_eq] = 0
@@ -163,8 +167,9 @@ class MujocoRopeScene(SettlingScene):
         data.mocap_quat[rm.gripper_mocap] = (1.0, 0.0, 0.0, 0.0)
         if isinstance(self._gripper, MujocoArm):
             self._gripper.place(self._gripper.home)
-        z = initial_heights(self.config, shape, stack=self.settings.self_collision)
-        data.qpos[rm.vertex_qpos] = np.column_stack([shape, z]) - rm.vertex_origin
+        if shape is not None:
+            z = initial_heights(self.config, shape, stack=self.settings.self_collision)
+            data.qpos[rm.vertex_qpos] = np.column_stack([shape, z]) - rm.vertex_origin
         mujoco.mj_forward(model, data)
         self.settle(max_time=self.config.settle.max_time)
         return self.observe()
@@ -176,7 +181,7 @@ class MujocoRopeScene(SettlingScene):
         equality flags.
 
         Raises:
-            ManipipeError: When the gripper holds the rope (a grasp is not part of a snapshot).
+            ManipipeError: When the gripper holds the cable (a grasp is not part of a snapshot).
         """
         self._check_open()
         if self._gripper.attached is not None:
@@ -211,7 +216,9 @@ class MujocoRopeScene(SettlingScene):
         for name, code in zip(_WARNINGS, self._warnings, strict=True):
             if int(data.warning[code].number) > 0:
                 return f"MuJoCo raised {name} (the solver diverged)"
-        return rope_fault(self.config, vertices=self.vertices(), speeds=self.vertex_speeds(), centre=self._centre)
+        if self.config.cable is None:
+            return None
+        return cable_fault(self.config, vertices=self.vertices(), speeds=self.vertex_speeds(), centre=self._centre)
 
     def health(self) -> SceneHealth:
         """NaN, a solver divergence warning, a too-fast vertex, a stretched segment or a runaway vertex is a fault."""
@@ -228,22 +235,25 @@ class MujocoRopeScene(SettlingScene):
         return self._renderer
 
     def render_mask(self) -> NDArray[np.bool_]:
-        """The ground-truth rope mask of the camera (segmentation render of the rope's flex)."""
+        """The ground-truth cable mask of the camera (segmentation render of the cable's flex; empty without one)."""
         self._check_open()
+        if self.cable_model.flex_id < 0:
+            return np.zeros((self.config.camera.height, self.config.camera.width), dtype=bool)
         mujoco.mj_forward(self.model, self.data)
         return self._ensure_renderer().mask(self.data, objtype=int(mujoco.mjtObj.mjOBJ_FLEX),
-                                            objid=self.rope_model.flex_id)
+                                            objid=self.cable_model.flex_id)
 
     def observe(self) -> Observation:
-        """The overhead RGB frame, the rope's vertices and its segmentation mask (the gripper is never drawn)."""
+        """The overhead RGB frame, the cable's vertices and its segmentation mask (the gripper is never drawn)."""
         self._check_open()
         renderer = self._ensure_renderer()
         mujoco.mj_forward(self.model, self.data)
         rgb = renderer.rgb(self.data)
-        mask = renderer.mask(self.data, objtype=int(mujoco.mjtObj.mjOBJ_FLEX), objid=self.rope_model.flex_id)
+        mask = (renderer.mask(self.data, objtype=int(mujoco.mjtObj.mjOBJ_FLEX), objid=self.cable_model.flex_id)
+                if self.cable_model.flex_id >= 0 else None)
         truth = GroundTruth(
-            rope_vertices=self.vertices(),
-            rope_mask=mask,
+            cable_vertices=self.vertices() if self.config.cable is not None else None,
+            cable_mask=mask,
             extras={
                 "attached": self._gripper.holding,
                 "gripper": self._gripper.joint_positions(),
@@ -251,12 +261,13 @@ class MujocoRopeScene(SettlingScene):
             },
         )
         return Observation(images={CAMERA: CameraImage(rgb=rgb, camera=self.camera)}, ground_truth=truth,
-                           table_height=self.config.table.height, time=float(self.data.time))
+                           table_height=self.config.surface.height, time=float(self.data.time))
 
     def goal_context(self) -> GoalContext:
-        """The rope length, the table area in view, the camera and the table height."""
-        return GoalContext(rope_length=self.config.rope.length, workspace=self.config.workspace(),
-                           camera=self.camera, table_height=self.config.table.height)
+        """The cable length (None without one), the surface area in view, the camera and the surface height."""
+        cable = self.config.cable
+        return GoalContext(cable_length=None if cable is None else cable.length, workspace=self.config.workspace(),
+                           camera=self.camera, table_height=self.config.surface.height)
 
     def close(self) -> None:
         """Free the renderer; calling it again does nothing."""
@@ -268,11 +279,11 @@ class MujocoRopeScene(SettlingScene):
             self._renderer = None
 
 
-class MujocoSimulator(RopeSimulator):
-    """MuJoCo 4 backend: a 1D-flexcomp rope on a table, an overhead camera and a mocap floating gripper.
+class MujocoSimulator(Simulator):
+    """MuJoCo 4 backend: a 1D-flexcomp cable on a surface, rigid objects, an overhead camera, a robot.
 
-    Builds :class:`MujocoRopeScene` s from ``rope_on_table`` scene configs; renders offscreen on the
-    CPU (EGL or OSMesa, shadows off) and gives the ground-truth rope mask from a segmentation render.
+    Compiles :class:`MujocoScene` s from scene descriptions; renders offscreen on the CPU (EGL or
+    OSMesa, shadows off) and gives the ground-truth cable mask from a segmentation render.
     """
 
     Config = MujocoConfig
@@ -280,5 +291,5 @@ class MujocoSimulator(RopeSimulator):
 
     engine = "MuJoCo"
 
-    def _build_scene(self, config: RopeOnTableConfig, *, seed: int) -> MujocoRopeScene:
-        return MujocoRopeScene(config, settings=self.config, seed=seed)
+    def _build_scene(self, description: SceneDescription, *, seed: int) -> MujocoScene:
+        return MujocoScene(description, settings=self.config, seed=seed)

@@ -1,4 +1,4 @@
-"""The ``pybullet`` simulator plugin: the rope-on-table scene in PyBullet (capsule-chain rope, magic gripper).
+"""The ``pybullet`` simulator plugin: scene descriptions compiled in PyBullet (capsule-chain cable, magic gripper).
 
 This module is the light registration module: it imports no PyBullet; the simulator class is
 resolved from a ``"module:attribute"`` string only when it is built.
@@ -17,15 +17,8 @@ if TYPE_CHECKING:
 
 __all__ = ["CONTRACT_PARAMS", "PybulletConfig", "manipipe_register"]
 
-CONTRACT_PARAMS: dict[str, object] = {
-    "scene": {
-        "rope": {"segments": 10},
-        "camera": {"width": 64, "height": 40},
-        "appearance": {"texture_size": 32},
-        "settle": {"max_time": 1.0},
-    },
-}
-"""A small scene for the contract-test kit: a 10-segment rope under a 64x40 camera, short settles."""
+CONTRACT_PARAMS: dict[str, object] = {}
+"""Engine params for the contract-test kit (its scene is the kit's own small scene description)."""
 
 
 @hookimpl
@@ -38,7 +31,7 @@ def manipipe_register(registry: ComponentRegistry) -> None:
         config=PybulletConfig,
         requires=("pybullet",),
         extra="pybullet",
-        description="PyBullet: capsule-chain rope on a table, overhead camera (TinyRenderer, GT mask), "
-                    "magic floating gripper",
+        description="PyBullet: capsule-chain cable on a surface, rigid objects, overhead camera (TinyRenderer, "
+                    "GT mask), magic floating gripper or arm",
         contract_params=CONTRACT_PARAMS,
     )

@@ -192,7 +192,12 @@ class PybulletArmHost(Protocol):
         ...
 
     def vertices(self) -> FloatArray:
-        """``(N, 3)`` rope vertex positions."""
+        """``(N, 3)`` cable vertex positions."""
+        ...
+
+    @property
+    def cable_name(self) -> str:
+        """The cable's name (its vertex ``i`` is ``<name>_<i>``)."""
         ...
 
 
@@ -263,7 +268,7 @@ class PybulletArm(ArmRobot):
 
     def _graspable(self) -> tuple[FloatArray, list[str]]:
         vertices = self._host.vertices()
-        return vertices, [f"rope_{i}" for i in range(len(vertices))]
+        return vertices, [f"{self._host.cable_name}_{i}" for i in range(len(vertices))]
 
     def _attach(self, index: int, offset: FloatArray) -> None:
         client = self._host.client

@@ -6,23 +6,19 @@ from typing import Literal
 
 from pydantic import Field
 
-from manipipe.core.config import ComponentConfig
-from manipipe.core.scenes.rope_on_table import RopeOnTableConfig
+from manipipe.core.interfaces.simulator import SimulatorConfig
 
 __all__ = ["PybulletConfig"]
 
 
-class PybulletConfig(ComponentConfig):
-    """How :class:`~manipipe.plugins.simulators.pybullet.simulator.PybulletSimulator` builds and steps its scenes.
+class PybulletConfig(SimulatorConfig):
+    """How :class:`~manipipe.plugins.simulators.pybullet.simulator.PybulletSimulator` compiles and steps scenes.
 
-    The scene itself (table, rope, camera, lights, gripper, settling and health limits) is the
-    backend-neutral :class:`~manipipe.core.scenes.rope_on_table.RopeOnTableConfig`, the same one the
-    ``mujoco`` plugin reads; the other fields are PyBullet's own numerics.
+    The scene itself (surface, cable, objects, camera, lights, robot, settling and health limits) is
+    the task's backend-neutral :class:`~manipipe.core.scenes.description.SceneDescription`, the same
+    one the ``mujoco`` plugin compiles; these fields are PyBullet's own numerics.
     """
 
-    scene: RopeOnTableConfig = Field(
-        default_factory=RopeOnTableConfig, description="The backend-neutral rope-on-table scene to build."
-    )
     timestep: float = Field(default=1.0 / 240.0, gt=0.0, le=0.01, description="Physics timestep (s).")
     substeps: int | None = Field(
         default=None, ge=1, le=16,
@@ -41,7 +37,7 @@ class PybulletConfig(ComponentConfig):
     )
     bending_scale: float = Field(
         default=1.0, ge=0.0, le=100.0,
-        description="Multiplier on the joint bending stiffness derived from scene.rope.young "
+        description="Multiplier on the joint bending stiffness derived from the cable's young "
         "(k = young * pi r^4 / 4 / segment length, N m/rad; 0: a limp chain).",
     )
     bending_law: Literal["tangent", "linear"] = Field(
@@ -51,7 +47,7 @@ class PybulletConfig(ComponentConfig):
     )
     twist_scale: float = Field(
         default=1.0, ge=0.0, le=100.0,
-        description="Multiplier on the joint twist stiffness derived from scene.rope.young and poisson "
+        description="Multiplier on the joint twist stiffness derived from the cable's young and poisson "
         "(G J / segment length, G = young / (2 (1 + poisson)), J = pi r^4 / 2); MuJoCo's rod twists too.",
     )
     bending_damping: float = Field(
@@ -62,7 +58,7 @@ class PybulletConfig(ComponentConfig):
     rolling_friction: float = Field(
         default=0.0, ge=0.0, le=0.1,
         description="Rolling friction of the capsules (m). MuJoCo's condim-4 rope contacts have none (they ignore "
-        "scene.rope.friction[2]), so neither has this backend by default.",
+        "the cable's friction[2]), so neither has this backend by default.",
     )
     linear_damping: float = Field(
         default=0.0, ge=0.0, le=10.0,

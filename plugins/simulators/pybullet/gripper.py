@@ -21,7 +21,7 @@ from manipipe.core.types import FloatArray, GripperResult, Pose, PrimitiveResult
 from .model import import_pybullet
 
 if TYPE_CHECKING:
-    from .simulator import PybulletRopeScene
+    from .simulator import PybulletScene
 
 __all__ = ["PybulletFloatingGripper"]
 
@@ -36,15 +36,16 @@ class PybulletFloatingGripper(FloatingGripper):
         scene: the live scene it belongs to.
     """
 
-    _scene: PybulletRopeScene
+    _scene: PybulletScene
 
-    def __init__(self, scene: PybulletRopeScene) -> None:
+    def __init__(self, scene: PybulletScene) -> None:
         self._scene = scene
         self._limits = gripper_limits(scene.config, scene.world.home)
         self._q = np.array([*scene.world.home, 0.0])
         self._constraint: int | None = None
         self.attached: int | None = None
-        """Index of the held rope vertex, or None."""
+        """Index of the held cable vertex, or None."""
+        self.vertex_prefix = scene.config.cable_name
 
     def _reset(self) -> None:
         """Let go and park at home (a scene reset)."""
@@ -82,7 +83,8 @@ class PybulletFloatingGripper(FloatingGripper):
         """
         scene = self._scene
         if self.attached is not None:
-            return GripperResult(attached=f"rope_{self.attached}", message="already holding this vertex")
+            return GripperResult(attached=f"{self.vertex_prefix}_{self.attached}",
+                                 message="already holding this vertex")
         fingers = self._q[:3]
         vertices = scene.vertices()
         distances = np.linalg.norm(vertices - fingers, axis=1)
@@ -101,7 +103,7 @@ class PybulletFloatingGripper(FloatingGripper):
         p.changeConstraint(constraint, maxForce=settings.grasp_max_force, physicsClientId=scene.client)
         self._constraint = int(constraint)
         self.attached = index
-        return GripperResult(attached=f"rope_{index}",
+        return GripperResult(attached=f"{self.vertex_prefix}_{index}",
                              message=f"holding rope vertex {index} ({distances[index] * 1000:.1f} mm from the fingers)")
 
     def open_gripper(self) -> None:

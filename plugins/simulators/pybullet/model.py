@@ -1,4 +1,4 @@
-"""The PyBullet world of the ``rope_on_table`` scene, built from the backend-neutral config.
+"""The PyBullet world of a scene description, built from its backend-neutral elements.
 
 The rope is a chain of ``segments`` separate capsule bodies (capsule ``i`` spans rope vertices
 ``i`` and ``i + 1``, its axis the local z) joined end to end by ``JOINT_POINT2POINT`` constraints
@@ -21,16 +21,18 @@ box's), which makes a rope pushed sideways roll at MuJoCo's speed, and contacts 
 beyond 0.2 mm (Bullet's 2 cm keeps stale points under a rolling capsule, which then speeds up).
 
 The table is a static box whose visible top is a textured quad (texture row 0 at +y, column 0 at
--x, as MuJoCo maps it); distractors are visual-only bodies. The floating gripper has no body: it
-is a point the grasp constraint pulls the held vertex to, so it is never drawn. Texture pixels and
-the distractor layout come from :mod:`manipipe.core.scenes.appearance`, so a scene seed gives the
-same appearance as in the MuJoCo backend.
+-x, as MuJoCo maps it); rigid objects are static bodies (visual-only ones have no collision
+shape). The floating gripper has no body: it is a point the grasp constraint pulls the held
+vertex to, so it is never drawn. The texture pixels and the objects come with the scene
+description, so a scene seed gives the same appearance as in the MuJoCo backend.
 """
 
 from __future__ import annotations
 
 import itertools
 import math
+import os
+import sys
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -41,14 +43,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from manipipe.core.errors import ManipipeError
-from manipipe.core.scenes.appearance import Appearance, Distractor, home_position, scene_appearance
-from manipipe.core.scenes.rope_on_table import RopeOnTableConfig
+from manipipe.core.scenes.appearance import home_position
+from manipipe.core.scenes.description import CableConfig, RigidObject, SceneDescription
 
 from .config import PybulletConfig
 
 __all__ = [
     "TABLE_THICKNESS",
-    "RopeWorld",
+    "CableWorld",
     "bending_stiffness",
     "bending_torques",
     "build_world",
@@ -71,9 +73,31 @@ _TABLE_GROUP = 1
 
 
 def import_pybullet() -> Any:
-    """Import ``pybullet`` (its module has no type information)."""
-    import pybullet
+    """Import ``pybullet`` (its module has no type information), without its "pybullet build time" banner.
 
+    The banner is printed by pybullet's C code at import: the import runs with the process's stdout
+    and stderr pointed at the null device (and C's streams flushed there), so it never reaches a
+    user's terminal, a log or a piped report.
+    """
+    if "pybullet" in sys.modules:
+        return sys.modules["pybullet"]
+    import ctypes
+
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = {fd: os.dup(fd) for fd in (1, 2)}
+    null = os.open(os.devnull, os.O_WRONLY)
+    try:
+        for fd in saved:
+            os.dup2(null, fd)
+        import pybullet
+
+        ctypes.CDLL(None).fflush(None)
+    finally:
+        for fd, copy in saved.items():
+            os.dup2(copy, fd)
+            os.close(copy)
+        os.close(null)
     return pybullet
 
 
@@ -81,13 +105,13 @@ p = import_pybullet()
 
 
 @dataclass(frozen=True)
-class RopeWorld:
+class CableWorld:
     """A built scene in one physics client and the ids its live scene needs.
 
     Attributes:
         client: the PyBullet physics client (DIRECT).
         table: body id of the table.
-        capsules: ``(segments,)`` body ids of the rope's capsules, in order along the rope.
+        capsules: ``(segments,)`` body ids of the cable's capsules, in order along it.
         joints: ids of the ``segments - 1`` point-to-point constraints between neighbouring capsules.
         half_length: half the cylinder length of a capsule (half a segment), m.
         stiffness: joint bending stiffness (N m / rad).
@@ -95,9 +119,8 @@ class RopeWorld:
         joint_damping: joint damping (N m s / rad), ``bending_damping`` capped for explicit stability.
         substeps: Bullet steps (each with fresh joint torques) per timestep.
         home: the gripper's home position, out of the camera's view.
-        appearance: the texture and distractors drawn from the scene seed.
-        distractor_bodies: body ids of the distractors.
-        texture: PyBullet's id of the loaded table texture, or None (plain table).
+        object_bodies: body ids of the rigid objects, in the description's order.
+        texture: PyBullet's id of the loaded surface texture, or None (plain surface).
     """
 
     client: int
@@ -110,24 +133,30 @@ class RopeWorld:
     joint_damping: float
     substeps: int
     home: NDArray[np.float64]
-    appearance: Appearance
-    distractor_bodies: tuple[int, ...]
+    object_bodies: tuple[int, ...]
     texture: int | None
 
 
-def bending_stiffness(settings: PybulletConfig, scene: RopeOnTableConfig) -> float:
+def _cable(scene: SceneDescription) -> CableConfig:
+    """The description's cable (this backend's scenes are built around one)."""
+    if scene.cable is None:
+        raise ManipipeError(f"scene {scene.name!r}: the PyBullet backend needs a cable in the scene description")
+    return scene.cable
+
+
+def bending_stiffness(settings: PybulletConfig, scene: SceneDescription) -> float:
     """Joint bending stiffness (N m / rad) of the discrete rod: ``bending_scale * young * pi r^4 / 4 / l``."""
-    rope = scene.rope
+    rope = _cable(scene)
     inertia = math.pi * rope.radius**4 / 4.0
     return float(settings.bending_scale * rope.young * inertia / rope.segment_length)
 
 
-def twist_stiffness(settings: PybulletConfig, scene: RopeOnTableConfig) -> float:
+def twist_stiffness(settings: PybulletConfig, scene: SceneDescription) -> float:
     """Joint twist stiffness (N m / rad): ``twist_scale * G J / l``.
 
     ``G = young / (2 (1 + poisson))`` and ``J = pi r^4 / 2``; MuJoCo's rod derives the same ``G``.
     """
-    rope = scene.rope
+    rope = _cable(scene)
     shear = rope.young / (2.0 * (1.0 + rope.poisson))
     return float(settings.twist_scale * shear * math.pi * rope.radius**4 / 2.0 / rope.segment_length)
 
@@ -140,13 +169,13 @@ _STABLE_DAMPING = 0.4
 """Largest ``c dt / I`` of the explicit joint damping (stability needs ``< 0.5``)."""
 
 
-def stable_substeps(settings: PybulletConfig, scene: RopeOnTableConfig) -> int:
+def stable_substeps(settings: PybulletConfig, scene: SceneDescription) -> int:
     """Bullet steps per timestep that keep the explicit bending and twist torques stable for this rope.
 
     Bending and twist stiffness grow and capsule inertia shrinks as segments get shorter: 35
     segments need one step per 1/240 s, 80 need three.
     """
-    rope = scene.rope
+    rope = _cable(scene)
     inertia = capsule_inertia(rope.mass / rope.segments, rope.radius, rope.segment_length)
     dt = settings.timestep
     ratio = max(bending_stiffness(settings, scene) * dt * dt / inertia[0],
@@ -159,21 +188,30 @@ def _xyzw(wxyz: tuple[float, float, float, float]) -> list[float]:
     return [x, y, z, w]
 
 
-def _distractor(client: int, part: Distractor) -> int:
-    """A visual-only body (no collision shape) for one distractor."""
-    colour = list(part.rgba)
+def _shape_args(part: RigidObject) -> tuple[int, dict[str, object]]:
+    """PyBullet's geometry type and size arguments for a rigid object (MuJoCo's half-size conventions)."""
     if part.kind == "box":
-        visual = p.createVisualShape(p.GEOM_BOX, halfExtents=list(part.size), rgbaColor=colour,
-                                     physicsClientId=client)
-    elif part.kind == "cylinder":
-        visual = p.createVisualShape(p.GEOM_CYLINDER, radius=part.size[0], length=2.0 * part.size[1],
-                                     rgbaColor=colour, physicsClientId=client)
-    elif part.kind == "capsule":
-        visual = p.createVisualShape(p.GEOM_CAPSULE, radius=part.size[0], length=2.0 * part.size[1],
-                                     rgbaColor=colour, physicsClientId=client)
-    else:
-        raise ManipipeError(f"unknown distractor kind {part.kind!r}")
-    return int(p.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=-1, baseVisualShapeIndex=visual,
+        return p.GEOM_BOX, {"halfExtents": list(part.size)}
+    if part.kind == "cylinder":
+        return p.GEOM_CYLINDER, {"radius": part.size[0], "length": 2.0 * part.size[1]}
+    if part.kind == "capsule":
+        return p.GEOM_CAPSULE, {"radius": part.size[0], "length": 2.0 * part.size[1]}
+    if part.kind == "sphere":
+        return p.GEOM_SPHERE, {"radius": part.size[0]}
+    raise ManipipeError(f"unknown rigid object kind {part.kind!r} (box, cylinder, capsule, sphere)")
+
+
+def _rigid_object(client: int, part: RigidObject) -> int:
+    """A static body for one rigid object (visual only, with no collision shape, unless it collides)."""
+    kind, size = _shape_args(part)
+    visual = p.createVisualShape(kind, rgbaColor=list(part.rgba), physicsClientId=client, **size)
+    collision = -1
+    if part.collides:
+        collision_size = dict(size)
+        if "length" in collision_size:
+            collision_size["height"] = collision_size.pop("length")
+        collision = p.createCollisionShape(kind, physicsClientId=client, **collision_size)
+    return int(p.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=collision, baseVisualShapeIndex=visual,
                                  basePosition=list(part.position), baseOrientation=_xyzw(part.quaternion),
                                  physicsClientId=client))
 
@@ -190,9 +228,9 @@ def _load_texture(client: int, texture: NDArray[np.uint8]) -> int:
     return tex
 
 
-def _table(client: int, scene: RopeOnTableConfig, texture: NDArray[np.uint8] | None) -> tuple[int, int | None]:
+def _table(client: int, scene: SceneDescription, texture: NDArray[np.uint8] | None) -> tuple[int, int | None]:
     """A static box (collision) whose visual is its top face: a quad with texture row 0 at +y, column 0 at -x."""
-    table = scene.table
+    table = scene.surface
     x, y = scene.camera.look_at
     hx, hy = table.size_x / 2.0, table.size_y / 2.0
     collision = p.createCollisionShape(p.GEOM_BOX, halfExtents=[hx, hy, TABLE_THICKNESS / 2.0],
@@ -211,36 +249,33 @@ def _table(client: int, scene: RopeOnTableConfig, texture: NDArray[np.uint8] | N
     return body, tex
 
 
-def _frictions(scene: RopeOnTableConfig) -> tuple[float, float]:
+def _frictions(scene: SceneDescription) -> tuple[float, float]:
     """Per-body sliding friction of rope and table that reproduce MuJoCo's max-of-the-two contact friction.
 
     PyBullet multiplies the two bodies' coefficients: with ``sqrt(mu_rope)`` on every capsule and
     ``max(mu_rope, mu_table) / sqrt(mu_rope)`` on the table, rope-on-rope contacts get ``mu_rope``
     and rope-on-table contacts ``max(mu_rope, mu_table)``, as in MuJoCo.
     """
-    rope, table = scene.rope.friction[0], scene.table.friction
+    rope, table = _cable(scene).friction[0], scene.surface.friction
     root = math.sqrt(rope)
     return root, max(rope, table) / root
 
 
-def build_world(settings: PybulletConfig, scene: RopeOnTableConfig, *, seed: int, client: int) -> RopeWorld:
-    """Create the table, the rope chain (laid straight along +x), distractors and texture in ``client``.
-
-    The appearance (texture, distractors) is drawn from ``seed`` exactly as the MuJoCo backend draws it.
+def build_world(settings: PybulletConfig, scene: SceneDescription, *, client: int) -> CableWorld:
+    """Create the surface (with its texture), the cable chain (laid straight along +x) and the objects in ``client``.
 
     Raises:
         ManipipeError: When PyBullet fails to create a body or to load the texture.
     """
     p.resetSimulation(physicsClientId=client)
-    rope = scene.rope
+    rope = _cable(scene)
     substeps = settings.substeps or stable_substeps(settings, scene)
     p.setPhysicsEngineParameter(fixedTimeStep=settings.timestep / substeps,
                                 numSolverIterations=settings.solver_iterations,
                                 numSubSteps=0, deterministicOverlappingPairs=1,
                                 contactBreakingThreshold=settings.contact_breaking_threshold, physicsClientId=client)
     p.setGravity(0.0, 0.0, -9.81, physicsClientId=client)
-    appearance = scene_appearance(scene, seed=seed)
-    table, tex = _table(client, scene, appearance.texture)
+    table, tex = _table(client, scene, scene.texture)
     rope_mu, table_mu = _frictions(scene)
     p.changeDynamics(table, -1, lateralFriction=table_mu, restitution=0.0, physicsClientId=client)
     p.setCollisionFilterGroupMask(table, -1, _TABLE_GROUP, _ROPE_GROUP, physicsClientId=client)
@@ -249,7 +284,7 @@ def build_world(settings: PybulletConfig, scene: RopeOnTableConfig, *, seed: int
     visual = p.createVisualShape(p.GEOM_CAPSULE, radius=rope.radius, length=length, rgbaColor=[*rope.colour, 1.0],
                                  physicsClientId=client)
     x, y = scene.camera.look_at
-    z = scene.table.height + rope.radius + 0.002
+    z = scene.surface.height + rope.radius + 0.002
     down_x = [0.0, math.sin(math.pi / 4.0), 0.0, math.cos(math.pi / 4.0)]  # local z along world +x
     capsules = []
     mass = rope.mass / rope.segments
@@ -281,14 +316,14 @@ def build_world(settings: PybulletConfig, scene: RopeOnTableConfig, *, seed: int
                                    [0.0, 0.0, -length / 2.0], physicsClientId=client)
         p.changeConstraint(joint, maxForce=settings.joint_max_force, physicsClientId=client)
         joints.append(int(joint))
-    bodies = tuple(_distractor(client, part) for part in appearance.distractors)
-    return RopeWorld(client=client, table=table, capsules=np.array(capsules, dtype=np.int64), joints=tuple(joints),
+    bodies = tuple(_rigid_object(client, part) for part in scene.objects)
+    return CableWorld(client=client, table=table, capsules=np.array(capsules, dtype=np.int64), joints=tuple(joints),
                      half_length=length / 2.0, stiffness=bending_stiffness(settings, scene),
                      twist_stiffness=twist_stiffness(settings, scene),
                      joint_damping=min(settings.bending_damping,
                                        _STABLE_DAMPING * inertia[2] / (2.0 * settings.timestep / substeps)),
                      substeps=substeps,
-                     home=home_position(scene), appearance=appearance, distractor_bodies=bodies, texture=tex)
+                     home=home_position(scene), object_bodies=bodies, texture=tex)
 
 
 def capsule_inertia(mass: float, radius: float, length: float) -> list[float]:

@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from manipipe.core.camera import CameraModel
-from manipipe.core.scenes.rope_on_table import LightingConfig
+from manipipe.core.scenes.description import LightingConfig
 
 from .model import import_pybullet
 

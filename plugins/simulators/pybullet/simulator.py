@@ -1,17 +1,17 @@
-"""The PyBullet simulator and its live ``rope_on_table`` scene.
+"""The PyBullet simulator and its live scenes, compiled from a task's scene description.
 
 A scene owns one DIRECT physics client (no GUI, no shared state with other scenes), the capsule
-chain rope, the table and the floating gripper. ``reset`` first restores the state saved right
+chain cable, the surface, the rigid objects and the robot. ``reset`` first restores the state saved right
 after the world was built (Bullet keeps contact caches across steps: without this a reset would
 depend on what ran before it; rebuilding the world instead would leak each reload of the table
-texture, which ``resetSimulation`` does not free), then lays the rope
-along the scenario's initial shape (or a seeded random or library shape, the same one the MuJoCo
-backend lays for the same seed) a few millimetres above the table and settles it; ``observe``
-renders the overhead camera with TinyRenderer and reads the rope mask from its segmentation buffer.
+texture, which ``resetSimulation`` does not free), then lays the cable where the description's
+layout says (the same vertices the MuJoCo backend lays for the same seed and scenario) a few
+millimetres above the surface and settles it; ``observe`` renders the overhead camera with
+TinyRenderer and reads the cable mask from its segmentation buffer.
 
 Ground-truth vertices are the capsules' end points in order (``segments + 1`` of them, interior
 ones the mean of the two capsule ends that meet there), so they correspond one to one to the
-MuJoCo rope's vertices.
+MuJoCo cable's vertices.
 """
 
 from __future__ import annotations
@@ -24,12 +24,12 @@ from numpy.typing import NDArray
 
 from manipipe.core.camera import CameraModel
 from manipipe.core.errors import InvalidInputError, ManipipeError
+from manipipe.core.interfaces.simulator import Simulator
 from manipipe.core.scenes.arm import FingerBox
-from manipipe.core.scenes.health import rope_fault
+from manipipe.core.scenes.cable_layout import initial_heights
+from manipipe.core.scenes.description import SceneDescription, SettleConfig
+from manipipe.core.scenes.health import cable_fault
 from manipipe.core.scenes.robot_descriptions import arm_description
-from manipipe.core.scenes.rope_on_table import RopeOnTableConfig, SettleConfig
-from manipipe.core.scenes.rope_shapes import initial_heights, initial_shape
-from manipipe.core.scenes.rope_simulator import RopeSimulator
 from manipipe.core.scenes.settling import SettlingScene
 from manipipe.core.types import (
     CameraImage,
@@ -47,7 +47,7 @@ from .config import PybulletConfig
 from .gripper import PybulletFloatingGripper
 from .model import (
     TABLE_THICKNESS,
-    RopeWorld,
+    CableWorld,
     bending_torques,
     build_world,
     capsule_poses,
@@ -57,7 +57,7 @@ from .model import (
 )
 from .rendering import TinyRenderer, flat_colour
 
-__all__ = ["CAMERA", "PybulletRopeScene", "PybulletSimulator", "Snapshot"]
+__all__ = ["CAMERA", "PybulletScene", "PybulletSimulator", "Snapshot"]
 
 p = import_pybullet()
 
@@ -67,35 +67,38 @@ CAMERA = "top"
 
 @dataclass(frozen=True)
 class Snapshot:
-    """A saved state of a scene (:meth:`PybulletRopeScene.save_state`): Bullet's state, the clock, the gripper."""
+    """A saved state of a scene (:meth:`PybulletScene.save_state`): Bullet's state, the clock, the gripper."""
 
     state: int
     time: float
     gripper: FloatArray
 
 
-class PybulletRopeScene(SettlingScene):
-    """A live PyBullet ``rope_on_table`` scene: capsule-chain rope, table, overhead camera and floating gripper.
+class PybulletScene(SettlingScene):
+    """A live PyBullet scene: a capsule-chain cable on a surface, rigid objects, an overhead camera, the robot.
 
     Args:
-        config: the backend-neutral scene.
+        config: the task's backend-neutral scene description.
         settings: the simulator's numerics (timestep, solver, joints, bending, ...).
-        seed: seeds the appearance (texture, distractors), as in the MuJoCo backend.
+        seed: the scene seed the description was made with (kept for reference).
     """
 
-    config: RopeOnTableConfig
+    config: SceneDescription
     settings: PybulletConfig
 
-    def __init__(self, config: RopeOnTableConfig, *, settings: PybulletConfig, seed: int) -> None:
+    def __init__(self, config: SceneDescription, *, settings: PybulletConfig, seed: int) -> None:
+        if config.cable is None:
+            raise InvalidInputError(f"scene {config.name!r}: the PyBullet backend needs a cable in the scene "
+                                    "description")
         self.config = config
         self.settings = settings
         self.seed = integer("seed", seed, minimum=0)
         self.camera: CameraModel = config.camera_model()
         self._time = 0.0
-        self._centre = np.array([*config.camera.look_at, config.table.height])
+        self._centre = np.array([*config.camera.look_at, config.surface.height])
         self._flat_colour: tuple[int, int, int] | None = None
         self._footprint: NDArray[np.bool_] = np.zeros((config.camera.height, config.camera.width), dtype=bool)
-        n = config.rope.segments
+        n = config.cable.segments
         self._positions, self._quats = np.zeros((n, 3)), np.zeros((n, 4))
         self._velocities, self._omegas = np.zeros((n, 3)), np.zeros((n, 3))
         self._clip = (0.05 * config.camera.distance, config.camera.distance + 1.0)
@@ -106,7 +109,7 @@ class PybulletRopeScene(SettlingScene):
             raise ManipipeError("PyBullet cannot open a DIRECT physics client")
         self._closed = False
         try:
-            self.world: RopeWorld = build_world(settings, config, seed=self.seed, client=self.client)
+            self.world: CableWorld = build_world(settings, config, client=self.client)
             self._renderer = TinyRenderer(self.client, self.camera, config.lighting, near=self._clip[0],
                                           far=self._clip[1])
             self._flatten_table()
@@ -128,8 +131,8 @@ class PybulletRopeScene(SettlingScene):
             raise InvalidInputError(f"arm.home: {description.name} has {len(description.arm_joints)} arm joints, got "
                                     f"{len(home)} values")
         x, y = config.camera.look_at
-        table = ((x, y, config.table.height - TABLE_THICKNESS / 2.0),
-                 (config.table.size_x / 2.0, config.table.size_y / 2.0, TABLE_THICKNESS / 2.0))
+        table = ((x, y, config.surface.height - TABLE_THICKNESS / 2.0),
+                 (config.surface.size_x / 2.0, config.surface.size_y / 2.0, TABLE_THICKNESS / 2.0))
         twin = PybulletArmTwin(description, base=base, yaw=yaw, boxes=[table])
         body = load_arm(description, client=self.client, base=base, yaw=yaw)
         arm = PybulletArm(self, description, body=body, twin=twin, capsules=self.world.capsules.tolist(),
@@ -172,7 +175,8 @@ class PybulletRopeScene(SettlingScene):
     def _flatten_table(self) -> None:
         """Hide a plain table's quad from TinyRenderer and let the renderer fill its pixels (see ``flat_table``)."""
         config = self.config
-        if not (self.settings.flat_table and config.appearance.table == "plain" and not config.lighting.shadows):
+        if not (self.settings.flat_table and config.texture is None and not config.objects
+                and not config.lighting.shadows):
             return
         table = self.world.table
         if self._flat_colour is None:
@@ -182,17 +186,22 @@ class PybulletRopeScene(SettlingScene):
                 return
             cam = self.camera
             u, v = np.meshgrid(np.arange(cam.width) + 0.5, np.arange(cam.height) + 0.5)
-            points = cam.pixel_to_plane(np.column_stack([u.ravel(), v.ravel()]), plane_z=config.table.height)
-            (x, y), size = config.camera.look_at, config.table
+            points = cam.pixel_to_plane(np.column_stack([u.ravel(), v.ravel()]), plane_z=config.surface.height)
+            (x, y), size = config.camera.look_at, config.surface
             inside = (np.abs(points[:, 0] - x) <= size.size_x / 2.0) & (np.abs(points[:, 1] - y) <= size.size_y / 2.0)
             self._footprint = inside.reshape(cam.height, cam.width)
-        p.changeVisualShape(table, -1, rgbaColor=[*config.table.colour, 0.0], physicsClientId=self.client)
+        p.changeVisualShape(table, -1, rgbaColor=[*config.surface.colour, 0.0], physicsClientId=self.client)
         self._renderer.set_flat_table(table, self._flat_colour, self._footprint)
 
     def refresh(self) -> None:
         """Re-read the bodies' state after changing it outside :meth:`step` (``resetBasePositionAndOrientation``)."""
         self._check_open()
         self._read()
+
+    @property
+    def cable_name(self) -> str:
+        """The cable's name (its vertex ``i`` is ``<name>_<i>``)."""
+        return self.config.cable_name
 
     def _ends(self) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Capsule start points, end points and axes, ``(S, 3)`` each."""
@@ -201,7 +210,7 @@ class PybulletRopeScene(SettlingScene):
         return self._positions - offset, self._positions + offset, axes
 
     def vertices(self) -> FloatArray:
-        """``(N, 3)`` world positions of the rope's vertices: the capsules' end points, in order along the rope."""
+        """``(N, 3)`` world positions of the cable's vertices: the capsules' end points, in order along the cable."""
         starts, ends, _ = self._ends()
         out = np.empty((len(starts) + 1, 3))
         out[0] = starts[0]
@@ -210,7 +219,7 @@ class PybulletRopeScene(SettlingScene):
         return out
 
     def vertex_velocities(self) -> FloatArray:
-        """``(N, 3)`` world velocities of the rope's vertices (rigid-body velocity of the capsule ends)."""
+        """``(N, 3)`` world velocities of the cable's vertices (rigid-body velocity of the capsule ends)."""
         _, _, axes = self._ends()
         spin = cross(self._omegas, self.world.half_length * axes)
         starts, ends = self._velocities - spin, self._velocities + spin
@@ -221,7 +230,7 @@ class PybulletRopeScene(SettlingScene):
         return out
 
     def vertex_speeds(self) -> FloatArray:
-        """``(N,)`` speeds (m/s) of the rope's vertices."""
+        """``(N,)`` speeds (m/s) of the cable's vertices."""
         return np.asarray(np.linalg.norm(self.vertex_velocities(), axis=1), dtype=np.float64)
 
     def fastest_vertex(self) -> float:
@@ -229,7 +238,7 @@ class PybulletRopeScene(SettlingScene):
         return float(self.vertex_speeds().max())
 
     def step(self, count: int = 1) -> None:
-        """Advance physics by ``count`` timesteps, applying the rope's bending torques before each."""
+        """Advance physics by ``count`` timesteps, applying the cable's bending torques before each."""
         client, world, settings = self.client, self.world, self.settings
         bodies = world.capsules.tolist()
         bend = world.stiffness > 0.0 or world.twist_stiffness > 0.0 or world.joint_damping > 0.0
@@ -253,7 +262,7 @@ class PybulletRopeScene(SettlingScene):
         self._time += count * settings.timestep
 
     def advance_clock(self, seconds: float) -> None:
-        """Move the simulated clock on without stepping (a move the gripper makes over a still rope)."""
+        """Move the simulated clock on without stepping (a move the gripper makes over a still cable)."""
         self._time += float(seconds)
 
     def _check_open(self) -> None:
@@ -262,11 +271,14 @@ class PybulletRopeScene(SettlingScene):
 
     # ------------------------------------------------------------------ reset
     def initial_shape(self, rng: np.random.Generator, scenario: Scenario | None) -> FloatArray:
-        """The ``(N, 2)`` table-plane vertex positions a reset lays the rope along (the MuJoCo backend's too)."""
-        return initial_shape(self.config, rng, scenario)
+        """The ``(N, 2)`` surface-plane vertex positions a reset lays the cable along (the description's layout)."""
+        layout = self.config.layout
+        if layout is None:
+            raise InvalidInputError(f"scene {self.config.name!r}: the description has a cable but no layout")
+        return layout(rng, scenario)
 
     def place(self, vertices: FloatArray) -> None:
-        """Put the rope's capsules between the given ``(N, 3)`` vertices, at rest."""
+        """Put the cable's capsules between the given ``(N, 3)`` vertices, at rest."""
         self._check_open()
         centres, quats = capsule_poses(np.asarray(vertices, dtype=float))
         client = self.client
@@ -276,14 +288,14 @@ class PybulletRopeScene(SettlingScene):
         self._read()
 
     def reset(self, *, seed: int, scenario: Scenario | None = None) -> Observation:
-        """Restore the built world, lay the rope along the scenario's initial shape (seeded random without one), settle.
+        """Restore the built world, lay the cable where the layout says for the seed and scenario, settle.
 
         What ran before (grasps, contacts, other resets) leaves no trace: a reset with a seed gives
-        the same rope as the same reset in a fresh scene, bit for bit.
+        the same cable as the same reset in a fresh scene, bit for bit.
         """
         self._check_open()
         rng = np.random.default_rng(integer("seed", seed, minimum=0))
-        shape = initial_shape(self.config, rng, scenario)
+        shape = self.initial_shape(rng, scenario)
         self._gripper.open_gripper()
         p.restoreState(stateId=self._initial, physicsClientId=self.client)
         if isinstance(self._gripper, PybulletArm):
@@ -302,7 +314,7 @@ class PybulletRopeScene(SettlingScene):
         Restoring it repeats the run from here bit for bit.
 
         Raises:
-            ManipipeError: When the gripper holds the rope (a grasp is not part of a snapshot).
+            ManipipeError: When the gripper holds the cable (a grasp is not part of a snapshot).
         """
         self._check_open()
         if self._gripper.attached is not None:
@@ -339,14 +351,15 @@ class PybulletRopeScene(SettlingScene):
         state = (self._positions, self._quats, self._velocities, self._omegas)
         if not all(np.all(np.isfinite(a)) for a in state):
             return "the state has NaN or infinite values"
-        rest = self.config.rope.segment_length
+        assert self.config.cable is not None  # a PyBullet scene always has one (checked when built)
+        rest = self.config.cable.segment_length
         starts, ends, _ = self._ends()
         gaps = np.linalg.norm(ends[:-1] - starts[1:], axis=1) / rest if len(starts) > 1 else np.zeros(1)
         widest = int(np.argmax(gaps))
         if gaps[widest] > health.max_stretch - 1.0:
-            return (f"rope joint {widest + 1} is stretched open by {gaps[widest]:.3g} x the rest length "
-                    f"(limit {health.max_stretch - 1.0:g})")
-        return rope_fault(self.config, vertices=self.vertices(), speeds=self.vertex_speeds(), centre=self._centre)
+            return (f"{self.config.cable_name} joint {widest + 1} is stretched open by {gaps[widest]:.3g} x the rest "
+                    f"length (limit {health.max_stretch - 1.0:g})")
+        return cable_fault(self.config, vertices=self.vertices(), speeds=self.vertex_speeds(), centre=self._centre)
 
     def health(self) -> SceneHealth:
         """NaN, a too-fast vertex, a torn joint or stretched segment, or a runaway vertex is a fault."""
@@ -354,23 +367,23 @@ class PybulletRopeScene(SettlingScene):
         return SceneHealth(ok=reason is None, reason=reason or "")
 
     # ------------------------------------------------------------------ sensing
-    def rope_mask(self, segmentation: NDArray[np.int32]) -> NDArray[np.bool_]:
-        """The rope's pixels of a segmentation buffer (its capsules' body ids are consecutive)."""
+    def cable_mask(self, segmentation: NDArray[np.int32]) -> NDArray[np.bool_]:
+        """The cable's pixels of a segmentation buffer (its capsules' body ids are consecutive)."""
         capsules = self.world.capsules
         return np.asarray((segmentation >= capsules[0]) & (segmentation <= capsules[-1]))
 
     def render_mask(self) -> NDArray[np.bool_]:
-        """The ground-truth rope mask of the camera (from TinyRenderer's segmentation buffer)."""
+        """The ground-truth cable mask of the camera (from TinyRenderer's segmentation buffer)."""
         self._check_open()
-        return self.rope_mask(self._renderer.render().segmentation)
+        return self.cable_mask(self._renderer.render().segmentation)
 
     def observe(self) -> Observation:
-        """The overhead RGB frame, the rope's vertices and its segmentation mask (the gripper has no body)."""
+        """The overhead RGB frame, the cable's vertices and its segmentation mask (the gripper has no body)."""
         self._check_open()
         frame = self._renderer.render()
         truth = GroundTruth(
-            rope_vertices=self.vertices(),
-            rope_mask=self.rope_mask(frame.segmentation),
+            cable_vertices=self.vertices(),
+            cable_mask=self.cable_mask(frame.segmentation),
             extras={
                 "attached": self._gripper.holding,
                 "gripper": self._gripper.joint_positions(),
@@ -378,12 +391,13 @@ class PybulletRopeScene(SettlingScene):
             },
         )
         return Observation(images={CAMERA: CameraImage(rgb=frame.rgb, camera=self.camera)}, ground_truth=truth,
-                           table_height=self.config.table.height, time=float(self._time))
+                           table_height=self.config.surface.height, time=float(self._time))
 
     def goal_context(self) -> GoalContext:
-        """The rope length, the table area in view, the camera and the table height."""
-        return GoalContext(rope_length=self.config.rope.length, workspace=self.config.workspace(),
-                           camera=self.camera, table_height=self.config.table.height)
+        """The cable length, the surface area in view, the camera and the surface height."""
+        assert self.config.cable is not None
+        return GoalContext(cable_length=self.config.cable.length, workspace=self.config.workspace(),
+                           camera=self.camera, table_height=self.config.surface.height)
 
     def close(self) -> None:
         """Disconnect the physics client; calling it again does nothing."""
@@ -402,11 +416,11 @@ class PybulletRopeScene(SettlingScene):
                 self.close()
 
 
-class PybulletSimulator(RopeSimulator):
-    """PyBullet backend: a capsule-chain rope on a table, an overhead camera and a magic floating gripper.
+class PybulletSimulator(Simulator):
+    """PyBullet backend: a capsule-chain cable on a surface, rigid objects, an overhead camera and the robot.
 
-    Builds :class:`PybulletRopeScene` s from ``rope_on_table`` scene configs, each in its own DIRECT
-    physics client; renders on the CPU with TinyRenderer and reads the ground-truth rope mask from
+    Compiles :class:`PybulletScene` s from scene descriptions, each in its own DIRECT physics
+    client; renders on the CPU with TinyRenderer and reads the ground-truth cable mask from
     its segmentation buffer.
     """
 
@@ -415,5 +429,5 @@ class PybulletSimulator(RopeSimulator):
 
     engine = "PyBullet"
 
-    def _build_scene(self, config: RopeOnTableConfig, *, seed: int) -> PybulletRopeScene:
-        return PybulletRopeScene(config, settings=self.config, seed=seed)
+    def _build_scene(self, description: SceneDescription, *, seed: int) -> PybulletScene:
+        return PybulletScene(description, settings=self.config, seed=seed)

@@ -8,6 +8,8 @@ from pydantic import Field
 
 from manipipe.core.config import ComponentConfig
 
+from .scene_config import RopeOnTableConfig
+
 __all__ = [
     "GridPathConfig",
     "ImageSize",
@@ -45,7 +47,12 @@ class ProjectionReleaseConfig(ComponentConfig):
 
 
 class RopeReshapeConfig(ComponentConfig):
-    """Params of the ``rope_reshape`` task: target shapes, Eq. 3 reward and termination."""
+    """Params of the ``rope_reshape`` task: its scene, target shapes, Eq. 3 reward and termination."""
+
+    scene: RopeOnTableConfig = Field(
+        default_factory=RopeOnTableConfig,
+        description="The rope-on-table scene (table, rope, camera, lighting, appearance, robot, settling, health) "
+        "every simulator compiles.")
 
     library_size: int = Field(30, ge=0, le=1000, description="Target shapes drawn from the built-in library.")
     target_files: list[str] = Field(

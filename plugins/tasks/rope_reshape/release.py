@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from manipipe.core.errors import InvalidInputError
@@ -15,6 +17,9 @@ from .dlo.release import plan_projection_release, projection_index
 from .representation import image_angle_to_world_yaw
 from .state import RopeState
 
+if TYPE_CHECKING:
+    from manipipe.core.testing.examples import ContractExamples
+
 
 class PathProjectionRelease(ReleaseRule):
     """Release grasped key point ``p_k`` of the current path (n points) at ``p*_s`` of the target (m points).
@@ -27,6 +32,13 @@ class PathProjectionRelease(ReleaseRule):
 
     Config = ProjectionReleaseConfig
     config: ProjectionReleaseConfig
+
+    @classmethod
+    def contract_examples(cls, rng: np.random.Generator) -> ContractExamples:
+        """The rope examples the contract-test kit feeds this class (see :mod:`.contract_examples`)."""
+        from .contract_examples import rope_contract_examples
+
+        return rope_contract_examples(rng)
 
     def _release(self, *, state: State, grasp: GraspTarget) -> ReleaseTarget:
         if not isinstance(state, RopeState):

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
@@ -19,6 +19,9 @@ from .dlo.raster import rasterize_path
 from .dlo.release import oriented_angle, window_line_angle
 from .dlo.state import combine_state
 from .state import RopeState
+
+if TYPE_CHECKING:
+    from manipipe.core.testing.examples import ContractExamples
 
 
 def metres_to_pixels(camera: CameraModel, *, at: FloatArray, length: float) -> float:
@@ -50,6 +53,13 @@ class GridPathRepresentation(ShapeRepresentation):
     Config = GridPathConfig
     config: GridPathConfig
     _TARGET_CACHE_SIZE: ClassVar[int] = 64
+
+    @classmethod
+    def contract_examples(cls, rng: np.random.Generator) -> ContractExamples:
+        """The rope examples the contract-test kit feeds this class (see :mod:`.contract_examples`)."""
+        from .contract_examples import rope_contract_examples
+
+        return rope_contract_examples(rng)
 
     def __init__(self, config: GridPathConfig | dict[str, object] | None = None) -> None:
         super().__init__(config)

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
@@ -20,6 +20,7 @@ from manipipe.core.interfaces.planner import Planner
 from manipipe.core.interfaces.primitive import MotionPrimitive
 from manipipe.core.interfaces.simulator import Scene
 from manipipe.core.interfaces.task import Task
+from manipipe.core.scenes.description import SceneDescription
 from manipipe.core.seeding import spawn_rng, spawn_seed
 from manipipe.core.types import (
     CameraImage,
@@ -42,6 +43,10 @@ from .dlo.path import path_length, resample_path, scale_to_length, self_crossing
 from .dlo.state import overlap_score, reshaping_reward
 from .dlo.targets import load_target_file, target_library
 from .paper import PAPER_DQN
+from .scene import describe
+
+if TYPE_CHECKING:
+    from manipipe.core.testing.examples import ContractExamples
 
 IMAGE_LENGTH_TOLERANCE = 0.25
 """A perceived target may be this much (relative) shorter or longer than the rope before it is refused."""
@@ -69,7 +74,7 @@ def goal_from_image(
     perception: object,
     camera: CameraModel,
     table_height: float,
-    rope_length: float,
+    cable_length: float,
     n_points: int,
     rng: np.random.Generator,
     keep_mask: bool = False,
@@ -109,12 +114,12 @@ def goal_from_image(
         raise InvalidInputError(f"{file}: {percept.reason or 'no rope found in the target image'}")
     world = camera.pixel_to_plane(percept.path, plane_z=table_height)[:, :2]
     length = path_length(world)
-    if abs(length - rope_length) > IMAGE_LENGTH_TOLERANCE * rope_length:
+    if abs(length - cable_length) > IMAGE_LENGTH_TOLERANCE * cable_length:
         raise InvalidInputError(
-            f"{file}: the rope in the target image is {length:.3f} m long, the rope is {rope_length:.3f} m "
+            f"{file}: the rope in the target image is {length:.3f} m long, the rope is {cable_length:.3f} m "
             f"(allowed: within {IMAGE_LENGTH_TOLERANCE:.0%})"
         )
-    points = scale_to_length(resample_path(world, n_points), rope_length)
+    points = scale_to_length(resample_path(world, n_points), cable_length)
     mask = np.asarray(percept.mask, dtype=bool) if keep_mask and percept.mask is not None else None
     return ShapeGoal(name=file.stem, points=points, family="image", mask=mask)
 
@@ -134,9 +139,27 @@ class RopeReshapeTask(Task):
     progress_label: ClassVar[str] = "overlap \u03c1"
     success_description: ClassVar[str] = "the overlap score exceeds the task's threshold"
 
+    @classmethod
+    def contract_examples(cls, rng: np.random.Generator) -> ContractExamples:
+        """The rope examples the contract-test kit feeds this class (see :mod:`.contract_examples`)."""
+        from .contract_examples import rope_contract_examples
+
+        return rope_contract_examples(rng)
+
+    @classmethod
+    def contract_goal_context(cls) -> GoalContext:
+        """The scene context the contract-test kit asks this task for goals in (see :mod:`.contract_examples`)."""
+        from .contract_examples import rope_goal_context
+
+        return rope_goal_context()
+
+    def scene_description(self, *, seed: int) -> SceneDescription:
+        """The rope on a table under the overhead camera (:func:`~.scene.describe`); clutter drawn from ``seed``."""
+        return describe(self.config.scene, seed=seed)
+
     def _goals(self, *, context: GoalContext, rng: np.random.Generator) -> list[Goal]:
         cfg = self.config
-        if context.rope_length is None:
+        if context.cable_length is None:
             raise InvalidInputError(f"{self.registry_name}: the scene did not say how long the rope is")
         workspace = context.workspace
         if workspace is None:
@@ -145,18 +168,18 @@ class RopeReshapeTask(Task):
             workspace = camera_workspace(context.camera, plane_z=context.table_height)
         goals: list[Goal] = []
         if cfg.library_size:
-            for shape in target_library(rope_length=context.rope_length, workspace=workspace,
+            for shape in target_library(cable_length=context.cable_length, workspace=workspace,
                                         n_points=cfg.n_keypoints, rng=rng, count=cfg.library_size,
                                         margin=cfg.workspace_margin):
                 goals.append(ShapeGoal(name=shape.name, points=shape.points, family=shape.family))
         for file in cfg.target_files:
-            shape = load_target_file(file, rope_length=context.rope_length, n_points=cfg.n_keypoints)
+            shape = load_target_file(file, cable_length=context.cable_length, n_points=cfg.n_keypoints)
             goals.append(ShapeGoal(name=shape.name, points=shape.points, family=shape.family))
         for image in cfg.target_images:
             if context.camera is None:
                 raise InvalidInputError(f"{image}: a target image needs the scene's camera")
             goals.append(goal_from_image(image, perception=context.perception, camera=context.camera,
-                                         table_height=context.table_height, rope_length=context.rope_length,
+                                         table_height=context.table_height, cable_length=context.cable_length,
                                          n_points=cfg.n_keypoints, rng=rng,
                                          keep_mask=cfg.target_grid == "perceived"))
         if cfg.settle_targets and context.scene is not None:
@@ -182,9 +205,9 @@ class RopeReshapeTask(Task):
         except InputError:  # a shape this scene cannot lay out (e.g. too few segments for it): keep it as drawn
             return goal
         truth = observation.ground_truth
-        if truth is None or truth.rope_vertices is None:
+        if truth is None or truth.cable_vertices is None:
             return goal
-        points = resample_path(np.asarray(truth.rope_vertices, dtype=np.float64)[:, : goal.points.shape[1]],
+        points = resample_path(np.asarray(truth.cable_vertices, dtype=np.float64)[:, : goal.points.shape[1]],
                                len(goal.points))
         mask = None
         if self.config.target_grid == "perceived" and observation.images and perception is not None:
@@ -250,8 +273,8 @@ class RopeReshapeTask(Task):
             return failure
         truth = scene.observe().ground_truth
         goal_points = getattr(goal, "points", None)
-        if (truth is not None and truth.rope_vertices is not None and goal_points is not None
-                and self_crossings(truth.rope_vertices[:, :2]) > self_crossings(goal_points)):
+        if (truth is not None and truth.cable_vertices is not None and goal_points is not None
+                and self_crossings(truth.cable_vertices[:, :2]) > self_crossings(goal_points)):
             return "tangled"
         return failure
 

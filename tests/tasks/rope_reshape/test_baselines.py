@@ -65,7 +65,7 @@ def world_state(rope: np.ndarray, target: np.ndarray, *, ground_truth: bool = Tr
         current_mask=current_mask,
         target_mask=target_mask,
         camera=CAMERA,
-        ground_truth=GroundTruth(rope_vertices=rope) if ground_truth else None,
+        ground_truth=GroundTruth(cable_vertices=rope) if ground_truth else None,
         target_world=target,
     )
 
@@ -88,13 +88,13 @@ def snapshot(state: State) -> dict:
         value = getattr(state, f.name)
         out[f.name] = value.copy() if isinstance(value, np.ndarray) else value
     if isinstance(state, RopeState) and state.ground_truth is not None:
-        out["vertices"] = np.array(state.ground_truth.rope_vertices, copy=True)
+        out["vertices"] = np.array(state.ground_truth.cable_vertices, copy=True)
     return out
 
 
 def assert_unchanged(state: State, before: dict) -> None:
     for name, value in before.items():
-        now = state.ground_truth.rope_vertices if name == "vertices" else getattr(state, name)
+        now = state.ground_truth.cable_vertices if name == "vertices" else getattr(state, name)
         if isinstance(value, np.ndarray):
             np.testing.assert_array_equal(now, value)
         else:
@@ -295,7 +295,7 @@ def test_oracle_lookahead_skips_cells_out_of_the_grippers_reach():
     rope = straight_rope()
     state = world_state(rope, displaced_end_target(rope))
     # the simulator's rope lies 5 cm from where perception saw it: no grasp point is within reach
-    shifted = dataclasses.replace(state, ground_truth=GroundTruth(rope_vertices=rope + np.array([0.0, 0.05, 0.0])))
+    shifted = dataclasses.replace(state, ground_truth=GroundTruth(cable_vertices=rope + np.array([0.0, 0.05, 0.0])))
     lookahead = OraclePolicy(action_space=SPACE).decide(shifted, rng=np.random.default_rng(0))
     farthest = OraclePolicy(FARTHEST, action_space=SPACE).decide(shifted, rng=np.random.default_rng(0))
     assert lookahead == farthest

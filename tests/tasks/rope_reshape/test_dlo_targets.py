@@ -83,11 +83,11 @@ def test_catalogue_has_at_least_30_named_shapes():
 @pytest.mark.parametrize("n_points", [16, 48, 128])
 def test_only_loops_self_cross(n_points):
     for name, spec in SHAPES.items():
-        assert self_crosses(make_shape(name, rope_length=1.0, n_points=n_points).points) == spec.self_crossing, name
+        assert self_crosses(make_shape(name, cable_length=1.0, n_points=n_points).points) == spec.self_crossing, name
 
 
 def test_shapes_length_self_crossing_and_distinctness():
-    shapes = {name: make_shape(name, rope_length=1.0, n_points=64) for name in SHAPES}
+    shapes = {name: make_shape(name, cable_length=1.0, n_points=64) for name in SHAPES}
     for name, shape in shapes.items():
         assert shape.points.shape == (64, 2)
         assert abs(path_length(shape.points) - 1.0) <= 1e-9
@@ -98,7 +98,7 @@ def test_shapes_length_self_crossing_and_distinctness():
 
 
 def test_library_lengths_workspace_and_names():
-    library = target_library(rope_length=ROPE, workspace=WORKSPACE, rng=np.random.default_rng(0))
+    library = target_library(cable_length=ROPE, workspace=WORKSPACE, rng=np.random.default_rng(0))
     assert len(library) == 30
     assert len({t.name for t in library}) == 30
     for target in library:
@@ -111,7 +111,7 @@ def test_library_lengths_workspace_and_names():
 
 def test_library_margin_and_point_count():
     library = target_library(
-        rope_length=0.5, workspace=WORKSPACE, rng=np.random.default_rng(5), n_points=32, margin=0.03
+        cable_length=0.5, workspace=WORKSPACE, rng=np.random.default_rng(5), n_points=32, margin=0.03
     )
     for target in library:
         assert target.points.shape == (32, 2)
@@ -120,9 +120,9 @@ def test_library_margin_and_point_count():
 
 
 def test_library_deterministic_by_seed():
-    a = target_library(rope_length=ROPE, workspace=WORKSPACE, rng=np.random.default_rng(42))
-    b = target_library(rope_length=ROPE, workspace=WORKSPACE, rng=np.random.default_rng(42))
-    c = target_library(rope_length=ROPE, workspace=WORKSPACE, rng=np.random.default_rng(43))
+    a = target_library(cable_length=ROPE, workspace=WORKSPACE, rng=np.random.default_rng(42))
+    b = target_library(cable_length=ROPE, workspace=WORKSPACE, rng=np.random.default_rng(42))
+    c = target_library(cable_length=ROPE, workspace=WORKSPACE, rng=np.random.default_rng(43))
     assert a == b
     assert [t.name for t in a] == [t.name for t in c]
     assert all(not np.array_equal(x.points, y.points) for x, y in zip(a, c, strict=True))
@@ -130,7 +130,7 @@ def test_library_deterministic_by_seed():
 
 def test_library_cycles_catalogue_with_unique_names():
     n = len(SHAPES)
-    library = target_library(rope_length=ROPE, workspace=WORKSPACE, rng=np.random.default_rng(1), count=n + 3)
+    library = target_library(cable_length=ROPE, workspace=WORKSPACE, rng=np.random.default_rng(1), count=n + 3)
     names = [t.name for t in library]
     assert len(set(names)) == n + 3
     assert names[n:] == [f"{name}#2" for name in shape_names()[:3]]
@@ -139,14 +139,14 @@ def test_library_cycles_catalogue_with_unique_names():
 def test_library_narrow_workspace_needs_rotation_search():
     narrow = (0.0, 0.62, 0.0, 0.1)  # a 0.6 m straight rope only fits within ~10 degrees of horizontal
     for seed in range(20):
-        (target,) = target_library(rope_length=ROPE, workspace=narrow, rng=np.random.default_rng(seed), count=1)
+        (target,) = target_library(cable_length=ROPE, workspace=narrow, rng=np.random.default_rng(seed), count=1)
         assert target.name == "straight"
         assert inside(target.points, narrow)
 
 
 def test_library_shape_that_cannot_fit_names_shape_and_workspace():
     with pytest.raises(InvalidInputError, match=r"'straight'.*\(0\.3, 0\.9, -0\.3, 0\.3\)"):
-        target_library(rope_length=1.0, workspace=WORKSPACE, rng=np.random.default_rng(0))
+        target_library(cable_length=1.0, workspace=WORKSPACE, rng=np.random.default_rng(0))
 
 
 @pytest.mark.parametrize(
@@ -156,20 +156,20 @@ def test_library_shape_that_cannot_fit_names_shape_and_workspace():
         ({"workspace": (0.0, 1.0, 0.0)}, "workspace"),
         ({"workspace": (1.0, 0.0, 0.0, 1.0)}, "workspace"),
         ({"margin": 0.5}, "margin"),
-        ({"rope_length": -1.0}, "rope_length"),
+        ({"cable_length": -1.0}, "cable_length"),
         ({"count": 0}, "count"),
         ({"n_points": 1}, "n_points"),
     ],
 )
 def test_library_validation(kwargs, fragment):
-    args = {"rope_length": ROPE, "workspace": WORKSPACE, "rng": np.random.default_rng(0), **kwargs}
+    args = {"cable_length": ROPE, "workspace": WORKSPACE, "rng": np.random.default_rng(0), **kwargs}
     with pytest.raises(InvalidInputError, match=fragment):
         target_library(**args)
 
 
 def test_make_shape_unknown_name():
     with pytest.raises(InvalidInputError, match=r"unknown shape 'blob'.*straight"):
-        make_shape("blob", rope_length=1.0)
+        make_shape("blob", cable_length=1.0)
 
 
 # --- files --------------------------------------------------------------------------------------
@@ -180,7 +180,7 @@ L_POINTS = [[0.0, 0.0], [0.3, 0.0], [0.3, 0.3]]  # an L of length 0.6
 def test_load_json_object(tmp_path):
     path = tmp_path / "ell.json"
     path.write_text(json.dumps({"name": "my_L", "points": L_POINTS}), encoding="utf-8")
-    target = load_target_file(path, rope_length=0.6, n_points=5)
+    target = load_target_file(path, cable_length=0.6, n_points=5)
     assert target.name == "my_L"
     assert target.family == "file"
     expected = np.array([[0.0, 0.0], [0.15, 0.0], [0.3, 0.0], [0.3, 0.15], [0.3, 0.3]])
@@ -192,8 +192,8 @@ def test_load_bare_json_list_and_npy(tmp_path):
     js.write_text(json.dumps(L_POINTS), encoding="utf-8")
     npy = tmp_path / "ell.npy"
     np.save(npy, np.array(L_POINTS))
-    a = load_target_file(js, rope_length=0.6)
-    b = load_target_file(str(npy), rope_length=0.62)  # 3 % off: within the default 5 % tolerance
+    a = load_target_file(js, cable_length=0.6)
+    b = load_target_file(str(npy), cable_length=0.62)  # 3 % off: within the default 5 % tolerance
     assert (a.name, b.name) == ("bare", "ell")
     assert a.points.shape == b.points.shape == (64, 2)
     np.testing.assert_array_equal(a.points, b.points)
@@ -221,7 +221,7 @@ def _write(tmp_path: Path, name: str, content: object) -> Path:
         ("strings.json", '[["0", "0"], ["0.6", "0"]]', r"\[x, y\] number pairs"),
         ("nan.json", "[[0, 0], [NaN, 0]]", "NaN or infinity"),
         ("one.json", "[[0, 0]]", "at least 2 points"),
-        ("long.json", "[[0, 0], [0.7, 0]]", "path length 0.7 m differs from rope_length 0.6 m"),
+        ("long.json", "[[0, 0], [0.7, 0]]", "path length 0.7 m differs from cable_length 0.6 m"),
         ("wide.npy", np.zeros((4, 3)), r"shape \(n, 2\), got shape \(4, 3\)"),
         ("inf.npy", np.array([[0.0, 0.0], [np.inf, 0.0]]), "NaN or infinity"),
         ("obj.npy", np.array([[0.0, None], [0.6, 0.0]], dtype=object), "cannot load the .npy"),
@@ -233,7 +233,7 @@ def _write(tmp_path: Path, name: str, content: object) -> Path:
 def test_load_errors_are_one_line_starting_with_the_path(tmp_path, name, content, fragment):
     path = tmp_path / name if content is None else _write(tmp_path, name, content)
     with pytest.raises(InvalidInputError, match=fragment) as info:
-        load_target_file(path, rope_length=0.6)
+        load_target_file(path, cable_length=0.6)
     message = str(info.value)
     assert message.startswith(f"{path}: ")
     assert "\n" not in message
@@ -243,8 +243,8 @@ def test_load_directory_and_tolerance(tmp_path):
     folder = tmp_path / "dir.json"
     folder.mkdir()
     with pytest.raises(InvalidInputError, match="not a regular file"):
-        load_target_file(folder, rope_length=0.6)
+        load_target_file(folder, cable_length=0.6)
     path = _write(tmp_path, "ok.json", "[[0, 0], [0.7, 0]]")
-    assert load_target_file(path, rope_length=0.6, tolerance=0.2).length == pytest.approx(0.7)
+    assert load_target_file(path, cable_length=0.6, tolerance=0.2).length == pytest.approx(0.7)
     with pytest.raises(InvalidInputError, match="tolerance"):
-        load_target_file(path, rope_length=0.6, tolerance=-1.0)
+        load_target_file(path, cable_length=0.6, tolerance=-1.0)

@@ -330,7 +330,7 @@ def test_distinct_goals_with_the_same_name_get_their_own_target_grid():
 def test_library_goals_of_another_seed_get_their_own_target_grid():
     # The task's library names its shapes alike for every seed; only the placements differ.
     task = RopeReshapeTask({"library_size": 3, "n_keypoints": 32})
-    ctx = GoalContext(rope_length=0.5, camera=CAMERA, table_height=0.0)
+    ctx = GoalContext(cable_length=0.5, camera=CAMERA, table_height=0.0)
     first = task.goals(context=ctx, rng=np.random.default_rng(0))
     second = task.goals(context=ctx, rng=np.random.default_rng(1))
     assert [g.name for g in first] == [g.name for g in second]

@@ -35,7 +35,7 @@ BIG = overhead(320, 200)
 
 
 def context(camera: CameraModel = SMALL, **kwargs) -> GoalContext:
-    return GoalContext(rope_length=ROPE, camera=camera, table_height=0.0, **kwargs)
+    return GoalContext(cable_length=ROPE, camera=camera, table_height=0.0, **kwargs)
 
 
 def shape_goals(task: RopeReshapeTask, ctx: GoalContext, seed: int) -> list[ShapeGoal]:

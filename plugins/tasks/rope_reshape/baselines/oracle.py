@@ -25,7 +25,7 @@ Farthest-point rule (the demonstrator of the paper's Sec. V-F, made greedy and r
    is). Moving that point to its target is what the pipeline's projection release then does.
 
 The points are, with ``source="ground_truth"`` (default), the simulator's rope vertices
-(``state.ground_truth.rope_vertices``) against ``state.target_world``, compared on the table plane
+(``state.ground_truth.cable_vertices``) against ``state.target_world``, compared on the table plane
 (x, y, metres) and mapped to cells with ``state.camera.project`` and ``cell_of_pixel``; vertices
 projecting outside the image are skipped. With ``source="perception"``, or when the state lacks
 ground truth, ``target_world`` or a camera, they are the current key-point path against the target
@@ -60,7 +60,7 @@ farthest point (a valid action is always returned); :meth:`OraclePolicy.decide` 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar, Literal, cast
+from typing import TYPE_CHECKING, ClassVar, Literal, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -82,6 +82,9 @@ from ..state import RopeState
 from .path_order import image_size_of, pixel_actions, pixel_points
 from .random_free_point import free_point_action, grid_values
 
+if TYPE_CHECKING:
+    from manipipe.core.testing.examples import ContractExamples
+
 __all__ = ["OracleDecision", "OraclePolicy", "displacements"]
 
 
@@ -98,9 +101,9 @@ FloatArray = NDArray[np.float64]
 def _shape_error(state: RopeState) -> float | None:
     """Mean distance (m) of the simulator's rope vertices to their projected target points (None without them)."""
     truth, target = state.ground_truth, state.target_world
-    if truth is None or truth.rope_vertices is None or target is None or len(truth.rope_vertices) == 0:
+    if truth is None or truth.cable_vertices is None or target is None or len(truth.cable_vertices) == 0:
         return None
-    vertices = np.asarray(truth.rope_vertices, dtype=np.float64)[:, :2]
+    vertices = np.asarray(truth.cable_vertices, dtype=np.float64)[:, :2]
     return float(np.mean(displacements(vertices, np.asarray(target, dtype=np.float64)[:, :2])))
 
 
@@ -153,6 +156,13 @@ class OraclePolicy(GraspPolicy):
     learns: ClassVar[bool] = False
     uses_model: ClassVar[bool] = True
 
+    @classmethod
+    def contract_examples(cls, rng: np.random.Generator) -> ContractExamples:
+        """The rope examples the contract-test kit feeds this class (see :mod:`..contract_examples`)."""
+        from ..contract_examples import rope_contract_examples
+
+        return rope_contract_examples(rng)
+
     @property
     def settings(self) -> OracleConfig:
         """The validated config."""
@@ -186,14 +196,14 @@ class OraclePolicy(GraspPolicy):
     def _ground_truth(self, state: RopeState, values: NDArray[np.integer]) -> OracleDecision | None:
         truth = state.ground_truth
         camera = state.camera
-        if truth is None or truth.rope_vertices is None or state.target_world is None or camera is None:
+        if truth is None or truth.cable_vertices is None or state.target_world is None or camera is None:
             return None
         owner = self.registry_name
-        vertices = np.asarray(truth.rope_vertices, dtype=np.float64)
+        vertices = np.asarray(truth.cable_vertices, dtype=np.float64)
         target = np.asarray(state.target_world, dtype=np.float64)
         if vertices.ndim != 2 or vertices.shape[1] != 3 or not np.all(np.isfinite(vertices)):
             raise InvalidInputError(
-                f"{owner}: ground_truth.rope_vertices must be an (N, 3) finite array, "
+                f"{owner}: ground_truth.cable_vertices must be an (N, 3) finite array, "
                 f"got shape {vertices.shape}"
             )
         if target.ndim != 2 or target.shape[1] not in (2, 3) or not np.all(np.isfinite(target)):
@@ -228,12 +238,12 @@ class OraclePolicy(GraspPolicy):
     def _drag_scores(self, state: RopeState, values: NDArray[np.integer]) -> dict[int, tuple[float, float, int]]:
         """Every reachable graspable cell's drag-model score, move length and grasped vertex (empty without data)."""
         truth, camera, path, target = state.ground_truth, state.camera, state.current_path, state.target_world
-        if (truth is None or truth.rope_vertices is None or camera is None or path is None or target is None
-                or len(path) < 2 or len(truth.rope_vertices) < 2 or len(target) < 2):
+        if (truth is None or truth.cable_vertices is None or camera is None or path is None or target is None
+                or len(path) < 2 or len(truth.cable_vertices) < 2 or len(target) < 2):
             return {}
         cfg = self.settings
         rows, cols = values.shape
-        vertices = np.asarray(truth.rope_vertices, dtype=np.float64)
+        vertices = np.asarray(truth.cable_vertices, dtype=np.float64)
         flat = vertices[:, :2]
         target_xy = np.asarray(target, dtype=np.float64)[:, :2]
         segment = float(np.mean(np.linalg.norm(np.diff(flat, axis=0), axis=1)))

@@ -5,7 +5,7 @@ The module also holds the pixel -> cell helpers the oracle shares.
 
 from __future__ import annotations
 
-from typing import ClassVar, cast
+from typing import TYPE_CHECKING, ClassVar, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -23,6 +23,9 @@ from ..dlo.release import projection_index
 from ..dlo.state import CELL_CURRENT_ONLY
 from ..state import RopeState
 from .random_free_point import free_point_action, grid_values
+
+if TYPE_CHECKING:
+    from manipipe.core.testing.examples import ContractExamples
 
 __all__ = ["PathOrderPolicy", "image_size_of", "pixel_actions", "pixel_points"]
 
@@ -84,6 +87,13 @@ class PathOrderPolicy(GraspPolicy):
 
     Config: ClassVar[type[ComponentConfig]] = PathOrderConfig
     learns: ClassVar[bool] = False
+
+    @classmethod
+    def contract_examples(cls, rng: np.random.Generator) -> ContractExamples:
+        """The rope examples the contract-test kit feeds this class (see :mod:`..contract_examples`)."""
+        from ..contract_examples import rope_contract_examples
+
+        return rope_contract_examples(rng)
 
     def _act(self, state: State, *, rng: np.random.Generator, explore: bool) -> int:
         owner = self.registry_name

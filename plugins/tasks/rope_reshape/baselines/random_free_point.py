@@ -5,7 +5,7 @@ The module also holds the grid helpers the other heuristics share.
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -18,6 +18,9 @@ from manipipe.core.types import State
 
 from ..config import RandomFreePointConfig
 from ..dlo.state import CELL_CURRENT_ONLY, CELL_OVERLAP
+
+if TYPE_CHECKING:
+    from manipipe.core.testing.examples import ContractExamples
 
 __all__ = ["RandomFreePointPolicy", "free_point_action", "grid_values"]
 
@@ -60,6 +63,13 @@ class RandomFreePointPolicy(GraspPolicy):
 
     Config: ClassVar[type[ComponentConfig]] = RandomFreePointConfig
     learns: ClassVar[bool] = False
+
+    @classmethod
+    def contract_examples(cls, rng: np.random.Generator) -> ContractExamples:
+        """The rope examples the contract-test kit feeds this class (see :mod:`..contract_examples`)."""
+        from ..contract_examples import rope_contract_examples
+
+        return rope_contract_examples(rng)
 
     def _act(self, state: State, *, rng: np.random.Generator, explore: bool) -> int:
         values = grid_values(state, self.action_space, owner=self.registry_name)

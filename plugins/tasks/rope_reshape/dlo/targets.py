@@ -279,14 +279,14 @@ def shape_names() -> list[str]:
 # --- building and placing ---------------------------------------------------------------------
 
 
-def _normalised(points: ArrayLike, rope_length: float, n_points: int) -> FloatArray:
-    pts = scale_to_length(resample_path(points, n_points), rope_length)
+def _normalised(points: ArrayLike, cable_length: float, n_points: int) -> FloatArray:
+    pts = scale_to_length(resample_path(points, n_points), cable_length)
     centre = (pts.min(axis=0) + pts.max(axis=0)) / 2.0
     return np.asarray(pts - centre, dtype=np.float64)
 
 
-def make_shape(name: str, *, rope_length: float, n_points: int = 64) -> TargetShape:
-    """One catalogue shape, resampled to ``n_points`` and scaled to length ``rope_length``.
+def make_shape(name: str, *, cable_length: float, n_points: int = 64) -> TargetShape:
+    """One catalogue shape, resampled to ``n_points`` and scaled to length ``cable_length``.
 
     The shape is in its canonical orientation, centred on its bounding box at the origin.
 
@@ -295,7 +295,7 @@ def make_shape(name: str, *, rope_length: float, n_points: int = 64) -> TargetSh
     """
     if name not in SHAPES:
         raise InvalidInputError(f"name: unknown shape {name!r}; valid shapes: {', '.join(SHAPES)}")
-    length = finite_float("rope_length", rope_length, positive=True)
+    length = finite_float("cable_length", cable_length, positive=True)
     n = integer("n_points", n_points, minimum=2)
     spec = SHAPES[name]
     return TargetShape(name=spec.name, points=_normalised(spec.build(), length, n), family=spec.family)
@@ -358,7 +358,7 @@ def _place(
 
 def target_library(
     *,
-    rope_length: float,
+    cable_length: float,
     workspace: Sequence[float],
     n_points: int = 64,
     rng: np.random.Generator,
@@ -369,7 +369,7 @@ def target_library(
 
     Shapes are taken in catalogue order (:data:`SHAPES`); when ``count`` exceeds the catalogue
     size the catalogue is cycled and repeats are named ``"<name>#<cycle>"`` (e.g. ``"straight#2"``).
-    Each shape is resampled to ``n_points``, scaled to polyline length ``rope_length``, rotated by a
+    Each shape is resampled to ``n_points``, scaled to polyline length ``cable_length``, rotated by a
     random angle and translated by a random offset so that all points lie inside
     ``workspace = (x_min, x_max, y_min, y_max)`` shrunk by ``margin`` on every side. The same
     generator state gives the same library.
@@ -380,7 +380,7 @@ def target_library(
     """
     if not isinstance(rng, np.random.Generator):
         raise InvalidInputError(f"rng: expected a numpy.random.Generator, got {type(rng).__name__}")
-    length = finite_float("rope_length", rope_length, positive=True)
+    length = finite_float("cable_length", cable_length, positive=True)
     n = integer("n_points", n_points, minimum=2)
     total = integer("count", count, minimum=1)
     lo, hi = _workspace(workspace, margin)
@@ -450,14 +450,14 @@ def _npy_points(path: Path, raw: bytes) -> FloatArray:
 
 
 def load_target_file(
-    path: str | os.PathLike[str], *, rope_length: float, n_points: int = 64, tolerance: float = 0.05
+    path: str | os.PathLike[str], *, cable_length: float, n_points: int = 64, tolerance: float = 0.05
 ) -> TargetShape:
     """Load a target path in table-plane metres from a ``.json`` or ``.npy`` file.
 
     JSON files hold ``{"points": [[x, y], ...]}`` (an optional ``"name"`` string names the shape)
     or a bare list of pairs; ``.npy`` files hold an (n, 2) numeric array (loaded with
     ``allow_pickle=False``). The path must have at least 2 finite points and a polyline length
-    within ``tolerance`` (relative) of ``rope_length``; it is then resampled to ``n_points``.
+    within ``tolerance`` (relative) of ``cable_length``; it is then resampled to ``n_points``.
 
     Returns:
         A :class:`TargetShape` of family ``"file"``, named after the file unless the JSON names it.
@@ -466,7 +466,7 @@ def load_target_file(
         InvalidInputError: With one line that starts with the file path, names the problem and
             what is valid.
     """
-    length = finite_float("rope_length", rope_length, positive=True)
+    length = finite_float("cable_length", cable_length, positive=True)
     n = integer("n_points", n_points, minimum=2)
     tol = finite_float("tolerance", tolerance, minimum=0.0)
     p = Path(path)
@@ -497,7 +497,7 @@ def load_target_file(
     if abs(found - length) > tol * length:
         raise _file_error(
             p,
-            f"path length {found:.6g} m differs from rope_length {length:.6g} m by more than "
+            f"path length {found:.6g} m differs from cable_length {length:.6g} m by more than "
             f"{tol:.3g} (relative); expected a path {length:.6g} m long within that tolerance",
         )
     return TargetShape(name=name or p.stem, points=resample_path(arr, n), family="file")

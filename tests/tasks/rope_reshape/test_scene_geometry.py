@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from manipipe.core.scenes import RopeOnTableConfig
 from manipipe.plugins.tasks.rope_reshape.dlo.grid import spatial_grid
 from manipipe.plugins.tasks.rope_reshape.dlo.raster import rasterize_path
+from manipipe.plugins.tasks.rope_reshape.scene_config import RopeOnTableConfig
 
 
 def test_default_view_is_the_table_and_cells_are_5cm():

@@ -1,0 +1,196 @@
+"""The rope application's scene, described once in backend-neutral elements for every engine.
+
+:func:`describe` turns the task's ``scene`` params (:class:`~.scene_config.RopeOnTableConfig`)
+into a :class:`~manipipe.core.scenes.description.SceneDescription`: the table, the rope (a cable
+named ``rope``), the overhead camera and light, the robot, the table's texture and the clutter
+(visual-only rigid objects) drawn from the scene seed, and the layout a reset lays the rope in:
+the scenario's initial shape, else a seeded random rope or a library shape.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+from pydantic import ValidationError
+
+from manipipe.core.errors import InputError, InvalidInputError
+from manipipe.core.interfaces.component import format_validation_error
+from manipipe.core.interfaces.simulator import Scene, Simulator
+from manipipe.core.scenes.appearance import colour_far_from, quat_mul, table_texture, yaw_quat
+from manipipe.core.scenes.cable_layout import chain_along, self_crossing
+from manipipe.core.scenes.description import RigidObject, SceneDescription
+from manipipe.core.types import FloatArray, Scenario, ShapeGoal
+
+from .dlo.path import as_path
+from .dlo.targets import SHAPES, target_library
+from .scene_config import RopeOnTableConfig
+
+__all__ = ["CABLE_NAME", "build_scene", "describe", "distractors", "initial_shape", "random_rope", "workspace_box"]
+
+CABLE_NAME = "rope"
+"""The rope's name in the scene; its vertex bodies are ``rope_<i>``."""
+
+ROPE_COLOUR_DISTANCE = 0.35
+"""Smallest RGB distance between a distractor's colour and the rope's."""
+
+TABLE_COLOUR_DISTANCE = 0.15
+"""Smallest RGB distance between a distractor's colour and the (plain) table's."""
+
+_KINDS = ("box", "cylinder", "capsule")
+_RANDOM_TRIES = 200
+
+
+def build_scene(simulator: Simulator, params: RopeOnTableConfig | Mapping[str, Any] | None = None, *,
+                seed: int) -> Scene:
+    """A live rope scene on ``simulator`` from the task's ``scene`` params, without a whole pipeline.
+
+    Raises:
+        InputError: ``params`` are not valid rope-scene params (one line per problem).
+    """
+    if not isinstance(params, RopeOnTableConfig):
+        try:
+            params = RopeOnTableConfig.model_validate(dict(params or {}))
+        except ValidationError as error:
+            raise InputError(format_validation_error(error, prefix="scene")) from None
+    return simulator.create_scene(describe(params, seed=seed), seed=seed)
+
+
+def describe(config: RopeOnTableConfig, *, seed: int) -> SceneDescription:
+    """The scene for ``config``; the texture (textured and cluttered tables) and the clutter are drawn from ``seed``.
+
+    The draws happen in a fixed order (texture first, then distractors), so one scene seed gives
+    the same table and clutter on every engine.
+    """
+    rng = np.random.default_rng(seed)
+    look = config.appearance.table
+    texture = table_texture(config.appearance.texture_size, rng) if look in ("textured", "cluttered") else None
+    parts = distractors(config, rng) if look == "cluttered" else ()
+    return SceneDescription(
+        name="rope_on_table", surface=config.table, texture=texture, cable=config.rope, cable_name=CABLE_NAME,
+        layout=functools.partial(initial_shape, config), objects=parts, camera=config.camera,
+        lighting=config.lighting, robot=config.robot, gripper=config.gripper, arm=config.arm, settle=config.settle,
+        health=config.health,
+    )
+
+
+def distractors(scene: RopeOnTableConfig, rng: np.random.Generator) -> tuple[RigidObject, ...]:
+    """Seeded flat distractors lying in view: tiles (boxes), discs (cylinders) and thin wires (capsules).
+
+    None is taller than the rope's radius, so the rope, which does not collide with them, always
+    lies visibly on top; none has the rope's colour.
+    """
+    x0, x1, y0, y1 = scene.workspace()
+    z = scene.table.height
+    avoid = [(scene.rope.colour, ROPE_COLOUR_DISTANCE), (scene.table.colour, TABLE_COLOUR_DISTANCE)]
+    flat = min(0.0015, 0.25 * scene.rope.radius)
+    out: list[RigidObject] = []
+    for _ in range(scene.appearance.distractors):
+        kind = _KINDS[int(rng.integers(len(_KINDS)))]
+        yaw = float(rng.uniform(-math.pi, math.pi))
+        quat = yaw_quat(yaw)
+        if kind == "box":
+            size: tuple[float, ...] = (float(rng.uniform(0.01, 0.035)), float(rng.uniform(0.006, 0.025)), flat)
+            height = flat
+            reach = math.hypot(size[0], size[1])
+        elif kind == "cylinder":
+            size = (float(rng.uniform(0.008, 0.025)), flat)
+            height = flat
+            reach = size[0]
+        else:
+            radius = float(rng.uniform(0.25, 0.45)) * scene.rope.radius
+            size = (radius, float(rng.uniform(0.02, 0.08)))
+            height = radius
+            reach = size[1] + radius
+            quat = quat_mul(quat, np.array([math.cos(math.pi / 4), 0.0, math.sin(math.pi / 4), 0.0]))
+        margin = min(reach, 0.25 * (x1 - x0), 0.25 * (y1 - y0))
+        position = (float(rng.uniform(x0 + margin, x1 - margin)), float(rng.uniform(y0 + margin, y1 - margin)),
+                    z + height)
+        colour = colour_far_from(rng, avoid)
+        out.append(RigidObject(name=f"distractor_{len(out)}", kind=kind, size=size, position=position,
+                               quaternion=(float(quat[0]), float(quat[1]), float(quat[2]), float(quat[3])),
+                               rgba=(*colour, 1.0), collides=False))
+    return tuple(out)
+
+
+def random_rope(rng: np.random.Generator, *, n: int, segment: float, radius: float,
+                lo: FloatArray, hi: FloatArray) -> FloatArray:
+    """A seeded smooth random rope inside the box ``[lo, hi]`` that does not cross itself.
+
+    A random-heading walk of ``n - 1`` segments whose turning rate is a random sum of three sine
+    modes; walks that do not fit the box or touch themselves are retried with gentler bends.
+
+    Raises:
+        InputError: When no walk fits (the rope is too long for the shrunk workspace).
+    """
+    room = hi - lo
+    amplitude = float(rng.uniform(0.5, 2.0)) * math.pi
+    s = (np.arange(n - 1) + 0.5) / max(n - 1, 1)
+    for _ in range(_RANDOM_TRIES):
+        weights = rng.normal(size=3) / np.arange(1, 4)
+        phases = rng.uniform(0.0, 2.0 * math.pi, size=3)
+        rate = sum(weights[j] * np.sin((j + 1) * math.pi * s + phases[j]) for j in range(3))
+        turns = amplitude * rate / max(n - 1, 1)
+        heading = float(rng.uniform(-math.pi, math.pi)) + np.concatenate([[0.0], np.cumsum(turns[1:])])
+        steps = segment * np.stack([np.cos(heading), np.sin(heading)], axis=1)
+        shape = np.vstack([np.zeros((1, 2)), np.cumsum(steps, axis=0)])
+        low, extent = shape.min(axis=0), np.ptp(shape, axis=0)
+        if np.all(extent <= room) and not self_crossing(shape, radius):
+            offset = lo - low + rng.uniform(0.0, 1.0, size=2) * (room - extent)
+            return np.asarray(shape + offset, dtype=np.float64)
+        amplitude *= 0.9
+    raise InputError(f"cannot lay a {segment * (n - 1):.3f} m rope inside the workspace {lo.tolist()}..{hi.tolist()}; "
+                     "use a shorter rope, a smaller workspace_margin or a wider camera view")
+
+
+def workspace_box(config: RopeOnTableConfig) -> tuple[FloatArray, FloatArray]:
+    """The ``(lo, hi)`` corners of the table area in view, shrunk by ``workspace_margin``.
+
+    Raises:
+        InputError: When the margin leaves no room.
+    """
+    x0, x1, y0, y1 = config.workspace()
+    margin = config.workspace_margin
+    lo, hi = np.array([x0 + margin, y0 + margin]), np.array([x1 - margin, y1 - margin])
+    if not np.all(lo < hi):
+        raise InputError(f"workspace_margin {margin} leaves no room inside the camera's view {config.workspace()}")
+    return lo, hi
+
+
+def initial_shape(config: RopeOnTableConfig, rng: np.random.Generator, scenario: Scenario | None) -> FloatArray:
+    """The ``(N, 2)`` table-plane vertex positions a reset lays the rope along.
+
+    The scenario's initial shape when it has one (chained at exact segment lengths), else a
+    library shape or a seeded random rope (``config.initial``) inside the workspace box.
+
+    Raises:
+        InvalidInputError: When the scenario's initial shape is not a ShapeGoal or leaves the table top.
+        InputError: When no random rope fits the workspace.
+    """
+    rope = config.rope
+    n, segment = rope.segments + 1, rope.segment_length
+    if scenario is not None and scenario.initial is not None:
+        if not isinstance(scenario.initial, ShapeGoal):
+            raise InvalidInputError(f"scenario {scenario.name!r}: initial must be a ShapeGoal (a table-plane "
+                                    f"path), got {type(scenario.initial).__name__}")
+        shape = chain_along(as_path(scenario.initial.points, name="scenario.initial.points"), n, segment)
+        table, (x, y) = config.table, config.camera.look_at
+        lo = np.array([x - table.size_x / 2, y - table.size_y / 2])
+        hi = np.array([x + table.size_x / 2, y + table.size_y / 2])
+        if np.any(shape < lo) or np.any(shape > hi):
+            raise InvalidInputError(f"scenario {scenario.name!r}: the initial rope leaves the table top "
+                                    f"x {lo[0]:.3f}..{hi[0]:.3f}, y {lo[1]:.3f}..{hi[1]:.3f} m")
+        return shape
+    lo, hi = workspace_box(config)
+    if config.initial == "library":
+        library = target_library(cable_length=rope.length, workspace=config.workspace(),
+                                 n_points=max(64, 4 * n), rng=rng, count=len(SHAPES),
+                                 margin=config.workspace_margin)
+        chosen = library[int(rng.integers(len(library)))]
+        return chain_along(chosen.points, n, segment)
+    return random_rope(rng, n=n, segment=segment, radius=rope.radius, lo=lo, hi=hi)
+
+
