@@ -2,8 +2,9 @@
 
 ``tests/data/reach_cell`` is written only against manipipe's public API: a perception, a
 representation, a release rule and a task registered through a ``manipipe`` entry point. Installed
-into a temporary target, it runs through ``manipipe run`` on MuJoCo with the built-in ``q_learning``
-learner and ``random`` baseline, and passes the contract-test kit, with no change to core or plugins.
+into a temporary target, it runs through ``manipipe run`` on MuJoCo (and on PyBullet, by changing only
+``simulator.plugin``) with the built-in ``q_learning`` learner and ``random`` baseline, and passes the
+contract-test kit, with no change to core or plugins.
 """
 
 from __future__ import annotations
@@ -96,3 +97,16 @@ def test_its_own_kit_tests_pass(reach_cell):
     )
     assert result.returncode == 0, result.stdout + result.stderr
     assert " passed" in result.stdout and " failed" not in result.stdout
+
+
+def test_the_same_spec_runs_on_pybullet_by_changing_only_the_simulator(reach_cell, manipipe_cmd, tmp_path):
+    pytest.importorskip("pybullet")
+    target, _, spec = reach_cell
+    result = manipipe_cmd("run", str(spec), "--out", str(tmp_path), "-o", "simulator.plugin=pybullet",
+                          env={"PYTHONPATH": str(target)})
+    assert result.returncode == 0, result.stderr[-3000:]
+    (run_dir,) = [path for path in tmp_path.iterdir() if path.is_dir()]
+    summary = json.loads((run_dir / "summary.json").read_text(encoding="utf-8"))
+    learner, baseline = summary["evaluate"]["q_learning"], summary["evaluate"]["random"]
+    assert learner["simulator_faults"] == 0
+    assert learner["success_within"]["12"] > baseline["success_within"]["12"]

@@ -495,6 +495,34 @@ def test_a_restored_state_repeats_the_run_exactly(backend, scene):
     # refusing a snapshot while holding, and restoring after a reset: check_simulator_snapshot_round_trip
 
 
+# ----------------------------------------------------------------------------- a scene without a cable
+def test_a_scene_without_a_cable_compiles_and_runs(backend):
+    from manipipe.core.scenes.description import CameraConfig, RigidObject, SceneDescription
+
+    tile = RigidObject(name="tile", kind="box", size=(0.08, 0.08, 0.001), position=(0.1, 0.05, 0.001),
+                       quaternion=(1.0, 0.0, 0.0, 0.0), rgba=(0.9, 0.1, 0.1, 1.0))
+    description = SceneDescription(name="bare", camera=CameraConfig(width=32, height=20), objects=(tile,))
+    sim = backend.simulator_class({})
+    try:
+        live = sim.create_scene(description, seed=0)
+        observation = live.reset(seed=1)
+        truth = observation.ground_truth
+        assert truth.cable_vertices is None and truth.cable_mask is None
+        assert live.goal_context().cable_length is None and live.health().ok
+        rgb = observation.image().rgb
+        red = (rgb[..., 0].astype(int) - rgb[..., 1]) > 80
+        assert rgb.shape == (20, 32, 3) and 4 <= red.sum() < 0.5 * red.size  # the red tile is drawn, in its place
+        assert red[:, 16:].sum() > red[:, :16].sum() and red[:10].sum() > red[10:].sum()  # +x right, +y up
+        robot = live.robot
+        assert robot.move_to(Pose.from_xyz_yaw(0.1, 0.05, 0.05)).success
+        assert np.allclose(robot.end_effector_pose().position, [0.1, 0.05, 0.05])
+        grip = robot.close_gripper()
+        assert grip.attached is None and "void grasp" in grip.message
+        assert live.settle(max_time=0.5) >= 0.0 and live.health().ok
+    finally:
+        sim.close()
+
+
 # ----------------------------------------------------------------------------- config, lifecycle
 def test_config_and_scene_kind_are_validated(backend):
     config = backend.config_class.model_validate({})

@@ -87,6 +87,8 @@ class PybulletFloatingGripper(FloatingGripper):
                                  message="already holding this vertex")
         fingers = self._q[:3]
         vertices = scene.vertices()
+        if not len(vertices):
+            return GripperResult(attached=None, message="void grasp: nothing in the scene can be grasped")
         distances = np.linalg.norm(vertices - fingers, axis=1)
         if not np.all(np.isfinite(distances)):
             return GripperResult(attached=None, message="the rope state is not finite")

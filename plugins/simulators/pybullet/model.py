@@ -111,7 +111,7 @@ class CableWorld:
     Attributes:
         client: the PyBullet physics client (DIRECT).
         table: body id of the table.
-        capsules: ``(segments,)`` body ids of the cable's capsules, in order along it.
+        capsules: ``(segments,)`` body ids of the cable's capsules, in order along it (none without a cable).
         joints: ids of the ``segments - 1`` point-to-point constraints between neighbouring capsules.
         half_length: half the cylinder length of a capsule (half a segment), m.
         stiffness: joint bending stiffness (N m / rad).
@@ -261,13 +261,33 @@ def _frictions(scene: SceneDescription) -> tuple[float, float]:
     return root, max(rope, table) / root
 
 
+def _world_without_cable(settings: PybulletConfig, scene: SceneDescription, *, client: int) -> CableWorld:
+    """The surface (with its texture) and the objects, no cable: one Bullet step per timestep."""
+    substeps = settings.substeps or 1
+    p.setPhysicsEngineParameter(fixedTimeStep=settings.timestep / substeps,
+                                numSolverIterations=settings.solver_iterations,
+                                numSubSteps=0, deterministicOverlappingPairs=1,
+                                contactBreakingThreshold=settings.contact_breaking_threshold, physicsClientId=client)
+    p.setGravity(0.0, 0.0, -9.81, physicsClientId=client)
+    table, tex = _table(client, scene, scene.texture)
+    p.changeDynamics(table, -1, lateralFriction=scene.surface.friction, restitution=0.0, physicsClientId=client)
+    bodies = tuple(_rigid_object(client, part) for part in scene.objects)
+    return CableWorld(client=client, table=table, capsules=np.zeros(0, dtype=np.int64), joints=(), half_length=0.0,
+                      stiffness=0.0, twist_stiffness=0.0, joint_damping=0.0, substeps=substeps,
+                      home=home_position(scene), object_bodies=bodies, texture=tex)
+
+
 def build_world(settings: PybulletConfig, scene: SceneDescription, *, client: int) -> CableWorld:
     """Create the surface (with its texture), the cable chain (laid straight along +x) and the objects in ``client``.
+
+    A description without a cable gets the surface and the objects only.
 
     Raises:
         ManipipeError: When PyBullet fails to create a body or to load the texture.
     """
     p.resetSimulation(physicsClientId=client)
+    if scene.cable is None:
+        return _world_without_cable(settings, scene, client=client)
     rope = _cable(scene)
     substeps = settings.substeps or stable_substeps(settings, scene)
     p.setPhysicsEngineParameter(fixedTimeStep=settings.timestep / substeps,

@@ -87,9 +87,6 @@ class PybulletScene(SettlingScene):
     settings: PybulletConfig
 
     def __init__(self, config: SceneDescription, *, settings: PybulletConfig, seed: int) -> None:
-        if config.cable is None:
-            raise InvalidInputError(f"scene {config.name!r}: the PyBullet backend needs a cable in the scene "
-                                    "description")
         self.config = config
         self.settings = settings
         self.seed = integer("seed", seed, minimum=0)
@@ -98,7 +95,7 @@ class PybulletScene(SettlingScene):
         self._centre = np.array([*config.camera.look_at, config.surface.height])
         self._flat_colour: tuple[int, int, int] | None = None
         self._footprint: NDArray[np.bool_] = np.zeros((config.camera.height, config.camera.width), dtype=bool)
-        n = config.cable.segments
+        n = config.cable.segments if config.cable is not None else 0
         self._positions, self._quats = np.zeros((n, 3)), np.zeros((n, 4))
         self._velocities, self._omegas = np.zeros((n, 3)), np.zeros((n, 3))
         self._clip = (0.05 * config.camera.distance, config.camera.distance + 1.0)
@@ -211,6 +208,8 @@ class PybulletScene(SettlingScene):
 
     def vertices(self) -> FloatArray:
         """``(N, 3)`` world positions of the cable's vertices: the capsules' end points, in order along the cable."""
+        if not len(self._positions):
+            return np.zeros((0, 3))
         starts, ends, _ = self._ends()
         out = np.empty((len(starts) + 1, 3))
         out[0] = starts[0]
@@ -220,6 +219,8 @@ class PybulletScene(SettlingScene):
 
     def vertex_velocities(self) -> FloatArray:
         """``(N, 3)`` world velocities of the cable's vertices (rigid-body velocity of the capsule ends)."""
+        if not len(self._positions):
+            return np.zeros((0, 3))
         _, _, axes = self._ends()
         spin = cross(self._omegas, self.world.half_length * axes)
         starts, ends = self._velocities - spin, self._velocities + spin
@@ -234,8 +235,9 @@ class PybulletScene(SettlingScene):
         return np.asarray(np.linalg.norm(self.vertex_velocities(), axis=1), dtype=np.float64)
 
     def fastest_vertex(self) -> float:
-        """The largest vertex speed (m/s)."""
-        return float(self.vertex_speeds().max())
+        """The largest cable vertex speed (m/s); 0 without a cable."""
+        speeds = self.vertex_speeds()
+        return float(speeds.max()) if speeds.size else 0.0
 
     def step(self, count: int = 1) -> None:
         """Advance physics by ``count`` timesteps, applying the cable's bending torques before each."""
@@ -295,7 +297,7 @@ class PybulletScene(SettlingScene):
         """
         self._check_open()
         rng = np.random.default_rng(integer("seed", seed, minimum=0))
-        shape = self.initial_shape(rng, scenario)
+        shape = self.initial_shape(rng, scenario) if self.config.cable is not None else None
         self._gripper.open_gripper()
         p.restoreState(stateId=self._initial, physicsClientId=self.client)
         if isinstance(self._gripper, PybulletArm):
@@ -303,8 +305,11 @@ class PybulletScene(SettlingScene):
         else:
             self._gripper._reset()
         self._time = 0.0
-        z = initial_heights(self.config, shape, stack=self.settings.self_collision)
-        self.place(np.column_stack([shape, z]))
+        if shape is not None:
+            z = initial_heights(self.config, shape, stack=self.settings.self_collision)
+            self.place(np.column_stack([shape, z]))
+        else:
+            self._read()
         self.settle(max_time=self.config.settle.max_time)
         return self.observe()
 
@@ -351,7 +356,8 @@ class PybulletScene(SettlingScene):
         state = (self._positions, self._quats, self._velocities, self._omegas)
         if not all(np.all(np.isfinite(a)) for a in state):
             return "the state has NaN or infinite values"
-        assert self.config.cable is not None  # a PyBullet scene always has one (checked when built)
+        if self.config.cable is None:
+            return None
         rest = self.config.cable.segment_length
         starts, ends, _ = self._ends()
         gaps = np.linalg.norm(ends[:-1] - starts[1:], axis=1) / rest if len(starts) > 1 else np.zeros(1)
@@ -368,8 +374,10 @@ class PybulletScene(SettlingScene):
 
     # ------------------------------------------------------------------ sensing
     def cable_mask(self, segmentation: NDArray[np.int32]) -> NDArray[np.bool_]:
-        """The cable's pixels of a segmentation buffer (its capsules' body ids are consecutive)."""
+        """The cable's pixels of a segmentation buffer (its capsules' body ids are consecutive; none without one)."""
         capsules = self.world.capsules
+        if not len(capsules):
+            return np.zeros(segmentation.shape, dtype=bool)
         return np.asarray((segmentation >= capsules[0]) & (segmentation <= capsules[-1]))
 
     def render_mask(self) -> NDArray[np.bool_]:
@@ -382,8 +390,8 @@ class PybulletScene(SettlingScene):
         self._check_open()
         frame = self._renderer.render()
         truth = GroundTruth(
-            cable_vertices=self.vertices(),
-            cable_mask=self.cable_mask(frame.segmentation),
+            cable_vertices=self.vertices() if self.config.cable is not None else None,
+            cable_mask=self.cable_mask(frame.segmentation) if self.config.cable is not None else None,
             extras={
                 "attached": self._gripper.holding,
                 "gripper": self._gripper.joint_positions(),
@@ -394,9 +402,9 @@ class PybulletScene(SettlingScene):
                            table_height=self.config.surface.height, time=float(self._time))
 
     def goal_context(self) -> GoalContext:
-        """The cable length, the surface area in view, the camera and the surface height."""
-        assert self.config.cable is not None
-        return GoalContext(cable_length=self.config.cable.length, workspace=self.config.workspace(),
+        """The cable length (None without one), the surface area in view, the camera and the surface height."""
+        cable = self.config.cable
+        return GoalContext(cable_length=None if cable is None else cable.length, workspace=self.config.workspace(),
                            camera=self.camera, table_height=self.config.surface.height)
 
     def close(self) -> None:
