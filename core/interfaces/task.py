@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import abc
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, ClassVar
 
@@ -122,7 +122,8 @@ class Task(Component):
         del scene, goal
         return failure
 
-    def evaluation_extras(self, *, scenarios: Sequence[Scenario], reset: Any, seed: int) -> dict[str, Any]:
+    def evaluation_extras(self, *, scenarios: Sequence[Scenario], reset: Callable[[Scenario], State],
+                          seed: int) -> dict[str, Any]:
         """Task-specific numbers for a run's summary, computed on the evaluation scenarios (none by default).
 
         Args:

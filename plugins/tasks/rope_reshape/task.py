@@ -7,7 +7,7 @@ view) and the rope is let come to rest before the next image.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, ClassVar
 
@@ -278,7 +278,8 @@ class RopeReshapeTask(Task):
             return "tangled"
         return failure
 
-    def evaluation_extras(self, *, scenarios: Sequence[Scenario], reset: Any, seed: int) -> dict[str, Any]:
+    def evaluation_extras(self, *, scenarios: Sequence[Scenario], reset: Callable[[Scenario], State],
+                          seed: int) -> dict[str, Any]:
         """``target_in_place``: each scenario's target scored with the rope laid out along it and settled.
 
         For a drawn target (no perceived mask) this bounds what any policy can reach: a scenario
