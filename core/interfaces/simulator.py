@@ -61,6 +61,14 @@ class Scene(abc.ABC):
     def settle(self, *, max_time: float) -> float:
         """Step physics until the scene is still or ``max_time`` simulated seconds pass; return the time taken."""
 
+    def advance(self, seconds: float) -> float:
+        """Step physics for ``seconds`` simulated seconds, the robot holding still; returns the seconds stepped.
+
+        Raises:
+            ManipipeError: When the backend cannot step its physics on demand.
+        """
+        raise ManipipeError(f"{type(self).__name__} cannot advance its physics")
+
     @abc.abstractmethod
     def goal_context(self) -> GoalContext:
         """What tasks need to make goals reachable here (cable length, workspace, camera, surface height)."""

@@ -2,11 +2,13 @@
 
 from .description import (
     ArmConfig,
+    Belt,
     CableConfig,
     CameraConfig,
     GripperConfig,
     HealthConfig,
     LightingConfig,
+    RaySensor,
     RigidObject,
     SceneDescription,
     SettleConfig,
@@ -15,11 +17,13 @@ from .description import (
 
 __all__ = [
     "ArmConfig",
+    "Belt",
     "CableConfig",
     "CameraConfig",
     "GripperConfig",
     "HealthConfig",
     "LightingConfig",
+    "RaySensor",
     "RigidObject",
     "SceneDescription",
     "SettleConfig",

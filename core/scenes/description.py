@@ -7,17 +7,18 @@ The world frame has z up; the work surface's top is the plane ``z = surface.heig
 camera looks straight down at it.
 
 Elements: a work surface (with an optional texture image), at most one cable (a deformable
-linear object), rigid objects (boxes, cylinders, capsules, spheres; visual-only or colliding),
-an overhead camera, a directional light, the robot (a floating gripper or an arm mount), and the
-scene's stillness and health criteria. Where the cable lies at a reset is the task's: the
-description's :attr:`SceneDescription.layout` is called by the scene with the reset's seeded
-generator and scenario.
+linear object), rigid objects (boxes, cylinders, capsules, spheres, meshes; visual-only, static or
+free bodies with a mass), conveyor belts, ray proximity sensors, an overhead camera, a
+directional light, the robot (a floating gripper or an arm mount), and the scene's stillness and
+health criteria. Where the cable lies and the free objects stand at a reset is the task's: the
+description's :attr:`SceneDescription.layout` and :attr:`SceneDescription.object_layout` are
+called by the scene with the reset's seeded generator and scenario.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -27,17 +28,22 @@ from pydantic import Field
 
 from ..camera import CameraModel
 from ..config import ComponentConfig
+from ..errors import InvalidInputError
 from ..types import FloatArray, Scenario
 
 __all__ = [
+    "OBJECT_KINDS",
     "RGB",
     "ArmConfig",
+    "Belt",
     "CableConfig",
     "CableLayout",
     "CameraConfig",
     "GripperConfig",
     "HealthConfig",
     "LightingConfig",
+    "ObjectLayout",
+    "RaySensor",
     "RigidObject",
     "SceneDescription",
     "SettleConfig",
@@ -161,26 +167,87 @@ class RigidObject:
 
     Attributes:
         name: unique within the scene.
-        kind: ``box``, ``cylinder``, ``capsule`` or ``sphere``.
+        kind: ``box``, ``cylinder``, ``capsule``, ``sphere`` or ``mesh``.
         size: half-sizes: box ``(hx, hy, hz)``, cylinder ``(radius, half height)``, capsule ``(radius,
-            half length of the cylinder part)``, sphere ``(radius,)``; the shape's axis is its local z.
-        position: world position of the shape's centre (m).
+            half length of the cylinder part)``, sphere ``(radius,)``; the shape's axis is its local z
+            (unused for a mesh).
+        position: world position of the shape's centre (of the mesh's origin) where a reset puts it (m).
         quaternion: orientation ``(w, x, y, z)``.
         rgba: colour.
         collides: False for a visual-only object (clutter that nothing touches).
+        mass: 0 for a static object; above 0 (kg) a free body that falls, rides a belt and can be
+            pushed (its pose is in the observation's ground truth).
+        vertices: a mesh's ``(V, 3)`` vertices in its own frame (m), e.g. from ``trimesh``.
+        faces: a mesh's ``(F, 3)`` triangles (vertex indices).
     """
 
     name: str
     kind: str
     size: tuple[float, ...]
     position: tuple[float, float, float]
-    quaternion: tuple[float, float, float, float]
-    rgba: tuple[float, float, float, float]
+    quaternion: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
+    rgba: tuple[float, float, float, float] = (0.6, 0.6, 0.6, 1.0)
     collides: bool = False
+    mass: float = 0.0
+    vertices: FloatArray | None = field(default=None, compare=False)
+    faces: NDArray[np.int64] | None = field(default=None, compare=False)
+
+    def __post_init__(self) -> None:
+        if self.kind not in OBJECT_KINDS:
+            raise InvalidInputError(f"object {self.name!r}: kind {self.kind!r} is not one of {', '.join(OBJECT_KINDS)}")
+        if self.kind == "mesh" and (self.vertices is None or self.faces is None):
+            raise InvalidInputError(f"object {self.name!r}: a mesh needs its vertices and faces")
+        if self.mass > 0.0 and not self.collides:
+            raise InvalidInputError(f"object {self.name!r}: a free body (mass > 0) must collide")
+
+
+OBJECT_KINDS = ("box", "cylinder", "capsule", "sphere", "mesh")
+"""The shapes a :class:`RigidObject` may have."""
+
+
+@dataclass(frozen=True)
+class Belt:
+    """A conveyor belt: a static slab whose top surface moves what lies on it at ``velocity``.
+
+    Attributes:
+        name: unique within the scene.
+        size: ``(length along x, width along y)`` of the top surface (m).
+        position: centre of the top surface (m).
+        velocity: the surface's velocity ``(vx, vy)`` (m/s).
+        thickness: of the slab (m).
+        rgba: colour.
+    """
+
+    name: str
+    size: tuple[float, float]
+    position: tuple[float, float, float]
+    velocity: tuple[float, float]
+    thickness: float = 0.02
+    rgba: tuple[float, float, float, float] = (0.15, 0.15, 0.15, 1.0)
+
+
+@dataclass(frozen=True)
+class RaySensor:
+    """A ray proximity sensor (an infrared beam): the distance to the first thing on the ray, or -1.
+
+    Attributes:
+        name: unique within the scene; its reading is ``observation.sensors[name]``, shape ``(1,)``.
+        origin: where the beam starts (m).
+        direction: the beam's direction (normalised by the backends).
+        max_range: nothing farther than this is seen (m).
+    """
+
+    name: str
+    origin: tuple[float, float, float]
+    direction: tuple[float, float, float]
+    max_range: float = 1.0
 
 
 CableLayout = Callable[[np.random.Generator, Scenario | None], FloatArray]
 """Where a reset lays the cable: ``(N, 2)`` surface-plane vertex positions for the reset's generator and scenario."""
+
+ObjectLayout = Callable[[np.random.Generator, Scenario | None], Mapping[str, tuple[FloatArray, FloatArray]]]
+"""Where a reset puts free objects: name -> (position ``(3,)``, quaternion ``(w, x, y, z)``); others stay put."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -194,7 +261,10 @@ class SceneDescription:
         cable: the cable, or None.
         cable_name: its name; its vertex bodies are ``<cable_name>_<i>``.
         layout: where a reset lays the cable (the task's); required with a cable.
-        objects: rigid objects (clutter, items).
+        objects: rigid objects (clutter, items; free bodies when their mass is above 0).
+        object_layout: where a reset puts free objects (the task's; their description poses when None).
+        belts: conveyor belts.
+        ray_sensors: ray proximity sensors (read into ``Observation.sensors``).
         camera: the overhead camera.
         lighting: the light.
         robot: ``floating_gripper`` (a top-down gripper that moves itself) or ``arm``.
@@ -211,6 +281,9 @@ class SceneDescription:
     cable_name: str = "cable"
     layout: CableLayout | None = None
     objects: tuple[RigidObject, ...] = ()
+    object_layout: ObjectLayout | None = None
+    belts: tuple[Belt, ...] = ()
+    ray_sensors: tuple[RaySensor, ...] = ()
     camera: CameraConfig = field(default_factory=CameraConfig)
     lighting: LightingConfig = field(default_factory=LightingConfig)
     robot: Literal["floating_gripper", "arm"] = "floating_gripper"

@@ -115,3 +115,24 @@ class SettlingScene(Scene):
             if k % interval == 0 and self.fault() is not None:
                 return k * dt
         return limit * dt
+
+    def advance(self, seconds: float) -> float:
+        """Step physics for ``seconds`` (whole timesteps, the robot held where it is); stops early on a fault.
+
+        Raises:
+            InvalidInputError: When ``seconds`` is not a finite number >= 0.
+        """
+        self._check_open()
+        if not (isinstance(seconds, int | float) and math.isfinite(seconds) and seconds >= 0.0):
+            raise InvalidInputError(f"seconds: expected a finite number >= 0, got {seconds!r}")
+        dt, interval = self.settings.timestep, self.settings.health_interval
+        steps = whole_timesteps(seconds, dt)
+        done = 0
+        while done < steps:
+            chunk = min(interval, steps - done)
+            self.step(chunk)
+            done += chunk
+            if self.fault() is not None:
+                break
+        return done * dt
+

@@ -20,13 +20,14 @@ from ..camera import CameraModel
 from ..errors import ManipipeError
 from ..interfaces import Component, Robot, Scene, Simulator
 from ..scenes.cable_layout import chain_along
-from ..scenes.description import CableConfig, CameraConfig, SceneDescription, SettleConfig
+from ..scenes.description import Belt, CableConfig, CameraConfig, RaySensor, RigidObject, SceneDescription, SettleConfig
 from ..types import GoalContext, GripperResult, Observation, Pose, PrimitiveResult, SceneHealth
 from .base import Check, ContractViolationError, SkipCheck, _fail, as_role, fresh
 
 __all__ = [
     "SIMULATOR_CHECKS",
     "ContractViolationError",
+    "check_simulator_belt_objects_and_ray_sensors",
     "check_simulator_close_twice",
     "check_simulator_go_home_out_of_view",
     "check_simulator_observation",
@@ -35,10 +36,12 @@ __all__ = [
     "check_simulator_reset_deterministic",
     "check_simulator_robot_kinematics",
     "check_simulator_scene_interface",
+    "check_simulator_scene_without_cable",
     "check_simulator_settles",
     "check_simulator_snapshot_round_trip",
     "check_simulator_void_grasp",
     "contract_scene_description",
+    "element_scene_description",
 ]
 
 _SEED = 11
@@ -473,6 +476,84 @@ def check_simulator_close_twice(component: Component) -> None:
     live.close()
 
 
+_BELT_SPEED = 0.1
+_BELT_TOLERANCE = 0.15
+"""An object rides the belt within 15 % of its speed (PyBullet's contact-velocity belt: about 10 % slow)."""
+
+
+def element_scene_description() -> SceneDescription:
+    """The kit's scene of the generic elements: no cable, a belt at 0.1 m/s, a free box on it, a ray across it."""
+    item = RigidObject(name="item", kind="box", size=(0.025, 0.025, 0.025), position=(-0.2, 0.0, 0.05),
+                       rgba=(0.8, 0.2, 0.2, 1.0), collides=True, mass=0.1)
+    belt = Belt(name="belt", size=(0.8, 0.2), position=(0.0, 0.0, 0.02), velocity=(_BELT_SPEED, 0.0))
+    beam = RaySensor(name="beam", origin=(0.0, -0.2, 0.04), direction=(0.0, 1.0, 0.0), max_range=0.4)
+    return SceneDescription(name="contract_elements", camera=CameraConfig(width=64, height=40), objects=(item,),
+                            belts=(belt,), ray_sensors=(beam,), settle=SettleConfig(max_time=0.2))
+
+
+def check_simulator_scene_without_cable(component: Component) -> None:
+    """A description with no cable compiles: reset, observe (no cable in the ground truth), the robot moves."""
+    simulator = as_role(component, Simulator)
+    scene = simulator.create_scene(SceneDescription(name="contract_bare", camera=CameraConfig(width=32, height=20)),
+                                   seed=_SEED)
+    try:
+        observation = scene.reset(seed=0)
+        truth = observation.ground_truth
+        if truth is None or truth.cable_vertices is not None or truth.cable_mask is not None:
+            _fail(component, "a scene without a cable must report ground_truth with cable_vertices and cable_mask None")
+        if scene.goal_context().cable_length is not None:
+            _fail(component, "goal_context().cable_length must be None in a scene without a cable")
+        x0, x1, y0, y1 = scene.config.workspace()
+        _move(component, scene.robot, np.array([(x0 + x1) / 2, (y0 + y1) / 2, 0.05]), linear=False,
+              what="move_to(over the surface) without a cable")
+        grip = scene.robot.close_gripper()
+        if grip.attached is not None:
+            _fail(component, f"closing the gripper in a scene with nothing to grasp attached {grip.attached!r}")
+        _healthy(component, scene, "in a scene without a cable")
+    finally:
+        scene.close()
+
+
+def check_simulator_belt_objects_and_ray_sensors(component: Component) -> None:
+    """A free object lands on a belt and rides it at its speed; a ray across the belt sees it pass, -1 otherwise."""
+    simulator = as_role(component, Simulator)
+    scene = simulator.create_scene(element_scene_description(), seed=_SEED)
+    try:
+        observation = scene.reset(seed=0)
+        if "beam" not in observation.sensors or np.shape(observation.sensors["beam"]) != (1,):
+            _fail(component, "observe() must give each ray sensor's reading as sensors[name], shape (1,)")
+        if float(observation.sensors["beam"][0]) != -1.0:
+            _fail(component, f"a ray with nothing on it must read -1, got {observation.sensors['beam'].tolist()}")
+        truth = observation.ground_truth
+        if truth is None or "item" not in truth.object_poses:
+            _fail(component, "ground_truth.object_poses must hold every free object's pose")
+        assert truth is not None
+        start = np.asarray(truth.object_poses["item"].position, dtype=float)
+        readings = []
+        for _ in range(30):
+            took = scene.advance(0.1)
+            if not math.isclose(took, 0.1, rel_tol=0.05, abs_tol=1e-6):
+                _fail(component, f"advance(0.1) must step 0.1 simulated seconds, stepped {took}")
+            readings.append(float(scene.observe().sensors["beam"][0]))
+        final = scene.observe().ground_truth
+        assert final is not None
+        end = np.asarray(final.object_poses["item"].position, dtype=float)
+        _healthy(component, scene, "with a belt, a free object and a ray sensor")
+    finally:
+        scene.close()
+    speed = float(end[0] - start[0]) / 3.0
+    if abs(speed - _BELT_SPEED) > _BELT_TOLERANCE * _BELT_SPEED:
+        _fail(component, f"an object on a {_BELT_SPEED} m/s belt moved at {speed:.4f} m/s (allowed: within "
+              f"{_BELT_TOLERANCE:.0%})")
+    if not (0.04 < end[2] < 0.06):
+        _fail(component, f"the free box (half size 0.025) must rest on the belt top (z 0.02): its centre is at "
+              f"{end[2]:.4f}")
+    seen = [r for r in readings if r >= 0.0]
+    if not seen or not all(0.1 < r < 0.3 for r in seen) or readings[-1] != -1.0:
+        _fail(component, f"the beam across the belt must see the box pass (about 0.175 m away) and then read -1; "
+              f"it read {readings}")
+
+
 SIMULATOR_CHECKS: tuple[Check, ...] = (
     check_simulator_scene_interface,
     check_simulator_reset_deterministic,
@@ -485,5 +566,7 @@ SIMULATOR_CHECKS: tuple[Check, ...] = (
     check_simulator_go_home_out_of_view,
     check_simulator_robot_kinematics,
     check_simulator_close_twice,
+    check_simulator_scene_without_cable,
+    check_simulator_belt_objects_and_ray_sensors,
 )
 """The simulator role's checks, for ``ROLE_CHECKS["simulator"]``."""

@@ -523,6 +523,30 @@ def test_a_scene_without_a_cable_compiles_and_runs(backend):
         sim.close()
 
 
+def test_the_object_layout_places_free_objects_at_each_reset(backend):
+    from manipipe.core.scenes.description import CameraConfig, RigidObject, SceneDescription
+
+    item = RigidObject(name="item", kind="sphere", size=(0.02,), position=(0.0, 0.0, 0.05), collides=True, mass=0.05)
+
+    def layout(rng, scenario):
+        return {"item": (np.array([float(rng.uniform(-0.1, 0.1)), 0.05, 0.02]), np.array([1.0, 0.0, 0.0, 0.0]))}
+
+    description = SceneDescription(name="placed", camera=CameraConfig(width=32, height=20), objects=(item,),
+                                   object_layout=layout)
+    sim = backend.simulator_class({})
+    try:
+        live = sim.create_scene(description, seed=0)
+        first = live.reset(seed=3).ground_truth.object_poses["item"].position
+        again = live.reset(seed=3).ground_truth.object_poses["item"].position
+        other = live.reset(seed=4).ground_truth.object_poses["item"].position
+        expected = np.random.default_rng(3).uniform(-0.1, 0.1)
+        assert first[0] == pytest.approx(expected, abs=2e-3) and first[1] == pytest.approx(0.05, abs=2e-3)
+        assert first[2] == pytest.approx(0.02, abs=3e-3)  # resting on the table
+        assert np.array_equal(first, again) and not np.allclose(first, other)
+    finally:
+        sim.close()
+
+
 # ----------------------------------------------------------------------------- config, lifecycle
 def test_config_and_scene_kind_are_validated(backend):
     config = backend.config_class.model_validate({})

@@ -67,6 +67,9 @@ class CableModel:
         home: the gripper's home position, out of the camera's view.
         objects: the rigid objects.
         texture: the surface's texture image, or None (plain).
+        free_qpos: qpos address of each free object's free joint (position, then quaternion), by name.
+        free_bodies: body id of each free object, by name.
+        sensor_adr: the ``sensordata`` address of each ray sensor, by name.
     """
 
     model: Any
@@ -82,9 +85,26 @@ class CableModel:
     home: NDArray[np.float64]
     objects: tuple[RigidObject, ...]
     texture: NDArray[np.uint8] | None
+    free_qpos: dict[str, int]
+    free_bodies: dict[str, int]
+    sensor_adr: dict[str, int]
 
 
 # ----------------------------------------------------------------------------- MJCF
+def _mesh_asset(part: RigidObject) -> str:
+    """The MJCF ``<mesh>`` asset of a mesh object (its vertices and faces inline)."""
+    vertices = np.ravel(np.asarray(part.vertices, dtype=float))
+    faces = np.ravel(np.asarray(part.faces, dtype=np.int64))
+    return f'<mesh name="{part.name}_mesh" vertex="{_v(vertices)}" face="{" ".join(str(int(i)) for i in faces)}"/>'
+
+
+def _shape(part: RigidObject) -> str:
+    """The MJCF shape attributes of a rigid object (a mesh refers to its asset)."""
+    if part.kind == "mesh":
+        return f'type="mesh" mesh="{part.name}_mesh"'
+    return f'type="{part.kind}" size="{_v(part.size)}"'
+
+
 def _mjcf(settings: MujocoConfig, scene: SceneDescription, parts: tuple[RigidObject, ...],
           textured: bool, home: NDArray[np.float64]) -> str:
     table, cable, camera, light = scene.surface, scene.cable, scene.camera, scene.lighting
@@ -96,10 +116,30 @@ def _mjcf(settings: MujocoConfig, scene: SceneDescription, parts: tuple[RigidObj
     light_pos = (x, y, table.height + camera.distance)
     geoms = []
     for part in parts:
+        if part.mass > 0.0:
+            continue  # a free body: below
         contact = 'contype="1" conaffinity="1"' if part.collides else 'contype="0" conaffinity="0"'
-        geoms.append(f'<geom name="{part.name}" type="{part.kind}" size="{_v(part.size)}" pos="{_v(part.position)}" '
+        geoms.append(f'<geom name="{part.name}" {_shape(part)} pos="{_v(part.position)}" '
                      f'quat="{_v(part.quaternion)}" rgba="{_v(part.rgba)}" {contact} group="1"/>')
+    for part in parts:
+        if part.mass > 0.0:
+            geoms.append(f'<body name="{part.name}" pos="{_v(part.position)}" quat="{_v(part.quaternion)}">'
+                         f'<freejoint name="{part.name}"/><geom name="{part.name}" {_shape(part)} '
+                         f'mass="{_f(part.mass)}" rgba="{_v(part.rgba)}" group="1"/></body>')
+    for belt in scene.belts:
+        half = (belt.size[0] / 2, belt.size[1] / 2, belt.thickness / 2)
+        centre = (belt.position[0], belt.position[1], belt.position[2] - belt.thickness / 2)
+        geoms.append(f'<geom name="{belt.name}" type="box" size="{_v(half)}" pos="{_v(centre)}" '
+                     f'rgba="{_v(belt.rgba)}" conaffinity="{TABLE_AFFINITY}" '
+                     f'surfacevel="{_v((*belt.velocity, 0.0, 0.0, 0.0, 0.0))}"/>')
+    for ray in scene.ray_sensors:
+        geoms.append(f'<site name="{ray.name}" pos="{_v(ray.origin)}" zaxis="{_v(ray.direction)}" size="0.002" '
+                     f'group="{GRIPPER_GROUP}"/>')
     distractor_xml = "\n    ".join(geoms)
+    meshes = [_mesh_asset(part) for part in parts if part.kind == "mesh"]
+    asset_xml = f"\n  <asset>{''.join(meshes)}</asset>" if meshes else ""
+    rangefinders = "".join(f'<rangefinder name="{ray.name}" site="{ray.name}"/>' for ray in scene.ray_sensors)
+    sensor_xml = f"\n  <sensor>{rangefinders}</sensor>" if rangefinders else ""
     cable_xml = ""
     if cable is not None:
         spacing = cable.segment_length
@@ -121,7 +161,7 @@ def _mjcf(settings: MujocoConfig, scene: SceneDescription, parts: tuple[RigidObj
     <global offwidth="{camera.width}" offheight="{camera.height}"/>
     <headlight active="false" ambient="0 0 0" diffuse="0 0 0" specular="0 0 0"/>
     <quality shadowsize="{4096 if light.shadows else 1024}"/>
-  </visual>
+  </visual>{asset_xml}
   <worldbody>
     <light name="sun" directional="true" pos="{_v(light_pos)}" dir="{_v(direction)}"
            ambient="{_v([light.ambient] * 3)}" diffuse="{_v([light.diffuse] * 3)}"
@@ -140,7 +180,7 @@ def _mjcf(settings: MujocoConfig, scene: SceneDescription, parts: tuple[RigidObj
   <equality>
     <connect name="{GRASP}" body1="{GRIPPER}" body2="world" anchor="0 0 0" active="false"
              solref="{_f(settings.grasp_timeconst)} 1"/>
-  </equality>
+  </equality>{sensor_xml}
 </mujoco>
 """
 
@@ -211,4 +251,10 @@ def _index(model: Any, scene: SceneDescription, *, home: NDArray[np.float64], pa
         gripper_mocap=int(model.body_mocapid[gripper]),
         grasp_eq=mujoco.mj_name2id(model, obj.mjOBJ_EQUALITY, GRASP), home=home,
         objects=parts, texture=texture,
+        free_qpos={part.name: int(model.jnt_qposadr[mujoco.mj_name2id(model, obj.mjOBJ_JOINT, part.name)])
+                   for part in parts if part.mass > 0.0},
+        free_bodies={part.name: mujoco.mj_name2id(model, obj.mjOBJ_BODY, part.name) for part in parts
+                     if part.mass > 0.0},
+        sensor_adr={ray.name: int(model.sensor_adr[mujoco.mj_name2id(model, obj.mjOBJ_SENSOR, ray.name)])
+                    for ray in scene.ray_sensors},
     )

@@ -28,6 +28,7 @@ from manipipe.core.types import (
     GoalContext,
     GroundTruth,
     Observation,
+    Pose,
     Scenario,
     SceneHealth,
 )
@@ -170,9 +171,36 @@ class MujocoScene(SettlingScene):
         if shape is not None:
             z = initial_heights(self.config, shape, stack=self.settings.self_collision)
             data.qpos[rm.vertex_qpos] = np.column_stack([shape, z]) - rm.vertex_origin
+        self._place_objects(rng, scenario)
         mujoco.mj_forward(model, data)
         self.settle(max_time=self.config.settle.max_time)
         return self.observe()
+
+    def _place_objects(self, rng: np.random.Generator, scenario: Scenario | None) -> None:
+        """Put the free objects where the description's object layout says (their own poses without one)."""
+        layout = self.config.object_layout
+        if layout is None or not self.cable_model.free_qpos:
+            return
+        for name, (position, quaternion) in layout(rng, scenario).items():
+            if name not in self.cable_model.free_qpos:
+                raise InvalidInputError(f"scene {self.config.name!r}: the object layout places {name!r}, which is "
+                                        f"not a free object (free: {', '.join(self.cable_model.free_qpos)})")
+            adr = self.cable_model.free_qpos[name]
+            self.data.qpos[adr:adr + 7] = np.concatenate([np.asarray(position, float), np.asarray(quaternion, float)])
+
+    def object_poses(self) -> dict[str, Pose]:
+        """The free objects' poses (ground truth)."""
+        return {name: Pose(position=np.array(self.data.xpos[body], dtype=float),
+                           quaternion=np.array(self.data.xquat[body], dtype=float))
+                for name, body in self.cable_model.free_bodies.items()}
+
+    def ray_readings(self) -> dict[str, FloatArray]:
+        """Each ray sensor's distance to the first thing on its ray (-1 when nothing is within its range)."""
+        readings = {}
+        for ray in self.config.ray_sensors:
+            value = float(self.data.sensordata[self.cable_model.sensor_adr[ray.name]])
+            readings[ray.name] = np.array([value if 0.0 <= value <= ray.max_range else -1.0])
+        return readings
 
     def save_state(self) -> Snapshot:
         """Save the physics state and the solver's warm start; restoring it repeats the run bit for bit.
@@ -252,6 +280,7 @@ class MujocoScene(SettlingScene):
         mask = (renderer.mask(self.data, objtype=int(mujoco.mjtObj.mjOBJ_FLEX), objid=self.cable_model.flex_id)
                 if self.cable_model.flex_id >= 0 else None)
         truth = GroundTruth(
+            object_poses=self.object_poses(),
             cable_vertices=self.vertices() if self.config.cable is not None else None,
             cable_mask=mask,
             extras={
@@ -260,8 +289,8 @@ class MujocoScene(SettlingScene):
                 "vertex_speeds": self.vertex_speeds(),
             },
         )
-        return Observation(images={CAMERA: CameraImage(rgb=rgb, camera=self.camera)}, ground_truth=truth,
-                           table_height=self.config.surface.height, time=float(self.data.time))
+        return Observation(images={CAMERA: CameraImage(rgb=rgb, camera=self.camera)}, sensors=self.ray_readings(),
+                           ground_truth=truth, table_height=self.config.surface.height, time=float(self.data.time))
 
     def goal_context(self) -> GoalContext:
         """The cable length (None without one), the surface area in view, the camera and the surface height."""

@@ -44,7 +44,7 @@ from numpy.typing import NDArray
 
 from manipipe.core.errors import ManipipeError
 from manipipe.core.scenes.appearance import home_position
-from manipipe.core.scenes.description import CableConfig, RigidObject, SceneDescription
+from manipipe.core.scenes.description import Belt, CableConfig, RigidObject, SceneDescription
 
 from .config import PybulletConfig
 
@@ -70,6 +70,8 @@ _MAX_HALF_BEND = math.radians(70.0)
 
 _ROPE_GROUP = 2
 _TABLE_GROUP = 1
+_OBJECT_GROUP = 4
+"""Free objects collide with the surface, the belts, each other and the cable."""
 
 
 def import_pybullet() -> Any:
@@ -120,6 +122,7 @@ class CableWorld:
         substeps: Bullet steps (each with fresh joint torques) per timestep.
         home: the gripper's home position, out of the camera's view.
         object_bodies: body ids of the rigid objects, in the description's order.
+        belt_bodies: body ids of the belts, in the description's order.
         texture: PyBullet's id of the loaded surface texture, or None (plain surface).
     """
 
@@ -134,6 +137,7 @@ class CableWorld:
     substeps: int
     home: NDArray[np.float64]
     object_bodies: tuple[int, ...]
+    belt_bodies: tuple[int, ...]
     texture: int | None
 
 
@@ -198,11 +202,15 @@ def _shape_args(part: RigidObject) -> tuple[int, dict[str, object]]:
         return p.GEOM_CAPSULE, {"radius": part.size[0], "length": 2.0 * part.size[1]}
     if part.kind == "sphere":
         return p.GEOM_SPHERE, {"radius": part.size[0]}
+    if part.kind == "mesh":
+        assert part.vertices is not None and part.faces is not None
+        return p.GEOM_MESH, {"vertices": np.asarray(part.vertices, dtype=float).tolist(),
+                             "indices": np.asarray(part.faces, dtype=int).ravel().tolist()}
     raise ManipipeError(f"unknown rigid object kind {part.kind!r} (box, cylinder, capsule, sphere)")
 
 
 def _rigid_object(client: int, part: RigidObject) -> int:
-    """A static body for one rigid object (visual only, with no collision shape, unless it collides)."""
+    """A body for one rigid object: static (visual only without a collision shape) or, with a mass, free."""
     kind, size = _shape_args(part)
     visual = p.createVisualShape(kind, rgbaColor=list(part.rgba), physicsClientId=client, **size)
     collision = -1
@@ -211,9 +219,36 @@ def _rigid_object(client: int, part: RigidObject) -> int:
         if "length" in collision_size:
             collision_size["height"] = collision_size.pop("length")
         collision = p.createCollisionShape(kind, physicsClientId=client, **collision_size)
-    return int(p.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=collision, baseVisualShapeIndex=visual,
+    body = int(p.createMultiBody(baseMass=part.mass, baseCollisionShapeIndex=collision, baseVisualShapeIndex=visual,
                                  basePosition=list(part.position), baseOrientation=_xyzw(part.quaternion),
                                  physicsClientId=client))
+    if part.mass > 0.0:
+        p.setCollisionFilterGroupMask(body, -1, _OBJECT_GROUP, _TABLE_GROUP | _ROPE_GROUP | _OBJECT_GROUP,
+                                      physicsClientId=client)
+    return body
+
+
+def _belt(client: int, belt: Belt) -> int:
+    """A static slab whose top is the belt's surface (the scene moves what touches it, every step)."""
+    half = [belt.size[0] / 2.0, belt.size[1] / 2.0, belt.thickness / 2.0]
+    collision = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=client)
+    visual = p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=list(belt.rgba), physicsClientId=client)
+    body = int(p.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=collision, baseVisualShapeIndex=visual,
+                                 basePosition=[belt.position[0], belt.position[1],
+                                               belt.position[2] - belt.thickness / 2.0], physicsClientId=client))
+    p.setCollisionFilterGroupMask(body, -1, _TABLE_GROUP, _ROPE_GROUP | _OBJECT_GROUP, physicsClientId=client)
+    return body
+
+
+def _objects(client: int, scene: SceneDescription) -> tuple[tuple[int, ...], tuple[int, ...]]:
+    """The bodies of the rigid objects (in the description's order) and of the belts."""
+    return (tuple(_rigid_object(client, part) for part in scene.objects),
+            tuple(_belt(client, belt) for belt in scene.belts))
+
+
+def _free_mask(scene: SceneDescription) -> int:
+    """The collision group the surface and the cable also collide with when there are free objects."""
+    return _OBJECT_GROUP if any(part.mass > 0.0 for part in scene.objects) else 0
 
 
 def _load_texture(client: int, texture: NDArray[np.uint8]) -> int:
@@ -271,10 +306,11 @@ def _world_without_cable(settings: PybulletConfig, scene: SceneDescription, *, c
     p.setGravity(0.0, 0.0, -9.81, physicsClientId=client)
     table, tex = _table(client, scene, scene.texture)
     p.changeDynamics(table, -1, lateralFriction=scene.surface.friction, restitution=0.0, physicsClientId=client)
-    bodies = tuple(_rigid_object(client, part) for part in scene.objects)
+    p.setCollisionFilterGroupMask(table, -1, _TABLE_GROUP, _ROPE_GROUP | _OBJECT_GROUP, physicsClientId=client)
+    bodies, belts = _objects(client, scene)
     return CableWorld(client=client, table=table, capsules=np.zeros(0, dtype=np.int64), joints=(), half_length=0.0,
                       stiffness=0.0, twist_stiffness=0.0, joint_damping=0.0, substeps=substeps,
-                      home=home_position(scene), object_bodies=bodies, texture=tex)
+                      home=home_position(scene), object_bodies=bodies, belt_bodies=belts, texture=tex)
 
 
 def build_world(settings: PybulletConfig, scene: SceneDescription, *, client: int) -> CableWorld:
@@ -298,7 +334,7 @@ def build_world(settings: PybulletConfig, scene: SceneDescription, *, client: in
     table, tex = _table(client, scene, scene.texture)
     rope_mu, table_mu = _frictions(scene)
     p.changeDynamics(table, -1, lateralFriction=table_mu, restitution=0.0, physicsClientId=client)
-    p.setCollisionFilterGroupMask(table, -1, _TABLE_GROUP, _ROPE_GROUP, physicsClientId=client)
+    p.setCollisionFilterGroupMask(table, -1, _TABLE_GROUP, _ROPE_GROUP | _free_mask(scene), physicsClientId=client)
     length = rope.segment_length
     collision = p.createCollisionShape(p.GEOM_CAPSULE, radius=rope.radius, height=length, physicsClientId=client)
     visual = p.createVisualShape(p.GEOM_CAPSULE, radius=rope.radius, length=length, rgbaColor=[*rope.colour, 1.0],
@@ -309,7 +345,7 @@ def build_world(settings: PybulletConfig, scene: SceneDescription, *, client: in
     capsules = []
     mass = rope.mass / rope.segments
     inertia = capsule_inertia(mass, rope.radius, length)
-    mask = _TABLE_GROUP | (_ROPE_GROUP if settings.self_collision else 0)
+    mask = _TABLE_GROUP | (_ROPE_GROUP if settings.self_collision else 0) | _free_mask(scene)
     for i in range(rope.segments):
         body = p.createMultiBody(baseMass=mass, baseCollisionShapeIndex=collision, baseVisualShapeIndex=visual,
                                  basePosition=[x + (i + 0.5) * length, y, z], baseOrientation=down_x,
@@ -336,14 +372,14 @@ def build_world(settings: PybulletConfig, scene: SceneDescription, *, client: in
                                    [0.0, 0.0, -length / 2.0], physicsClientId=client)
         p.changeConstraint(joint, maxForce=settings.joint_max_force, physicsClientId=client)
         joints.append(int(joint))
-    bodies = tuple(_rigid_object(client, part) for part in scene.objects)
+    bodies, belts = _objects(client, scene)
     return CableWorld(client=client, table=table, capsules=np.array(capsules, dtype=np.int64), joints=tuple(joints),
                      half_length=length / 2.0, stiffness=bending_stiffness(settings, scene),
                      twist_stiffness=twist_stiffness(settings, scene),
                      joint_damping=min(settings.bending_damping,
                                        _STABLE_DAMPING * inertia[2] / (2.0 * settings.timestep / substeps)),
                      substeps=substeps,
-                     home=home_position(scene), object_bodies=bodies, texture=tex)
+                     home=home_position(scene), object_bodies=bodies, belt_bodies=belts, texture=tex)
 
 
 def capsule_inertia(mass: float, radius: float, length: float) -> list[float]:

@@ -37,6 +37,7 @@ from manipipe.core.types import (
     GoalContext,
     GroundTruth,
     Observation,
+    Pose,
     Scenario,
     SceneHealth,
 )
@@ -257,11 +258,73 @@ class PybulletScene(SettlingScene):
                         p.applyExternalTorque(body, -1, torque, p.WORLD_FRAME, physicsClientId=client)
             if arm is not None:
                 arm.hold()
+            if world.belt_bodies:
+                self._drive_belts()
             p.stepSimulation(physicsClientId=client)
             if arm is not None:
                 arm.hold()
             self._read()
         self._time += count * settings.timestep
+
+    def _drive_belts(self) -> None:
+        """Give every body touching a belt the belt's surface velocity (its vertical speed kept, no spin).
+
+        PyBullet has no moving surfaces; this is the measured substitute (a box, a cylinder and a sphere
+        ride at 0.09-0.1 m/s of a 0.1 m/s belt).
+        """
+        client = self.client
+        for belt, body in zip(self.config.belts, self.world.belt_bodies, strict=True):
+            touching = {int(contact[2]) for contact in p.getContactPoints(bodyA=body, physicsClientId=client)}
+            for other in touching - {body}:
+                linear, _ = p.getBaseVelocity(other, physicsClientId=client)
+                p.resetBaseVelocity(other, [belt.velocity[0], belt.velocity[1], linear[2]], [0.0, 0.0, 0.0],
+                                    physicsClientId=client)
+
+    def _free_objects(self) -> dict[str, int]:
+        """Body ids of the free objects (mass above 0), by name."""
+        return {part.name: body for part, body in zip(self.config.objects, self.world.object_bodies, strict=True)
+                if part.mass > 0.0}
+
+    def _place_objects(self, rng: np.random.Generator, scenario: Scenario | None) -> None:
+        """Put the free objects where the description's object layout says (their own poses without one)."""
+        layout, free = self.config.object_layout, self._free_objects()
+        if layout is None or not free:
+            return
+        for name, (position, quaternion) in layout(rng, scenario).items():
+            if name not in free:
+                raise InvalidInputError(f"scene {self.config.name!r}: the object layout places {name!r}, which is "
+                                        f"not a free object (free: {', '.join(free)})")
+            w, x, y, z = (float(c) for c in quaternion)
+            p.resetBasePositionAndOrientation(free[name], [float(c) for c in position], [x, y, z, w],
+                                              physicsClientId=self.client)
+            p.resetBaseVelocity(free[name], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], physicsClientId=self.client)
+
+    def object_poses(self) -> dict[str, Pose]:
+        """The free objects' poses (ground truth)."""
+        poses = {}
+        for name, body in self._free_objects().items():
+            position, (x, y, z, w) = p.getBasePositionAndOrientation(body, physicsClientId=self.client)
+            poses[name] = Pose(position=np.array(position, dtype=float), quaternion=np.array([w, x, y, z]))
+        return poses
+
+    def ray_readings(self) -> dict[str, FloatArray]:
+        """Each ray sensor's distance to the first thing on its ray (-1 when nothing, or only a static body)."""
+        rays = self.config.ray_sensors
+        if not rays:
+            return {}
+        starts, ends = [], []
+        for ray in rays:
+            direction = np.asarray(ray.direction, dtype=float)
+            direction = direction / max(float(np.linalg.norm(direction)), 1e-12)
+            starts.append(list(ray.origin))
+            ends.append((np.asarray(ray.origin, dtype=float) + ray.max_range * direction).tolist())
+        static = {self.world.table, *self.world.belt_bodies} | {
+            body for part, body in zip(self.config.objects, self.world.object_bodies, strict=True) if part.mass <= 0.0}
+        readings = {}
+        for ray, hit in zip(rays, p.rayTestBatch(starts, ends, physicsClientId=self.client), strict=True):
+            seen = int(hit[0]) >= 0 and int(hit[0]) not in static
+            readings[ray.name] = np.array([float(hit[2]) * ray.max_range if seen else -1.0])
+        return readings
 
     def advance_clock(self, seconds: float) -> None:
         """Move the simulated clock on without stepping (a move the gripper makes over a still cable)."""
@@ -305,6 +368,7 @@ class PybulletScene(SettlingScene):
         else:
             self._gripper._reset()
         self._time = 0.0
+        self._place_objects(rng, scenario)
         if shape is not None:
             z = initial_heights(self.config, shape, stack=self.settings.self_collision)
             self.place(np.column_stack([shape, z]))
@@ -390,6 +454,7 @@ class PybulletScene(SettlingScene):
         self._check_open()
         frame = self._renderer.render()
         truth = GroundTruth(
+            object_poses=self.object_poses(),
             cable_vertices=self.vertices() if self.config.cable is not None else None,
             cable_mask=self.cable_mask(frame.segmentation) if self.config.cable is not None else None,
             extras={
@@ -398,8 +463,8 @@ class PybulletScene(SettlingScene):
                 "vertex_speeds": self.vertex_speeds(),
             },
         )
-        return Observation(images={CAMERA: CameraImage(rgb=frame.rgb, camera=self.camera)}, ground_truth=truth,
-                           table_height=self.config.surface.height, time=float(self._time))
+        return Observation(images={CAMERA: CameraImage(rgb=frame.rgb, camera=self.camera)}, sensors=self.ray_readings(),
+                           ground_truth=truth, table_height=self.config.surface.height, time=float(self._time))
 
     def goal_context(self) -> GoalContext:
         """The cable length (None without one), the surface area in view, the camera and the surface height."""
