@@ -477,17 +477,20 @@ def check_simulator_close_twice(component: Component) -> None:
 
 
 _BELT_SPEED = 0.1
-_BELT_TOLERANCE = 0.15
-"""An object rides the belt within 15 % of its speed (PyBullet's contact-velocity belt: about 10 % slow)."""
+_BELT_TOLERANCE = 0.05
+"""An object rides the belt within 5 % of its speed."""
 
 
 def element_scene_description() -> SceneDescription:
-    """The kit's scene of the generic elements: no cable, a belt at 0.1 m/s, a free box on it, a ray across it."""
-    item = RigidObject(name="item", kind="box", size=(0.025, 0.025, 0.025), position=(-0.2, 0.0, 0.05),
-                       rgba=(0.8, 0.2, 0.2, 1.0), collides=True, mass=0.1)
+    """The kit's scene of the generic elements: no cable, a 0.1 m/s belt, a free box, cylinder and ball, a ray."""
+    items = tuple(RigidObject(name=name, kind=kind, size=size, position=(-0.2, y, 0.05), rgba=(0.8, 0.2, 0.2, 1.0),
+                              collides=True, mass=0.1)
+                  for name, kind, size, y in (("item", "box", (0.025, 0.025, 0.025), 0.0),
+                                              ("can", "cylinder", (0.025, 0.025), 0.065),
+                                              ("ball", "sphere", (0.025,), -0.065)))
     belt = Belt(name="belt", size=(0.8, 0.2), position=(0.0, 0.0, 0.02), velocity=(_BELT_SPEED, 0.0))
     beam = RaySensor(name="beam", origin=(0.0, -0.2, 0.04), direction=(0.0, 1.0, 0.0), max_range=0.4)
-    return SceneDescription(name="contract_elements", camera=CameraConfig(width=64, height=40), objects=(item,),
+    return SceneDescription(name="contract_elements", camera=CameraConfig(width=64, height=40), objects=items,
                             belts=(belt,), ray_sensors=(beam,), settle=SettleConfig(max_time=0.2))
 
 
@@ -515,7 +518,7 @@ def check_simulator_scene_without_cable(component: Component) -> None:
 
 
 def check_simulator_belt_objects_and_ray_sensors(component: Component) -> None:
-    """A free object lands on a belt and rides it at its speed; a ray across the belt sees it pass, -1 otherwise."""
+    """Free objects (box, cylinder, ball) land on a belt and ride it at its speed; a ray across it sees them pass."""
     simulator = as_role(component, Simulator)
     scene = simulator.create_scene(element_scene_description(), seed=_SEED)
     try:
@@ -525,10 +528,11 @@ def check_simulator_belt_objects_and_ray_sensors(component: Component) -> None:
         if float(observation.sensors["beam"][0]) != -1.0:
             _fail(component, f"a ray with nothing on it must read -1, got {observation.sensors['beam'].tolist()}")
         truth = observation.ground_truth
-        if truth is None or "item" not in truth.object_poses:
+        names = ("item", "can", "ball")
+        if truth is None or any(name not in truth.object_poses for name in names):
             _fail(component, "ground_truth.object_poses must hold every free object's pose")
         assert truth is not None
-        start = np.asarray(truth.object_poses["item"].position, dtype=float)
+        start = {name: np.asarray(truth.object_poses[name].position, dtype=float) for name in names}
         readings = []
         for _ in range(30):
             took = scene.advance(0.1)
@@ -537,17 +541,18 @@ def check_simulator_belt_objects_and_ray_sensors(component: Component) -> None:
             readings.append(float(scene.observe().sensors["beam"][0]))
         final = scene.observe().ground_truth
         assert final is not None
-        end = np.asarray(final.object_poses["item"].position, dtype=float)
+        end = {name: np.asarray(final.object_poses[name].position, dtype=float) for name in names}
         _healthy(component, scene, "with a belt, a free object and a ray sensor")
     finally:
         scene.close()
-    speed = float(end[0] - start[0]) / 3.0
-    if abs(speed - _BELT_SPEED) > _BELT_TOLERANCE * _BELT_SPEED:
-        _fail(component, f"an object on a {_BELT_SPEED} m/s belt moved at {speed:.4f} m/s (allowed: within "
-              f"{_BELT_TOLERANCE:.0%})")
-    if not (0.04 < end[2] < 0.06):
-        _fail(component, f"the free box (half size 0.025) must rest on the belt top (z 0.02): its centre is at "
-              f"{end[2]:.4f}")
+    for name in names:
+        speed = float(end[name][0] - start[name][0]) / 3.0
+        if abs(speed - _BELT_SPEED) > _BELT_TOLERANCE * _BELT_SPEED:
+            _fail(component, f"the {name} on a {_BELT_SPEED} m/s belt moved at {speed:.4f} m/s (allowed: within "
+                  f"{_BELT_TOLERANCE:.0%}; it must ride the belt, not roll or slip)")
+        if not (0.04 < end[name][2] < 0.06):
+            _fail(component, f"the free {name} (0.025 from its centre to its base) must rest on the belt top "
+                  f"(z 0.02): its centre is at {end[name][2]:.4f}")
     seen = [r for r in readings if r >= 0.0]
     if not seen or not all(0.1 < r < 0.3 for r in seen) or readings[-1] != -1.0:
         _fail(component, f"the beam across the belt must see the box pass (about 0.175 m away) and then read -1; "

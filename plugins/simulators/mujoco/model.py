@@ -39,6 +39,10 @@ TABLE_THICKNESS = 0.04
 TABLE_AFFINITY = 3
 """The surface collides with the cable (bit 1) and an arm's geoms (bit 2, :data:`.arm.ARM_COLLISION_BIT`)."""
 ARM_PREFIX = "arm/"
+BELT_TORSION = 0.05
+BELT_ROLLING = 0.05
+"""A belt's torsional and rolling friction (m): what lies on it rides it without spinning or rolling, as the
+PyBullet belt carries it (a ball on a smooth belt would roll at 2/7 of its speed)."""
 
 
 def _f(value: float) -> str:
@@ -131,7 +135,8 @@ def _mjcf(settings: MujocoConfig, scene: SceneDescription, parts: tuple[RigidObj
         centre = (belt.position[0], belt.position[1], belt.position[2] - belt.thickness / 2)
         geoms.append(f'<geom name="{belt.name}" type="box" size="{_v(half)}" pos="{_v(centre)}" '
                      f'rgba="{_v(belt.rgba)}" conaffinity="{TABLE_AFFINITY}" '
-                     f'surfacevel="{_v((*belt.velocity, 0.0, 0.0, 0.0, 0.0))}"/>')
+                     f'surfacevel="{_v((*belt.velocity, 0.0, 0.0, 0.0, 0.0))}" condim="6" '
+                     f'friction="1 {_f(BELT_TORSION)} {_f(BELT_ROLLING)}"/>')
     for ray in scene.ray_sensors:
         geoms.append(f'<site name="{ray.name}" pos="{_v(ray.origin)}" zaxis="{_v(ray.direction)}" size="0.002" '
                      f'group="{GRIPPER_GROUP}"/>')

@@ -27,7 +27,7 @@ from manipipe.core.errors import InvalidInputError, ManipipeError
 from manipipe.core.interfaces.simulator import Simulator
 from manipipe.core.scenes.arm import FingerBox
 from manipipe.core.scenes.cable_layout import initial_heights
-from manipipe.core.scenes.description import SceneDescription, SettleConfig
+from manipipe.core.scenes.description import Belt, SceneDescription, SettleConfig
 from manipipe.core.scenes.health import cable_fault
 from manipipe.core.scenes.robot_descriptions import arm_description
 from manipipe.core.scenes.settling import SettlingScene
@@ -261,24 +261,42 @@ class PybulletScene(SettlingScene):
             if world.belt_bodies:
                 self._drive_belts()
             p.stepSimulation(physicsClientId=client)
+            if world.belt_bodies:
+                self._pin_belts()
             if arm is not None:
                 arm.hold()
             self._read()
         self._time += count * settings.timestep
 
     def _drive_belts(self) -> None:
-        """Give every body touching a belt the belt's surface velocity (its vertical speed kept, no spin).
+        """Move the belts' surfaces for the next Bullet step: each belt slab gets its surface velocity, pinned in place.
 
-        PyBullet has no moving surfaces; this is the measured substitute (a box, a cylinder and a sphere
-        ride at 0.09-0.1 m/s of a 0.1 m/s belt).
+        PyBullet has no moving surfaces. A static slab given a velocity is a kinematic body whose
+        velocity the contact solver uses; every body touching it also starts the step at that
+        velocity (its vertical speed kept, no spin), so friction has nothing to undo. Measured: a
+        box, a cylinder and a sphere ride a 0.1 m/s belt at 0.0998-0.0999 m/s. :meth:`_pin_belts`
+        puts the slabs back after the step.
         """
         client = self.client
         for belt, body in zip(self.config.belts, self.world.belt_bodies, strict=True):
+            velocity = [belt.velocity[0], belt.velocity[1], 0.0]
+            self._pin_belt(belt, body)
+            p.resetBaseVelocity(body, velocity, [0.0, 0.0, 0.0], physicsClientId=client)
             touching = {int(contact[2]) for contact in p.getContactPoints(bodyA=body, physicsClientId=client)}
             for other in touching - {body}:
                 linear, _ = p.getBaseVelocity(other, physicsClientId=client)
-                p.resetBaseVelocity(other, [belt.velocity[0], belt.velocity[1], linear[2]], [0.0, 0.0, 0.0],
+                p.resetBaseVelocity(other, [velocity[0], velocity[1], linear[2]], [0.0, 0.0, 0.0],
                                     physicsClientId=client)
+
+    def _pin_belt(self, belt: Belt, body: int) -> None:
+        """Put a belt slab back at its own pose (the solver integrates its velocity over a step)."""
+        centre = [belt.position[0], belt.position[1], belt.position[2] - belt.thickness / 2.0]
+        p.resetBasePositionAndOrientation(body, centre, [0.0, 0.0, 0.0, 1.0], physicsClientId=self.client)
+
+    def _pin_belts(self) -> None:
+        """Every belt slab back at its own pose after a step."""
+        for belt, body in zip(self.config.belts, self.world.belt_bodies, strict=True):
+            self._pin_belt(belt, body)
 
     def _free_objects(self) -> dict[str, int]:
         """Body ids of the free objects (mass above 0), by name."""
