@@ -8,7 +8,7 @@ camera looks straight down at it.
 
 Elements: a work surface (with an optional texture image), at most one cable (a deformable
 linear object), rigid objects (boxes, cylinders, capsules, spheres, meshes; visual-only, static or
-free bodies with a mass), conveyor belts, ray proximity sensors, an overhead camera, a
+free bodies with a mass), moving belts, ray proximity sensors, an overhead camera, a
 directional light, the robot (a floating gripper or an arm mount), and the scene's stillness and
 health criteria. Where the cable lies and the free objects stand at a reset is the task's: the
 description's :attr:`SceneDescription.layout` and :attr:`SceneDescription.object_layout` are
@@ -207,7 +207,7 @@ OBJECT_KINDS = ("box", "cylinder", "capsule", "sphere", "mesh")
 
 @dataclass(frozen=True)
 class Belt:
-    """A conveyor belt: a static slab whose top surface moves what lies on it at ``velocity``.
+    """A moving belt: a static slab whose top surface moves what lies on it at ``velocity``.
 
     Attributes:
         name: unique within the scene.
@@ -263,7 +263,7 @@ class SceneDescription:
         layout: where a reset lays the cable (the task's); required with a cable.
         objects: rigid objects (clutter, items; free bodies when their mass is above 0).
         object_layout: where a reset puts free objects (the task's; their description poses when None).
-        belts: conveyor belts.
+        belts: moving belts.
         ray_sensors: ray proximity sensors (read into ``Observation.sensors``).
         camera: the overhead camera.
         lighting: the light.

@@ -29,7 +29,7 @@ import pytest
 from manipipe.core.camera import CameraModel
 from manipipe.core.errors import InputError, ManipipeError
 from manipipe.core.interfaces.simulator import SceneConfig
-from manipipe.core.testing.checks import ContractViolationError
+from manipipe.core.testing import ContractViolationError
 from manipipe.core.testing.simulator_checks import (
     SIMULATOR_CHECKS,
     check_simulator_observation,
