@@ -10,9 +10,10 @@ Elements: a work surface (with an optional texture image), at most one cable (a 
 linear object), rigid objects (boxes, cylinders, capsules, spheres, meshes; visual-only, static or
 free bodies with a mass), moving belts, ray proximity sensors, an overhead camera, a
 directional light, the robot (a floating gripper or an arm mount), and the scene's stillness and
-health criteria. Where the cable lies and the free objects stand at a reset is the task's: the
-description's :attr:`SceneDescription.layout` and :attr:`SceneDescription.object_layout` are
-called by the scene with the reset's seeded generator and scenario.
+health criteria. Where the cable lies, where the free objects stand and how fast the belts run
+at a reset is the task's: the description's :attr:`SceneDescription.layout`,
+:attr:`SceneDescription.object_layout` and :attr:`SceneDescription.belt_layout` are called by the
+scene with the reset's seeded generator and scenario.
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ __all__ = [
     "RGB",
     "ArmConfig",
     "Belt",
+    "BeltLayout",
     "CableConfig",
     "CableLayout",
     "CameraConfig",
@@ -249,6 +251,9 @@ CableLayout = Callable[[np.random.Generator, Scenario | None], FloatArray]
 ObjectLayout = Callable[[np.random.Generator, Scenario | None], Mapping[str, tuple[FloatArray, FloatArray]]]
 """Where a reset puts free objects: name -> (position ``(3,)``, quaternion ``(w, x, y, z)``); others stay put."""
 
+BeltLayout = Callable[[np.random.Generator, Scenario | None], Mapping[str, tuple[float, float]]]
+"""The belt velocities a reset sets: name -> ``(vx, vy)`` (m/s); belts not named run at their own ``velocity``."""
+
 
 @dataclass(frozen=True, kw_only=True)
 class SceneDescription:
@@ -263,6 +268,7 @@ class SceneDescription:
         layout: where a reset lays the cable (the task's); required with a cable.
         objects: rigid objects (clutter, items; free bodies when their mass is above 0).
         object_layout: where a reset puts free objects (the task's; their description poses when None).
+        belt_layout: the belt velocities a reset sets (the task's; each belt's own ``velocity`` when None).
         belts: moving belts.
         ray_sensors: ray proximity sensors (read into ``Observation.sensors``).
         camera: the overhead camera.
@@ -282,6 +288,7 @@ class SceneDescription:
     layout: CableLayout | None = None
     objects: tuple[RigidObject, ...] = ()
     object_layout: ObjectLayout | None = None
+    belt_layout: BeltLayout | None = None
     belts: tuple[Belt, ...] = ()
     ray_sensors: tuple[RaySensor, ...] = ()
     camera: CameraConfig = field(default_factory=CameraConfig)
@@ -291,6 +298,21 @@ class SceneDescription:
     arm: ArmConfig = field(default_factory=ArmConfig)
     settle: SettleConfig = field(default_factory=SettleConfig)
     health: HealthConfig = field(default_factory=HealthConfig)
+
+    def belt_velocities(self, rng: np.random.Generator, scenario: Scenario | None) -> dict[str, tuple[float, float]]:
+        """Every belt's velocity for a reset: the belt layout's where it names the belt, else the belt's own.
+
+        Raises:
+            InvalidInputError: the layout names a belt the scene does not have.
+        """
+        velocities = {belt.name: (float(belt.velocity[0]), float(belt.velocity[1])) for belt in self.belts}
+        if self.belt_layout is not None:
+            for name, velocity in self.belt_layout(rng, scenario).items():
+                if name not in velocities:
+                    raise InvalidInputError(f"scene {self.name!r}: the belt layout sets {name!r}, which is not a belt "
+                                            f"(belts: {', '.join(velocities) or 'none'})")
+                velocities[name] = (float(velocity[0]), float(velocity[1]))
+        return velocities
 
     def arm_base(self) -> tuple[tuple[float, float, float], float]:
         """Where the arm's base stands (x, y, z at the surface top) and its yaw (see :class:`ArmConfig`)."""

@@ -547,6 +547,39 @@ def test_the_object_layout_places_free_objects_at_each_reset(backend):
         sim.close()
 
 
+def test_the_belt_layout_sets_each_resets_belt_speed(backend):
+    from manipipe.core.errors import InvalidInputError
+    from manipipe.core.scenes.description import Belt, CameraConfig, RigidObject, SceneDescription
+
+    item = RigidObject(name="item", kind="box", size=(0.02, 0.02, 0.02), position=(-0.3, 0.0, 0.05), collides=True,
+                       mass=0.1)
+    belt = Belt(name="belt", size=(1.0, 0.2), position=(0.0, 0.0, 0.02), velocity=(0.1, 0.0))
+
+    def speeds(rng, scenario):
+        return {"belt": (0.05 if scenario is None else 0.15, 0.0)}
+
+    described = SceneDescription(name="speeds", camera=CameraConfig(width=32, height=20), objects=(item,),
+                                 belts=(belt,), belt_layout=speeds)
+    sim = backend.simulator_class({})
+    try:
+        live = sim.create_scene(described, seed=0)
+        for scenario, expected in ((None, 0.05), (Scenario(name="fast", goal=Goal(name="fast"), seed=1), 0.15)):
+            before = live.reset(seed=1, scenario=scenario)
+            assert before.ground_truth.extras["belt_velocities"]["belt"] == pytest.approx((expected, 0.0))
+            start = before.ground_truth.object_poses["item"].position[0]
+            live.advance(0.5)
+            middle = live.observe().ground_truth.object_poses["item"].position[0]
+            live.advance(2.0)
+            end = live.observe().ground_truth.object_poses["item"].position[0]
+            assert start < middle and (end - middle) / 2.0 == pytest.approx(expected, rel=0.05)
+        wrong = SceneDescription(name="wrong", camera=CameraConfig(width=32, height=20), belts=(belt,),
+                                 belt_layout=lambda rng, scenario: {"no_such_belt": (0.1, 0.0)})
+        with pytest.raises(InvalidInputError, match="no_such_belt"):
+            sim.create_scene(wrong, seed=0).reset(seed=0)
+    finally:
+        sim.close()
+
+
 # ----------------------------------------------------------------------------- config, lifecycle
 def test_config_and_scene_kind_are_validated(backend):
     config = backend.config_class.model_validate({})

@@ -74,6 +74,7 @@ class CableModel:
         free_qpos: qpos address of each free object's free joint (position, then quaternion), by name.
         free_bodies: body id of each free object, by name.
         sensor_adr: the ``sensordata`` address of each ray sensor, by name.
+        belt_geoms: the geom id of each belt, by name.
     """
 
     model: Any
@@ -92,6 +93,7 @@ class CableModel:
     free_qpos: dict[str, int]
     free_bodies: dict[str, int]
     sensor_adr: dict[str, int]
+    belt_geoms: dict[str, int]
 
 
 # ----------------------------------------------------------------------------- MJCF
@@ -262,4 +264,5 @@ def _index(model: Any, scene: SceneDescription, *, home: NDArray[np.float64], pa
                      if part.mass > 0.0},
         sensor_adr={ray.name: int(model.sensor_adr[mujoco.mj_name2id(model, obj.mjOBJ_SENSOR, ray.name)])
                     for ray in scene.ray_sensors},
+        belt_geoms={belt.name: mujoco.mj_name2id(model, obj.mjOBJ_GEOM, belt.name) for belt in scene.belts},
     )

@@ -172,6 +172,9 @@ class MujocoScene(SettlingScene):
             z = initial_heights(self.config, shape, stack=self.settings.self_collision)
             data.qpos[rm.vertex_qpos] = np.column_stack([shape, z]) - rm.vertex_origin
         self._place_objects(rng, scenario)
+        if self.config.belts:
+            for name, velocity in self.config.belt_velocities(rng, scenario).items():
+                model.geom_surfacevel[rm.belt_geoms[name], :2] = velocity
         mujoco.mj_forward(model, data)
         self.settle(max_time=self.config.settle.max_time)
         return self.observe()
@@ -284,6 +287,8 @@ class MujocoScene(SettlingScene):
             cable_vertices=self.vertices() if self.config.cable is not None else None,
             cable_mask=mask,
             extras={
+                "belt_velocities": {name: tuple(float(v) for v in self.model.geom_surfacevel[geom, :2])
+                                    for name, geom in self.cable_model.belt_geoms.items()},
                 "attached": self._gripper.holding,
                 "gripper": self._gripper.joint_positions(),
                 "vertex_speeds": self.vertex_speeds(),

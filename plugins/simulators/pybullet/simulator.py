@@ -99,6 +99,8 @@ class PybulletScene(SettlingScene):
         n = config.cable.segments if config.cable is not None else 0
         self._positions, self._quats = np.zeros((n, 3)), np.zeros((n, 4))
         self._velocities, self._omegas = np.zeros((n, 3)), np.zeros((n, 3))
+        self._belt_velocity = {belt.name: (float(belt.velocity[0]), float(belt.velocity[1])) for belt in config.belts}
+        """Each belt's surface velocity (set at every reset by the description's belt layout)."""
         self._clip = (0.05 * config.camera.distance, config.camera.distance + 1.0)
         """Near and far clipping distances (m) of the camera."""
         self._closed = True
@@ -279,7 +281,8 @@ class PybulletScene(SettlingScene):
         """
         client = self.client
         for belt, body in zip(self.config.belts, self.world.belt_bodies, strict=True):
-            velocity = [belt.velocity[0], belt.velocity[1], 0.0]
+            vx, vy = self._belt_velocity[belt.name]
+            velocity = [vx, vy, 0.0]
             self._pin_belt(belt, body)
             p.resetBaseVelocity(body, velocity, [0.0, 0.0, 0.0], physicsClientId=client)
             touching = {int(contact[2]) for contact in p.getContactPoints(bodyA=body, physicsClientId=client)}
@@ -387,6 +390,8 @@ class PybulletScene(SettlingScene):
             self._gripper._reset()
         self._time = 0.0
         self._place_objects(rng, scenario)
+        if self.config.belts:
+            self._belt_velocity = self.config.belt_velocities(rng, scenario)
         if shape is not None:
             z = initial_heights(self.config, shape, stack=self.settings.self_collision)
             self.place(np.column_stack([shape, z]))
@@ -476,6 +481,7 @@ class PybulletScene(SettlingScene):
             cable_vertices=self.vertices() if self.config.cable is not None else None,
             cable_mask=self.cable_mask(frame.segmentation) if self.config.cable is not None else None,
             extras={
+                "belt_velocities": dict(self._belt_velocity),
                 "attached": self._gripper.holding,
                 "gripper": self._gripper.joint_positions(),
                 "vertex_speeds": self.vertex_speeds(),
