@@ -13,6 +13,7 @@ One episode loop (:func:`run_episode`): training and evaluation differ only in t
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -167,7 +168,11 @@ class DecisionStep:
 
     def reset(self, scenario: Scenario) -> tuple[Observation, Percept, State]:
         """Reset the scene to ``scenario`` and return the first observation, percept and state."""
-        observation = self.scene.reset(seed=scenario.seed, scenario=scenario)
+        scene = self.scene
+        observation = scene.reset(seed=scenario.seed, scenario=scenario)
+        started = self.task.start_episode(scene=scene, scenario=scenario)
+        if started is not None:
+            observation = with_controller(scene.observe(), started.controller)
         self.goal = scenario.goal
         percept, state = self.perceive(observation, scenario.goal)
         return observation, percept, state
@@ -200,11 +205,11 @@ class DecisionStep:
             next_state = state
             reward = 0.0
         else:
-            observation = scene.observe()
+            observation = with_controller(scene.observe(), execution.controller)
             percept, next_state = self.perceive(observation, goal)
             reward = task.reward(state=state, action=action, next_state=next_state, results=results)
         metrics = task.metrics(state=state, next_state=next_state, results=results)
-        terminated = fault is None and task.is_success(next_state)
+        terminated = fault is None and task.is_terminal(next_state)
         truncated = fault is not None or (not terminated and task.is_truncated(step=step + 1))
         void = any(r.failure == "void_grasp" for r in results.values()) or (grasp.void and not results)
         record = StepRecord(
@@ -214,6 +219,11 @@ class DecisionStep:
             wall_time=time.perf_counter() - started, primitive_names=task.required_primitives,
         )
         return observation, percept, next_state, record
+
+
+def with_controller(observation: Observation, controller: Mapping[str, Any]) -> Observation:
+    """``observation`` carrying the robot controller's report (unchanged when it reports nothing)."""
+    return dataclasses.replace(observation, controller=dict(controller)) if controller else observation
 
 
 class EpisodeControl:
@@ -301,7 +311,11 @@ def run_episode(stepper: DecisionStep, scenario: Scenario, control: EpisodeContr
         frames.append(thumbnail_frame(observation.image().rgb, state.values, None, None, mask=percept.mask))
     success = bool(steps) and steps[-1].terminated and task.is_success(state)
     if not success and failure is None and steps:
-        failure = "perception" if steps[-1].perception_failed else "max_steps"
+        last = steps[-1]
+        if last.terminated:  # ended unsolved: the first failed primitive of the last step says why
+            failure = next((r.failure for r in last.results.values() if r.failure), None) or "ended"
+        else:
+            failure = "perception" if last.perception_failed else "max_steps"
     return EpisodeResult(scenario=scenario, steps=steps, success=success,
                          steps_to_success=len(steps) if success else None, final_progress=task.progress(state),
                          failure=None if success else failure, frames=frames, progress_name=task.progress_metric)

@@ -197,7 +197,8 @@ class Trainer:
 class TrainingControl(EpisodeControl):
     """A training episode: the demonstrator or the learner acts by the transition count; the curriculum stops it.
 
-    The episode ends when the task's progress reaches the curriculum threshold (a terminal transition
+    The episode ends when the task's progress reaches the curriculum threshold or the task says the
+    episode is over (:meth:`~manipipe.core.interfaces.task.Task.is_terminal`; both terminal transitions
     for the learner), after ``change_target_every`` steps, on a simulator fault or when the budget is spent.
     """
 
@@ -225,7 +226,7 @@ class TrainingControl(EpisodeControl):
         trainer = self.trainer
         self.threshold = curriculum_threshold(trainer.spec, trainer.result.transitions)
         self.last_progress = trainer.pipeline.task.progress(next_state)
-        self.reached = self.last_progress >= self.threshold
+        self.reached = self.last_progress >= self.threshold or record.terminated
         self.last = self.reached or step + 1 >= self.limit or record.fault is not None
         return self.last
 

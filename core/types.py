@@ -70,10 +70,33 @@ class GroundTruth:
 
 
 @dataclass(frozen=True, kw_only=True)
+class SensorSeries:
+    """Sensor readings sampled at a fixed period since the scene's last reset (the oldest dropped past its history).
+
+    Attributes:
+        times: ``(T,)`` simulated times of the samples (s), increasing.
+        values: each sensor's ``(T,)`` readings at those times (a ray sensor reads -1 when it sees nothing).
+        rays: each ray sensor's geometry, as a camera image carries its camera: ``(7,)`` origin (m), unit
+            direction and range (m).
+    """
+
+    times: FloatArray
+    values: Mapping[str, FloatArray] = field(default_factory=dict)
+    rays: Mapping[str, FloatArray] = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return int(len(self.times))
+
+
+@dataclass(frozen=True, kw_only=True)
 class Observation:
     """What a scene shows after a step: camera frames, sensor readings and privileged ground truth.
 
     ``table_height`` is z*, the height of the work plane in the world frame (pixel <-> plane).
+    ``sensor_history`` holds the sampled time series of the sensors when the scene samples them
+    (:class:`~manipipe.core.scenes.description.SensorSampling`). ``controller`` is what the robot's
+    controller reports after the last decision (its program's phase, the waypoint it stands at,
+    what its gripper holds: the task's :attr:`Execution.controller`); empty when it reports nothing.
     """
 
     images: Mapping[str, CameraImage] = field(default_factory=dict)
@@ -81,6 +104,8 @@ class Observation:
     ground_truth: GroundTruth | None = None
     table_height: float = 0.0
     time: float = 0.0
+    sensor_history: SensorSeries | None = None
+    controller: Mapping[str, Any] = field(default_factory=dict)
 
     def image(self, name: str | None = None) -> CameraImage:
         """The frame of camera ``name``, or of the first camera when ``name`` is None."""
@@ -285,11 +310,15 @@ class Execution:
         results: each primitive it ran, by name, in the order run.
         sim_time: simulated seconds of everything it did (primitives, going home, waiting).
         fault: a simulator fault's reason (the step failed and the scene needs a reset), or None.
+        controller: what the robot's controller reports afterwards (JSON values: its program's phase,
+            the waypoint it stands at, the outcome of its last motion); the next observation carries it
+            (:attr:`Observation.controller`), so perception and representation can read it.
     """
 
     results: Mapping[str, PrimitiveResult] = field(default_factory=dict)
     sim_time: float = 0.0
     fault: str | None = None
+    controller: Mapping[str, Any] = field(default_factory=dict)
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -52,6 +52,13 @@ class Scene(abc.ABC):
     def observe(self) -> Observation:
         """Render the cameras and read the sensors (with the robot out of view)."""
 
+    def read_sensors(self) -> Observation:
+        """Read the sensors only (their readings, time series and the time; no camera frame, no ground truth).
+
+        What a controller polls while it waits for a signal; :meth:`observe` by default.
+        """
+        return self.observe()
+
     @property
     @abc.abstractmethod
     def robot(self) -> Robot:

@@ -41,8 +41,11 @@ class Task(Component):
       (e.g. come to rest: a belt never does, so that is the task's choice).
     - :meth:`reward` from the states *and* the primitives' results; :meth:`metrics`, the
       per-step numbers the task declares (its :attr:`progress_metric` among them).
-    - :meth:`is_success`, :meth:`is_truncated`, :meth:`progress` (a score in [0, 1] the training
-      curriculum compares with its threshold).
+    - :meth:`is_success`, :meth:`is_terminal` (the episode is over, solved or not: success by
+      default), :meth:`is_truncated`, :meth:`progress` (a score in [0, 1] the training curriculum
+      compares with its threshold).
+    - :meth:`start_episode`: what happens after a reset before the first decision (waiting for a
+      sensor's signal); nothing by default.
 
     Reports ask the task for what only it knows: :meth:`evaluation_extras` (numbers for the
     summary), :meth:`published_results` (a paper's table to set results beside),
@@ -108,6 +111,22 @@ class Task(Component):
     @abc.abstractmethod
     def is_success(self, state: State) -> bool:
         """Whether ``state`` meets the goal."""
+
+    def is_terminal(self, state: State) -> bool:
+        """Whether the episode ends in ``state`` (no decision follows it); its success by default.
+
+        A task whose episodes can end unsolved (an object that got away) says so here; learners
+        do not bootstrap from a terminal state.
+        """
+        return self.is_success(state)
+
+    def start_episode(self, *, scene: Scene, scenario: Scenario) -> Execution | None:
+        """Run the scene from a reset to the first decision (e.g. wait for a sensor's signal); None: nothing to do.
+
+        The returned execution's ``controller`` is carried by the first observation.
+        """
+        del scene, scenario
+        return None
 
     def progress(self, state: State) -> float:
         """How far ``state`` is towards the goal, in [0, 1] (1 at success, 0 otherwise, unless overridden)."""

@@ -28,11 +28,12 @@ from typing import Literal
 import numpy as np
 
 from ..interfaces.robot import Robot
+from ..errors import InvalidInputError
 from ..kinematics import KinematicModel, cartesian_path, matrix_to_quaternion, quaternion_to_matrix, solve_ik
 from ..types import FloatArray, GripperResult, Pose, PrimitiveResult
 from .robot_descriptions import ArmDescription
 
-__all__ = ["ArmRobot", "FingerBox"]
+__all__ = ["ArmRobot", "FingerBox", "ready_home"]
 
 _LIMIT_TOL = 1e-9
 _PIECE = 0.05
@@ -264,3 +265,18 @@ class ArmRobot(Robot):
         self._release()
         self.attached = None
         self._set_fingers(self.description.finger_open)
+
+
+def ready_home(robot: ArmRobot, pose: tuple[float, float, float, float]) -> FloatArray:
+    """The configuration of a home given as a top-down tool pose, solved by IK from the robot's folded home.
+
+    Raises:
+        InvalidInputError: no collision-free configuration reaches it.
+    """
+    from ..types import Pose
+
+    q = robot.inverse_kinematics(Pose.from_xyz_yaw(*pose), seed=robot.home)
+    if q is None or not robot.is_state_valid(q):
+        raise InvalidInputError(f"arm.home_pose {tuple(pose)}: the {robot.description.name} cannot reach it "
+                                "without a collision")
+    return q

@@ -48,6 +48,7 @@ __all__ = [
     "RaySensor",
     "RigidObject",
     "SceneDescription",
+    "SensorSampling",
     "SettleConfig",
     "SurfaceConfig",
 ]
@@ -141,6 +142,9 @@ class ArmConfig(ComponentConfig):
     home: tuple[float, ...] | None = Field(
         default=None, description="Joint values of the home pose, out of the camera's view; None: the arm's own "
         "folded pose (core/scenes/robot_descriptions.py), which with the default base is out of view.")
+    home_pose: tuple[float, float, float, float] | None = Field(
+        default=None, description="The home as a top-down tool pose (x, y, z, yaw; m, rad), solved by IK from the "
+        "folded home when the scene is built (a ready pose over a work area); takes the place of home.")
     joint_speed: float = Field(default=2.0, gt=0.0, le=10.0, description="Fastest joint's speed along a path (rad/s).")
     clearance: float = Field(default=0.01, ge=0.0, le=0.03,
                              description="Distance (m) the arm keeps from the table and obstacles when planning.")
@@ -245,6 +249,18 @@ class RaySensor:
     max_range: float = 1.0
 
 
+class SensorSampling(ComponentConfig):
+    """How a scene samples its ray sensors into time series (``Observation.sensor_history``)."""
+
+    period: float = Field(default=0.004, gt=0.0, le=1.0,
+                          description="Seconds between samples (at least one physics timestep).")
+    history: float = Field(default=20.0, gt=0.0, le=600.0, description="Seconds of samples kept (the oldest go).")
+    noise_std: float = Field(default=0.0, ge=0.0, le=0.1,
+                             description="Standard deviation (m) of Gaussian noise on a reading that sees something.")
+    dropout: float = Field(default=0.0, ge=0.0, lt=1.0,
+                           description="Probability that a reading is lost (reads -1, as if nothing were seen).")
+
+
 CableLayout = Callable[[np.random.Generator, Scenario | None], FloatArray]
 """Where a reset lays the cable: ``(N, 2)`` surface-plane vertex positions for the reset's generator and scenario."""
 
@@ -271,6 +287,8 @@ class SceneDescription:
         belt_layout: the belt velocities a reset sets (the task's; each belt's own ``velocity`` when None).
         belts: moving belts.
         ray_sensors: ray proximity sensors (read into ``Observation.sensors``).
+        sensor_sampling: sample the ray sensors into time series (``Observation.sensor_history``),
+            with seeded noise and dropout; None: instantaneous readings only.
         camera: the overhead camera.
         lighting: the light.
         robot: ``floating_gripper`` (a top-down gripper that moves itself) or ``arm``.
@@ -291,6 +309,7 @@ class SceneDescription:
     belt_layout: BeltLayout | None = None
     belts: tuple[Belt, ...] = ()
     ray_sensors: tuple[RaySensor, ...] = ()
+    sensor_sampling: SensorSampling | None = None
     camera: CameraConfig = field(default_factory=CameraConfig)
     lighting: LightingConfig = field(default_factory=LightingConfig)
     robot: Literal["floating_gripper", "arm"] = "floating_gripper"

@@ -38,6 +38,8 @@ GRIPPER_GROUP = 5
 TABLE_THICKNESS = 0.04
 TABLE_AFFINITY = 3
 """The surface collides with the cable (bit 1) and an arm's geoms (bit 2, :data:`.arm.ARM_COLLISION_BIT`)."""
+FREE_AFFINITY = 3
+"""A free object collides with the cable, the surface, other objects (bit 1) and an arm's geoms (bit 2)."""
 ARM_PREFIX = "arm/"
 BELT_TORSION = 0.05
 BELT_ROLLING = 0.05
@@ -131,7 +133,8 @@ def _mjcf(settings: MujocoConfig, scene: SceneDescription, parts: tuple[RigidObj
         if part.mass > 0.0:
             geoms.append(f'<body name="{part.name}" pos="{_v(part.position)}" quat="{_v(part.quaternion)}">'
                          f'<freejoint name="{part.name}"/><geom name="{part.name}" {_shape(part)} '
-                         f'mass="{_f(part.mass)}" rgba="{_v(part.rgba)}" group="1"/></body>')
+                         f'mass="{_f(part.mass)}" rgba="{_v(part.rgba)}" conaffinity="{FREE_AFFINITY}" '
+                         'group="1"/></body>')
     for belt in scene.belts:
         half = (belt.size[0] / 2, belt.size[1] / 2, belt.thickness / 2)
         centre = (belt.position[0], belt.position[1], belt.position[2] - belt.thickness / 2)

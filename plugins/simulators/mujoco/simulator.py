@@ -17,10 +17,12 @@ from numpy.typing import NDArray
 from manipipe.core.camera import CameraModel
 from manipipe.core.errors import InvalidInputError, ManipipeError
 from manipipe.core.interfaces.simulator import Simulator
+from manipipe.core.scenes.arm import ready_home
 from manipipe.core.scenes.cable_layout import initial_heights
 from manipipe.core.scenes.description import SceneDescription, SettleConfig
 from manipipe.core.scenes.health import cable_fault
 from manipipe.core.scenes.robot_descriptions import arm_description
+from manipipe.core.scenes.sensor_log import SensorRecorder
 from manipipe.core.scenes.settling import SettlingScene
 from manipipe.core.types import (
     CameraImage,
@@ -82,7 +84,12 @@ class MujocoScene(SettlingScene):
         self._closed = False
         self._centre = np.array([*config.camera.look_at, config.surface.height])
         self._warnings = [int(getattr(mujoco.mjtWarning, name)) for name in _WARNINGS]
+        self._recorder: SensorRecorder | None = (
+            SensorRecorder(config.sensor_sampling, config.ray_sensors, timestep=float(self.model.opt.timestep))
+            if config.sensor_sampling is not None and config.ray_sensors else None)
         if isinstance(self._gripper, MujocoArm):
+            if config.arm.home_pose is not None:
+                self._gripper.home = ready_home(self._gripper, config.arm.home_pose)
             self._gripper.place(self._gripper.home)
         mujoco.mj_forward(self.model, self.data)
 
@@ -106,9 +113,17 @@ class MujocoScene(SettlingScene):
         return self._gripper
 
     def graspable(self) -> tuple[FloatArray, list[int], list[str]]:
-        """The cable's vertices: positions, body ids and names (``<cable>_<i>``), what an arm's fingers can catch."""
+        """What an arm's fingers can catch: positions, body ids and names of the cable's vertices (``<cable>_<i>``),
+        then of the free objects (their names)."""
         bodies = [int(b) for b in self.cable_model.vertex_bodies]
-        return self.vertices(), bodies, [f"{self.config.cable_name}_{i}" for i in range(len(bodies))]
+        names = [f"{self.config.cable_name}_{i}" for i in range(len(bodies))]
+        positions = [self.vertices().reshape(-1, 3)]
+        free = self.cable_model.free_bodies
+        if free:
+            bodies += [int(b) for b in free.values()]
+            names += list(free)
+            positions.append(np.array([self.data.xpos[b] for b in free.values()], dtype=float))
+        return np.concatenate(positions), bodies, names
 
     @property
     def closed(self) -> bool:
@@ -130,14 +145,22 @@ class MujocoScene(SettlingScene):
         return float(speeds.max()) if speeds.size else 0.0
 
     def step(self, count: int = 1) -> None:
-        """Advance physics by ``count`` timesteps (an arm held where it is commanded at each)."""
+        """Advance physics by ``count`` timesteps (an arm held where it is commanded at each; sensors sampled)."""
+        recorder = self._recorder
         if isinstance(self._gripper, MujocoArm):
             for _ in range(count):
                 self._gripper.hold()
                 mujoco.mj_step(self.model, self.data)
                 self._gripper.hold()
+                if recorder is not None:
+                    recorder.offer(float(self.data.time), self.ray_readings)
             return
-        mujoco.mj_step(self.model, self.data, count)
+        if recorder is None:
+            mujoco.mj_step(self.model, self.data, count)
+            return
+        for _ in range(count):
+            mujoco.mj_step(self.model, self.data)
+            recorder.offer(float(self.data.time), self.ray_readings)
 
     def advance_clock(self, seconds: float) -> None:
         """Move the simulated clock on without stepping (a move the gripper makes over a still scene)."""
@@ -176,6 +199,9 @@ class MujocoScene(SettlingScene):
             for name, velocity in self.config.belt_velocities(rng, scenario).items():
                 model.geom_surfacevel[rm.belt_geoms[name], :2] = velocity
         mujoco.mj_forward(model, data)
+        if self._recorder is not None:
+            self._recorder.reset(seed=seed, time=float(data.time))
+            self._recorder.offer(float(data.time), self.ray_readings)
         self.settle(max_time=self.config.settle.max_time)
         return self.observe()
 
@@ -295,7 +321,14 @@ class MujocoScene(SettlingScene):
             },
         )
         return Observation(images={CAMERA: CameraImage(rgb=rgb, camera=self.camera)}, sensors=self.ray_readings(),
-                           ground_truth=truth, table_height=self.config.surface.height, time=float(self.data.time))
+                           ground_truth=truth, table_height=self.config.surface.height, time=float(self.data.time),
+                           sensor_history=None if self._recorder is None else self._recorder.series())
+
+    def read_sensors(self) -> Observation:
+        """The ray sensors' readings and time series, without rendering (what a controller polls)."""
+        self._check_open()
+        return Observation(sensors=self.ray_readings(), table_height=self.config.surface.height, time=float(self.data.time),
+                           sensor_history=None if self._recorder is None else self._recorder.series())
 
     def goal_context(self) -> GoalContext:
         """The cable length (None without one), the surface area in view, the camera and the surface height."""

@@ -25,11 +25,12 @@ from numpy.typing import NDArray
 from manipipe.core.camera import CameraModel
 from manipipe.core.errors import InvalidInputError, ManipipeError
 from manipipe.core.interfaces.simulator import Simulator
-from manipipe.core.scenes.arm import FingerBox
+from manipipe.core.scenes.arm import FingerBox, ready_home
 from manipipe.core.scenes.cable_layout import initial_heights
 from manipipe.core.scenes.description import Belt, SceneDescription, SettleConfig
 from manipipe.core.scenes.health import cable_fault
 from manipipe.core.scenes.robot_descriptions import arm_description
+from manipipe.core.scenes.sensor_log import SensorRecorder
 from manipipe.core.scenes.settling import SettlingScene
 from manipipe.core.types import (
     CameraImage,
@@ -119,6 +120,9 @@ class PybulletScene(SettlingScene):
             raise
         self._gripper: PybulletFloatingGripper | PybulletArm = (
             self._build_arm() if config.robot == "arm" else PybulletFloatingGripper(self))
+        self._recorder: SensorRecorder | None = (
+            SensorRecorder(config.sensor_sampling, config.ray_sensors, timestep=settings.timestep)
+            if config.sensor_sampling is not None and config.ray_sensors else None)
         self._read()
 
     def _build_arm(self) -> PybulletArm:
@@ -133,7 +137,7 @@ class PybulletScene(SettlingScene):
         x, y = config.camera.look_at
         table = ((x, y, config.surface.height - TABLE_THICKNESS / 2.0),
                  (config.surface.size_x / 2.0, config.surface.size_y / 2.0, TABLE_THICKNESS / 2.0))
-        twin = PybulletArmTwin(description, base=base, yaw=yaw, boxes=[table])
+        twin = PybulletArmTwin(description, base=base, yaw=yaw, boxes=[table, *static_boxes(config)])
         body = load_arm(description, client=self.client, base=base, yaw=yaw)
         arm = PybulletArm(self, description, body=body, twin=twin, capsules=self.world.capsules.tolist(),
                           half_length=self.world.half_length, home=np.array(home, dtype=float),
@@ -141,6 +145,8 @@ class PybulletScene(SettlingScene):
                           joint_speed=config.arm.joint_speed, tool_speed=config.gripper.speed,
                           clearance=config.arm.clearance,
                           fingers=FingerBox(across=description.finger_open, length=max(0.03, config.gripper.reach)))
+        if config.arm.home_pose is not None:
+            arm.home = ready_home(arm, config.arm.home_pose)
         arm.place(arm.home)
         self._initial = int(p.saveState(physicsClientId=self.client))  # the built world includes the parked arm
         return arm
@@ -249,7 +255,9 @@ class PybulletScene(SettlingScene):
         bend = world.stiffness > 0.0 or world.twist_stiffness > 0.0 or world.joint_damping > 0.0
         robot = getattr(self, "_gripper", None)
         arm = robot if isinstance(robot, PybulletArm) else None
-        for _ in range(count * world.substeps):
+        recorder = getattr(self, "_recorder", None)
+        substep = settings.timestep / world.substeps
+        for k in range(count * world.substeps):
             if bend:
                 axes, directors = frames(self._quats)
                 torques = bending_torques(axes, directors, self._omegas, stiffness=world.stiffness,
@@ -268,6 +276,8 @@ class PybulletScene(SettlingScene):
             if arm is not None:
                 arm.hold()
             self._read()
+            if recorder is not None and (k + 1) % world.substeps == 0:
+                recorder.offer(self._time + (k + 1) * substep, self.ray_readings)
         self._time += count * settings.timestep
 
     def _drive_belts(self) -> None:
@@ -397,6 +407,9 @@ class PybulletScene(SettlingScene):
             self.place(np.column_stack([shape, z]))
         else:
             self._read()
+        if self._recorder is not None:
+            self._recorder.reset(seed=seed, time=self._time)
+            self._recorder.offer(self._time, self.ray_readings)
         self.settle(max_time=self.config.settle.max_time)
         return self.observe()
 
@@ -488,7 +501,14 @@ class PybulletScene(SettlingScene):
             },
         )
         return Observation(images={CAMERA: CameraImage(rgb=frame.rgb, camera=self.camera)}, sensors=self.ray_readings(),
-                           ground_truth=truth, table_height=self.config.surface.height, time=float(self._time))
+                           ground_truth=truth, table_height=self.config.surface.height, time=float(self._time),
+                           sensor_history=None if self._recorder is None else self._recorder.series())
+
+    def read_sensors(self) -> Observation:
+        """The ray sensors' readings and time series, without rendering (what a controller polls)."""
+        self._check_open()
+        return Observation(sensors=self.ray_readings(), table_height=self.config.surface.height, time=float(self._time),
+                           sensor_history=None if self._recorder is None else self._recorder.series())
 
     def goal_context(self) -> GoalContext:
         """The cable length (None without one), the surface area in view, the camera and the surface height."""
@@ -511,6 +531,16 @@ class PybulletScene(SettlingScene):
         with contextlib.suppress(Exception):  # interpreter shutdown may have torn pybullet down already
             if not getattr(self, "_closed", True):
                 self.close()
+
+
+def static_boxes(config: SceneDescription) -> list[tuple[tuple[float, float, float], tuple[float, float, float]]]:
+    """``(centre, half extents)`` of the belts and the colliding static axis-aligned boxes: the arm's obstacles."""
+    boxes = [((belt.position[0], belt.position[1], belt.position[2] - belt.thickness / 2.0),
+              (belt.size[0] / 2.0, belt.size[1] / 2.0, belt.thickness / 2.0)) for belt in config.belts]
+    for part in config.objects:
+        if part.kind == "box" and part.collides and part.mass <= 0.0 and part.quaternion == (1.0, 0.0, 0.0, 0.0):
+            boxes.append((part.position, (part.size[0], part.size[1], part.size[2])))
+    return boxes
 
 
 class PybulletSimulator(Simulator):

@@ -1,0 +1,36 @@
+"""The ``bin`` release rule: let go above the designated place position, whatever was grasped."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, ClassVar, cast
+
+import numpy as np
+
+from manipipe.core.config import ComponentConfig
+from manipipe.core.interfaces.release import ReleaseRule
+from manipipe.core.types import GraspTarget, ReleaseTarget, State
+
+from .config import BinReleaseConfig
+
+if TYPE_CHECKING:
+    from manipipe.core.testing import ContractExamples
+
+__all__ = ["BinRelease"]
+
+
+class BinRelease(ReleaseRule):
+    """A fixed place position: the config's (the default cell's bin)."""
+
+    Config: ClassVar[type[ComponentConfig]] = BinReleaseConfig
+
+    def _release(self, *, state: State, grasp: GraspTarget) -> ReleaseTarget:
+        del state, grasp
+        position = cast(BinReleaseConfig, self.config).position
+        return ReleaseTarget(world=np.asarray(position, dtype=float))
+
+    @classmethod
+    def contract_examples(cls, rng: np.random.Generator) -> ContractExamples:
+        """A cuboid's pass under the beams and the states it leads to (see :mod:`.contract_examples`)."""
+        from .contract_examples import conveyor_examples
+
+        return conveyor_examples(rng)
