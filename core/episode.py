@@ -23,6 +23,7 @@ import numpy as np
 
 from .errors import InputError
 from .interfaces import GraspPolicy, MotionPrimitive, Perception, Planner, ReleaseRule, Scene, ShapeRepresentation, Task
+from .seeding import spawn_seed
 from .types import (
     Goal,
     GraspTarget,
@@ -169,6 +170,8 @@ class DecisionStep:
     def reset(self, scenario: Scenario) -> tuple[Observation, Percept, State]:
         """Reset the scene to ``scenario`` and return the first observation, percept and state."""
         scene = self.scene
+        if self.planner is not None:  # an episode's plans depend on its scenario only (resumed runs repeat them)
+            self.planner.reseed(spawn_seed(scenario.seed, "planner"))
         observation = scene.reset(seed=scenario.seed, scenario=scenario)
         started = self.task.start_episode(scene=scene, scenario=scenario)
         if started is not None:

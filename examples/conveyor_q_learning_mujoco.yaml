@@ -27,7 +27,7 @@ release:
 
 planner:
   plugin: ompl
-  params: {planner: RRTConnect, time_limit: 1.0, simplify: true}
+  params: {planner: RRTConnect, time_limit: 1.0, simplify: true, resolution: 0.005}
 
 task:
   plugin: conveyor_pick_place

@@ -55,6 +55,10 @@ class Planner(Component):
             result = self._plan(robot=robot, start=start, goal=goal, time_limit=time_limit)
         return dataclasses.replace(result, planning_time=time.perf_counter() - began)
 
+    def reseed(self, seed: int) -> None:
+        """Restart whatever the planner samples from ``seed`` (each episode does, so a resumed run plans alike)."""
+        del seed
+
     @abc.abstractmethod
     def _plan(
         self, *, robot: Robot, start: FloatArray, goal: Pose | FloatArray, time_limit: float | None

@@ -27,8 +27,8 @@ from typing import Literal
 
 import numpy as np
 
-from ..interfaces.robot import Robot
 from ..errors import InvalidInputError
+from ..interfaces.robot import Robot
 from ..kinematics import KinematicModel, cartesian_path, matrix_to_quaternion, quaternion_to_matrix, solve_ik
 from ..types import FloatArray, GripperResult, Pose, PrimitiveResult
 from .robot_descriptions import ArmDescription
@@ -114,6 +114,10 @@ class ArmRobot(Robot):
     @abc.abstractmethod
     def _release(self) -> None:
         """Let go of what is held."""
+
+    def reseed(self, seed: int) -> None:
+        """Restart the IK restarts' generator from ``seed`` (every scene reset does, with the reset's seed)."""
+        self.rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0xA43]))
 
     # ------------------------------------------------------------------ kinematics
     @property

@@ -113,8 +113,10 @@ class MujocoScene(SettlingScene):
         return self._gripper
 
     def graspable(self) -> tuple[FloatArray, list[int], list[str]]:
-        """What an arm's fingers can catch: positions, body ids and names of the cable's vertices (``<cable>_<i>``),
-        then of the free objects (their names)."""
+        """What an arm's fingers can catch: positions, body ids and names.
+
+        The cable's vertices (``<cable>_<i>``) first, then the free objects (by their names).
+        """
         bodies = [int(b) for b in self.cable_model.vertex_bodies]
         names = [f"{self.config.cable_name}_{i}" for i in range(len(bodies))]
         positions = [self.vertices().reshape(-1, 3)]
@@ -191,6 +193,7 @@ class MujocoScene(SettlingScene):
         data.mocap_quat[rm.gripper_mocap] = (1.0, 0.0, 0.0, 0.0)
         if isinstance(self._gripper, MujocoArm):
             self._gripper.place(self._gripper.home)
+            self._gripper.reseed(seed)
         if shape is not None:
             z = initial_heights(self.config, shape, stack=self.settings.self_collision)
             data.qpos[rm.vertex_qpos] = np.column_stack([shape, z]) - rm.vertex_origin
@@ -327,7 +330,8 @@ class MujocoScene(SettlingScene):
     def read_sensors(self) -> Observation:
         """The ray sensors' readings and time series, without rendering (what a controller polls)."""
         self._check_open()
-        return Observation(sensors=self.ray_readings(), table_height=self.config.surface.height, time=float(self.data.time),
+        return Observation(sensors=self.ray_readings(), table_height=self.config.surface.height,
+                           time=float(self.data.time),
                            sensor_history=None if self._recorder is None else self._recorder.series())
 
     def goal_context(self) -> GoalContext:

@@ -396,6 +396,7 @@ class PybulletScene(SettlingScene):
         p.restoreState(stateId=self._initial, physicsClientId=self.client)
         if isinstance(self._gripper, PybulletArm):
             self._gripper.place(self._gripper.home)
+            self._gripper.reseed(seed)
         else:
             self._gripper._reset()
         self._time = 0.0

@@ -8,6 +8,8 @@ at the medium speed, under the gate and the downward row: each beam's reading co
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import numpy as np
 
 from manipipe.core.testing import ContractExamples
@@ -62,16 +64,18 @@ def conveyor_examples(rng: np.random.Generator) -> ContractExamples:
                         best_pre_pick=3 * ALIGNMENTS.index(alignment), best_pick=3 * ALIGNMENTS.index(alignment))
     perception, representation = ProximityPerception(), PhaseTupleRepresentation()
 
-    def observed(controller: dict[str, object]) -> Observation:
+    def observed(controller: Mapping[str, object]) -> Observation:
         return Observation(sensor_history=series, time=end, controller=controller)
 
     observation = observed({"phase": "pre_pick"})
     percept = perception.perceive(observation, rng=rng)
+    controllers: list[Mapping[str, object]] = [{"phase": "pre_pick"},
+                                               {"phase": "pick", "coordinate": goal.best_pre_pick},
+                                               {"phase": "placed", "coordinate": goal.best_pre_pick}]
     states = tuple(representation.represent(percept, goal=goal, observation=observed(controller))
-                   for controller in ({"phase": "pre_pick"}, {"phase": "pick", "coordinate": goal.best_pre_pick},
-                                      {"phase": "placed", "coordinate": goal.best_pre_pick}))
+                   for controller in controllers)
     grasps = tuple(representation.grasp_target(state, int(rng.integers(representation.action_space.n)))
                    for state in states)
     return ContractExamples(observation=observation, blank_observation=Observation(sensor_history=blank, time=end),
-                            percept=percept, goal=goal,  # type: ignore[arg-type]  # the kit types it as a ShapeGoal
+                            percept=percept, goal=goal,
                             states=states, action_space=representation.action_space, grasps=grasps)

@@ -32,7 +32,7 @@ __all__ = ["ProximityPerception", "classify"]
 
 def classify(passage: Passage, config: ProximityConfig) -> dict[str, float | int | str]:
     """The passage's classes (names and indices) and continuous estimates, as percept features."""
-    speed = min(SPEEDS, key=lambda name: abs(config.speeds[name] - passage.speed))  # type: ignore[index]
+    speed = min(SPEEDS, key=lambda name: abs(config.speeds[name] - passage.speed))
     lanes = {"left": config.lane_offset, "center": 0.0, "right": -config.lane_offset}
     alignment = min(ALIGNMENTS, key=lambda name: abs(lanes[name] - passage.lateral))
     height = passage.top - config.belt_height
@@ -40,7 +40,7 @@ def classify(passage: Passage, config: ProximityConfig) -> dict[str, float | int
         shape = "sphere"
     else:
         flat = [name for name in SHAPES if name != "sphere"]
-        shape = min(flat, key=lambda name: abs(config.heights[name] - height))  # type: ignore[index]
+        shape = min(flat, key=lambda name: abs(config.heights[name] - height))
     return {
         "speed_class": speed, "speed_index": SPEEDS.index(speed), "speed": passage.speed,
         "alignment_class": alignment, "alignment_index": ALIGNMENTS.index(alignment), "lateral": passage.lateral,

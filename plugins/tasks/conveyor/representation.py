@@ -71,7 +71,8 @@ class PhaseTupleRepresentation(ShapeRepresentation):
             valid[: self.settings.pick] = True
         else:
             valid[:] = True  # an ended episode: nothing to choose, every action is the same no-op
-        return ConveyorState(values=values, valid_actions=valid, phase=phase, time=float(observation.time), estimates=dict(features),
+        return ConveyorState(values=values, valid_actions=valid, phase=phase, time=float(observation.time),
+                             estimates=dict(features),
                              controller=controller, goal=goal if isinstance(goal, ConveyorGoal) else None,
                              ground_truth=observation.ground_truth)
 
@@ -84,7 +85,7 @@ class PhaseTupleRepresentation(ShapeRepresentation):
 
     @classmethod
     def contract_examples(cls, rng: np.random.Generator) -> ContractExamples:
-        """A pass of a cuboid under the beams, its percept and the three kinds of state (see :mod:`.contract_examples`)."""
+        """A cuboid's pass under the beams, its percept and three kinds of state (:mod:`.contract_examples`)."""
         from .contract_examples import conveyor_examples
 
         return conveyor_examples(rng)

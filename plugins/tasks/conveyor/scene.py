@@ -99,7 +99,7 @@ class ConveyorCell:
 
     @property
     def belt_top(self) -> float:
-        """z of the belt's surface."""
+        """Z of the belt's surface."""
         return float(self.config.belt_height)
 
     def lane_y(self, alignment: str) -> float:
@@ -113,7 +113,7 @@ class ConveyorCell:
 
     @property
     def array_y(self) -> FloatArray:
-        """y of each downward beam, from the right edge (-y) to the left (+y)."""
+        """Y of each downward beam, from the right edge (-y) to the left (+y)."""
         half = self.config.belt_width / 2 - 0.005
         return np.linspace(-half, half, self.config.array_beams)
 

@@ -55,7 +55,7 @@ class Passage:
     complete: bool
 
     def position(self, time: float) -> float:
-        """x of the object's centre at ``time`` if it keeps riding the belt."""
+        """X of the object's centre at ``time`` if it keeps riding the belt."""
         return self.array_x + self.speed * (time - self.centre_time)
 
     def arrival(self, x: float) -> float:

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any, ClassVar, cast
 
 import numpy as np
@@ -44,26 +44,27 @@ from manipipe.core.types import (
     PlanStatus,
     Pose,
     PrimitiveResult,
+    PublishedResult,
     ReleaseTarget,
     Scenario,
     State,
 )
 
-from .config import ALIGNMENTS, SHAPES, SPEEDS, ConveyorConfig
+from .config import ALIGNMENTS, SHAPES, SPEEDS, ConveyorConfig, Shape
 from .goals import ConveyorGoal
 from .scene import ConveyorCell
 from .sensing import detect_passage
 from .state import ConveyorState
 
 if TYPE_CHECKING:
-    from manipipe.core.testing import ContractExamples
     from manipipe.core.interfaces.planner import Planner
     from manipipe.core.interfaces.primitive import MotionPrimitive
     from manipipe.core.interfaces.robot import Robot
     from manipipe.core.interfaces.simulator import Scene
     from manipipe.core.scenes.description import SceneDescription
+    from manipipe.core.testing import ContractExamples
 
-__all__ = ["ConveyorPickPlaceTask", "random_test_case"]
+__all__ = ["ConveyorPickPlaceTask", "confusion", "perception_metrics", "random_test_case"]
 
 _POLL = 0.02
 """Seconds between the controller's looks at the sensors while it waits for the signal."""
@@ -113,8 +114,10 @@ class ConveyorPickPlaceTask(Task):
                                  self.cell.belt_top + self.settings.grasp_height, math.radians(yaws[pose]))
 
     def best_actions(self, goal: ConveyorGoal, lateral: float | None = None) -> tuple[int, int]:
-        """The hand-marked best (pre-pick, pick) actions for ``goal``: over the object's lane, the lowest pre-pick,
-        fingers closing across the belt (the ``conveyor_oracle``'s choice).
+        """The hand-marked best (pre-pick, pick) actions for ``goal``.
+
+        Over the object's lane, the lowest pre-pick, fingers closing across the belt (the
+        ``conveyor_oracle``'s choice).
 
         Args:
             goal: the condition.
@@ -155,11 +158,12 @@ class ConveyorPickPlaceTask(Task):
         if not isinstance(perception, ProximityPerception):
             return
         mine, theirs = self.settings.scene, perception.settings
-        heights = {"cuboid": mine.cuboid[2], "cylinder": mine.cylinder[1], "sphere": 2 * mine.sphere}
+        heights: dict[Shape, float] = {"cuboid": mine.cuboid[2], "cylinder": mine.cylinder[1],
+                                       "sphere": 2 * mine.sphere}
         checks = {"belt_height": (mine.belt_height, theirs.belt_height),
                   "lane_offset": (mine.lane_offset, theirs.lane_offset)}
-        checks |= {f"speeds.{k}": (v, theirs.speeds[k]) for k, v in mine.speeds.items()}  # type: ignore[index]
-        checks |= {f"heights.{k}": (v, theirs.heights[k]) for k, v in heights.items()}  # type: ignore[index]
+        checks |= {f"speeds.{k}": (v, theirs.speeds[k]) for k, v in mine.speeds.items()}
+        checks |= {f"heights.{k}": (v, theirs.heights[k]) for k, v in heights.items()}
         wrong = [f"perception.params.{name}: {b:g} (the scene's is {a:g})" for name, (a, b) in checks.items()
                  if abs(a - b) > 1e-9]
         if wrong:
@@ -253,7 +257,8 @@ class ConveyorPickPlaceTask(Task):
                                               info={"late_m": late})
             return self._ended(results, "failed", coordinate)
         results["pick"] = PrimitiveResult(success=True, sim_time=elapsed, info={"attached": held, "late_m": late})
-        lifted = Pose(position=np.asarray(robot.end_effector_pose().position, dtype=float) + [0, 0, settings.lift_height],
+        up = np.array([0.0, 0.0, settings.lift_height])
+        lifted = Pose(position=np.asarray(robot.end_effector_pose().position, dtype=float) + up,
                       quaternion=target.quaternion)
         lift = robot.move_to(lifted, linear=True)
         place_at = (release.world if release.world is not None
@@ -310,12 +315,21 @@ class ConveyorPickPlaceTask(Task):
 
     def metrics(self, *, state: State, next_state: State,
                 results: Mapping[str, PrimitiveResult] | None = None) -> dict[str, float]:
-        """``picked`` and ``placed`` (0/1 after a pick), ``planning_time`` (s, this step's planner calls)."""
+        """The step's numbers.
+
+        ``picked`` and ``placed`` (0/1 after a pick), ``planning_time`` (s, this step's planner calls),
+        ``clock`` (simulated seconds since the reset when the step ended), and the perceived against
+        the true classes of the state's object (:func:`perception_metrics`).
+        """
         results = results or {}
         phase = next_state.phase if isinstance(next_state, ConveyorState) else ""
         planning = sum(float(r.info.get("planning_time", 0.0)) for r in results.values())
-        return {"picked": float(phase in ("placed", "grasped")), "placed": float(phase == "placed"),
-                "planning_time": planning}
+        metrics = {"picked": float(phase in ("placed", "grasped")), "placed": float(phase == "placed"),
+                   "planning_time": planning,
+                   "clock": float(next_state.time) if isinstance(next_state, ConveyorState) else 0.0}
+        if isinstance(state, ConveyorState):
+            metrics |= perception_metrics(state)
+        return metrics
 
     def is_success(self, state: State) -> bool:
         """The object is in the bin."""
@@ -335,6 +349,51 @@ class ConveyorPickPlaceTask(Task):
         """Two decisions make an episode; a third never comes."""
         return step >= 3
 
+    # ------------------------------------------------------------------ reports
+    def evaluation_extras(self, *, scenarios: Sequence[Scenario], reset: Callable[[Scenario], State],
+                          seed: int) -> dict[str, Any]:
+        """The proximity perception's confusion matrices on the evaluation scenarios (true x perceived class)."""
+        del seed
+        pairs: dict[str, list[tuple[int, int]]] = {"shape": [], "speed": [], "alignment": []}
+        for scenario in scenarios:
+            state = reset(scenario)
+            if not isinstance(state, ConveyorState):
+                continue
+            for name, value in perception_metrics(state).items():
+                if name.startswith("true_"):
+                    kind = name.removeprefix("true_")
+                    pairs[kind].append((int(value), int(perception_metrics(state)[f"perceived_{kind}"])))
+        classes = {"shape": SHAPES, "speed": SPEEDS, "alignment": ALIGNMENTS}
+        return {"perception": {kind: {"classes": list(classes[kind]), "confusion": confusion(found, classes[kind]),
+                                      "accuracy": (sum(t == p for t, p in found) / len(found)) if found else None}
+                               for kind, found in pairs.items()}}
+
+    def published_results(self) -> list[PublishedResult]:
+        """The paper's Table VII averages (Q-learning 93 %, SARSA 80 %)."""
+        from .paper import PAPER_RESULTS
+
+        return list(PAPER_RESULTS)
+
+    def report_notes(self, summary: Mapping[str, Any]) -> list[str]:
+        """The perception's accuracy and confusion matrices, and where the paper's tables are reproduced."""
+        perception = summary.get("perception")
+        lines = ["", "One episode is two decisions (pre-pick coordinate, then pick coordinate and grasp pose); "
+                 "success = the object lies in the bin. The paper's Tables I-VII cell by cell: "
+                 "`python -m manipipe.plugins.tasks.conveyor.protocol` (see the README)."]
+        if not isinstance(perception, Mapping):
+            return lines
+        lines += ["", "#### Proximity perception against the ground truth (evaluation scenarios)", ""]
+        for kind, entry in perception.items():
+            classes = list(entry["classes"])
+            accuracy = entry["accuracy"]
+            lines += [f"{kind}: accuracy {'-' if accuracy is None else f'{100 * accuracy:.1f} %'}", "",
+                      "| true \\ perceived | " + " | ".join(classes) + " | unknown |",
+                      "| --- |" + " --- |" * (len(classes) + 1)]
+            lines += [f"| {name} | " + " | ".join(str(v) for v in row) + " |"
+                      for name, row in zip(classes, entry["confusion"], strict=True)]
+            lines.append("")
+        return lines
+
 
     @classmethod
     def contract_examples(cls, rng: np.random.Generator) -> ContractExamples:
@@ -342,6 +401,28 @@ class ConveyorPickPlaceTask(Task):
         from .contract_examples import conveyor_examples
 
         return conveyor_examples(rng)
+
+
+def perception_metrics(state: ConveyorState) -> dict[str, float]:
+    """The perceived class indices of the state's object beside the true ones (3: unknown).
+
+    ``perceived_<c>`` and ``true_<c>`` for ``c`` in shape, speed, alignment: what a confusion matrix counts.
+    """
+    values, goal = state.values, state.goal
+    metrics: dict[str, float] = {}
+    for position, (name, classes) in enumerate((("shape", SHAPES), ("speed", SPEEDS), ("alignment", ALIGNMENTS))):
+        metrics[f"perceived_{name}"] = float(values[2 + position])
+        if goal is not None:
+            metrics[f"true_{name}"] = float(classes.index(getattr(goal, name)))
+    return metrics
+
+
+def confusion(pairs: list[tuple[int, int]], classes: tuple[str, ...]) -> list[list[int]]:
+    """Counts ``[true][perceived]`` (the last column: unknown) of ``(true, perceived)`` index pairs."""
+    table = [[0] * (len(classes) + 1) for _ in classes]
+    for true, perceived in pairs:
+        table[true][min(perceived, len(classes))] += 1
+    return table
 
 
 def random_test_case(case: int, objects: int, rng: np.random.Generator) -> list[ConveyorGoal]:

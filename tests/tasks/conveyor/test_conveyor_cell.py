@@ -1,4 +1,5 @@
-"""The conveyor cell on both real engines: objects ride the belt at its speed, the beams see a pass, perception reads it.
+"""The conveyor cell on both real engines: objects ride the belt at its speed, the beams see a pass, perception
+reads it.
 
 Real MuJoCo and PyBullet scenes of the task's own description (the Panda beside the belt, three
 trimesh objects, 33 beams); each test resets a scenario and steps the physics.

@@ -1,0 +1,434 @@
+"""The conveyor paper's protocol (Sec. V), cell by cell beside its Tables I-VII and Fig. 9-10.
+
+- Tables I-VI: for each learner, speed, shape and alignment, a fresh learner is trained on that one
+  condition (``train_episodes`` episodes, epsilon-greedy) and then tested greedily
+  (``test_episodes`` held-out episodes); training success is the share of training episodes placed.
+- Table VII and Fig. 9-10: a learner is trained on all 27 conditions in turn
+  (``random_train_episodes``), once per reward scheme (``paper``; ``negative_bonus``), and tested on
+  the five random test cases of ``test_objects`` objects each; the training curves are the moving
+  success rate over training episodes.
+- Every number is a mean over ``seeds`` with its spread (standard deviation, min-max); training wall
+  time per object class, simulated seconds per wall second and the planner's time are measured.
+
+Run as ``python -m manipipe.plugins.tasks.conveyor.protocol --simulator mujoco --out DIR`` (``--quick``
+for a smoke run of a minute, ``--workers N`` processes, one job each). It writes ``tables.json``,
+``tables.md`` and ``figures/reward_schemes_<learner>.png`` in DIR, the paper's numbers beside ours.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .config import ALIGNMENTS, SHAPES, SPEEDS
+
+__all__ = ["QUICK", "FullSize", "Job", "ProtocolSize", "main", "protocol_spec", "run_job", "run_protocol"]
+
+LEARNERS = ("q_learning", "sarsa")
+REWARDS = ("paper", "negative_bonus")
+
+
+@dataclass(frozen=True)
+class ProtocolSize:
+    """How much of the protocol runs.
+
+    Attributes:
+        train_episodes: training episodes per condition (Tables I-VI).
+        test_episodes: greedy test episodes per condition.
+        random_train_episodes: training episodes over all conditions (Table VII, Fig. 9-10).
+        test_objects: objects per random test case (the paper's 50).
+        seeds: the seeds every job runs with.
+        shapes, speeds, alignments: the conditions of Tables I-VI.
+    """
+
+    train_episodes: int = 40
+    test_episodes: int = 15
+    random_train_episodes: int = 270
+    test_objects: int = 50
+    seeds: tuple[int, ...] = (0, 1, 2)
+    shapes: tuple[str, ...] = SHAPES
+    speeds: tuple[str, ...] = SPEEDS
+    alignments: tuple[str, ...] = ALIGNMENTS
+
+
+FullSize = ProtocolSize()
+"""The full protocol."""
+QUICK = ProtocolSize(train_episodes=3, test_episodes=2, random_train_episodes=4, test_objects=2, seeds=(0,),
+                     shapes=("cuboid",), speeds=("medium",), alignments=("center",))
+"""A smoke run of about a minute (tests and ``--quick``)."""
+
+
+@dataclass(frozen=True)
+class Job:
+    """One training-and-testing run.
+
+    Attributes:
+        kind: ``condition`` (one condition, Tables I-VI) or ``random`` (all conditions, Table VII).
+        simulator, learner, reward, seed: the run's components and seed.
+        condition: (shape, speed, alignment) of a condition job.
+        episodes: training episodes; tests: test episodes (condition) or objects per test case (random).
+    """
+
+    kind: str
+    simulator: str
+    learner: str
+    reward: str
+    seed: int
+    episodes: int
+    tests: int
+    condition: tuple[str, str, str] | None = None
+    params: dict[str, Any] = field(default_factory=dict)
+
+
+def protocol_spec(job: Job) -> dict[str, Any]:
+    """The pipeline spec of a job (the examples' conveyor pipeline with the job's learner, condition and budget)."""
+    shapes, speeds, alignments = ([c] for c in job.condition) if job.condition else (SHAPES, SPEEDS, ALIGNMENTS)
+    transitions = 2 * job.episodes
+    return {
+        "name": f"conveyor_{job.kind}_{job.learner}_{job.reward}",
+        "seed": job.seed,
+        "simulator": {"plugin": job.simulator},
+        "perception": {"plugin": "proximity"},
+        "representation": {"plugin": "phase_tuple"},
+        "policy": {"plugin": job.learner, "params": {
+            "alpha": 0.5, "gamma": 0.9, "explore_valid_only": True,
+            "epsilon": {"start": 0.5, "end": 0.02, "steps": max(1, int(0.8 * transitions))}}},
+        "release": {"plugin": "bin"},
+        "planner": {"plugin": "ompl", "params": {"planner": "RRTConnect", "time_limit": 1.0, "simplify": True,
+                                                    "resolution": 0.005}},
+        "task": {"plugin": "conveyor_pick_place", "params": {
+            "shapes": list(shapes), "speeds": list(speeds), "alignments": list(alignments), "reward": job.reward,
+            **job.params}},
+        "train": {"demonstrations": 0, "autonomous": transitions, "demonstrator": "random", "targets": 27,
+                  "change_target_every": 3, "threshold_start": 1.0, "threshold_end": 1.0, "threshold_step": 0.0,
+                  "checkpoint_every": max(1, transitions)},
+        "evaluate": {"scenarios": max(1, job.tests), "seed": 10_000 + job.seed, "max_steps": 3, "milestones": [3],
+                     "figures": 0, "baselines": []},
+    }
+
+
+def run_job(job: Job) -> dict[str, Any]:
+    """Train the job's learner and test it; returns its numbers (JSON values)."""
+    import yaml
+
+    from manipipe.core.pipeline import Pipeline
+    from manipipe.core.protocols import Trainer, evaluate
+    from manipipe.core.spec import load_spec_text
+    from manipipe.core.types import Scenario
+
+    from .task import ConveyorPickPlaceTask, random_test_case
+
+    resolved = load_spec_text(yaml.safe_dump(protocol_spec(job)), file=f"<conveyor protocol {job.kind}>")
+    pipeline = Pipeline(resolved)
+    steps: list[dict[str, Any]] = []
+
+    def on_step(phase: str, policy: str, scenario: Scenario, record: Any) -> None:
+        steps.append({"phase": phase, "terminated": record.terminated or record.truncated, **record.metrics,
+                      "goal": scenario.goal.name, "decision": record.cell[0] if record.cell else -1})
+
+    try:
+        started = time.perf_counter()
+        assert resolved.spec.train is not None
+        trainer = Trainer(pipeline, resolved.spec.train, on_step=on_step)
+        training = trainer.run()
+        train_wall = time.perf_counter() - started
+        train_sim = sum(s["clock"] for s in steps if s["terminated"])
+        episodes = training.episodes
+        result: dict[str, Any] = {
+            "job": asdict(job), "train_episodes": len(episodes),
+            "train_success": float(np.mean([e["success"] for e in episodes])) if episodes else 0.0,
+            "train_curve": [int(e["success"]) for e in episodes], "train_wall_s": train_wall,
+            "train_sim_s": train_sim, "planning_time": [s["planning_time"] for s in steps if s["planning_time"] > 0],
+        }
+        assert resolved.spec.evaluate is not None
+        task = pipeline.task
+        assert isinstance(task, ConveyorPickPlaceTask)
+        steps.clear()
+        if job.kind == "condition":
+            evaluation = evaluate(pipeline, resolved.spec.evaluate, policies={job.learner: pipeline.policy},
+                                  on_step=on_step)[job.learner]
+            result["test_success"] = evaluation.success_within(3)
+        else:
+            cases = []
+            for case in range(1, 6):
+                goals = random_test_case(case, job.tests, np.random.default_rng([job.seed, case]))
+                scenarios = []
+                for i, goal in enumerate(goals):
+                    pre_pick, pick = task.best_actions(goal)
+                    marked = replace(goal, best_pre_pick=pre_pick, best_pick=pick)
+                    scenarios.append(Scenario(name=f"case{case}-{i:03d}", goal=marked,
+                                              seed=10_000 * case + 100 * job.seed + i))
+                evaluation = evaluate(pipeline, resolved.spec.evaluate, policies={job.learner: pipeline.policy},
+                                      scenarios=scenarios, on_step=on_step)[job.learner]
+                cases.append(evaluation.success_within(3))
+            result["test_cases"] = cases
+        first = [s for s in steps if s["decision"] == 0 and "true_shape" in s]  # the pre-pick decision's state
+        result["perception"] = [[int(s[f"true_{k}"]), int(s[f"perceived_{k}"])] for s in first
+                                for k in ("shape", "speed", "alignment")]
+        return result
+    finally:
+        pipeline.close()
+
+
+def _jobs(simulator: str, size: ProtocolSize, learners: Sequence[str]) -> list[Job]:
+    jobs = [Job(kind="condition", simulator=simulator, learner=learner, reward="paper", seed=seed,
+                episodes=size.train_episodes, tests=size.test_episodes, condition=(shape, speed, alignment))
+            for learner in learners for shape in size.shapes for speed in size.speeds for alignment in size.alignments
+            for seed in size.seeds]
+    jobs += [Job(kind="random", simulator=simulator, learner=learner, reward=reward, seed=seed,
+                 episodes=size.random_train_episodes, tests=size.test_objects)
+             for learner in learners for reward in REWARDS for seed in size.seeds]
+    return jobs
+
+
+def run_protocol(simulator: str, out: Path, *, size: ProtocolSize = FullSize, workers: int = 2,
+                 learners: Sequence[str] = LEARNERS, progress: Callable[[int, int], None] | None = None,
+                 ) -> dict[str, Any]:
+    """Run every job (``workers`` processes), write ``tables.json``, ``tables.md`` and figures under ``out``.
+
+    Jobs already in ``out/jobs.jsonl`` (a previous, interrupted run) are not run again.
+    """
+    out.mkdir(parents=True, exist_ok=True)
+    journal = out / "jobs.jsonl"
+    done: dict[str, dict[str, Any]] = {}
+    if journal.is_file():
+        for line in journal.read_text(encoding="utf-8").splitlines():
+            with_result = json.loads(line)
+            done[json.dumps(with_result["job"], sort_keys=True)] = with_result
+    jobs = _jobs(simulator, size, learners)
+    pending = [job for job in jobs if json.dumps(asdict(job), sort_keys=True) not in done]
+    started = time.perf_counter()
+    finished = len(jobs) - len(pending)
+    if progress is not None:
+        progress(finished, len(jobs))
+    if pending:
+        import multiprocessing
+
+        context = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(max_workers=max(1, workers), mp_context=context) as pool, \
+                journal.open("a", encoding="utf-8") as log:
+            futures = [pool.submit(run_job, job) for job in pending]
+            for future in as_completed(futures):
+                result = future.result()
+                log.write(json.dumps(result) + "\n")
+                log.flush()
+                done[json.dumps(result["job"], sort_keys=True)] = result
+                finished += 1
+                if progress is not None:
+                    progress(finished, len(jobs))
+    results = [done[json.dumps(asdict(job), sort_keys=True)] for job in jobs]
+    tables = summarise(results, simulator=simulator, size=size, learners=learners,
+                       wall_s=time.perf_counter() - started, workers=workers)
+    (out / "tables.json").write_text(json.dumps(tables, indent=2) + "\n", encoding="utf-8")
+    figures = write_curves(results, out / "figures", learners=learners)
+    (out / "tables.md").write_text(markdown(tables, figures=[p.relative_to(out) for p in figures]), encoding="utf-8")
+    return tables
+
+
+def _stats(values: Sequence[float]) -> dict[str, float | int | None]:
+    if not values:
+        return {"mean": None, "std": None, "min": None, "max": None, "n": 0}
+    array = np.asarray(values, dtype=float)
+    return {"mean": float(array.mean()), "std": float(array.std(ddof=1)) if len(array) > 1 else 0.0,
+            "min": float(array.min()), "max": float(array.max()), "n": len(array)}
+
+
+def summarise(results: Sequence[dict[str, Any]], *, simulator: str, size: ProtocolSize, learners: Sequence[str],
+              wall_s: float, workers: int) -> dict[str, Any]:
+    """Every table's cells (mean and spread over seeds), beside the paper's, as JSON."""
+    from .paper import INDIVIDUAL, PAPER_AVERAGE, RANDOM_CASES, TABLE_OF, TRAINING_HOURS
+
+    individual: dict[str, Any] = {}
+    per_class_wall: dict[str, dict[str, float]] = {}
+    for learner in learners:
+        for speed in size.speeds:
+            rows = {}
+            for shape in size.shapes:
+                cells = {}
+                for phase in ("train", "test"):
+                    for index, alignment in enumerate(ALIGNMENTS):
+                        if alignment not in size.alignments:
+                            continue
+                        values = [r[f"{phase}_success"] for r in results if r["job"]["kind"] == "condition"
+                                  and r["job"]["learner"] == learner and r["job"]["condition"] == [shape, speed,
+                                                                                                   alignment]]
+                        cells[f"{phase}_{alignment}"] = {**_stats(values),
+                                                         "paper": INDIVIDUAL[learner][speed][phase][shape][index]}
+                rows[shape] = cells
+            individual[f"{learner}/{speed}"] = {"table": TABLE_OF[(learner, speed)], "rows": rows}
+        for shape in size.shapes:
+            walls = [r["train_wall_s"] for r in results if r["job"]["kind"] == "condition"
+                     and r["job"]["learner"] == learner and r["job"]["condition"][0] == shape]
+            seeds = max(1, len(size.seeds))
+            per_class_wall.setdefault(learner, {})[shape] = float(sum(walls)) / seeds
+    random: dict[str, Any] = {}
+    for learner in learners:
+        for reward in REWARDS:
+            runs = [r for r in results if r["job"]["kind"] == "random" and r["job"]["learner"] == learner
+                    and r["job"]["reward"] == reward]
+            cases = [_stats([r["test_cases"][c] for r in runs]) | {"paper": RANDOM_CASES[learner][c]}
+                     for c in range(5)]
+            average = _stats([float(np.mean(r["test_cases"])) for r in runs])
+            random[f"{learner}/{reward}"] = {"cases": cases, "average": average | {"paper": PAPER_AVERAGE[learner]},
+                                             "train_success": _stats([r["train_success"] for r in runs])}
+    sim = sum(r["train_sim_s"] for r in results)
+    train_wall = sum(r["train_wall_s"] for r in results)
+    planning = [t for r in results for t in r["planning_time"]]
+    pairs = np.array([p for r in results for p in r["perception"]], dtype=int).reshape(-1, 3, 2) \
+        if any(r["perception"] for r in results) else np.zeros((0, 3, 2), dtype=int)
+    perception = {}
+    for k, (name, classes) in enumerate((("shape", SHAPES), ("speed", SPEEDS), ("alignment", ALIGNMENTS))):
+        matrix = np.zeros((len(classes), len(classes) + 1), dtype=int)
+        for true, seen in pairs[:, k]:
+            matrix[true, min(seen, len(classes))] += 1
+        total = int(matrix.sum())
+        perception[name] = {"classes": list(classes), "confusion": matrix.tolist(),
+                            "accuracy": float(np.trace(matrix[:, : len(classes)]) / total) if total else None}
+    return {
+        "simulator": simulator, "size": asdict(size), "workers": workers, "wall_s": wall_s,
+        "individual": individual, "random": random,
+        "training_wall_per_class_s": per_class_wall, "paper_training_hours_per_class": list(TRAINING_HOURS),
+        "sim_seconds_per_wall_second": sim / train_wall if train_wall > 0 else None,
+        "planning_time_s": _stats(planning) | ({"median": float(np.median(planning)),
+                                                 "p95": float(np.percentile(planning, 95))} if planning else {}),
+        "perception": perception,
+    }
+
+
+def _cell(entry: dict[str, Any]) -> str:
+    if entry.get("mean") is None:
+        return f"- ({100 * entry['paper']:.0f} %)"
+    spread = f" ± {100 * entry['std']:.0f}" if entry["n"] > 1 else ""
+    return f"{100 * entry['mean']:.0f}{spread} ({100 * entry['paper']:.0f})"
+
+
+def markdown(tables: dict[str, Any], *, figures: Sequence[Path] = ()) -> str:
+    """The tables as Markdown, every cell ours (mean ± sd over seeds) with the paper's in brackets."""
+    size = tables["size"]
+    lines = [f"# The conveyor paper's tables on {tables['simulator']}", "",
+             f"Seeds {size['seeds']}; per condition {size['train_episodes']} training and {size['test_episodes']} "
+             f"test episodes; {size['random_train_episodes']} training episodes over all conditions for Table VII "
+             f"({size['test_objects']} objects per test case). Each cell: our success in % (mean ± sd over seeds) "
+             "and the paper's in brackets. One episode = one object.", ""]
+    for key, table in tables["individual"].items():
+        learner, speed = key.split("/")
+        lines += [f"## Table {table['table']}: {learner} at {speed} speed", "",
+                  "| object | train left | train center | train right | test left | test center | test right |",
+                  "| --- | --- | --- | --- | --- | --- | --- |"]
+        for shape, cells in table["rows"].items():
+            lines.append(f"| {shape} | " + " | ".join(_cell(cells[f"{p}_{a}"]) if f"{p}_{a}" in cells else "-"
+                                                         for p in ("train", "test") for a in ALIGNMENTS) + " |")
+        lines.append("")
+    lines += ["## Table VII: random test cases", "",
+              "| learner / reward | case 1 | case 2 | case 3 | case 4 | case 5 | average |",
+              "| --- | --- | --- | --- | --- | --- | --- |"]
+    for key, entry in tables["random"].items():
+        lines.append(f"| {key} | " + " | ".join(_cell(c) for c in entry["cases"]) + f" | {_cell(entry['average'])} |")
+    lines += ["", "## Cost", ""]
+    hours = tables["paper_training_hours_per_class"]
+    for learner, classes in tables["training_wall_per_class_s"].items():
+        lines.append(f"- {learner}: training per object class (one seed, the sum over its conditions, one process): "
+                     + ", ".join(f"{shape} {seconds / 60:.1f} min" for shape, seconds in classes.items())
+                     + f" (paper: {hours[0]:g}-{hours[1]:g} h on an i7-3770)")
+    ratio = tables["sim_seconds_per_wall_second"]
+    lines.append(f"- physics: {ratio:.1f} simulated seconds per wall second while training" if ratio else
+                 "- physics: not measured")
+    plan = tables["planning_time_s"]
+    if plan.get("n"):
+        lines.append(f"- planning (OMPL RRT-Connect + simplification, per plan): median "
+                     f"{1000 * plan['median']:.0f} ms, 95th percentile {1000 * plan['p95']:.0f} ms over "
+                     f"{plan['n']} plans; each plan is charged "
+                     "the task's planning_latency of belt motion")
+    lines.append(f"- wall time of this run: {tables['wall_s'] / 60:.1f} min with {tables['workers']} workers")
+    lines += ["", "## Perception (test episodes, true x perceived)", ""]
+    for name, entry in tables["perception"].items():
+        accuracy = entry["accuracy"]
+        lines += [f"{name}: accuracy {'-' if accuracy is None else f'{100 * accuracy:.1f} %'}", "",
+                  "| true \\ perceived | " + " | ".join(entry["classes"]) + " | unknown |",
+                  "| --- |" + " --- |" * (len(entry["classes"]) + 1)]
+        lines += [f"| {c} | " + " | ".join(str(v) for v in row) + " |"
+                  for c, row in zip(entry["classes"], entry["confusion"], strict=True)]
+        lines.append("")
+    if figures:
+        lines += ["## Reward schemes (Fig. 9-10)", ""] + [f"![{p.stem}]({p.as_posix()})" for p in figures]
+    return "\n".join(lines) + "\n"
+
+
+def write_curves(results: Sequence[dict[str, Any]], directory: Path, *, learners: Sequence[str]) -> list[Path]:
+    """Fig. 9-10: moving success rate over training episodes, paper against negative_bonus reward, per learner."""
+    from manipipe.core.figures import pyplot, save_figure
+
+    plt = pyplot()
+    written = []
+    for learner in learners:
+        figure, axis = plt.subplots(figsize=(6.0, 3.6))
+        for reward in REWARDS:
+            curves = [np.asarray(r["train_curve"], dtype=float) for r in results if r["job"]["kind"] == "random"
+                      and r["job"]["learner"] == learner and r["job"]["reward"] == reward and r["train_curve"]]
+            if not curves:
+                continue
+            length = min(len(c) for c in curves)
+            window = max(1, min(27, length))
+            smooth = np.stack([np.convolve(c[:length], np.ones(window) / window, mode="valid") for c in curves])
+            x = np.arange(window, length + 1)
+            axis.plot(x, 100 * smooth.mean(axis=0), label=f"{reward} reward")
+            axis.fill_between(x, 100 * smooth.min(axis=0), 100 * smooth.max(axis=0), alpha=0.2)
+        axis.set_xlabel("training episode")
+        axis.set_ylabel("success, moving mean (%)")
+        axis.set_title(f"{learner}: reward schemes (mean, min-max over seeds)")
+        axis.legend()
+        written.append(save_figure(figure, directory / f"reward_schemes_{learner}.png", dpi=120))
+    return written
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m manipipe.plugins.tasks.conveyor.protocol``: run the protocol and print where the tables are."""
+    parser = argparse.ArgumentParser(prog="python -m manipipe.plugins.tasks.conveyor.protocol",
+                                     description="The conveyor paper's Tables I-VII and Fig. 9-10, ours beside theirs.")
+    parser.add_argument("--simulator", choices=("mujoco", "pybullet"), default="mujoco")
+    parser.add_argument("--out", type=Path, default=Path("runs/conveyor_tables"))
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--quick", action="store_true", help="a smoke run of about a minute")
+    parser.add_argument("--seeds", type=int, nargs="+", default=None)
+    parser.add_argument("--train-episodes", type=int, default=None)
+    parser.add_argument("--test-episodes", type=int, default=None)
+    parser.add_argument("--random-train-episodes", type=int, default=None)
+    args = parser.parse_args(argv)
+    size = QUICK if args.quick else FullSize
+    changes = {k: v for k, v in (("train_episodes", args.train_episodes), ("test_episodes", args.test_episodes),
+                                 ("random_train_episodes", args.random_train_episodes)) if v is not None}
+    if args.seeds:
+        changes["seeds"] = tuple(args.seeds)
+    size = replace(size, **changes)
+    from tqdm import tqdm
+
+    bar = tqdm(total=len(_jobs(args.simulator, size, LEARNERS)), desc="conveyor protocol", unit="job",
+               file=sys.stderr, dynamic_ncols=True)
+
+    def progress(done: int, total: int) -> None:
+        bar.total = total
+        bar.n = done
+        bar.refresh()
+
+    per_job = size.train_episodes + size.test_episodes
+    print(f"conveyor protocol on {args.simulator}: {bar.total} jobs, about "
+          f"{math.ceil(per_job * 27 * len(size.seeds) * 2 * 0.8 / 60 / max(1, args.workers))} min of conditions "
+          f"on this machine, writing {args.out}", file=sys.stderr)
+    run_protocol(args.simulator, args.out, size=size, workers=args.workers, progress=progress)
+    bar.close()
+    print(f"tables: {args.out / 'tables.md'}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
