@@ -85,7 +85,7 @@ class SensorSeries:
     rays: Mapping[str, FloatArray] = field(default_factory=dict)
 
     def __len__(self) -> int:
-        return int(len(self.times))
+        return len(self.times)
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -62,12 +62,18 @@ class SensorRecorder:
         self._next = float(time)
         self._rng = np.random.default_rng(np.random.SeedSequence([int(seed), _NOISE_STREAM]))
 
-    def offer(self, time: float, read: Callable[[], Mapping[str, FloatArray]]) -> None:
-        """Take a sample at simulated ``time`` if one is due, reading the sensors with ``read``."""
+    def offer(self, time: float, read: Callable[[], Mapping[str, FloatArray] | FloatArray]) -> None:
+        """Take a sample at simulated ``time`` if one is due, reading the sensors with ``read``.
+
+        ``read`` returns each sensor's reading by name, or all of them as one array in :attr:`names` order.
+        """
         if time + 1e-9 < self._next:
             return
         readings = read()
-        raw = np.array([float(np.asarray(readings[name]).reshape(-1)[0]) for name in self.names], dtype=float)
+        if isinstance(readings, np.ndarray):
+            raw = np.asarray(readings, dtype=float).reshape(len(self.names))
+        else:
+            raw = np.array([float(np.asarray(readings[name]).reshape(-1)[0]) for name in self.names], dtype=float)
         self._store(time, self._corrupt(raw))
         self._next += self._period * max(1, math.floor((time - self._next) / self._period + 1e-9) + 1)
 

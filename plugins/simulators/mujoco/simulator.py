@@ -84,6 +84,8 @@ class MujocoScene(SettlingScene):
         self._closed = False
         self._centre = np.array([*config.camera.look_at, config.surface.height])
         self._warnings = [int(getattr(mujoco.mjtWarning, name)) for name in _WARNINGS]
+        self._ray_adr: NDArray[np.int64] | None = None
+        self._ray_range: FloatArray = np.zeros(0)
         self._recorder: SensorRecorder | None = (
             SensorRecorder(config.sensor_sampling, config.ray_sensors, timestep=float(self.model.opt.timestep))
             if config.sensor_sampling is not None and config.ray_sensors else None)
@@ -155,14 +157,14 @@ class MujocoScene(SettlingScene):
                 mujoco.mj_step(self.model, self.data)
                 self._gripper.hold()
                 if recorder is not None:
-                    recorder.offer(float(self.data.time), self.ray_readings)
+                    recorder.offer(float(self.data.time), self._ray_vector)
             return
         if recorder is None:
             mujoco.mj_step(self.model, self.data, count)
             return
         for _ in range(count):
             mujoco.mj_step(self.model, self.data)
-            recorder.offer(float(self.data.time), self.ray_readings)
+            recorder.offer(float(self.data.time), self._ray_vector)
 
     def advance_clock(self, seconds: float) -> None:
         """Move the simulated clock on without stepping (a move the gripper makes over a still scene)."""
@@ -204,7 +206,7 @@ class MujocoScene(SettlingScene):
         mujoco.mj_forward(model, data)
         if self._recorder is not None:
             self._recorder.reset(seed=seed, time=float(data.time))
-            self._recorder.offer(float(data.time), self.ray_readings)
+            self._recorder.offer(float(data.time), self._ray_vector)
         self.settle(max_time=self.config.settle.max_time)
         return self.observe()
 
@@ -225,6 +227,15 @@ class MujocoScene(SettlingScene):
         return {name: Pose(position=np.array(self.data.xpos[body], dtype=float),
                            quaternion=np.array(self.data.xquat[body], dtype=float))
                 for name, body in self.cable_model.free_bodies.items()}
+
+    def _ray_vector(self) -> FloatArray:
+        """Every ray sensor's reading in the description's order (-1 when nothing is within its range)."""
+        if self._ray_adr is None:
+            rays = self.config.ray_sensors
+            self._ray_adr = np.array([self.cable_model.sensor_adr[ray.name] for ray in rays], dtype=np.int64)
+            self._ray_range = np.array([ray.max_range for ray in rays], dtype=float)
+        values = np.array(self.data.sensordata[self._ray_adr], dtype=float)
+        return np.where((values >= 0.0) & (values <= self._ray_range), values, -1.0)
 
     def ray_readings(self) -> dict[str, FloatArray]:
         """Each ray sensor's distance to the first thing on its ray (-1 when nothing is within its range)."""

@@ -120,6 +120,7 @@ class PybulletScene(SettlingScene):
             raise
         self._gripper: PybulletFloatingGripper | PybulletArm = (
             self._build_arm() if config.robot == "arm" else PybulletFloatingGripper(self))
+        self._rays: tuple[list[list[float]], list[list[float]], set[int], FloatArray] | None = None
         self._recorder: SensorRecorder | None = (
             SensorRecorder(config.sensor_sampling, config.ray_sensors, timestep=settings.timestep)
             if config.sensor_sampling is not None and config.ray_sensors else None)
@@ -277,7 +278,7 @@ class PybulletScene(SettlingScene):
                 arm.hold()
             self._read()
             if recorder is not None and (k + 1) % world.substeps == 0:
-                recorder.offer(self._time + (k + 1) * substep, self.ray_readings)
+                recorder.offer(self._time + (k + 1) * substep, self._ray_vector)
         self._time += count * settings.timestep
 
     def _drive_belts(self) -> None:
@@ -338,24 +339,32 @@ class PybulletScene(SettlingScene):
             poses[name] = Pose(position=np.array(position, dtype=float), quaternion=np.array([w, x, y, z]))
         return poses
 
+    def _ray_vector(self) -> FloatArray:
+        """Every ray sensor's distance to the first thing on its ray, in the description's order (-1: nothing)."""
+        rays = self.config.ray_sensors
+        if self._rays is None:
+            starts, ends = [], []
+            for ray in rays:
+                direction = np.asarray(ray.direction, dtype=float)
+                direction = direction / max(float(np.linalg.norm(direction)), 1e-12)
+                starts.append([float(v) for v in ray.origin])
+                ends.append((np.asarray(ray.origin, dtype=float) + ray.max_range * direction).tolist())
+            static = {self.world.table, *self.world.belt_bodies} | {
+                body for part, body in zip(self.config.objects, self.world.object_bodies, strict=True)
+                if part.mass <= 0.0}
+            self._rays = (starts, ends, static, np.array([ray.max_range for ray in rays], dtype=float))
+        starts, ends, static, ranges = self._rays
+        hits = p.rayTestBatch(starts, ends, physicsClientId=self.client)
+        seen = np.array([int(hit[0]) >= 0 and int(hit[0]) not in static for hit in hits], dtype=bool)
+        fractions = np.array([float(hit[2]) for hit in hits], dtype=float)
+        return np.where(seen, fractions * ranges, -1.0)
+
     def ray_readings(self) -> dict[str, FloatArray]:
         """Each ray sensor's distance to the first thing on its ray (-1 when nothing, or only a static body)."""
         rays = self.config.ray_sensors
         if not rays:
             return {}
-        starts, ends = [], []
-        for ray in rays:
-            direction = np.asarray(ray.direction, dtype=float)
-            direction = direction / max(float(np.linalg.norm(direction)), 1e-12)
-            starts.append(list(ray.origin))
-            ends.append((np.asarray(ray.origin, dtype=float) + ray.max_range * direction).tolist())
-        static = {self.world.table, *self.world.belt_bodies} | {
-            body for part, body in zip(self.config.objects, self.world.object_bodies, strict=True) if part.mass <= 0.0}
-        readings = {}
-        for ray, hit in zip(rays, p.rayTestBatch(starts, ends, physicsClientId=self.client), strict=True):
-            seen = int(hit[0]) >= 0 and int(hit[0]) not in static
-            readings[ray.name] = np.array([float(hit[2]) * ray.max_range if seen else -1.0])
-        return readings
+        return {ray.name: np.array([value]) for ray, value in zip(rays, self._ray_vector(), strict=True)}
 
     def advance_clock(self, seconds: float) -> None:
         """Move the simulated clock on without stepping (a move the gripper makes over a still cable)."""
@@ -410,7 +419,7 @@ class PybulletScene(SettlingScene):
             self._read()
         if self._recorder is not None:
             self._recorder.reset(seed=seed, time=self._time)
-            self._recorder.offer(self._time, self.ray_readings)
+            self._recorder.offer(self._time, self._ray_vector)
         self.settle(max_time=self.config.settle.max_time)
         return self.observe()
 

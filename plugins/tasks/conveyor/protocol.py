@@ -403,10 +403,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--train-episodes", type=int, default=None)
     parser.add_argument("--test-episodes", type=int, default=None)
     parser.add_argument("--random-train-episodes", type=int, default=None)
+    parser.add_argument("--test-objects", type=int, default=None)
     args = parser.parse_args(argv)
     size = QUICK if args.quick else FullSize
     changes = {k: v for k, v in (("train_episodes", args.train_episodes), ("test_episodes", args.test_episodes),
-                                 ("random_train_episodes", args.random_train_episodes)) if v is not None}
+                                 ("random_train_episodes", args.random_train_episodes),
+                                 ("test_objects", args.test_objects)) if v is not None}
     if args.seeds:
         changes["seeds"] = tuple(args.seeds)
     size = replace(size, **changes)
