@@ -171,13 +171,23 @@ class ConveyorPickPlaceTask(Task):
                                     + "; ".join(wrong))
 
     def start_episode(self, *, scene: Scene, scenario: Scenario) -> Execution:
-        """The initial phase: the arm waits at home until an object has passed the beams (or ``max_wait``)."""
+        """The initial phase: the arm waits at home until an object has passed the beams (or ``max_wait``).
+
+        The controller watches the downward row's current readings (cheap) and reads the whole time
+        series once the row has seen something and is clear again.
+        """
         waited = 0.0
         limit = self.settings.max_wait
+        seen = False
         while waited < limit:
-            passage = detect_passage(scene.read_sensors().sensor_history)
-            if passage is not None and passage.complete:
-                return Execution(sim_time=waited, controller={"phase": "pre_pick", "waited": round(waited, 6)})
+            reading = scene.read_sensors()
+            row = [float(v[0]) for name, v in reading.sensors.items() if name.startswith("array_")]
+            under = any(v >= 0.0 for v in row)
+            seen = seen or under
+            if seen and not under:
+                passage = detect_passage(reading.sensor_history)
+                if passage is not None and passage.complete:
+                    return Execution(sim_time=waited, controller={"phase": "pre_pick", "waited": round(waited, 6)})
             waited += scene.advance(_POLL)
         return Execution(sim_time=waited, controller={"phase": "failed", "failure": "no_signal",
                                                       "waited": round(waited, 6)})

@@ -145,3 +145,19 @@ def test_a_perception_calibrated_for_another_cell_is_refused() -> None:
                           ConveyorOraclePolicy(action_space=PhaseTupleRepresentation().action_space)])
 def test_conveyor_components_pass_the_contract_kit(component: Any, check: Any) -> None:
     check(component)
+
+
+def test_the_two_examples_differ_only_in_simulator_and_policy_and_every_pairing_validates(
+        repo: Path, cli: Any) -> None:
+    import yaml
+
+    a = yaml.safe_load((repo / "examples" / "conveyor_q_learning_mujoco.yaml").read_text())
+    b = yaml.safe_load((repo / "examples" / "conveyor_sarsa_pybullet.yaml").read_text())
+    assert (a["simulator"]["plugin"], a["policy"]["plugin"]) == ("mujoco", "q_learning")
+    assert (b["simulator"]["plugin"], b["policy"]["plugin"]) == ("pybullet", "sarsa")
+    b["simulator"]["plugin"], b["policy"]["plugin"] = "mujoco", "q_learning"
+    assert a == b
+    for simulator, policy in (("pybullet", "q_learning"), ("mujoco", "sarsa")):
+        code, out, err = cli("validate", str(repo / "examples" / "conveyor_q_learning_mujoco.yaml"),
+                             "-o", f"simulator.plugin={simulator}", "-o", f"policy.plugin={policy}")
+        assert code == 0 and "ok" in out, err
