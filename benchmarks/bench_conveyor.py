@@ -22,10 +22,15 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from benchmarks.common import Benchmark, Prepared
+
+if TYPE_CHECKING:
+    from manipipe.core.pipeline import Pipeline
+    from manipipe.core.types import Observation
 
 PACKAGES = ("mujoco", "pybullet", "ompl", "trimesh")
 """Distributions whose versions the runner records for this module."""
@@ -33,7 +38,7 @@ PACKAGES = ("mujoco", "pybullet", "ompl", "trimesh")
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "conveyor_q_learning_mujoco.yaml"
 
 
-def _pipeline(simulator: str):  # noqa: ANN202 - a Pipeline, imported lazily
+def _pipeline(simulator: str) -> Pipeline:
     from manipipe.core.pipeline import Pipeline
     from manipipe.core.spec import load_spec
 
@@ -65,7 +70,7 @@ def _episode(simulator: str) -> Callable[[np.random.Generator], Prepared]:
     return setup
 
 
-def _pass_observation():  # noqa: ANN202 - an Observation
+def _pass_observation() -> Observation:
     from manipipe.core.types import Observation
     from manipipe.plugins.tasks.conveyor.config import ConveyorSceneConfig
     from manipipe.plugins.tasks.conveyor.contract_examples import cuboid_pass
