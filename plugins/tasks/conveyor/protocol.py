@@ -3,10 +3,14 @@
 - Tables I-VI: for each learner, speed, shape and alignment, a fresh learner is trained on that one
   condition (``train_episodes`` episodes, epsilon-greedy) and then tested greedily
   (``test_episodes`` held-out episodes); training success is the share of training episodes placed.
-- Table VII and Fig. 9-10: a learner is trained on all 27 conditions in turn
-  (``random_train_episodes``), once per reward scheme (``paper``; ``negative_bonus``), and tested on
-  the five random test cases of ``test_objects`` objects each; the training curves are the moving
-  success rate over training episodes.
+- Table VII: "after training and testing specific objects ..., we proceeded to train and evaluate
+  ... on episodes of random objects": each learner's Q-table is the union of its 27 per-condition
+  tables (their states are disjoint: the state holds the condition's classes), trained on
+  ``finetune_episodes`` more episodes of random conditions, then tested on the five random test
+  cases of ``test_objects`` objects each, on the training engine and on every engine in
+  ``test_simulators`` (the same policy: the perception's classes are the same on both).
+- Fig. 9-10: a fresh learner per reward scheme (``paper``; ``negative_bonus``) trained on
+  ``curve_episodes`` episodes over all 27 conditions; the curves are its moving success rate.
 - Every number is a mean over ``seeds`` with its spread (standard deviation, min-max); training wall
   time per object class, simulated seconds per wall second and the planner's time are measured.
 
@@ -45,16 +49,20 @@ class ProtocolSize:
     Attributes:
         train_episodes: training episodes per condition (Tables I-VI).
         test_episodes: greedy test episodes per condition.
-        random_train_episodes: training episodes over all conditions (Table VII, Fig. 9-10).
+        curve_episodes: training episodes over all conditions from scratch, per reward scheme (Fig. 9-10).
+        finetune_episodes: training episodes over random conditions after the per-condition training (Table VII).
         test_objects: objects per random test case (the paper's 50).
+        test_simulators: engines the Table VII policies are also tested on.
         seeds: the seeds every job runs with.
         shapes, speeds, alignments: the conditions of Tables I-VI.
     """
 
     train_episodes: int = 40
     test_episodes: int = 15
-    random_train_episodes: int = 270
+    curve_episodes: int = 270
+    finetune_episodes: int = 54
     test_objects: int = 50
+    test_simulators: tuple[str, ...] = ("pybullet",)
     seeds: tuple[int, ...] = (0, 1, 2)
     shapes: tuple[str, ...] = SHAPES
     speeds: tuple[str, ...] = SPEEDS
@@ -63,7 +71,8 @@ class ProtocolSize:
 
 FullSize = ProtocolSize()
 """The full protocol."""
-QUICK = ProtocolSize(train_episodes=3, test_episodes=2, random_train_episodes=4, test_objects=2, seeds=(0,),
+QUICK = ProtocolSize(train_episodes=3, test_episodes=2, curve_episodes=4, finetune_episodes=2, test_objects=2,
+                     seeds=(0,), test_simulators=(),
                      shapes=("cuboid",), speeds=("medium",), alignments=("center",))
 """A smoke run of about a minute (tests and ``--quick``)."""
 
@@ -73,10 +82,12 @@ class Job:
     """One training-and-testing run.
 
     Attributes:
-        kind: ``condition`` (one condition, Tables I-VI) or ``random`` (all conditions, Table VII).
+        kind: ``condition`` (one condition, Tables I-VI), ``curve`` (all conditions from scratch, Fig.
+            9-10) or ``cases`` (all conditions from the per-condition tables, Table VII).
         simulator, learner, reward, seed: the run's components and seed.
         condition: (shape, speed, alignment) of a condition job.
-        episodes: training episodes; tests: test episodes (condition) or objects per test case (random).
+        episodes: training episodes; tests: test episodes (condition) or objects per test case (cases).
+        test_simulators: the other engines a ``cases`` job tests on.
     """
 
     kind: str
@@ -87,6 +98,7 @@ class Job:
     episodes: int
     tests: int
     condition: tuple[str, str, str] | None = None
+    test_simulators: tuple[str, ...] = ()
     params: dict[str, Any] = field(default_factory=dict)
 
 
@@ -117,8 +129,32 @@ def protocol_spec(job: Job) -> dict[str, Any]:
     }
 
 
-def run_job(job: Job) -> dict[str, Any]:
-    """Train the job's learner and test it; returns its numbers (JSON values)."""
+def _table_json(state: dict[str, Any]) -> dict[str, Any]:
+    """A tabular learner's ``state_dict`` as JSON values."""
+    return {"keys": np.asarray(state["keys"]).tolist(), "offsets": np.asarray(state["offsets"]).tolist(),
+            "values": np.asarray(state["values"]).tolist(), "step": int(state["step"]),
+            "n_actions": int(state["n_actions"])}
+
+
+def merge_tables(tables: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """One ``state_dict`` holding every table's states (a state in two tables gets the mean of its rows)."""
+    rows: dict[bytes, list[np.ndarray]] = {}
+    n_actions, step = 1, 0
+    for table in tables:
+        keys, offsets = bytes(np.asarray(table["keys"], dtype=np.uint8)), np.asarray(table["offsets"])
+        values = np.asarray(table["values"], dtype=float).reshape(-1, int(table["n_actions"]))
+        n_actions, step = int(table["n_actions"]), step + int(table["step"])
+        for i in range(len(values)):
+            rows.setdefault(keys[int(offsets[i]):int(offsets[i + 1])], []).append(values[i])
+    keys_list = list(rows)
+    offsets = np.concatenate([[0], np.cumsum([len(k) for k in keys_list])]).astype(np.int64)
+    values = np.stack([np.mean(rows[k], axis=0) for k in keys_list]) if keys_list else np.zeros((0, n_actions))
+    return {"keys": np.frombuffer(b"".join(keys_list), dtype=np.uint8).copy(), "offsets": offsets,
+            "values": values, "step": step, "n_actions": n_actions}
+
+
+def run_job(job: Job, init: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Train the job's learner (from ``init``, a learner ``state_dict``, if given) and test it; its numbers (JSON)."""
     import yaml
 
     from manipipe.core.pipeline import Pipeline
@@ -126,7 +162,7 @@ def run_job(job: Job) -> dict[str, Any]:
     from manipipe.core.spec import load_spec_text
     from manipipe.core.types import Scenario
 
-    from .task import ConveyorPickPlaceTask, random_test_case
+    from .task import ConveyorPickPlaceTask
 
     resolved = load_spec_text(yaml.safe_dump(protocol_spec(job)), file=f"<conveyor protocol {job.kind}>")
     pipeline = Pipeline(resolved)
@@ -137,6 +173,8 @@ def run_job(job: Job) -> dict[str, Any]:
                       "goal": scenario.goal.name, "decision": record.cell[0] if record.cell else -1})
 
     try:
+        if init is not None:
+            pipeline.policy.load_state_dict(init)
         started = time.perf_counter()
         assert resolved.spec.train is not None
         trainer = Trainer(pipeline, resolved.spec.train, on_step=on_step)
@@ -150,6 +188,8 @@ def run_job(job: Job) -> dict[str, Any]:
             "train_curve": [int(e["success"]) for e in episodes], "train_wall_s": train_wall,
             "train_sim_s": train_sim, "planning_time": [s["planning_time"] for s in steps if s["planning_time"] > 0],
         }
+        if job.kind == "condition":
+            result["q_table"] = _table_json(pipeline.policy.state_dict())
         assert resolved.spec.evaluate is not None
         task = pipeline.task
         assert isinstance(task, ConveyorPickPlaceTask)
@@ -158,20 +198,20 @@ def run_job(job: Job) -> dict[str, Any]:
             evaluation = evaluate(pipeline, resolved.spec.evaluate, policies={job.learner: pipeline.policy},
                                   on_step=on_step)[job.learner]
             result["test_success"] = evaluation.success_within(3)
-        else:
-            cases = []
-            for case in range(1, 6):
-                goals = random_test_case(case, job.tests, np.random.default_rng([job.seed, case]))
-                scenarios = []
-                for i, goal in enumerate(goals):
-                    pre_pick, pick = task.best_actions(goal)
-                    marked = replace(goal, best_pre_pick=pre_pick, best_pick=pick)
-                    scenarios.append(Scenario(name=f"case{case}-{i:03d}", goal=marked,
-                                              seed=10_000 * case + 100 * job.seed + i))
-                evaluation = evaluate(pipeline, resolved.spec.evaluate, policies={job.learner: pipeline.policy},
-                                      scenarios=scenarios, on_step=on_step)[job.learner]
-                cases.append(evaluation.success_within(3))
-            result["test_cases"] = cases
+        elif job.kind == "cases":
+            learned = pipeline.policy.state_dict()
+            result["test_cases"] = _test_cases(pipeline, job, task, on_step)
+            for other in job.test_simulators:
+                spec = protocol_spec(job)
+                spec["simulator"] = {"plugin": other}
+                twin = Pipeline(load_spec_text(yaml.safe_dump(spec), file=f"<conveyor protocol {other}>"))
+                try:
+                    twin.policy.load_state_dict(learned)
+                    other_task = twin.task
+                    assert isinstance(other_task, ConveyorPickPlaceTask)
+                    result[f"test_cases_{other}"] = _test_cases(twin, job, other_task, None)
+                finally:
+                    twin.close()
         first = [s for s in steps if s["decision"] == 0 and "true_shape" in s]  # the pre-pick decision's state
         result["perception"] = [[int(s[f"true_{k}"]), int(s[f"perceived_{k}"])] for s in first
                                 for k in ("shape", "speed", "alignment")]
@@ -180,14 +220,39 @@ def run_job(job: Job) -> dict[str, Any]:
         pipeline.close()
 
 
+def _test_cases(pipeline: Any, job: Job, task: Any, on_step: Any) -> list[float]:
+    """Success on each of the five random test cases (``job.tests`` objects each, seeded by the job's seed)."""
+    from manipipe.core.protocols import evaluate
+    from manipipe.core.types import Scenario
+
+    from .task import random_test_case
+
+    spec = pipeline.resolved.spec.evaluate
+    rates = []
+    for case in range(1, 6):
+        scenarios = []
+        for i, goal in enumerate(random_test_case(case, job.tests, np.random.default_rng([job.seed, case]))):
+            pre_pick, pick = task.best_actions(goal)
+            scenarios.append(Scenario(name=f"case{case}-{i:03d}", goal=replace(goal, best_pre_pick=pre_pick,
+                                                                                 best_pick=pick),
+                                      seed=10_000 * case + 100 * job.seed + i))
+        evaluation = evaluate(pipeline, spec, policies={job.learner: pipeline.policy}, scenarios=scenarios,
+                              on_step=on_step)[job.learner]
+        rates.append(evaluation.success_within(3))
+    return rates
+
+
 def _jobs(simulator: str, size: ProtocolSize, learners: Sequence[str]) -> list[Job]:
     jobs = [Job(kind="condition", simulator=simulator, learner=learner, reward="paper", seed=seed,
                 episodes=size.train_episodes, tests=size.test_episodes, condition=(shape, speed, alignment))
             for learner in learners for shape in size.shapes for speed in size.speeds for alignment in size.alignments
             for seed in size.seeds]
-    jobs += [Job(kind="random", simulator=simulator, learner=learner, reward=reward, seed=seed,
-                 episodes=size.random_train_episodes, tests=size.test_objects)
+    jobs += [Job(kind="curve", simulator=simulator, learner=learner, reward=reward, seed=seed,
+                 episodes=size.curve_episodes, tests=1)
              for learner in learners for reward in REWARDS for seed in size.seeds]
+    jobs += [Job(kind="cases", simulator=simulator, learner=learner, reward="paper", seed=seed,
+                 episodes=size.finetune_episodes, tests=size.test_objects, test_simulators=size.test_simulators)
+             for learner in learners for seed in size.seeds]
     return jobs
 
 
@@ -217,15 +282,17 @@ def run_protocol(simulator: str, out: Path, *, size: ProtocolSize = FullSize, wo
         context = multiprocessing.get_context("spawn")
         with ProcessPoolExecutor(max_workers=max(1, workers), mp_context=context) as pool, \
                 journal.open("a", encoding="utf-8") as log:
-            futures = [pool.submit(run_job, job) for job in pending]
-            for future in as_completed(futures):
-                result = future.result()
-                log.write(json.dumps(result) + "\n")
-                log.flush()
-                done[json.dumps(result["job"], sort_keys=True)] = result
-                finished += 1
-                if progress is not None:
-                    progress(finished, len(jobs))
+            for stage in (("condition", "curve"), ("cases",)):  # Table VII starts from the condition tables
+                futures = [pool.submit(run_job, job, _initial_table(job, done)) for job in pending
+                           if job.kind in stage]
+                for future in as_completed(futures):
+                    result = future.result()
+                    log.write(json.dumps(result) + "\n")
+                    log.flush()
+                    done[json.dumps(result["job"], sort_keys=True)] = result
+                    finished += 1
+                    if progress is not None:
+                        progress(finished, len(jobs))
     results = [done[json.dumps(asdict(job), sort_keys=True)] for job in jobs]
     tables = summarise(results, simulator=simulator, size=size, learners=learners,
                        wall_s=time.perf_counter() - started, workers=workers)
@@ -233,6 +300,15 @@ def run_protocol(simulator: str, out: Path, *, size: ProtocolSize = FullSize, wo
     figures = write_curves(results, out / "figures", learners=learners)
     (out / "tables.md").write_text(markdown(tables, figures=[p.relative_to(out) for p in figures]), encoding="utf-8")
     return tables
+
+
+def _initial_table(job: Job, done: dict[str, dict[str, Any]]) -> dict[str, Any] | None:
+    """A ``cases`` job's starting Q-table: the union of its learner's per-condition tables of its seed."""
+    if job.kind != "cases":
+        return None
+    tables = [r["q_table"] for r in done.values() if r["job"]["kind"] == "condition"
+              and r["job"]["learner"] == job.learner and r["job"]["seed"] == job.seed and "q_table" in r]
+    return merge_tables(tables) if tables else None
 
 
 def _stats(values: Sequence[float]) -> dict[str, float | int | None]:
@@ -273,14 +349,22 @@ def summarise(results: Sequence[dict[str, Any]], *, simulator: str, size: Protoc
             per_class_wall.setdefault(learner, {})[shape] = float(sum(walls)) / seeds
     random: dict[str, Any] = {}
     for learner in learners:
+        runs = [r for r in results if r["job"]["kind"] == "cases" and r["job"]["learner"] == learner]
+        for engine, key in ((simulator, "test_cases"), *((e, f"test_cases_{e}") for e in size.test_simulators)):
+            found = [r[key] for r in runs if key in r]
+            cases = [_stats([rates[c] for rates in found]) | {"paper": RANDOM_CASES[learner][c]} for c in range(5)]
+            average = _stats([float(np.mean(rates)) for rates in found])
+            random[f"{learner} on {engine}"] = {"cases": cases,
+                                                "average": average | {"paper": PAPER_AVERAGE[learner]},
+                                                "train_success": _stats([r["train_success"] for r in runs])}
+    curves: dict[str, Any] = {}
+    for learner in learners:
         for reward in REWARDS:
-            runs = [r for r in results if r["job"]["kind"] == "random" and r["job"]["learner"] == learner
+            runs = [r for r in results if r["job"]["kind"] == "curve" and r["job"]["learner"] == learner
                     and r["job"]["reward"] == reward]
-            cases = [_stats([r["test_cases"][c] for r in runs]) | {"paper": RANDOM_CASES[learner][c]}
-                     for c in range(5)]
-            average = _stats([float(np.mean(r["test_cases"])) for r in runs])
-            random[f"{learner}/{reward}"] = {"cases": cases, "average": average | {"paper": PAPER_AVERAGE[learner]},
-                                             "train_success": _stats([r["train_success"] for r in runs])}
+            curves[f"{learner}/{reward}"] = {"train_success": _stats([r["train_success"] for r in runs]),
+                                             "last_third": _stats([float(np.mean(r["train_curve"][
+                                                 2 * len(r["train_curve"]) // 3:] or [0])) for r in runs])}
     sim = sum(r["train_sim_s"] for r in results)
     train_wall = sum(r["train_wall_s"] for r in results)
     planning = [t for r in results for t in r["planning_time"]]
@@ -296,7 +380,7 @@ def summarise(results: Sequence[dict[str, Any]], *, simulator: str, size: Protoc
                             "accuracy": float(np.trace(matrix[:, : len(classes)]) / total) if total else None}
     return {
         "simulator": simulator, "size": asdict(size), "workers": workers, "wall_s": wall_s,
-        "individual": individual, "random": random,
+        "individual": individual, "random": random, "curves": curves,
         "training_wall_per_class_s": per_class_wall, "paper_training_hours_per_class": list(TRAINING_HOURS),
         "sim_seconds_per_wall_second": sim / train_wall if train_wall > 0 else None,
         "planning_time_s": _stats(planning) | ({"median": float(np.median(planning)),
@@ -317,9 +401,9 @@ def markdown(tables: dict[str, Any], *, figures: Sequence[Path] = ()) -> str:
     size = tables["size"]
     lines = [f"# The conveyor paper's tables on {tables['simulator']}", "",
              f"Seeds {size['seeds']}; per condition {size['train_episodes']} training and {size['test_episodes']} "
-             f"test episodes; {size['random_train_episodes']} training episodes over all conditions for Table VII "
-             f"({size['test_objects']} objects per test case). Each cell: our success in % (mean ± sd over seeds) "
-             "and the paper's in brackets. One episode = one object.", ""]
+             f"test episodes; {size['curve_episodes']} training episodes over all conditions per reward scheme for "
+             f"Fig. 9-10; {size['test_objects']} objects per random test case (the paper: 50). Each cell: our "
+             "success in % (mean ± sd over seeds) and the paper's in brackets. One episode = one object.", ""]
     for key, table in tables["individual"].items():
         learner, speed = key.split("/")
         lines += [f"## Table {table['table']}: {learner} at {speed} speed", "",
@@ -334,6 +418,17 @@ def markdown(tables: dict[str, Any], *, figures: Sequence[Path] = ()) -> str:
               "| --- | --- | --- | --- | --- | --- | --- |"]
     for key, entry in tables["random"].items():
         lines.append(f"| {key} | " + " | ".join(_cell(c) for c in entry["cases"]) + f" | {_cell(entry['average'])} |")
+    lines += ["", "Each learner's Q-table for Table VII is the union of its per-condition tables (Tables I-VI), "
+              f"trained on {size['finetune_episodes']} more episodes of random conditions, then tested (the same "
+              "policy on every engine listed).", "",
+              "## Reward schemes (Fig. 9-10): a fresh learner over all 27 conditions", "",
+              "| learner / reward | training success (all episodes) | training success (last third) |",
+              "| --- | --- | --- |"]
+    for key, entry in tables["curves"].items():
+        a, b = entry["train_success"], entry["last_third"]
+        lines.append(f"| {key} | " + " | ".join("-" if e["mean"] is None else
+                                                 f"{100 * e['mean']:.0f} ± {100 * (e['std'] or 0):.0f} %"
+                                                 for e in (a, b)) + " |")
     lines += ["", "## Cost", ""]
     hours = tables["paper_training_hours_per_class"]
     for learner, classes in tables["training_wall_per_class_s"].items():
@@ -373,7 +468,7 @@ def write_curves(results: Sequence[dict[str, Any]], directory: Path, *, learners
     for learner in learners:
         figure, axis = plt.subplots(figsize=(6.0, 3.6))
         for reward in REWARDS:
-            curves = [np.asarray(r["train_curve"], dtype=float) for r in results if r["job"]["kind"] == "random"
+            curves = [np.asarray(r["train_curve"], dtype=float) for r in results if r["job"]["kind"] == "curve"
                       and r["job"]["learner"] == learner and r["job"]["reward"] == reward and r["train_curve"]]
             if not curves:
                 continue
@@ -402,12 +497,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--seeds", type=int, nargs="+", default=None)
     parser.add_argument("--train-episodes", type=int, default=None)
     parser.add_argument("--test-episodes", type=int, default=None)
-    parser.add_argument("--random-train-episodes", type=int, default=None)
+    parser.add_argument("--curve-episodes", type=int, default=None)
+    parser.add_argument("--finetune-episodes", type=int, default=None)
     parser.add_argument("--test-objects", type=int, default=None)
     args = parser.parse_args(argv)
     size = QUICK if args.quick else FullSize
     changes = {k: v for k, v in (("train_episodes", args.train_episodes), ("test_episodes", args.test_episodes),
-                                 ("random_train_episodes", args.random_train_episodes),
+                                 ("curve_episodes", args.curve_episodes),
+                                 ("finetune_episodes", args.finetune_episodes),
                                  ("test_objects", args.test_objects)) if v is not None}
     if args.seeds:
         changes["seeds"] = tuple(args.seeds)
