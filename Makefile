@@ -28,6 +28,9 @@ $(STAMP): pyproject.toml Makefile
 venv: $(STAMP)
 	@# refresh the strict editable mapping so files added since the last install are importable
 	$(PIP) install -q --no-deps --no-build-isolation --config-settings editable_mode=strict -e .
+	@# the Kinova JACO arm's model (dm-control 1.0.50's wheel, not vendored) into $$MANIPIPE_CACHE/jaco or
+	@# ~/.cache/manipipe/jaco, its URDF generated once; does nothing when the cache holds them
+	$(BIN)/python -m manipipe.core.scenes.jaco_assets fetch
 
 test: venv
 	$(BIN)/pytest -q

@@ -133,8 +133,10 @@ class GripperConfig(ComponentConfig):
 class ArmConfig(ComponentConfig):
     """A robot arm instead of the floating gripper (``robot: arm``), its base beside the camera's view."""
 
-    name: Literal["panda"] = Field(default="panda", description="The arm's description (core/scenes/"
-                                   "robot_descriptions.py): panda (Franka Emika Panda, pybullet_data, Apache-2.0).")
+    name: Literal["panda", "jaco"] = Field(
+        default="panda", description="The arm's description (core/scenes/robot_descriptions.py): panda (Franka "
+        "Emika Panda, pybullet_data, Apache-2.0) or jaco (Kinova JACO, 6 DOF, 3-finger hand, dm-control 1.0.50's "
+        "MJCF, Apache-2.0, fetched into a cache by `make venv`).")
     base: tuple[float, float] | None = Field(
         default=None, description="Table-plane position of the base (m); None: beside the view's -y edge, "
         "0.1 m outside it, at the camera's x.")

@@ -16,14 +16,15 @@ the MuJoCo side of :class:`~manipipe.core.scenes.arm.ArmRobot`:
 
 from __future__ import annotations
 
+import itertools
 import math
 from typing import Any, Protocol
 
 import numpy as np
 
 from manipipe.core.scenes.arm import ArmRobot, FingerBox
-from manipipe.core.scenes.robot_descriptions import ArmDescription
-from manipipe.core.types import FloatArray
+from manipipe.core.scenes.robot_descriptions import ArmDescription, solve_arm_ik
+from manipipe.core.types import FloatArray, Pose
 
 from .arm_model import MujocoArmKinematics, arm_spec
 from .rendering import import_mujoco
@@ -69,8 +70,9 @@ def add_arm(spec: Any, description: ArmDescription, *, base: FloatArray, yaw: fl
     """Attach the arm to ``spec`` with its base at ``base`` turned by ``yaw`` about z.
 
     Its bodies are gravity-compensated (it is position-controlled), its geoms collide through
-    :data:`ARM_COLLISION_BIT` only, the two fingers do not collide with each other, and an inactive
-    ``connect`` equality named :data:`GRASP_EQUALITY` holds what the fingers catch.
+    :data:`ARM_COLLISION_BIT` only, the fingers' bodies (those named ``*finger*``) do not collide with
+    each other, and an inactive ``connect`` equality named :data:`GRASP_EQUALITY` holds what the fingers
+    catch.
     """
     child = arm_spec(description)
     for geom in child.geoms:
@@ -81,9 +83,9 @@ def add_arm(spec: Any, description: ArmDescription, *, base: FloatArray, yaw: fl
     frame = spec.worldbody.add_frame(pos=[float(v) for v in base],
                                      quat=[math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
     spec.attach(child, frame=frame, prefix=prefix)
-    finger_bodies = [b for b in spec.bodies if b.name.startswith(prefix) and "finger" in b.name]
-    if len(finger_bodies) == 2:
-        spec.add_exclude(bodyname1=finger_bodies[0].name, bodyname2=finger_bodies[1].name)
+    finger_bodies = [b.name for b in spec.bodies if b.name.startswith(prefix) and "finger" in b.name]
+    for first, second in itertools.combinations(finger_bodies, 2):
+        spec.add_exclude(bodyname1=first, bodyname2=second)
     spec.add_equality(name=GRASP_EQUALITY, type=mujoco.mjtEq.mjEQ_CONNECT, objtype=mujoco.mjtObj.mjOBJ_BODY,
                       name1=prefix + description.grasp_frame, name2="world", active=False)
 
@@ -134,6 +136,16 @@ class MujocoArm(ArmRobot):
         self._held_body = -1
         self._held_affinity: list[tuple[int, int]] = []
 
+    def inverse_kinematics(self, pose: Pose, *, seed: FloatArray | None = None) -> FloatArray | None:
+        """A configuration within 0.1 mm and 1 mrad of ``pose``, or None (the arm's IK escapes before restarts).
+
+        See :func:`~manipipe.core.scenes.robot_descriptions.solve_arm_ik`; an arm without escapes solves as
+        :meth:`ArmRobot.inverse_kinematics` does.
+        """
+        start = self.joint_positions() if seed is None else np.asarray(seed, dtype=float)
+        solution = solve_arm_ik(self.description, self.kinematics, pose, seed=start, rng=self.rng)
+        return solution.q if solution.success else None
+
     # ------------------------------------------------------------------ hooks
     def _read_joints(self) -> FloatArray:
         return np.array(self._host.data.qpos[self._qpos], dtype=float)
@@ -150,7 +162,7 @@ class MujocoArm(ArmRobot):
         data.qpos[self._qpos] = self._held
         data.qvel[self._dofs] = self._velocity
         if self._finger_qpos.size:
-            data.qpos[self._finger_qpos] = self._finger_value
+            data.qpos[self._finger_qpos] = self.description.finger_joint(self._finger_value)
             data.qvel[self._finger_dofs] = 0.0
 
     def _step(self) -> None:

@@ -1,8 +1,9 @@
-"""Arms in MuJoCo: a description's URDF compiled through ``MjSpec``, and its kinematics.
+"""Arms in MuJoCo: a description's URDF or MJCF compiled through ``MjSpec``, and its kinematics.
 
-MuJoCo reads URDF directly once ``package://`` paths are absolute. The URDF is attached to a parent
-MJCF spec (whose compiler keeps static links), so the fixed grasp-frame link survives as a body
-whose pose the kinematics reads. :class:`MujocoArmKinematics` evaluates forward kinematics and the
+MuJoCo reads URDF directly once ``package://`` paths are absolute; an MJCF description builds its own
+``MjSpec`` (e.g. the JACO: arm, hand attached at the wrist, a grasp-frame body). The arm is attached
+to a parent MJCF spec (whose compiler keeps static links), so the fixed grasp-frame link survives as
+a body whose pose the kinematics reads. :class:`MujocoArmKinematics` evaluates forward kinematics and the
 grasp frame's Jacobian (``mj_jacBody``) on a private ``MjData``, so IK never disturbs a live scene.
 """
 
@@ -24,7 +25,16 @@ mujoco = import_mujoco()
 
 
 def arm_spec(description: ArmDescription) -> Any:
-    """The arm's ``MjSpec``, parsed from its URDF (meshes by absolute path)."""
+    """The arm's ``MjSpec``: parsed from its URDF (meshes by absolute path), or built by its MJCF loader.
+
+    Raises:
+        InvalidInputError: the description's files are missing (the message says how to get them).
+        ValueError: an MJCF description without a loader.
+    """
+    if description.format == "mjcf":
+        if description.mjcf is None:
+            raise ValueError(f"arm {description.name!r}: an MJCF description needs its loader (ArmDescription.mjcf)")
+        return description.mjcf()
     return mujoco.MjSpec.from_string(resolved_urdf(description))
 
 

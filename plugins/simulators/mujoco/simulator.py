@@ -105,8 +105,7 @@ class MujocoScene(SettlingScene):
         return MujocoArm(self, description, home=np.array(home, dtype=float), prefix=ARM_PREFIX,
                          joint_speed=self.config.arm.joint_speed, tool_speed=self.config.gripper.speed,
                          clearance=self.config.arm.clearance,
-                         grasp_eq=grasp, fingers=FingerBox(across=description.finger_open,
-                                                           length=max(0.03, self.config.gripper.reach)))
+                         grasp_eq=grasp, fingers=FingerBox(**description.finger_box_fields(self.config.gripper.reach)))
 
     # ------------------------------------------------------------------ state access
     @property

@@ -6,8 +6,12 @@ copies of the scene's static collision boxes (the table, obstacles): forward kin
 (``getClosestPoints``: a clearance from the boxes, no interpenetration of non-adjacent links) run
 there, so planning never disturbs the live simulation. :class:`PybulletArm` is the PyBullet side of
 :class:`~manipipe.core.scenes.arm.ArmRobot`: the live arm's joints are reset to the commanded
-configuration around every Bullet step, it does not collide with the rope, and a caught rope
-vertex is held by a point-to-point constraint at the tool frame.
+configuration around every Bullet step, it does not collide with the rope, a caught rope vertex is
+held by a point-to-point constraint at the tool frame, and a caught free object (a rigid object
+with a mass) by a fixed constraint where it lies, its contacts with the arm off while it is held.
+
+An arm described in MJCF (the JACO) is loaded from the URDF generated from it
+(:meth:`~manipipe.core.scenes.robot_descriptions.ArmDescription.urdf_path`).
 """
 
 from __future__ import annotations
@@ -21,10 +25,11 @@ import numpy as np
 
 from manipipe.core.kinematics import numerical_jacobian, quaternion_to_matrix
 from manipipe.core.scenes.arm import ArmRobot, FingerBox
-from manipipe.core.scenes.robot_descriptions import ArmDescription
-from manipipe.core.types import FloatArray
+from manipipe.core.scenes.description import SceneDescription
+from manipipe.core.scenes.robot_descriptions import ArmDescription, solve_arm_ik
+from manipipe.core.types import FloatArray, Pose
 
-from .model import import_pybullet
+from .model import CableWorld, import_pybullet
 
 __all__ = ["PybulletArm", "PybulletArmHost", "PybulletArmTwin", "load_arm"]
 
@@ -43,9 +48,13 @@ def _rotation(xyzw: Sequence[float]) -> FloatArray:
 
 
 def load_arm(description: ArmDescription, *, client: int, base: Sequence[float], yaw: float) -> int:
-    """Load the arm's URDF into ``client`` with a fixed base at ``base`` turned by ``yaw``; its body id."""
-    return int(p.loadURDF(str(description.path), basePosition=[float(v) for v in base], baseOrientation=_xyzw(yaw),
-                          useFixedBase=True, physicsClientId=client))
+    """Load the arm's URDF into ``client`` with a fixed base at ``base`` turned by ``yaw``; its body id.
+
+    Raises:
+        InvalidInputError: the arm's files are missing (the message says how to get them).
+    """
+    return int(p.loadURDF(str(description.urdf_path()), basePosition=[float(v) for v in base],
+                          baseOrientation=_xyzw(yaw), useFixedBase=True, physicsClientId=client))
 
 
 class _Joints:
@@ -82,8 +91,13 @@ class PybulletArmTwin:
 
     def __init__(self, description: ArmDescription, *, base: Sequence[float], yaw: float,
                  boxes: Sequence[tuple[Sequence[float], Sequence[float]]]) -> None:
+        self.description = description
         self.client = int(p.connect(p.DIRECT))
-        self.body = load_arm(description, client=self.client, base=base, yaw=yaw)
+        try:
+            self.body = load_arm(description, client=self.client, base=base, yaw=yaw)
+        except BaseException:
+            self.close()
+            raise
         self.joints = _Joints(self.body, self.client, description)
         limits = self.joints.limits.copy()
         limits.setflags(write=False)
@@ -100,7 +114,7 @@ class PybulletArmTwin:
     def _self_collision_pairs(self) -> list[tuple[int, int]]:
         """Link pairs that may not interpenetrate.
 
-        Not one rigid piece (links joined by fixed joints), not parent and child, not the two fingers.
+        Not one rigid piece (links joined by fixed joints), not parent and child, not two fingers' pieces.
         """
         joints = self.joints
         group = {link: link for link in range(-1, joints.count)}
@@ -132,8 +146,8 @@ class PybulletArmTwin:
         return self._limits
 
     def set_fingers(self, value: float) -> None:
-        """Put the twin's fingers at ``value`` (they take part in collision checks)."""
-        self._fingers = [float(value)] * len(self.joints.fingers)
+        """Put the twin's fingers at opening ``value`` (they take part in collision checks)."""
+        self._fingers = [self.description.finger_joint(value)] * len(self.joints.fingers)
         for joint, v in zip(self.joints.fingers, self._fingers, strict=True):
             p.resetJointState(self.body, joint, v, physicsClientId=self.client)
 
@@ -182,6 +196,8 @@ class PybulletArmHost(Protocol):
     """The live PyBullet scene an arm lives in."""
 
     client: int
+    config: SceneDescription
+    world: CableWorld
 
     def step(self, count: int = 1) -> None:
         """Advance physics by ``count`` timesteps (holding the arm)."""
@@ -231,11 +247,22 @@ class PybulletArm(ArmRobot):
         self._half_length = float(half_length)
         self._max_force = float(grasp_max_force)
         self._constraint: int | None = None
+        self._held_object: int | None = None
         self._held = np.array(home, dtype=float)
         self._velocity = np.zeros(len(self.joints.arm))
         for link in range(-1, self.joints.count):  # the arm passes through the rope; only a grasp moves it
             for capsule in self._capsules:
                 p.setCollisionFilterPair(self.body, capsule, link, -1, 0, physicsClientId=host.client)
+
+    def inverse_kinematics(self, pose: Pose, *, seed: FloatArray | None = None) -> FloatArray | None:
+        """A configuration within 0.1 mm and 1 mrad of ``pose``, or None (the arm's IK escapes before restarts).
+
+        See :func:`~manipipe.core.scenes.robot_descriptions.solve_arm_ik`; an arm without escapes solves as
+        :meth:`ArmRobot.inverse_kinematics` does.
+        """
+        start = self.joint_positions() if seed is None else np.asarray(seed, dtype=float)
+        solution = solve_arm_ik(self.description, self.kinematics, pose, seed=start, rng=self.rng)
+        return solution.q if solution.success else None
 
     # ------------------------------------------------------------------ hooks
     def _read_joints(self) -> FloatArray:
@@ -254,8 +281,9 @@ class PybulletArm(ArmRobot):
         client = self._host.client
         for joint, value, speed in zip(self.joints.arm, self._held.tolist(), self._velocity.tolist(), strict=True):
             p.resetJointState(self.body, joint, value, speed, physicsClientId=client)
+        finger = self.description.finger_joint(self._finger_value)
         for joint in self.joints.fingers:
-            p.resetJointState(self.body, joint, self._finger_value, 0.0, physicsClientId=client)
+            p.resetJointState(self.body, joint, finger, 0.0, physicsClientId=client)
 
     def _step(self) -> None:
         self._host.step()
@@ -266,12 +294,28 @@ class PybulletArm(ArmRobot):
     def _clear(self, q: FloatArray, clearance: float) -> bool:
         return self.twin.clear(q, clearance)
 
+    def _free_objects(self) -> list[tuple[str, int]]:
+        """Names and body ids of the scene's free objects (rigid objects with a mass)."""
+        host = self._host
+        return [(item.name, int(body)) for item, body in zip(host.config.objects, host.world.object_bodies,
+                                                              strict=True) if item.mass > 0.0]
+
     def _graspable(self) -> tuple[FloatArray, list[str]]:
-        vertices = self._host.vertices()
-        return vertices, [f"{self._host.cable_name}_{i}" for i in range(len(vertices))]
+        """The cable's vertices, then the free objects' centres."""
+        client = self._host.client
+        vertices = np.asarray(self._host.vertices(), dtype=float).reshape(-1, 3)
+        names = [f"{self._host.cable_name}_{i}" for i in range(len(vertices))]
+        objects = self._free_objects()
+        centres = [p.getBasePositionAndOrientation(body, physicsClientId=client)[0] for _, body in objects]
+        return (np.vstack([vertices, np.asarray(centres, dtype=float).reshape(-1, 3)]),
+                names + [name for name, _ in objects])
 
     def _attach(self, index: int, offset: FloatArray) -> None:
         client = self._host.client
+        vertices = len(self._host.vertices())
+        if index >= vertices:
+            self._attach_object(self._free_objects()[index - vertices][1])
+            return
         segment = min(index, len(self._capsules) - 1)
         pivot = [0.0, 0.0, -self._half_length if index < len(self._capsules) else self._half_length]
         # Held where it lies between the fingers (the grasp link has no inertial offset): no snap.
@@ -281,10 +325,35 @@ class PybulletArm(ArmRobot):
         p.changeConstraint(constraint, maxForce=self._max_force, physicsClientId=client)
         self._constraint = int(constraint)
 
+    def _attach_object(self, body: int) -> None:
+        """Hold free object ``body`` where it is (a fixed constraint to the grasp link), off the arm's contacts."""
+        client = self._host.client
+        state = p.getLinkState(self.body, self.joints.grasp_link, computeForwardKinematics=True,
+                               physicsClientId=client)
+        link_position, link_orientation = state[0], state[1]  # the link's inertial frame: the constraint's frame
+        position, orientation = p.getBasePositionAndOrientation(body, physicsClientId=client)
+        inverse_position, inverse_orientation = p.invertTransform(link_position, link_orientation)
+        local_position, local_orientation = p.multiplyTransforms(inverse_position, inverse_orientation, position,
+                                                                 orientation)
+        for link in range(-1, self.joints.count):  # the closed fingers hold it, they do not squeeze it away
+            p.setCollisionFilterPair(self.body, body, link, -1, 0, physicsClientId=client)
+        self._held_object = int(body)
+        constraint = p.createConstraint(self.body, self.joints.grasp_link, body, -1, p.JOINT_FIXED, [0.0, 0.0, 0.0],
+                                        list(local_position), [0.0, 0.0, 0.0],
+                                        parentFrameOrientation=list(local_orientation),
+                                        physicsClientId=client)
+        p.changeConstraint(constraint, maxForce=self._max_force, physicsClientId=client)
+        self._constraint = int(constraint)
+
     def _release(self) -> None:
+        client = self._host.client
         constraint, self._constraint = self._constraint, None
         if constraint is not None:
-            p.removeConstraint(constraint, physicsClientId=self._host.client)
+            p.removeConstraint(constraint, physicsClientId=client)
+        held, self._held_object = self._held_object, None
+        if held is not None:
+            for link in range(-1, self.joints.count):
+                p.setCollisionFilterPair(self.body, held, link, -1, 1, physicsClientId=client)
 
     def close(self) -> None:
         """Close the twin's client."""

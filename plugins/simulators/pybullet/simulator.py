@@ -118,8 +118,12 @@ class PybulletScene(SettlingScene):
         except BaseException:
             self.close()
             raise
-        self._gripper: PybulletFloatingGripper | PybulletArm = (
-            self._build_arm() if config.robot == "arm" else PybulletFloatingGripper(self))
+        try:
+            self._gripper: PybulletFloatingGripper | PybulletArm = (
+                self._build_arm() if config.robot == "arm" else PybulletFloatingGripper(self))
+        except BaseException:
+            self.close()
+            raise
         self._rays: tuple[list[list[float]], list[list[float]], set[int], FloatArray] | None = None
         self._recorder: SensorRecorder | None = (
             SensorRecorder(config.sensor_sampling, config.ray_sensors, timestep=settings.timestep)
@@ -145,7 +149,7 @@ class PybulletScene(SettlingScene):
                           timestep=self.settings.timestep, grasp_max_force=self.settings.grasp_max_force,
                           joint_speed=config.arm.joint_speed, tool_speed=config.gripper.speed,
                           clearance=config.arm.clearance,
-                          fingers=FingerBox(across=description.finger_open, length=max(0.03, config.gripper.reach)))
+                          fingers=FingerBox(**description.finger_box_fields(config.gripper.reach)))
         if config.arm.home_pose is not None:
             arm.home = ready_home(arm, config.arm.home_pose)
         arm.place(arm.home)

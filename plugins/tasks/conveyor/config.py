@@ -84,7 +84,9 @@ class ConveyorSceneConfig(SceneConfig):
     bin_size: tuple[float, float, float] = Field(
         default=(0.2, 0.2, 0.08), description="Inner length, width, wall height "
                                                  "(m) of the bin.")
-    arm: Literal["panda"] = Field(default="panda", description="The arm (core/scenes/robot_descriptions.py).")
+    arm: Literal["jaco", "panda"] = Field(
+        default="jaco", description="The arm (core/scenes/robot_descriptions.py): jaco (the paper's Kinova JACO, its "
+        "3-finger hand) or panda.")
     arm_base: tuple[float, float] = Field(default=(0.0, -0.55), description="Arm base position on the floor (m).")
     arm_yaw: float = Field(default=1.5708, description="Arm base rotation about z (rad): facing the belt.")
     ready_height: float = Field(default=0.3, gt=0.05, le=1.0, description="The arm waits (its home) with the tool this "
@@ -133,8 +135,10 @@ class ConveyorConfig(ComponentConfig):
     grasp_yaws_deg: list[float] = Field(
         default_factory=lambda: [0.0, 45.0, 90.0], min_length=1, max_length=5,
         description="The grasp poses: gripper yaw (deg) from fingers closing across the belt.")
-    grasp_height: float = Field(
-        default=0.025, ge=0.0, le=0.1, description="Tool-frame height (m) above the belt at a pick.")
+    grasp_height: float | None = Field(
+        default=None, ge=0.0, le=0.1,
+        description="Tool-frame height (m) above the belt at a pick; None: the arm's (jaco 0.04: its closed "
+        "fingertips meet 2 cm below the tool frame; panda 0.025).")
     lift_height: float = Field(default=0.15, gt=0.0, le=0.5, description="How far (m) a grasped object is lifted.")
     place_height: float = Field(default=0.12, gt=0.0, le=0.5, description="Release height (m) above the bin's floor.")
     reward: Literal["paper", "negative_bonus"] = Field(

@@ -66,6 +66,8 @@ if TYPE_CHECKING:
 
 __all__ = ["ConveyorPickPlaceTask", "confusion", "perception_metrics", "random_test_case"]
 
+GRASP_HEIGHTS = {"jaco": 0.04, "panda": 0.025}
+"""Each arm's tool-frame height over the belt at a pick: where its closed fingers hold a 5-6 cm object."""
 _POLL = 0.02
 """Seconds between the controller's looks at the sensors while it waits for the signal."""
 _LATE = 0.01
@@ -111,7 +113,13 @@ class ConveyorPickPlaceTask(Task):
         yaws = self.settings.grasp_yaws_deg
         lane, pose = divmod(action, len(yaws))
         return Pose.from_xyz_yaw(self.settings.scene.pick_x, self.cell.lanes[lane],
-                                 self.cell.belt_top + self.settings.grasp_height, math.radians(yaws[pose]))
+                                 self.cell.belt_top + self.grasp_height, math.radians(yaws[pose]))
+
+    @property
+    def grasp_height(self) -> float:
+        """The tool frame's height over the belt at a pick (the config's, else the arm's)."""
+        given = self.settings.grasp_height
+        return float(given) if given is not None else GRASP_HEIGHTS[self.settings.scene.arm]
 
     def best_actions(self, goal: ConveyorGoal, lateral: float | None = None) -> tuple[int, int]:
         """The hand-marked best (pre-pick, pick) actions for ``goal``.
