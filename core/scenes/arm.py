@@ -29,9 +29,9 @@ import numpy as np
 
 from ..errors import InvalidInputError
 from ..interfaces.robot import Robot
-from ..kinematics import KinematicModel, cartesian_path, matrix_to_quaternion, quaternion_to_matrix, solve_ik
+from ..kinematics import KinematicModel, cartesian_path, matrix_to_quaternion, quaternion_to_matrix
 from ..types import FloatArray, GripperResult, Pose, PrimitiveResult
-from .robot_descriptions import ArmDescription
+from .robot_descriptions import ArmDescription, solve_arm_ik
 
 __all__ = ["ArmRobot", "FingerBox", "ready_home"]
 
@@ -144,9 +144,13 @@ class ArmRobot(Robot):
         return self.forward_kinematics(self.joint_positions())
 
     def inverse_kinematics(self, pose: Pose, *, seed: FloatArray | None = None) -> FloatArray | None:
-        """A configuration within 0.1 mm and 1 mrad of ``pose``, or None (damped least squares, restarts)."""
+        """A configuration within 0.1 mm and 1 mrad of ``pose``, or None.
+
+        Damped least squares; the arm's IK escapes, then restarts
+        (:func:`~manipipe.core.scenes.robot_descriptions.solve_arm_ik`).
+        """
         start = self.joint_positions() if seed is None else np.asarray(seed, dtype=float)
-        solution = solve_ik(self._kinematics, pose, seed=start, rng=self.rng)
+        solution = solve_arm_ik(self.description, self._kinematics, pose, seed=start, rng=self.rng)
         return solution.q if solution.success else None
 
     # ------------------------------------------------------------------ collision checking

@@ -23,8 +23,8 @@ from typing import Any, Protocol
 import numpy as np
 
 from manipipe.core.scenes.arm import ArmRobot, FingerBox
-from manipipe.core.scenes.robot_descriptions import ArmDescription, solve_arm_ik
-from manipipe.core.types import FloatArray, Pose
+from manipipe.core.scenes.robot_descriptions import ArmDescription
+from manipipe.core.types import FloatArray
 
 from .arm_model import MujocoArmKinematics, arm_spec
 from .rendering import import_mujoco
@@ -135,16 +135,6 @@ class MujocoArm(ArmRobot):
         self._bodies: list[int] = []
         self._held_body = -1
         self._held_affinity: list[tuple[int, int]] = []
-
-    def inverse_kinematics(self, pose: Pose, *, seed: FloatArray | None = None) -> FloatArray | None:
-        """A configuration within 0.1 mm and 1 mrad of ``pose``, or None (the arm's IK escapes before restarts).
-
-        See :func:`~manipipe.core.scenes.robot_descriptions.solve_arm_ik`; an arm without escapes solves as
-        :meth:`ArmRobot.inverse_kinematics` does.
-        """
-        start = self.joint_positions() if seed is None else np.asarray(seed, dtype=float)
-        solution = solve_arm_ik(self.description, self.kinematics, pose, seed=start, rng=self.rng)
-        return solution.q if solution.success else None
 
     # ------------------------------------------------------------------ hooks
     def _read_joints(self) -> FloatArray:

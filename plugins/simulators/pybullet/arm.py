@@ -26,8 +26,8 @@ import numpy as np
 from manipipe.core.kinematics import numerical_jacobian, quaternion_to_matrix
 from manipipe.core.scenes.arm import ArmRobot, FingerBox
 from manipipe.core.scenes.description import SceneDescription
-from manipipe.core.scenes.robot_descriptions import ArmDescription, solve_arm_ik
-from manipipe.core.types import FloatArray, Pose
+from manipipe.core.scenes.robot_descriptions import ArmDescription
+from manipipe.core.types import FloatArray
 
 from .model import CableWorld, import_pybullet
 
@@ -253,16 +253,6 @@ class PybulletArm(ArmRobot):
         for link in range(-1, self.joints.count):  # the arm passes through the rope; only a grasp moves it
             for capsule in self._capsules:
                 p.setCollisionFilterPair(self.body, capsule, link, -1, 0, physicsClientId=host.client)
-
-    def inverse_kinematics(self, pose: Pose, *, seed: FloatArray | None = None) -> FloatArray | None:
-        """A configuration within 0.1 mm and 1 mrad of ``pose``, or None (the arm's IK escapes before restarts).
-
-        See :func:`~manipipe.core.scenes.robot_descriptions.solve_arm_ik`; an arm without escapes solves as
-        :meth:`ArmRobot.inverse_kinematics` does.
-        """
-        start = self.joint_positions() if seed is None else np.asarray(seed, dtype=float)
-        solution = solve_arm_ik(self.description, self.kinematics, pose, seed=start, rng=self.rng)
-        return solution.q if solution.success else None
 
     # ------------------------------------------------------------------ hooks
     def _read_joints(self) -> FloatArray:
