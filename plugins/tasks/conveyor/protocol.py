@@ -286,7 +286,7 @@ def run_protocol(simulator: str, out: Path, *, size: ProtocolSize = FullSize, wo
                 futures = [pool.submit(run_job, job, _initial_table(job, done)) for job in pending
                            if job.kind in stage]
                 for future in as_completed(futures):
-                    result = future.result()
+                    result = json.loads(json.dumps(result_of(future)))  # as the journal holds it (tuples: lists)
                     log.write(json.dumps(result) + "\n")
                     log.flush()
                     done[json.dumps(result["job"], sort_keys=True)] = result
@@ -300,6 +300,11 @@ def run_protocol(simulator: str, out: Path, *, size: ProtocolSize = FullSize, wo
     figures = write_curves(results, out / "figures", learners=learners)
     (out / "tables.md").write_text(markdown(tables, figures=[p.relative_to(out) for p in figures]), encoding="utf-8")
     return tables
+
+
+def result_of(future: Any) -> dict[str, Any]:
+    """A finished job's result."""
+    return dict(future.result())
 
 
 def _initial_table(job: Job, done: dict[str, dict[str, Any]]) -> dict[str, Any] | None:
@@ -378,8 +383,10 @@ def summarise(results: Sequence[dict[str, Any]], *, simulator: str, size: Protoc
         total = int(matrix.sum())
         perception[name] = {"classes": list(classes), "confusion": matrix.tolist(),
                             "accuracy": float(np.trace(matrix[:, : len(classes)]) / total) if total else None}
+    targets = _targets(random, simulator=simulator, others=size.test_simulators, per_class=per_class_wall,
+                       ratio=sim / train_wall if train_wall > 0 else None, workers=workers)
     return {
-        "simulator": simulator, "size": asdict(size), "workers": workers, "wall_s": wall_s,
+        "simulator": simulator, "size": asdict(size), "workers": workers, "wall_s": wall_s, "targets": targets,
         "individual": individual, "random": random, "curves": curves,
         "training_wall_per_class_s": per_class_wall, "paper_training_hours_per_class": list(TRAINING_HOURS),
         "sim_seconds_per_wall_second": sim / train_wall if train_wall > 0 else None,
@@ -387,6 +394,34 @@ def summarise(results: Sequence[dict[str, Any]], *, simulator: str, size: Protoc
                                                  "p95": float(np.percentile(planning, 95))} if planning else {}),
         "perception": perception,
     }
+
+
+TARGETS = {"q_learning": 0.97, "sarsa": 0.90}
+"""The issue's targets: average success over the five random test cases (the paper: 93 % and 80 %)."""
+
+
+def _targets(random: dict[str, Any], *, simulator: str, others: Sequence[str], per_class: dict[str, dict[str, float]],
+             ratio: float | None, workers: int) -> list[dict[str, Any]]:
+    """Each target with what was measured and whether it is met."""
+    rows: list[dict[str, Any]] = []
+    for learner, target in TARGETS.items():
+        entry = random.get(f"{learner} on {simulator}")
+        mean = None if entry is None else entry["average"]["mean"]
+        rows.append({"target": f"{learner} >= {100 * target:.0f} % over test cases 1-5 on {simulator}",
+                     "measured": mean, "met": mean is not None and mean >= target})
+        for other in others:
+            twin = random.get(f"{learner} on {other}")
+            theirs = None if twin is None else twin["average"]["mean"]
+            gap = None if theirs is None or mean is None else abs(theirs - mean)
+            rows.append({"target": f"{learner} on {other} within 5 points of {simulator}", "measured": gap,
+                         "met": gap is not None and gap <= 0.05})
+    for learner, classes in per_class.items():
+        longest = max(classes.values()) / max(1, workers) if classes else None
+        rows.append({"target": f"{learner}: training per object class <= 5 min on {workers} cores",
+                     "measured": longest, "met": longest is not None and longest <= 300.0})
+    rows.append({"target": "physics faster than real time while training", "measured": ratio,
+                 "met": ratio is not None and ratio > 1.0})
+    return rows
 
 
 def _cell(entry: dict[str, Any]) -> str:
@@ -429,6 +464,20 @@ def markdown(tables: dict[str, Any], *, figures: Sequence[Path] = ()) -> str:
         lines.append(f"| {key} | " + " | ".join("-" if e["mean"] is None else
                                                  f"{100 * e['mean']:.0f} ± {100 * (e['std'] or 0):.0f} %"
                                                  for e in (a, b)) + " |")
+    lines += ["", "## Targets", "", "| target | measured | met |", "| --- | --- | --- |"]
+    for row in tables.get("targets", []):
+        value = row["measured"]
+        if value is None:
+            shown = "-"
+        elif "min" in row["target"]:
+            shown = f"{value / 60:.1f} min"
+        elif "points" in row["target"]:
+            shown = f"{100 * value:.1f} points"
+        elif "real time" in row["target"]:
+            shown = f"{value:.1f} simulated s per wall s"
+        else:
+            shown = f"{100 * value:.1f} %"
+        lines.append(f"| {row['target']} | {shown} | {'yes' if row['met'] else '**no**'} |")
     lines += ["", "## Cost", ""]
     hours = tables["paper_training_hours_per_class"]
     for learner, classes in tables["training_wall_per_class_s"].items():
