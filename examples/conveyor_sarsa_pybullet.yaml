@@ -19,7 +19,7 @@ policy:
   params:
     alpha: 0.5
     gamma: 0.9
-    epsilon: {start: 0.5, end: 0.05, steps: 400}
+    epsilon: {start: 0.5, end: 0.02, steps: 150}
     explore_valid_only: true
 
 release:
@@ -39,7 +39,7 @@ task:
 
 train:
   demonstrations: 0
-  autonomous: 120
+  autonomous: 180
   demonstrator: random
   change_target_every: 3
   threshold_start: 1.0
