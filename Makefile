@@ -7,7 +7,7 @@ TORCH_PIN := torch==2.13.0
 STAMP := $(VENV)/.installed
 PIP := $(BIN)/python -m pip --disable-pip-version-check
 
-.PHONY: venv test demo bench lint clean
+.PHONY: venv test demo bench lint clean conveyor-tables
 
 # (Re)install when the project metadata changes; an editable strict install maps core/, registry/
 # and plugins/ into the manipipe.* namespace (new files need a re-install: `make venv`).
@@ -48,6 +48,13 @@ demo: venv
 
 bench: venv
 	$(BIN)/python benchmarks/run.py --out bench-results
+
+# The conveyor paper's Tables I-VII on MuJoCo (about an hour on 2 cores; a killed run continues from
+# its journal): benchmarks/results/conveyor_mujoco/tables.md, the targets checked in it.
+conveyor-tables: venv
+	$(BIN)/python -m manipipe.plugins.tasks.conveyor.protocol --simulator mujoco --workers 2 \
+		--out benchmarks/results/conveyor_mujoco --train-episodes 30 --test-episodes 10 \
+		--curve-episodes 270 --finetune-episodes 54 --test-objects 20
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache .mypy_cache .ruff_cache

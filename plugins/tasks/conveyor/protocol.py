@@ -387,6 +387,7 @@ def summarise(results: Sequence[dict[str, Any]], *, simulator: str, size: Protoc
                        ratio=sim / train_wall if train_wall > 0 else None, workers=workers)
     return {
         "simulator": simulator, "size": asdict(size), "workers": workers, "wall_s": wall_s, "targets": targets,
+        "train_wall_s": train_wall,
         "individual": individual, "random": random, "curves": curves,
         "training_wall_per_class_s": per_class_wall, "paper_training_hours_per_class": list(TRAINING_HOURS),
         "sim_seconds_per_wall_second": sim / train_wall if train_wall > 0 else None,
@@ -493,7 +494,9 @@ def markdown(tables: dict[str, Any], *, figures: Sequence[Path] = ()) -> str:
                      f"{1000 * plan['median']:.0f} ms, 95th percentile {1000 * plan['p95']:.0f} ms over "
                      f"{plan['n']} plans; each plan is charged "
                      "the task's planning_latency of belt motion")
-    lines.append(f"- wall time of this run: {tables['wall_s'] / 60:.1f} min with {tables['workers']} workers")
+    lines.append(f"- training time summed over every job (one process each): {tables['train_wall_s'] / 60:.1f} min; "
+                 f"this invocation: {tables['wall_s'] / 60:.1f} min with {tables['workers']} workers (jobs found in "
+                 "the journal are not run again)")
     lines += ["", "## Perception (test episodes, true x perceived)", ""]
     for name, entry in tables["perception"].items():
         accuracy = entry["accuracy"]
@@ -531,6 +534,7 @@ def write_curves(results: Sequence[dict[str, Any]], directory: Path, *, learners
         axis.set_ylabel("success, moving mean (%)")
         axis.set_title(f"{learner}: reward schemes (mean, min-max over seeds)")
         axis.legend()
+        figure.tight_layout()
         written.append(save_figure(figure, directory / f"reward_schemes_{learner}.png", dpi=120))
     return written
 
@@ -549,6 +553,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--curve-episodes", type=int, default=None)
     parser.add_argument("--finetune-episodes", type=int, default=None)
     parser.add_argument("--test-objects", type=int, default=None)
+    parser.add_argument("--test-on", nargs="*", default=None, choices=("mujoco", "pybullet"),
+                        help="other engines the Table VII policies are tested on (default: pybullet)")
     args = parser.parse_args(argv)
     size = QUICK if args.quick else FullSize
     changes = {k: v for k, v in (("train_episodes", args.train_episodes), ("test_episodes", args.test_episodes),
@@ -557,6 +563,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                                  ("test_objects", args.test_objects)) if v is not None}
     if args.seeds:
         changes["seeds"] = tuple(args.seeds)
+    if args.test_on is not None:
+        changes["test_simulators"] = tuple(e for e in args.test_on if e != args.simulator)
     size = replace(size, **changes)
     from tqdm import tqdm
 
