@@ -14,13 +14,23 @@ from manipipe.registry import get_registry
 SPACE = DiscreteSpace.grid(10, 16)
 
 
+def _action_space(entry) -> DiscreteSpace:
+    """A policy whose class brings its own examples is built for their action space (the conveyor's 9 actions)."""
+    examples = getattr(entry.resolve(), "contract_examples", None)
+    if entry.kind == "policy" and callable(examples):
+        space = examples(np.random.default_rng(0)).action_space
+        if space is not None:
+            return space
+    return SPACE
+
+
 def registered_components():
     registry = get_registry()
     built = []
     for entry in registry.entries():
         if not entry.available:
             continue
-        built.append(registry.build(entry.kind, entry.name, entry.contract_params, action_space=SPACE))
+        built.append(registry.build(entry.kind, entry.name, entry.contract_params, action_space=_action_space(entry)))
     return built
 
 
