@@ -9,7 +9,7 @@ and the source of the ``negative_bonus`` reward's best coordinates.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, ClassVar
+from typing import ClassVar
 
 import numpy as np
 
@@ -19,15 +19,13 @@ from manipipe.core.interfaces.policy import GraspPolicy
 from manipipe.core.types import State
 
 from .config import ConveyorOracleConfig
+from .examples_mixin import ConveyorContractExamples
 from .state import ConveyorState
-
-if TYPE_CHECKING:
-    from manipipe.core.testing import ContractExamples
 
 __all__ = ["ConveyorOraclePolicy"]
 
 
-class ConveyorOraclePolicy(GraspPolicy):
+class ConveyorOraclePolicy(ConveyorContractExamples, GraspPolicy):
     """Takes the goal's hand-marked best action of the phase (see the module docstring)."""
 
     Config: ClassVar[type[ComponentConfig]] = ConveyorOracleConfig
@@ -47,10 +45,3 @@ class ConveyorOraclePolicy(GraspPolicy):
         if state.phase == "pick":
             return goal.best_pick
         return 0
-
-    @classmethod
-    def contract_examples(cls, rng: np.random.Generator) -> ContractExamples:
-        """A cuboid's pass under the beams and the states it leads to (see :mod:`.contract_examples`)."""
-        from .contract_examples import conveyor_examples
-
-        return conveyor_examples(rng)

@@ -13,7 +13,7 @@ Nothing seen yet, or an object still under the beams, is ``found=False`` with th
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, ClassVar, cast
+from typing import ClassVar, cast
 
 import numpy as np
 
@@ -22,10 +22,8 @@ from manipipe.core.interfaces.perception import Perception
 from manipipe.core.types import Observation, Percept
 
 from .config import ALIGNMENTS, SHAPES, SPEEDS, ProximityConfig
+from .examples_mixin import ConveyorContractExamples
 from .sensing import Passage, detect_passage
-
-if TYPE_CHECKING:
-    from manipipe.core.testing import ContractExamples
 
 __all__ = ["ProximityPerception", "classify"]
 
@@ -50,7 +48,7 @@ def classify(passage: Passage, config: ProximityConfig) -> dict[str, float | int
     }
 
 
-class ProximityPerception(Perception):
+class ProximityPerception(ConveyorContractExamples, Perception):
     """Classifies the object that passed the proximity beams (see the module docstring)."""
 
     Config: ClassVar[type[ComponentConfig]] = ProximityConfig
@@ -72,10 +70,3 @@ class ProximityPerception(Perception):
         if not passage.complete:
             return Percept(found=False, reason="an object is still passing the beams")
         return Percept(found=True, features=classify(passage, self.settings))
-
-    @classmethod
-    def contract_examples(cls, rng: np.random.Generator) -> ContractExamples:
-        """A cuboid's pass under the beams and the states it leads to (see :mod:`.contract_examples`)."""
-        from .contract_examples import conveyor_examples
-
-        return conveyor_examples(rng)

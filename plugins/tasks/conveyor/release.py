@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, ClassVar, cast
+from typing import ClassVar, cast
 
 import numpy as np
 
@@ -11,14 +11,12 @@ from manipipe.core.interfaces.release import ReleaseRule
 from manipipe.core.types import GraspTarget, ReleaseTarget, State
 
 from .config import BinReleaseConfig
-
-if TYPE_CHECKING:
-    from manipipe.core.testing import ContractExamples
+from .examples_mixin import ConveyorContractExamples
 
 __all__ = ["BinRelease"]
 
 
-class BinRelease(ReleaseRule):
+class BinRelease(ConveyorContractExamples, ReleaseRule):
     """A fixed place position: the config's (the default cell's bin)."""
 
     Config: ClassVar[type[ComponentConfig]] = BinReleaseConfig
@@ -27,10 +25,3 @@ class BinRelease(ReleaseRule):
         del state, grasp
         position = cast(BinReleaseConfig, self.config).position
         return ReleaseTarget(world=np.asarray(position, dtype=float))
-
-    @classmethod
-    def contract_examples(cls, rng: np.random.Generator) -> ContractExamples:
-        """A cuboid's pass under the beams and the states it leads to (see :mod:`.contract_examples`)."""
-        from .contract_examples import conveyor_examples
-
-        return conveyor_examples(rng)

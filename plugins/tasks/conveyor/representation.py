@@ -10,7 +10,7 @@ and ``valid_actions`` marks those of the phase (none when nothing was perceived)
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, ClassVar, cast
+from typing import ClassVar, cast
 
 import numpy as np
 
@@ -21,16 +21,14 @@ from manipipe.core.spaces import DiscreteSpace, IntegerBoxSpace
 from manipipe.core.types import Goal, GraspTarget, Observation, Percept, State
 
 from .config import PhaseTupleConfig
+from .examples_mixin import ConveyorContractExamples
 from .goals import ConveyorGoal
 from .state import FIELDS, PHASES, UNKNOWN, ConveyorState
-
-if TYPE_CHECKING:
-    from manipipe.core.testing import ContractExamples
 
 __all__ = ["PhaseTupleRepresentation"]
 
 
-class PhaseTupleRepresentation(ShapeRepresentation):
+class PhaseTupleRepresentation(ConveyorContractExamples, ShapeRepresentation):
     """The discrete conveyor state (see the module docstring)."""
 
     Config: ClassVar[type[ComponentConfig]] = PhaseTupleConfig
@@ -63,13 +61,12 @@ class PhaseTupleRepresentation(ShapeRepresentation):
                           dtype=np.int64)
         n = self.action_space.n
         valid = np.zeros(n, dtype=bool)
-        if not percept.found:
-            pass  # nothing perceived: no action is known to be worth anything (every grasp is void)
-        elif phase == "pre_pick":
+        # Nothing perceived: no action is known to be worth anything (every grasp is void).
+        if percept.found and phase == "pre_pick":
             valid[: self.settings.pre_pick] = True
-        elif phase == "pick":
+        elif percept.found and phase == "pick":
             valid[: self.settings.pick] = True
-        else:
+        elif percept.found:
             valid[:] = True  # an ended episode: nothing to choose, every action is the same no-op
         return ConveyorState(values=values, valid_actions=valid, phase=phase, time=float(observation.time),
                              estimates=dict(features),
@@ -82,10 +79,3 @@ class PhaseTupleRepresentation(ShapeRepresentation):
                                     f"represent()), got {type(state).__name__}")
         void = state.valid_actions is not None and not bool(state.valid_actions[action])
         return GraspTarget(action=action, cell=(PHASES.index(state.phase), action), void=void)
-
-    @classmethod
-    def contract_examples(cls, rng: np.random.Generator) -> ContractExamples:
-        """A cuboid's pass under the beams, its percept and three kinds of state (:mod:`.contract_examples`)."""
-        from .contract_examples import conveyor_examples
-
-        return conveyor_examples(rng)

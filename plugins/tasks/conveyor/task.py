@@ -51,6 +51,7 @@ from manipipe.core.types import (
 )
 
 from .config import ALIGNMENTS, SHAPES, SPEEDS, ConveyorConfig, Shape
+from .examples_mixin import ConveyorContractExamples
 from .goals import ConveyorGoal
 from .scene import ConveyorCell
 from .sensing import detect_passage
@@ -62,7 +63,6 @@ if TYPE_CHECKING:
     from manipipe.core.interfaces.robot import Robot
     from manipipe.core.interfaces.simulator import Scene
     from manipipe.core.scenes.description import SceneDescription
-    from manipipe.core.testing import ContractExamples
 
 __all__ = ["ConveyorPickPlaceTask", "confusion", "perception_metrics", "random_test_case"]
 
@@ -74,7 +74,7 @@ _LATE = 0.01
 """An object whose centre is this far (m) past the pick row when the tool gets there was missed."""
 
 
-class ConveyorPickPlaceTask(Task):
+class ConveyorPickPlaceTask(ConveyorContractExamples, Task):
     """Pick-and-place from a conveyor belt with proximity sensing (see the module docstring)."""
 
     Config: ClassVar[type[ComponentConfig]] = ConveyorConfig
@@ -413,12 +413,6 @@ class ConveyorPickPlaceTask(Task):
         return lines
 
 
-    @classmethod
-    def contract_examples(cls, rng: np.random.Generator) -> ContractExamples:
-        """A cuboid's pass under the beams and the states it leads to (see :mod:`.contract_examples`)."""
-        from .contract_examples import conveyor_examples
-
-        return conveyor_examples(rng)
 
 
 def perception_metrics(state: ConveyorState) -> dict[str, float]:
