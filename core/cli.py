@@ -54,6 +54,9 @@ def _build_parser() -> argparse.ArgumentParser:
     run.add_argument("--out", type=Path, default=Path("runs"), help="parent folder of run directories")
     run.add_argument("--resume", type=Path, metavar="RUN_DIR",
                      help="continue the run in RUN_DIR from its last training checkpoint (same spec and -o)")
+    run.add_argument("--demonstrations", type=Path, metavar="DIR",
+                     help="record the demonstration phase into DIR, or replay it from there when DIR already holds "
+                     "this spec's (keyed by everything the phase depends on; the learner's params are not part of it)")
     return parser
 
 
@@ -138,7 +141,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from .runner import run_spec
 
     return run_spec(Path(args.spec), overrides=args.overrides, out=args.out, block=_block_list(args),
-                    resume=args.resume)
+                    resume=args.resume, demonstrations=args.demonstrations)
 
 
 COMMANDS = {"plugins": _cmd_plugins, "validate": _cmd_validate, "schema": _cmd_schema, "run": _cmd_run}

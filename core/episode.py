@@ -180,6 +180,20 @@ class DecisionStep:
         percept, state = self.perceive(observation, scenario.goal)
         return observation, percept, state
 
+    def retarget(self, scenario: Scenario) -> tuple[Observation, Percept, State]:
+        """Start ``scenario``'s goal on the scene as it lies (no reset): the first observation, percept and state.
+
+        Training changes the goal this way when it keeps the scene (``train.keep_scene``), as the paper
+        changes the target and goes on manipulating the rope.
+        """
+        scene = self.scene
+        if self.planner is not None:
+            self.planner.reseed(spawn_seed(scenario.seed, "planner"))
+        observation = scene.observe()
+        self.goal = scenario.goal
+        percept, state = self.perceive(observation, scenario.goal)
+        return observation, percept, state
+
     def act(self, state: State, action: int, goal: Goal | None = None, *, step: int = 0,
             ) -> tuple[Observation, Percept, State, StepRecord]:
         """Execute ``action`` in ``state`` for ``goal`` (the episode's by default): primitives, observe, reward.
@@ -253,6 +267,10 @@ class EpisodeControl:
         del actor
         return self.exploring
 
+    def needs_next_action(self) -> bool:
+        """Whether the action in the last state is chosen even when the episode is cut there (SARSA learns it)."""
+        return False
+
     def done(self, record: StepRecord, *, step: int, next_state: State) -> bool:
         """Whether the episode ends after ``record`` (reaching ``next_state``); marks it truncated at the limit."""
         del next_state
@@ -267,14 +285,17 @@ class EpisodeControl:
 
 
 def run_episode(stepper: DecisionStep, scenario: Scenario, control: EpisodeControl, *, rng: np.random.Generator,
-                keep_frames: bool = False, on_step: Callable[[StepRecord], None] | None = None) -> EpisodeResult:
+                keep_frames: bool = False, on_step: Callable[[StepRecord], None] | None = None,
+                keep_scene: bool = False) -> EpisodeResult:
     """Run one episode of ``scenario`` as ``control`` says; the acting policies draw from ``rng``.
 
     Each step: the actor's action is executed, ``control`` says whether the episode is done, the
-    next action is chosen (SARSA learns from it), ``control`` learns, ``on_step`` hears of it.
+    next action is chosen (SARSA learns from it; also where the episode is cut rather than ended when
+    ``control.needs_next_action()``), ``control`` learns, ``on_step`` hears of it. With ``keep_scene``
+    the scene is not reset: the scenario's goal starts on the scene as it lies.
     """
     task = stepper.task
-    observation, percept, state = stepper.reset(scenario)
+    observation, percept, state = stepper.retarget(scenario) if keep_scene else stepper.reset(scenario)
     steps: list[StepRecord] = []
     frames: list[Frame] = []
     failure: str | None = None
@@ -291,7 +312,8 @@ def run_episode(stepper: DecisionStep, scenario: Scenario, control: EpisodeContr
         next_actor: GraspPolicy | None = None
         next_action: int | None = None
         next_planned: list[Any] = []
-        if not done:  # the action actually taken next (SARSA learns from it)
+        if not done or (not record.terminated and record.fault is None and control.needs_next_action()):
+            # the action actually taken next (SARSA learns from it)
             next_actor = control.actor(step + 1)
             next_action = next_actor.act(next_state, rng=rng, explore=control.explore(next_actor))
             next_planned = list(next_actor.planned)

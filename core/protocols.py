@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from .demonstrations import DemonstrationLog, Ending, learner_view, transition_from
 from .episode import EpisodeControl, EpisodeResult, StepRecord, learn_transition, run_episode
 from .errors import InputError
 from .interfaces import GraspPolicy, Prediction
@@ -56,6 +57,8 @@ CheckpointCallback = Callable[["Trainer"], None]
 """Called at an episode boundary every ``checkpoint_every`` transitions, and when training ends."""
 BudgetEvaluator = Callable[["Trainer"], list[dict[str, Any]]]
 """Evaluates the trainer's learner on the held-out scenarios; returns one episode summary per scenario."""
+ReplayedStepCallback = Callable[[dict[str, Any]], None]
+"""Called for every transition replayed from recorded demonstrations with its metrics-log row."""
 
 
 class Trainer:
@@ -70,7 +73,10 @@ class Trainer:
     def __init__(self, pipeline: Pipeline, spec: TrainSpec, *, learner: GraspPolicy | None = None,
                  on_step: StepCallback | None = None, on_episode: EpisodeCallback | None = None,
                  on_checkpoint: CheckpointCallback | None = None,
-                 evaluate_budget: BudgetEvaluator | None = None) -> None:
+                 evaluate_budget: BudgetEvaluator | None = None,
+                 demonstrations: DemonstrationLog | None = None, record: DemonstrationLog | None = None,
+                 on_replayed_step: ReplayedStepCallback | None = None,
+                 on_recorded: Callable[[DemonstrationLog], None] | None = None) -> None:
         self.pipeline = pipeline
         self.spec = spec
         self.learner = learner if learner is not None else pipeline.policy
@@ -81,7 +87,18 @@ class Trainer:
         self.episode = 0
         self.on_step, self.on_episode, self.on_checkpoint = on_step, on_episode, on_checkpoint
         self.evaluate_budget = evaluate_budget
+        self.demonstrations = demonstrations
+        """A recorded demonstration phase to replay instead of running it (see :mod:`..demonstrations`)."""
+        self.record = record
+        """An empty log to record the demonstration phase into (when it is run from the start)."""
+        self.on_replayed_step = on_replayed_step
+        self.on_recorded = on_recorded
+        """Called with :attr:`record` once it holds the whole demonstration phase."""
         self._checkpointed = 0
+        self._keep_scene = False
+        """Whether the next episode goes on from the scene as the last one left it (``spec.keep_scene``)."""
+        self._scene_since = 0
+        """Transitions since the scene was last reset."""
 
     @property
     def total(self) -> int:
@@ -119,20 +136,65 @@ class Trainer:
                                      metrics=list(state["metrics"]), planned=int(state.get("planned", 0)),
                                      budget=list(state.get("budget", [])))
         self.episode = int(state["episode"])
+        self._keep_scene, self._scene_since = False, 0  # checkpoints are written where the scene resets
         self.rng.bit_generator.state = state["rng"]["acting"]
         self.pipeline.perception_rng.bit_generator.state = state["rng"]["perception"]
         self._checkpointed = self.result.transitions
 
     def run(self) -> TrainingResult:
-        """Run episodes until every transition is done; checkpoint along the way."""
+        """Run episodes until every transition is done; checkpoint along the way (only where the scene resets)."""
+        if self.record is not None and self.result.transitions > 0:
+            self.record = None  # a resumed run has not seen the whole demonstration phase
         while not self.finished:
-            self._run_episode()
+            if self._replaying:
+                self._replay_episode()
+            else:
+                self._run_episode()
             self._evaluate_budget()
             due = self.result.transitions - self._checkpointed >= self.spec.checkpoint_every
-            if self.on_checkpoint is not None and (due or self.finished):
+            if self.on_checkpoint is not None and (due or self.finished) and not self._keep_scene:
                 self.on_checkpoint(self)
                 self._checkpointed = self.result.transitions
         return self.result
+
+    @property
+    def _replaying(self) -> bool:
+        """Whether the next episode comes from the recorded demonstrations."""
+        return self.demonstrations is not None and self.result.transitions < self.spec.demonstrations
+
+    def _replay_episode(self) -> None:
+        """Give the learner the next recorded demonstration episode, call for call (no scene is touched)."""
+        log, result, spec = self.demonstrations, self.result, self.spec
+        assert log is not None
+        if self.episode >= len(log.episodes):
+            raise InputError(f"the recorded demonstrations end at episode {len(log.episodes)} before transition "
+                             f"{spec.demonstrations}: record them again")
+        entry = log.episodes[self.episode]
+        for step in entry["steps"]:
+            if spec.learn_from_plans:
+                for planned in step["planned"]:
+                    self.learner.learn(transition_from(planned, terminal_at_threshold=spec.terminal_at_threshold),
+                                       updates=0)
+                    result.planned += 1
+            metrics: dict[str, float] = {}
+            if step["acted"] is not None:
+                metrics = self.learner.learn(transition_from(step["acted"], terminal_at_threshold=spec.terminal_at_threshold),
+                                             updates=spec.updates_per_transition)
+            result.metrics.append({**step["metrics"], **metrics})
+            if self.on_replayed_step is not None and step["row"] is not None:
+                self.on_replayed_step({**step["row"], **{f"learn_{k}": v for k, v in metrics.items()}})
+            result.transitions += 1
+        summary = dict(entry["summary"])
+        result.episodes.append(summary)
+        if self.on_episode is not None:
+            self.on_episode(summary)
+        self.episode += 1
+        if result.transitions >= spec.demonstrations:  # continue as the recording run went on
+            end = log.end
+            self.rng.bit_generator.state = end["rng"]["acting"]
+            self.pipeline.perception_rng.bit_generator.state = end["rng"]["perception"]
+            self.demonstrator.load_state_dict(end["demonstrator"])
+            self._keep_scene = False
 
     def _evaluate_budget(self) -> None:
         """Evaluate the learner once the next ``evaluate_at`` count is reached.
@@ -147,41 +209,70 @@ class Trainer:
         if not due:
             return
         perception = self.pipeline.perception_rng.bit_generator.state
+        snapshot = self.pipeline.scene.save_state() if self._keep_scene else None
         records = self.evaluate_budget(self)
+        if snapshot is not None:  # the evaluation reset the scene: put the kept one back
+            self.pipeline.scene.restore_state(snapshot)
+            self.pipeline.scene.discard_state(snapshot)
         self.pipeline.perception_rng.bit_generator.state = perception
         # One evaluation serves every count this episode passed.
         self.result.budget.append({"points": due, "transitions": self.result.transitions,
                                    "planned": self.result.planned, "records": records})
 
-    def _learn_plans(self, plans: list[tuple[State, int, Prediction]], *, taken: tuple[State, int],
-                     threshold: float) -> None:
-        """Store the demonstrator's simulated alternatives (all but the acted step) in the learner, no updates."""
+    def _plan_transitions(self, plans: list[tuple[State, int, Prediction]], *, taken: tuple[State, int],
+                          threshold: float) -> list[tuple[Transition, Ending]]:
+        """The demonstrator's simulated alternatives (all but the acted step) as transitions, with their endings."""
         task = self.pipeline.task
+        transitions = []
         for state, action, prediction in plans:
             if (state is taken[0] and action == taken[1]) or prediction.failed:
                 continue
-            self.learner.learn(Transition(
+            ending = Ending(task_terminal=task.is_terminal(prediction.next_state),
+                            at_threshold=task.progress(prediction.next_state) >= threshold, last=False)
+            terminated, truncated = ending.flags(terminal_at_threshold=self.spec.terminal_at_threshold)
+            transitions.append((Transition(
                 state=state, action=action, reward=prediction.reward, next_state=prediction.next_state,
-                terminated=task.progress(prediction.next_state) >= threshold, truncated=False,
-                info={"phase": "plan"}), updates=0)
+                terminated=terminated, truncated=truncated, info={"phase": "plan"}), ending))
+        return transitions
+
+    def _learn_plans(self, transitions: list[tuple[Transition, Ending]]) -> None:
+        """Store the demonstrator's simulated alternatives in the learner, without gradient updates."""
+        for transition, _ in transitions:
+            self.learner.learn(transition, updates=0)
             self.result.planned += 1
 
     def _actor(self, transitions: int) -> GraspPolicy:
         return self.demonstrator if transitions < self.spec.demonstrations else self.learner
 
     def _run_episode(self) -> None:
-        pipeline, result = self.pipeline, self.result
+        pipeline, result, spec = self.pipeline, self.result, self.spec
         goal = self.goals[self.episode % len(self.goals)]
         scenario = Scenario(name=f"train-{self.episode:04d}", goal=goal,
                             seed=spawn_seed(pipeline.seed, "train", self.episode))
         control = TrainingControl(self)
+        recording = self.record is not None and result.transitions < spec.demonstrations
+        if recording:
+            assert self.record is not None
+            self.record.start_episode()
 
         def on_step(record: StepRecord) -> None:
+            if recording:
+                assert self.record is not None
+                self.record.set_row({"scenario": scenario.name, "goal": scenario.goal.name, **record.to_json()})
             if self.on_step is not None:
                 self.on_step("train", record.policy, scenario, record)
 
-        episode = run_episode(pipeline.stepper, scenario, control, rng=self.rng, on_step=on_step)
+        kept = self._keep_scene
+        if not kept:
+            self._scene_since = 0
+        episode = run_episode(pipeline.stepper, scenario, control, rng=self.rng, on_step=on_step, keep_scene=kept)
         steps = episode.steps
+        self._scene_since += len(steps)
+        last = steps[-1] if steps else None
+        self._keep_scene = bool(
+            spec.keep_scene and last is not None and last.fault is None and not last.terminated
+            and self._scene_since < spec.keep_scene_for and not self.finished
+            and result.transitions != spec.demonstrations)
         final = control.last_progress
         summary = EpisodeResult(
             scenario=scenario, steps=steps,
@@ -189,6 +280,15 @@ class Trainer:
             steps_to_success=None, final_progress=final if steps else 0.0, failure=None,
             progress_name=pipeline.task.progress_metric).to_json()
         result.episodes.append(summary)
+        if recording:
+            assert self.record is not None
+            self.record.end_episode(summary)
+            if result.transitions >= spec.demonstrations:
+                self.record.end = {"rng": {"acting": self.rng.bit_generator.state,
+                                           "perception": pipeline.perception_rng.bit_generator.state},
+                                   "demonstrator": self.demonstrator.state_dict()}
+                if self.on_recorded is not None:
+                    self.on_recorded(self.record)
         if self.on_episode is not None:
             self.on_episode(summary)
         self.episode += 1
@@ -204,12 +304,19 @@ class TrainingControl(EpisodeControl):
 
     def __init__(self, trainer: Trainer) -> None:
         spec = trainer.spec
-        super().__init__(trainer.learner, explore=True,
-                         limit=min(spec.change_target_every, trainer.total - trainer.result.transitions))
+        done = trainer.result.transitions
+        limit = min(spec.change_target_every, trainer.total - done)
+        if done < spec.demonstrations:  # an episode is demonstrated or autonomous, never both
+            limit = min(limit, spec.demonstrations - done)
+        super().__init__(trainer.learner, explore=True, limit=limit)
         self.trainer = trainer
         self.start = trainer.result.transitions
         self.threshold = curriculum_threshold(spec, self.start)
         self.reached = False
+        """Whether the step reached the curriculum threshold or the task ended the episode."""
+        self.terminal = False
+        """Whether the step is a terminal transition for the learner (the task's end, or the threshold when
+        ``train.terminal_at_threshold``)."""
         self.last = False
         self.last_progress = 0.0
 
@@ -226,9 +333,15 @@ class TrainingControl(EpisodeControl):
         trainer = self.trainer
         self.threshold = curriculum_threshold(trainer.spec, trainer.result.transitions)
         self.last_progress = trainer.pipeline.task.progress(next_state)
-        self.reached = self.last_progress >= self.threshold or record.terminated
+        at_threshold = self.last_progress >= self.threshold
+        self.reached = at_threshold or record.terminated
+        self.terminal = record.terminated or (at_threshold and trainer.spec.terminal_at_threshold)
         self.last = self.reached or step + 1 >= self.limit or record.fault is not None
         return self.last
+
+    def needs_next_action(self) -> bool:
+        """An on-policy learner (SARSA) also needs the action in the state where the episode is cut."""
+        return self.trainer.learner.needs_next_action
 
     def learn(self, *, step: int, state: State, action: int, record: StepRecord, next_state: State,
               next_action: int | None, planned: list[Any]) -> None:
@@ -237,16 +350,36 @@ class TrainingControl(EpisodeControl):
         spec, result = trainer.spec, trainer.result
         demonstrating = result.transitions < spec.demonstrations
         phase = "demonstration" if demonstrating else "autonomous"
-        if spec.learn_from_plans and demonstrating:
-            trainer._learn_plans(planned, taken=(state, action), threshold=self.threshold)
+        recording = trainer.record is not None and demonstrating
+        plans = trainer._plan_transitions(planned, taken=(state, action), threshold=self.threshold) \
+            if demonstrating and (spec.learn_from_plans or recording) else []
+        if spec.learn_from_plans:
+            trainer._learn_plans(plans)
+        acted = Transition(state=state, action=action, reward=record.reward, next_state=next_state,
+                           terminated=self.terminal, truncated=self.last and not self.terminal,
+                           next_action=next_action, info={"phase": phase})
         learn_transition(trainer.learner, state=state, action=action, record=record, next_state=next_state,
-                         next_action=next_action, terminated=self.reached, truncated=self.last and not self.reached,
-                         info={"phase": phase}, updates=spec.updates_per_transition)
+                         next_action=next_action, terminated=acted.terminated, truncated=acted.truncated,
+                         info=acted.info, updates=spec.updates_per_transition)
         progress_name = trainer.pipeline.task.progress_metric
-        result.metrics.append({"transition": result.transitions, "threshold": self.threshold, "phase": phase,
-                               "reward": record.reward, progress_name: self.last_progress,
-                               "void_grasp": record.void_grasp, **record.learn_metrics})
+        row = {"transition": result.transitions, "threshold": self.threshold, "phase": phase,
+               "reward": record.reward, progress_name: self.last_progress, "void_grasp": record.void_grasp}
+        if recording:
+            assert trainer.record is not None
+            ending = Ending(task_terminal=record.terminated, at_threshold=self.last_progress >= self.threshold,
+                            last=self.last)
+            trainer.record.add_step(planned=[(_learner_transition(t), e) for t, e in plans],
+                                    acted=None if record.fault is not None else (_learner_transition(acted), ending),
+                                    metrics=row)
+        result.metrics.append({**row, **record.learn_metrics})
         result.transitions += 1
+
+
+def _learner_transition(transition: Transition) -> Transition:
+    """``transition`` with both states reduced to what a learner may see."""
+    return Transition(state=learner_view(transition.state), action=transition.action, reward=transition.reward,
+                      next_state=learner_view(transition.next_state), terminated=transition.terminated,
+                      truncated=transition.truncated, next_action=transition.next_action, info=dict(transition.info))
 
 
 def train(pipeline: Pipeline, spec: TrainSpec, *, on_step: StepCallback | None = None) -> TrainingResult:

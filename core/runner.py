@@ -66,7 +66,7 @@ def _progress(total: int, description: str, unit: str) -> Any:
 
 
 def run_spec(spec_path: Path, *, overrides: Sequence[str], out: Path, block: Sequence[str],
-             resume: Path | None = None) -> int:
+             resume: Path | None = None, demonstrations: Path | None = None) -> int:
     """Run the spec at ``spec_path`` (or continue the run in ``resume``); returns the process exit code.
 
     Raises:
@@ -89,7 +89,7 @@ def run_spec(spec_path: Path, *, overrides: Sequence[str], out: Path, block: Seq
     else:
         run_dir = create_run_dir(resolved, parent=out)
         print(f"run directory: {run_dir}", flush=True)
-    summary = run_pipeline(resolved, run_dir, resume=resume is not None)
+    summary = run_pipeline(resolved, run_dir, resume=resume is not None, demonstrations=demonstrations)
     print(f"report: {run_dir / 'report.md'}")
     for line in summary.get("headline", []):
         print(line)
@@ -150,17 +150,36 @@ def _read_training_checkpoints(jobs: Sequence[TrainingJob]) -> list[dict[str, An
 
 
 def _train_jobs(resolved: ResolvedSpec, pipeline: Pipeline, jobs: Sequence[TrainingJob],
-                payloads: Sequence[dict[str, Any] | None], log: MetricsLog) -> None:
+                payloads: Sequence[dict[str, Any] | None], log: MetricsLog, *,
+                demonstrations: Path | None = None) -> None:
     """Train every job in order, checkpointing each; a job with a payload continues from it.
 
     A finished job's payload restores it without running a transition; an unfinished one goes on
-    from its last episode boundary; jobs without one start afresh.
+    from its last episode boundary; jobs without one start afresh. With ``demonstrations`` every
+    job replays the recorded demonstration phase (the first records it when there is none).
     """
     from .checkpoints import from_safe, to_safe, write_checkpoint
+    from .demonstrations import DemonstrationLog, demonstration_key, demonstration_path
 
     spec = resolved.spec
     assert spec.train is not None
+    dumped = spec.model_dump(mode="json")
     for job, payload in zip(jobs, payloads, strict=True):
+        replay: DemonstrationLog | None = None
+        record: DemonstrationLog | None = None
+        log_path = demonstration_path(demonstrations, dumped) if demonstrations is not None else None
+        if log_path is not None and spec.train.demonstrations > 0:
+            if log_path.exists():
+                replay = DemonstrationLog.load(log_path, key=demonstration_key(dumped))
+                print(f"{job.name}: replaying {replay.transitions} recorded demonstrations from {log_path}",
+                      file=sys.stderr, flush=True)
+            else:
+                record = DemonstrationLog(key=demonstration_key(dumped))
+
+        def on_recorded(recorded: DemonstrationLog, path: Path | None = log_path) -> None:
+            assert path is not None
+            recorded.save(path)
+            print(f"recorded the demonstrations in {path}", file=sys.stderr, flush=True)
         previous = float(payload["train_wall_time_s"]) if payload is not None else 0.0
         started = time.perf_counter()
         bar = _progress(spec.train.demonstrations + spec.train.autonomous, f"train {job.name}", "transition")
@@ -180,10 +199,16 @@ def _train_jobs(resolved: ResolvedSpec, pipeline: Pipeline, jobs: Sequence[Train
                 "learner": job.name, "trainer": to_safe(trainer.state()), "metrics_bytes": log.size(),
                 "train_wall_time_s": previous + time.perf_counter() - started, "spec": spec.model_dump(mode="json")})
 
+        def on_replayed_step(row: dict[str, Any], job: TrainingJob = job, bar: Any = bar) -> None:
+            log.write({"type": "transition", "phase": "train", "learner": job.name, "replayed": True, **row})
+            bar.update(1)
+
         main = job is jobs[0] and bool(spec.train.evaluate_at)
         trainer = Trainer(pipeline, spec.train, learner=job.learner, on_step=on_step, on_episode=on_episode,
                           on_checkpoint=on_checkpoint,
-                          evaluate_budget=_budget_evaluator(resolved, pipeline, job, log) if main else None)
+                          evaluate_budget=_budget_evaluator(resolved, pipeline, job, log) if main else None,
+                          demonstrations=replay, record=record, on_replayed_step=on_replayed_step,
+                          on_recorded=on_recorded)
         if payload is not None:
             trainer.restore(from_safe(payload["trainer"]))
             bar.update(trainer.result.transitions)
@@ -256,12 +281,15 @@ def _truncate(path: Path, size: int) -> None:
         handle.truncate(size)
 
 
-def run_pipeline(resolved: ResolvedSpec, run_dir: Path, *, resume: bool = False) -> dict[str, Any]:
+def run_pipeline(resolved: ResolvedSpec, run_dir: Path, *, resume: bool = False,
+                 demonstrations: Path | None = None) -> dict[str, Any]:
     """Train and/or evaluate as the spec says, writing metrics, summary, report and figures to ``run_dir``.
 
     Training checkpoints to ``run_dir/checkpoints/training*.ckpt`` and evaluation records every
     finished episode in ``checkpoints/evaluation.json``; with ``resume`` the metrics log is cut back
-    to the last checkpoint and the run continues from there with the same numbers.
+    to the last checkpoint and the run continues from there with the same numbers. With
+    ``demonstrations`` (a folder) the demonstration phase is replayed from the log recorded there
+    for this spec, or recorded there when there is none (:mod:`.demonstrations`).
     """
     from .checkpoints import CHECKPOINT_NAME
 
@@ -295,7 +323,7 @@ def run_pipeline(resolved: ResolvedSpec, run_dir: Path, *, resume: bool = False)
     log = MetricsLog(log_path)
     try:
         if jobs:
-            _train_jobs(resolved, pipeline, jobs, payloads, log)
+            _train_jobs(resolved, pipeline, jobs, payloads, log, demonstrations=demonstrations)
             training = jobs[0].result
             assert training is not None
             summary["train"] = _training_summary(jobs[0])

@@ -82,7 +82,21 @@ class TrainSpec(SpecModel):
         "alternatives, with their real simulated outcomes) as transitions, stored without extra gradient updates. "
         "They are environment transitions too: the report counts them beside the acted ones (off: the paper's "
         "protocol, which learns only from the acted transitions).")
-    checkpoint_every: int = Field(50, ge=1, description="Checkpoint every this many transitions.")
+    terminal_at_threshold: bool = Field(
+        False, description="Treat reaching the curriculum threshold as a terminal transition (no bootstrap from the "
+        "next state). Off: the paper's target y = r + gamma Q(s', argmax Q(s', .)) has no terminal term, and the "
+        "threshold is neither in the state nor fixed, so reaching it only changes the goal (the transition is "
+        "truncated: it still bootstraps). Transitions the task itself calls terminal are terminal either way.")
+    keep_scene: bool = Field(
+        True, description="When the goal changes (after change_target_every transitions or at the threshold), go on "
+        "from the scene as it lies, as the paper changes the target and keeps manipulating the rope. The scene is "
+        "reset at the start, after a simulator fault, when the task ends the episode, at the change from "
+        "demonstrations to autonomous transitions, and at the first goal change after keep_scene_for transitions "
+        "without a reset (checkpoints are written at resets). Off: every goal starts from a freshly reset scene.")
+    keep_scene_for: int = Field(
+        100, ge=1, description="keep_scene: the most transitions run on one scene before it is reset at a goal change.")
+    checkpoint_every: int = Field(50, ge=1, description="Checkpoint every this many transitions (at the next scene "
+                                  "reset).")
     evaluate_at: list[int] = Field(
         default_factory=list,
         description="Training budgets (transition counts, ascending, below demonstrations + autonomous) at which "

@@ -196,10 +196,14 @@ class State:
             for a discrete task); learners must use nothing else.
         valid_actions: optional flat boolean mask over the action space (True where an action is
             not known to be void), for heuristics and masked exploration.
+        features: optional named planes shaped like ``values`` that the representation derives from what
+            it sees (e.g. ``grid_path``'s release offsets): further input a learner may be told to use
+            (the ``dqn``'s ``input_features``); empty unless the representation is asked for them.
     """
 
     values: NDArray[Any]
     valid_actions: BoolArray | None = None
+    features: Mapping[str, FloatArray] = field(default_factory=dict)
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -29,6 +29,9 @@ class GraspPolicy(Component):
 
     role: ClassVar[str] = "policy"
     learns: ClassVar[bool] = False
+    needs_next_action: ClassVar[bool] = False
+    """Whether :meth:`learn` needs ``next_action`` on every non-terminal transition (on-policy TD: SARSA),
+    so a protocol also chooses it where an episode is cut (truncated) rather than ended."""
     uses_model: ClassVar[bool] = False
     """Whether the policy plans with a :class:`TransitionModel` when one is lent (:meth:`bind_model`)."""
 

@@ -20,6 +20,7 @@ class SarsaPolicy(TabularPolicy):
     """
 
     algorithm: ClassVar[str] = "sarsa"
+    needs_next_action: ClassVar[bool] = True
 
     def _td_target(self, transition: Transition, reward: float) -> float:
         if not self._bootstrap(transition):

@@ -18,6 +18,7 @@ from .dlo.path import orient_like, path_tangent
 from .dlo.raster import rasterize_path
 from .dlo.release import oriented_angle, window_line_angle
 from .dlo.state import combine_state
+from .features import release_offset_planes
 from .state import RopeState
 
 if TYPE_CHECKING:
@@ -139,9 +140,11 @@ class GridPathRepresentation(ShapeRepresentation):
                 target_px = oriented
                 target_world = target_world[::-1].copy()
         values = combine_state(current_grid, target_grid)
+        features = release_offset_planes(current_grid, current_path, target_px, height=height, width=width)
         return RopeState(
             values=values,
             valid_actions=current_grid.reshape(-1).astype(bool),
+            features=features,
             current_grid=current_grid,
             target_grid=target_grid,
             current_path=current_path,
