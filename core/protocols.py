@@ -387,8 +387,18 @@ def train(pipeline: Pipeline, spec: TrainSpec, *, on_step: StepCallback | None =
     return Trainer(pipeline, spec, on_step=on_step).run()
 
 
-def evaluation_scenarios(pipeline: Pipeline, spec: EvaluateSpec) -> list[Scenario]:
-    """``spec.scenarios`` held-out scenarios: seeded initial shapes and target placements of their own."""
+def evaluation_scenarios(pipeline: Pipeline, spec: EvaluateSpec, protocol: str = "held_out") -> list[Scenario]:
+    """``spec.scenarios`` evaluation scenarios of ``protocol`` (see ``EvaluateSpec.protocol``).
+
+    ``held_out``: seeded initial configurations and goals placed from a stream of their own (never
+    trained on). ``paper``: the training goals (the first ``train.targets``, as training placed
+    them) from new seeded initial configurations.
+    """
+    if protocol == "paper":
+        train = pipeline.resolved.spec.train
+        goals = pipeline.goals("train")[: train.targets if train is not None else spec.scenarios]
+        return [Scenario(name=f"paper-{i:03d}", goal=goals[i % len(goals)],
+                         seed=spawn_seed(spec.seed, "paper-scenario", i)) for i in range(spec.scenarios)]
     goals = pipeline.goals(f"evaluate-{spec.seed}")
     return [Scenario(name=f"eval-{i:03d}", goal=goals[i % len(goals)], seed=spawn_seed(spec.seed, "scenario", i))
             for i in range(spec.scenarios)]

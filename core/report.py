@@ -123,15 +123,51 @@ def _training_lines(resolved: ResolvedSpec, summary: dict[str, Any], *, progress
     return lines
 
 
+PROTOCOL_WORDS = {"held_out": "held-out scenarios (goals placed from their own stream, never trained on)",
+                  "paper": "scenarios on the training goals as trained on, from new initial configurations"}
+"""How the report describes each evaluation protocol (``evaluate.protocol``)."""
+
+
+def protocol_headline(summary: dict[str, Any]) -> list[str]:
+    """One line per policy for each evaluation protocol after the first (the first is :func:`headline`'s)."""
+    lines = []
+    for protocol, results in list(summary.get("evaluate_protocols", {}).items())[1:]:
+        for name, result in results.items():
+            rates = ", ".join(f"{rate:.1%} within {m}" for m, rate in result["success_within"].items())
+            lines.append(f"{name} [{protocol}]: {rates} steps ({result['scenarios']} scenarios)")
+    return lines
+
+
+def _protocol_lines(summary: dict[str, Any], milestones: Sequence[int], *, progress: str) -> list[str]:
+    """A table per evaluation protocol after the first."""
+    lines: list[str] = []
+    for protocol, results in list(summary.get("evaluate_protocols", {}).items())[1:]:
+        lines += [f"### Protocol `{protocol}`", "", f"The same policies on {PROTOCOL_WORDS.get(protocol, protocol)}.",
+                  ""]
+        header = ["policy", *[f"within {m} steps" for m in milestones], f"final {progress}", "failures"]
+        lines += ["| " + " | ".join(header) + " |", "|" + " --- |" * len(header)]
+        for name, result in results.items():
+            n = result["scenarios"]
+            rates = [f"{result['success_within'][str(m)]:.1%} ({round(result['success_within'][str(m)] * n)}/{n})"
+                     for m in milestones]
+            final = result.get(f"mean_final_{progress}")
+            failures = ", ".join(f"{k}: {v}" for k, v in sorted(result["failures"].items())) or "none"
+            lines.append(f"| `{name}` | " + " | ".join(rates) + f" | {'-' if final is None else f'{final:.3f}'} | "
+                         f"{failures} |")
+        lines.append("")
+    return lines
+
+
 def _evaluation_lines(resolved: ResolvedSpec, summary: dict[str, Any], evaluations: dict[str, PolicyEvaluation],
                       *, task: Task) -> list[str]:
     spec = resolved.spec
     ev = spec.evaluate
     assert ev is not None
     progress = task.progress_metric
+    first = ev.protocol[0]
     lines = ["## Evaluation", "",
-             f"{ev.scenarios} held-out scenarios (seed {ev.seed}), at most {ev.max_steps} steps, success when "
-             f"{task.success_description}.", ""]
+             f"Protocol `{first}`: {ev.scenarios} {PROTOCOL_WORDS.get(first, first)} (seed {ev.seed}), at most "
+             f"{ev.max_steps} steps, success when {task.success_description}.", ""]
     header = ["policy", *[f"within {m} steps" for m in ev.milestones], "mean steps (solved)", f"final {progress}",
               "failures", "void grasps", "perception failures"]
     lines += ["| " + " | ".join(header) + " |", "|" + " --- |" * len(header)]
@@ -158,6 +194,7 @@ def _evaluation_lines(resolved: ResolvedSpec, summary: dict[str, Any], evaluatio
                              for m in ev.milestones if m in ref.success_within)
             lines += [f"{ref.summary}. Ours, `{spec.policy.plugin}`{trained}: {ours}"
                       + (f" ({gaps} against {ref.short})." if gaps else "."), ""]
+    lines += _protocol_lines(summary, ev.milestones, progress=progress)
     lines += task.report_notes(summary)
     lines += scenario_table(evaluations)
     lines += ["## Figures", ""]

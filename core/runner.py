@@ -26,7 +26,7 @@ from .protocols import (
     evaluate,
     evaluation_scenarios,
 )
-from .report import headline, report_markdown, write_success_figure
+from .report import headline, protocol_headline, report_markdown, write_success_figure
 from .rundir import atomic_write_text, create_run_dir
 from .spec import EvaluateSpec, ResolvedSpec, load_spec
 from .types import Scenario
@@ -276,6 +276,11 @@ EVALUATION_CHECKPOINT = Path("checkpoints") / "evaluation.json"
 """Where a run keeps the evaluation episodes done so far (plain JSON, written atomically)."""
 
 
+def evaluation_checkpoint(protocol: str, index: int) -> Path:
+    """The evaluation checkpoint of the ``index``-th protocol (the first keeps :data:`EVALUATION_CHECKPOINT`)."""
+    return EVALUATION_CHECKPOINT if index == 0 else EVALUATION_CHECKPOINT.with_name(f"evaluation-{protocol}.json")
+
+
 def _truncate(path: Path, size: int) -> None:
     with path.open("a+b") as handle:
         handle.truncate(size)
@@ -312,12 +317,15 @@ def run_pipeline(resolved: ResolvedSpec, run_dir: Path, *, resume: bool = False,
         jobs += [TrainingJob(name, policy, run_dir / CHECKPOINT_NAME.with_name(f"training-{name}.ckpt"))
                  for name, policy in baselines.items() if policy.learns]
     payloads: list[dict[str, Any] | None] = [None] * len(jobs)
-    evaluation_state: dict[str, Any] | None = None
+    protocols = list(spec.evaluate.protocol) if spec.evaluate is not None else []
+    evaluation_states: dict[str, dict[str, Any] | None] = {protocol: None for protocol in protocols}
     if resume:  # cut the log back to the last checkpoint: what a killed run wrote after it is redone
         payloads = _read_training_checkpoints(jobs)
-        evaluation_state = _read_evaluation_checkpoint(run_dir / EVALUATION_CHECKPOINT)
+        evaluation_states = {protocol: _read_evaluation_checkpoint(run_dir / evaluation_checkpoint(protocol, index))
+                             for index, protocol in enumerate(protocols)}
         written = [p for p in payloads if p is not None]
-        keep = (int(evaluation_state["metrics_bytes"]) if evaluation_state is not None
+        latest = [state for state in evaluation_states.values() if state is not None]
+        keep = (int(latest[-1]["metrics_bytes"]) if latest
                 else int(written[-1]["metrics_bytes"]) if written else 0)
         _truncate(log_path, keep)
     log = MetricsLog(log_path)
@@ -342,12 +350,23 @@ def run_pipeline(resolved: ResolvedSpec, run_dir: Path, *, resume: bool = False,
                                        progress_label=pipeline.task.progress_label)
                 figures.append(str(path.relative_to(run_dir)))
         if spec.evaluate is not None:
-            evaluations, episode_figures, wall = _evaluate_with_checkpoints(
-                resolved, pipeline, {main_name: pipeline.policy, **baselines}, run_dir, log, evaluation_state)
-            summary["evaluate"] = {name: result.summary() for name, result in evaluations.items()}
+            by_protocol: dict[str, dict[str, Any]] = {}
+            wall = 0.0
+            for index, protocol in enumerate(protocols):
+                results, episode_figures, seconds = _evaluate_with_checkpoints(
+                    resolved, pipeline, {main_name: pipeline.policy, **baselines}, run_dir, log,
+                    evaluation_states[protocol], protocol=protocol, index=index)
+                if index == 0:
+                    evaluations = results
+                    figures += episode_figures
+                by_protocol[protocol] = {name: result.summary() for name, result in results.items()}
+                wall += seconds
+            summary["evaluate"] = by_protocol[protocols[0]]
+            summary["evaluate_protocol"] = protocols[0]
+            if len(protocols) > 1:
+                summary["evaluate_protocols"] = by_protocol
             summary["evaluate_wall_time_s"] = round(wall, 2)
-            figures += episode_figures
-            scenarios = evaluation_scenarios(pipeline, spec.evaluate)
+            scenarios = evaluation_scenarios(pipeline, spec.evaluate, protocols[0])
             summary.update(pipeline.task.evaluation_extras(
                 scenarios=scenarios, reset=lambda scenario: pipeline.reset(scenario)[2], seed=pipeline.seed))
             figures += write_success_figure(run_dir, evaluations, task=pipeline.task,
@@ -370,7 +389,11 @@ def run_pipeline(resolved: ResolvedSpec, run_dir: Path, *, resume: bool = False,
         log.close()
         pipeline.close()
     summary["wall_time_s"] = round(time.perf_counter() - started, 2)
-    summary["headline"] = headline(evaluations)
+    lines = headline(evaluations)
+    if len(summary.get("evaluate_protocols", {})) > 1:  # say which protocol the first lines are
+        first = summary["evaluate_protocol"]
+        lines = [line.replace(": ", f" [{first}]: ", 1) for line in lines]
+    summary["headline"] = lines + protocol_headline(summary)
     atomic_write_text(run_dir / "summary.json", json.dumps(summary, indent=2, default=_json_default) + "\n")
     atomic_write_text(run_dir / "report.md", report_markdown(resolved, summary, training, evaluations,
                                                              task=pipeline.task))
@@ -395,17 +418,20 @@ def _read_evaluation_checkpoint(path: Path) -> dict[str, Any] | None:
 
 
 def _evaluate_with_checkpoints(resolved: ResolvedSpec, pipeline: Pipeline, policies: dict[str, GraspPolicy],
-                               run_dir: Path, log: MetricsLog, state: dict[str, Any] | None,
+                               run_dir: Path, log: MetricsLog, state: dict[str, Any] | None, *,
+                               protocol: str = "held_out", index: int = 0,
                                ) -> tuple[dict[str, PolicyEvaluation], list[str], float]:
-    """Evaluate ``policies`` (the first is the main one), recording every finished episode for resumption.
+    """Evaluate ``policies`` (the first is the main one) on ``protocol``'s scenarios, recording every finished
+    episode for resumption (figures only for the first protocol, ``index`` 0).
 
     Returns the evaluations, the per-episode figures (written as soon as an episode ends) and the
     evaluation wall time (including what a resumed run had spent before).
     """
     spec = resolved.spec
     assert spec.evaluate is not None
-    main = next(iter(policies))
-    scenarios = evaluation_scenarios(pipeline, spec.evaluate)
+    main = next(iter(policies)) if index == 0 else None
+    checkpoint = run_dir / evaluation_checkpoint(protocol, index)
+    scenarios = evaluation_scenarios(pipeline, spec.evaluate, protocol)
     records: dict[str, list[dict[str, Any]]] = {name: [] for name in policies}
     figures: list[str] = []
     previous = 0.0
@@ -415,27 +441,28 @@ def _evaluate_with_checkpoints(resolved: ResolvedSpec, pipeline: Pipeline, polic
         previous = float(state.get("wall_time_s", 0.0))
         pipeline.perception_rng.bit_generator.state = state["perception_rng"]
     done_count = sum(len(r) for r in records.values())
-    bar = _progress(len(scenarios) * len(policies), "evaluate", "episode")
+    bar = _progress(len(scenarios) * len(policies), f"evaluate ({protocol})", "episode")
     bar.update(done_count)
     started = time.perf_counter()
 
     def on_step(phase: str, policy: str, scenario: Scenario, record: StepRecord) -> None:
-        log.write({"type": "transition", "phase": phase, "policy": policy, "scenario": scenario.name,
-                   "goal": scenario.goal.name, **record.to_json()})
+        log.write({"type": "transition", "phase": phase, "protocol": protocol, "policy": policy,
+                   "scenario": scenario.name, "goal": scenario.goal.name, **record.to_json()})
 
-    def on_episode(name: str, index: int, episode: EpisodeResult) -> None:
-        log.write({"type": "episode", "phase": "evaluate", "policy": name, **episode.to_json()})
+    def on_episode(name: str, position: int, episode: EpisodeResult) -> None:
+        log.write({"type": "episode", "phase": "evaluate", "protocol": protocol, "policy": name,
+                   **episode.to_json()})
         if episode.frames:
             figures.extend(str(path.relative_to(run_dir)) for path in pipeline.task.episode_figures(
                 episode, directory=run_dir / "figures", policy=name))
         records[name].append(episode.to_json())
         bar.update(1)
-        atomic_write_text(run_dir / EVALUATION_CHECKPOINT, json.dumps({
+        atomic_write_text(checkpoint, json.dumps({
             "format": "manipipe.evaluation", "records": records, "figures": figures,
             "metrics_bytes": log.size(), "perception_rng": pipeline.perception_rng.bit_generator.state,
             "wall_time_s": previous + time.perf_counter() - started}))
 
-    (run_dir / EVALUATION_CHECKPOINT).parent.mkdir(parents=True, exist_ok=True)
+    checkpoint.parent.mkdir(parents=True, exist_ok=True)
     evaluations = evaluate(pipeline, spec.evaluate, policies=policies, scenarios=scenarios, frames_for=main,
                            on_step=on_step, on_episode=on_episode, done=records)
     bar.close()

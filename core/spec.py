@@ -14,7 +14,7 @@ import types
 import typing
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
@@ -136,6 +136,18 @@ class EvaluateSpec(SpecModel):
     figures: int = Field(6, ge=0, description="Scenarios of the main policy drawn as step montages.")
     milestones: list[int] = Field(default_factory=lambda: [12, 18], description="Report success within N steps.")
     baselines: list[str] = Field(default_factory=list, description="Policies evaluated on the same scenarios.")
+    protocol: list[Literal["held_out", "paper"]] = Field(
+        default_factory=lambda: ["held_out"],
+        description="Evaluation protocols, each on its own scenarios (the first is the main one: figures, headline). "
+        "held_out: goals placed from their own seeded stream, never trained on (new target poses). paper: the "
+        "training goals as they were trained on (the first train.targets of them), from new initial "
+        "configurations, as the DLO paper evaluated its 30 collected targets.")
+
+    @model_validator(mode="after")
+    def _protocols_distinct(self) -> EvaluateSpec:
+        if not self.protocol or len(set(self.protocol)) != len(self.protocol):
+            raise ValueError(f"protocol must name distinct protocols (held_out, paper), got {self.protocol}")
+        return self
 
 
 class AblateSpec(SpecModel):

@@ -314,3 +314,83 @@ def test_spec_error_for_a_bad_dqn_param_names_file_line_and_choices(tmp_path, cl
     assert re.match(problem_line, line), line
     assert "policy.params.replay" in line and "'rank'" in line and "'proportional'" in line
     assert "Traceback" not in err
+
+
+def featured_state(cells: list[tuple[int, int]], offsets: dict[tuple[int, int], tuple[float, float]]) -> State:
+    """A rope state whose release_drow / release_dcol planes hold ``offsets`` (0 elsewhere)."""
+    base = grid_state(cells)
+    drow, dcol = np.zeros((10, 16)), np.zeros((10, 16))
+    for (i, j), (dr, dc) in offsets.items():
+        drow[i, j], dcol[i, j] = dr, dc
+    return State(values=base.values, valid_actions=base.valid_actions,
+                 features={"release_drow": drow, "release_dcol": dcol})
+
+
+def test_avoid_repeats_never_chooses_the_same_cell_twice_in_an_unchanged_state():
+    state = grid_state([(2, 3), (2, 4), (5, 9)])
+    rng = np.random.default_rng(0)
+    plain = policy()
+    assert len({plain.act(state, rng=rng, explore=False) for _ in range(3)}) == 1  # the paper's greedy policy loops
+    avoiding = policy(avoid_repeats=True)
+    chosen = [avoiding.act(state, rng=rng, explore=False) for _ in range(3)]
+    assert sorted(chosen) == sorted(np.flatnonzero(state.valid_actions).tolist())  # each rope cell once
+    assert avoiding.act(state, rng=rng, explore=False) in chosen  # all tried: it may choose among them again
+    moved = grid_state([(2, 3), (2, 4), (6, 9)])
+    first = avoiding.act(moved, rng=rng, explore=False)
+    assert first == plain.act(moved, rng=rng, explore=False)  # a changed state starts afresh
+
+
+def test_avoid_repeats_memory_survives_a_checkpoint():
+    state = grid_state([(2, 3), (2, 4), (5, 9)])
+    rng = np.random.default_rng(0)
+    first = policy(avoid_repeats=True)
+    tried = first.act(state, rng=rng, explore=False)
+    second = policy(avoid_repeats=True)
+    second.load_state_dict(first.state_dict())
+    assert second.act(state, rng=rng, explore=False) != tried
+
+
+def test_input_features_reach_the_network_and_change_its_values():
+    cells = [(2, 3), (2, 4), (5, 9)]
+    p = policy(input_features=["release_drow", "release_dcol"])
+    assert p.network.body[0].in_channels == 4 + 2
+    still = p.action_values(featured_state(cells, {}))
+    moved = p.action_values(featured_state(cells, {(5, 9): (0.5, -0.5)}))
+    assert not np.allclose(still, moved)
+    for t in transitions(12):
+        p.learn(Transition(state=featured_state(cells, {(2, 3): (0.1, 0.2)}), action=t.action, reward=t.reward,
+                           next_state=featured_state(cells, {}), terminated=t.terminated), updates=1)
+    assert p.updates > 0
+
+
+def test_a_missing_feature_plane_is_one_line_naming_what_the_state_has():
+    p = policy(input_features=["release_drow", "curvature"])
+    with pytest.raises(InvalidInputError, match=r"\['curvature'\] are not in the state's features .*release_dcol"):
+        p.act(featured_state([(1, 1)], {}), rng=np.random.default_rng(0), explore=False)
+
+
+def test_dilated_convolutions_and_coordinates_widen_what_a_cell_sees():
+    def reach(**params: object) -> int:
+        """How many columns away an input change at column 0 moves the outputs."""
+        p = policy(batch_norm=False, **params)
+        a, b = grid_state([(5, 0)]), grid_state([(5, 0), (5, 1)])
+        changed = np.abs(p.action_values(a) - p.action_values(b)).max(axis=0) > 0
+        return int(np.flatnonzero(changed).max())
+
+    assert reach() <= 6  # five 3x3 layers: 5 cells either way of column 0-1
+    assert reach(dilations=[1, 2, 4, 8, 1]) == 15  # the whole 16-wide grid
+    p = policy(coord_channels=True)
+    assert p.network.body[0].in_channels == 4 + 2
+    empty = State(values=np.zeros((10, 16), dtype=np.int64), valid_actions=np.ones(160, dtype=bool))
+    assert np.ptp(p.action_values(empty)) > 0  # the same input everywhere, told apart by position
+
+
+@pytest.mark.parametrize(("params", "message"), [
+    ({"dilations": [1, 2]}, "one entry per convolution"),
+    ({"dilations": [1, 2, 0, 1, 1]}, "between 1 and 16"),
+    ({"input_features": ["a", "a"]}, "names a plane twice"),
+    ({"input_features": ["release_drow"], "augment": "mirror"}, "cannot be used with input_features"),
+])
+def test_bad_network_params_are_refused(params, message):
+    with pytest.raises(ValueError, match=message):
+        DQNConfig.model_validate(params)

@@ -29,6 +29,23 @@ class DQNConfig(ComponentConfig):
     conv_layers: int = Field(default=5, ge=2, le=12, description="Convolution layers (the paper: five).")
     channels: int = Field(default=32, ge=1, le=512, description="Feature channels of the hidden convolutions.")
     kernel_size: int = Field(default=3, ge=1, le=9, description="Odd kernel size; 'same' padding keeps 10x16.")
+    dilations: list[int] | None = Field(
+        default=None,
+        description="Dilation of each convolution (conv_layers entries; None: all 1, the paper's). Wider receptive "
+        "fields without more weights, e.g. [1, 2, 4, 8, 1]: five 3x3 layers then see 31 cells instead of 11.")
+    coord_channels: bool = Field(
+        default=False, description="CoordConv (Liu et al. 2018): append each cell's row and column, scaled to [-1, 1], "
+        "as two input channels, so the network can tell where on the grid a cell is.")
+    input_features: list[str] = Field(
+        default_factory=list,
+        description="Feature planes of the state (State.features, named by the representation: grid_path gives "
+        "release_drow, release_dcol, release_distance) appended as input channels. Empty: the paper's input, the "
+        "grid alone.")
+    avoid_repeats: bool = Field(
+        default=False,
+        description="Within an episode, when the state comes back unchanged (the grid identical), do not choose an "
+        "action already tried in it: a grasp that left the grid as it was is not repeated (the greedy policy "
+        "would repeat it forever, since the same state gives the same argmax). False: the paper's policy.")
     batch_norm: bool = Field(default=True, description="Spatial batch normalisation after each hidden convolution.")
     learning_rate: float = Field(default=1e-4, gt=0.0, le=1.0, description="Adam learning rate (the paper: 1e-4).")
     gamma: float = Field(default=0.5, ge=0.0, le=1.0, description="Discount of future rewards (the paper: 0.5).")
@@ -92,4 +109,23 @@ class DQNConfig(ComponentConfig):
         if self.kernel_size % 2 == 0:
             raise ValueError(f"kernel_size must be odd so that 'same' padding keeps the grid size, got "
                              f"{self.kernel_size}")
+        return self
+
+    @model_validator(mode="after")
+    def _dilations_per_layer(self) -> DQNConfig:
+        if self.dilations is not None:
+            if len(self.dilations) != self.conv_layers:
+                raise ValueError(f"dilations needs one entry per convolution ({self.conv_layers}), got "
+                                 f"{len(self.dilations)}")
+            if any(d < 1 or d > 16 for d in self.dilations):
+                raise ValueError(f"dilations must be between 1 and 16, got {self.dilations}")
+        return self
+
+    @model_validator(mode="after")
+    def _features_unique_and_not_mirrored(self) -> DQNConfig:
+        if len(set(self.input_features)) != len(self.input_features):
+            raise ValueError(f"input_features names a plane twice: {self.input_features}")
+        if self.input_features and self.augment == "mirror":
+            raise ValueError("augment 'mirror' cannot be used with input_features (a feature plane's meaning under "
+                             "a mirror is the representation's, e.g. an offset changes sign): use one of them")
         return self

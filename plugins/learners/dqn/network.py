@@ -1,8 +1,10 @@
 """The DQN's network: a fully convolutional map from the state grid to one Q-value per cell (paper Fig. 6).
 
 Input: a batch of state grids ``(B, rows, cols)`` with values 0..3 (s_t = 2 M_g_t + M_g*, Eq. 1),
-encoded as four one-hot channels or as one channel s / 3. Then ``conv_layers - 1`` blocks of a
-'same'-padded convolution, spatial batch normalisation and ReLU, and a last convolution to one
+encoded as four one-hot channels or as one channel s / 3, optionally followed by the state's feature
+planes (``input_features``) and two coordinate channels (``coord_channels``, CoordConv). Then
+``conv_layers - 1`` blocks of a 'same'-padded (optionally dilated) convolution, spatial batch
+normalisation and ReLU, and a last convolution to one
 channel: the Q-value map phi_Q(s_t) of the grid's size, flattened to ``rows * cols`` action values
 in row-major order (action ``a = i * cols + j`` is cell ``(i, j)``).
 """
@@ -34,29 +36,50 @@ class GridQNetwork(nn.Module):
         super().__init__()
         self.rows, self.cols = rows, cols
         self.encoding = config.encoding
-        in_channels = STATE_LEVELS if config.encoding == "one_hot" else 1
+        self.features = len(config.input_features)
+        self.coordinates = config.coord_channels
+        in_channels = (STATE_LEVELS if config.encoding == "one_hot" else 1) + self.features + 2 * self.coordinates
+        dilations = config.dilations or [1] * config.conv_layers
         layers: list[nn.Module] = []
-        padding = config.kernel_size // 2
-        for _ in range(config.conv_layers - 1):
-            layers.append(nn.Conv2d(in_channels, config.channels, config.kernel_size, padding=padding,
-                                    bias=not config.batch_norm))
+        for layer, dilation in enumerate(dilations):
+            padding = dilation * (config.kernel_size // 2)
+            last = layer == len(dilations) - 1
+            layers.append(nn.Conv2d(in_channels, 1 if last else config.channels, config.kernel_size, padding=padding,
+                                    dilation=dilation, bias=last or not config.batch_norm))
+            if last:
+                break
             if config.batch_norm:
                 layers.append(nn.BatchNorm2d(config.channels))
             layers.append(nn.ReLU())
             in_channels = config.channels
-        layers.append(nn.Conv2d(in_channels, 1, config.kernel_size, padding=padding))
         self.body = nn.Sequential(*layers)
+        rows_axis = torch.linspace(-1.0, 1.0, rows).view(rows, 1).expand(rows, cols)
+        cols_axis = torch.linspace(-1.0, 1.0, cols).view(1, cols).expand(rows, cols)
+        self.register_buffer("coordinate_planes", torch.stack([rows_axis, cols_axis]), persistent=False)
 
-    def encode(self, grid: torch.Tensor) -> torch.Tensor:
-        """The network input ``(B, C, rows, cols)`` of state grids ``(B, rows, cols)``."""
+    def encode(self, grid: torch.Tensor, features: torch.Tensor | None = None) -> torch.Tensor:
+        """The network input ``(B, C, rows, cols)`` of state grids ``(B, rows, cols)`` and feature planes."""
         if self.encoding == "one_hot":
             levels = grid.long().clamp(0, STATE_LEVELS - 1)
-            return nn.functional.one_hot(levels, STATE_LEVELS).permute(0, 3, 1, 2).float()
-        return (grid.float() / float(STATE_LEVELS - 1)).unsqueeze(1)
+            planes = nn.functional.one_hot(levels, STATE_LEVELS).permute(0, 3, 1, 2).float()
+        else:
+            planes = (grid.float() / float(STATE_LEVELS - 1)).unsqueeze(1)
+        parts = [planes]
+        if self.features:
+            if features is None or features.shape[1] != self.features:
+                raise ValueError(f"the network takes {self.features} feature planes, got "
+                                 f"{None if features is None else features.shape[1]}")
+            parts.append(features.float())
+        if self.coordinates:
+            coordinates: torch.Tensor = self.coordinate_planes
+            parts.append(coordinates.unsqueeze(0).expand(planes.shape[0], -1, -1, -1))
+        return torch.cat(parts, dim=1) if len(parts) > 1 else planes
 
-    def forward(self, grid: torch.Tensor) -> torch.Tensor:
+    def forward(self, grid: torch.Tensor, features: torch.Tensor | None = None) -> torch.Tensor:
         """Action values ``(B, rows * cols)`` (or ``(rows * cols,)`` for one unbatched grid)."""
         unbatched = grid.dim() == 2
         batch = grid.unsqueeze(0) if unbatched else grid
-        values: torch.Tensor = self.body(self.encode(batch)).flatten(1)
+        if features is not None and unbatched:
+            features = features.unsqueeze(0)
+        values: torch.Tensor = self.body(self.encode(batch, features)).flatten(1)
         return values[0] if unbatched else values

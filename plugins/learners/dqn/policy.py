@@ -96,7 +96,8 @@ class DQNPolicy(GraspPolicy):
             torch.manual_seed(self.seed)
             self.network = GridQNetwork(cfg, rows=self.rows, cols=self.cols).to(self.device)
         self.actor = QValueActor(
-            self.network, in_keys=["observation"], spec=Categorical(self.action_space.n),
+            self.network, in_keys=["observation", "features"] if cfg.input_features else ["observation"],
+            spec=Categorical(self.action_space.n),
             action_mask_key="action_mask" if cfg.valid_actions_only else None,
         )
         self.loss_module = DQNLoss(self.actor, loss_function=cfg.loss, delay_value=True, double_dqn=cfg.double_dqn,
@@ -109,6 +110,12 @@ class DQNPolicy(GraspPolicy):
         self.buffer = self._new_buffer()
         self._step = 0
         self._updates = 0
+        self._forget_tries()
+
+    def _forget_tries(self) -> None:
+        """Clear ``avoid_repeats``' memory: the last state seen and the actions tried in it."""
+        self._last_state: bytes | None = None
+        self._tried: list[int] = []
 
     def _new_buffer(self) -> TensorDictReplayBuffer:
         cfg = self.settings
@@ -161,6 +168,37 @@ class DQNPolicy(GraspPolicy):
                                     f"space is a {self.rows}x{self.cols} grid")
         return torch.as_tensor(np.clip(values, 0, 255).astype(np.uint8))
 
+    def _features(self, state: State) -> torch.Tensor:
+        """The state's ``input_features`` planes ``(F, rows, cols)``."""
+        names = self.settings.input_features
+        missing = [name for name in names if name not in state.features]
+        if missing:
+            have = ", ".join(sorted(state.features)) or "none"
+            raise InvalidInputError(f"{self.registry_name}: input_features {missing} are not in the state's features "
+                                    f"(the representation gives: {have})")
+        planes = [np.asarray(state.features[name], dtype=np.float32) for name in names]
+        if any(plane.shape != (self.rows, self.cols) for plane in planes):
+            raise InvalidInputError(f"{self.registry_name}: feature planes must be {self.rows}x{self.cols}")
+        return torch.as_tensor(np.stack(planes))
+
+    def _inputs(self, state: State) -> dict[str, torch.Tensor]:
+        """The network's inputs for one state: the grid and (with input_features) the feature planes."""
+        inputs = {"observation": self._grid(state)}
+        if self.settings.input_features:
+            inputs["features"] = self._features(state)
+        return inputs
+
+    def _untried(self, state: State, valid: np.ndarray) -> np.ndarray:
+        """``avoid_repeats``: ``valid`` without the actions already tried in this very state (if any remains)."""
+        key = np.asarray(state.values).tobytes()
+        if key != self._last_state:
+            self._last_state, self._tried = key, []
+        if not self._tried:
+            return valid
+        untried = valid.copy()
+        untried[self._tried] = False
+        return untried if untried.any() else valid
+
     def _valid(self, state: State) -> np.ndarray:
         """The cells to act among: the state's valid_actions (all cells when it has none or none is valid)."""
         n = self.action_space.n
@@ -173,24 +211,32 @@ class DQNPolicy(GraspPolicy):
         return mask if mask.any() else np.ones(n, dtype=bool)
 
     @torch.no_grad()
-    def _forward(self, state: State) -> TensorDict:
+    def _forward(self, state: State, valid: np.ndarray | None = None) -> TensorDict:
         self.network.eval()
-        td = TensorDict({"observation": self._grid(state)[None].to(self.device),
-                         "action_mask": torch.as_tensor(self._valid(state))[None].to(self.device)}, batch_size=[1])
+        mask = self._valid(state) if valid is None else valid
+        td = TensorDict({**{k: v[None].to(self.device) for k, v in self._inputs(state).items()},
+                         "action_mask": torch.as_tensor(mask)[None].to(self.device)}, batch_size=[1])
         return cast(TensorDict, self.actor(td))
 
     @torch.no_grad()
     def action_values(self, state: State) -> np.ndarray:
         """The Q-value map phi_Q(s) as a ``(rows, cols)`` array (the network's output, before any action mask)."""
         self.network.eval()
-        values = self.network(self._grid(state).to(self.device))
+        inputs = {k: v.to(self.device) for k, v in self._inputs(state).items()}
+        values = self.network(inputs["observation"], inputs.get("features"))
         return cast(np.ndarray, values.float().cpu().numpy().reshape(self.rows, self.cols))
 
     def _act(self, state: State, *, rng: np.random.Generator, explore: bool) -> int:
         valid = self._valid(state)
+        if self.settings.avoid_repeats:
+            valid = self._untried(state, valid)
         if explore and rng.random() < self.epsilon:
-            return int(rng.choice(np.flatnonzero(valid)))
-        return int(self._forward(state).get("action")[0].item())
+            action = int(rng.choice(np.flatnonzero(valid)))
+        else:
+            action = int(self._forward(state, valid).get("action")[0].item())
+        if self.settings.avoid_repeats:
+            self._tried.append(action)
+        return action
 
     # ------------------------------------------------------------------ learning
     def _item(self, transition: Transition) -> TensorDict:
@@ -202,13 +248,13 @@ class DQNPolicy(GraspPolicy):
         # The taken action is valued unmasked (it may be a void grasp); only the bootstrapped max over the
         # next state's actions is masked to its valid cells.
         return TensorDict({
-            "observation": self._grid(transition.state),
+            **self._inputs(transition.state),
             "action_mask": torch.ones(self.action_space.n, dtype=torch.bool),
             "valid_mask": torch.as_tensor(self._valid(transition.state)),
             "demonstration": torch.tensor([transition.info.get("phase") == "demonstration"]),
             "action": torch.tensor(int(transition.action), dtype=torch.int64),
             "next": {
-                "observation": self._grid(transition.next_state),
+                **self._inputs(transition.next_state),
                 "action_mask": torch.as_tensor(self._valid(transition.next_state)),
                 "reward": torch.tensor([reward], dtype=torch.float32),
                 "terminated": torch.tensor([terminated]),
@@ -287,7 +333,8 @@ class DQNPolicy(GraspPolicy):
         demonstrated = sample.get("demonstration").reshape(-1)
         if not bool(demonstrated.any()):
             return torch.zeros((), device=self.device)
-        q = self.network(sample.get("observation")[demonstrated])
+        features = sample.get("features")[demonstrated] if self.settings.input_features else None
+        q = self.network(sample.get("observation")[demonstrated], features)
         expert = sample.get("action")[demonstrated].long()
         margins = torch.full_like(q, self.settings.demonstration_margin)
         margins.scatter_(1, expert[:, None], 0.0)
@@ -322,6 +369,7 @@ class DQNPolicy(GraspPolicy):
                        "sampler": sampler.state_dict()},
             "step": self._step,
             "updates": self._updates,
+            "tries": {"last": None if self._last_state is None else list(self._last_state), "tried": list(self._tried)},
             "seed": self.seed,
             "n_actions": self.action_space.n,
         }
@@ -360,6 +408,10 @@ class DQNPolicy(GraspPolicy):
         sampler.load_state_dict(replay["sampler"])
         self._step = int(state["step"])
         self._updates = int(state["updates"])
+        tries = state.get("tries", {})
+        last = tries.get("last")
+        self._last_state = None if last is None else bytes(int(b) for b in last)
+        self._tried = [int(a) for a in tries.get("tried", [])]
 
     def _save(self, path: Path) -> None:
         payload = {"format": CHECKPOINT_FORMAT, "version": CHECKPOINT_VERSION, "policy": self.registry_name,

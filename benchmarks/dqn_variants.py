@@ -1,0 +1,272 @@
+"""The DLO paper's DQN at the paper's budget: variants x seeds, both evaluation protocols, one table.
+
+Usage (from the repository root)::
+
+    .venv/bin/python benchmarks/dqn_variants.py --out benchmarks/results/dqn_mujoco            # every variant, 3 seeds
+    .venv/bin/python benchmarks/dqn_variants.py --variants paper release --seeds 7 --workers 1 --out /tmp/dqn
+    .venv/bin/python benchmarks/dqn_variants.py --simulator pybullet --out benchmarks/results/dqn_pybullet
+    .venv/bin/python benchmarks/dqn_variants.py --quick --out /tmp/dqn_smoke                    # minutes
+
+Every job is an ordinary ``manipipe run examples/dlo_reshape_dqn.yaml -o seed=S <variant's -o>``
+with ``--demonstrations DIR``: the demonstration phase (200 transitions of the simulator-planning
+oracle, the slow part) is recorded once per seed and simulator by a recording job, then replayed
+into every variant of that seed (the learner receives the same calls as if the oracle had acted).
+Every variant is evaluated on both protocols, ``paper`` (the training targets as trained on, new
+initial shapes) and ``held_out`` (new target poses). The first variant also evaluates
+``random_free_point`` on the same scenarios.
+
+Results: ``OUT/jobs.jsonl`` (one line per finished job: its run directory, summary numbers and wall
+times; a killed study continues from it), ``OUT/tables.json`` and ``OUT/tables.md`` (mean and
+min-max over seeds per variant, protocol and milestone; repeated greedy actions; terminal
+transitions of the recorded demonstrations; cost per job). Run directories land in ``OUT/runs/``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+SPEC = ROOT / "examples" / "dlo_reshape_dqn.yaml"
+MANIPIPE = str(Path(sys.executable).with_name("manipipe"))
+RELEASE = "policy.params.input_features=[release_drow,release_dcol,release_distance]"
+
+VARIANTS: dict[str, tuple[str, list[str]]] = {
+    "paper": ("the paper's method and protocol (no terminal at the threshold, the rope kept across targets)", []),
+    "terminal_threshold": ("suspect 1 as before: reaching the threshold is a terminal transition",
+                           ["train.terminal_at_threshold=true"]),
+    "avoid_repeats": ("suspect 3: no action repeated in an unchanged state", ["policy.params.avoid_repeats=true"]),
+    "wide": ("suspect 4, generic: dilated convolutions [1,2,4,8,1] + CoordConv + avoid_repeats",
+             ["policy.params.dilations=[1,2,4,8,1]", "policy.params.coord_channels=true",
+              "policy.params.avoid_repeats=true"]),
+    "release": ("suspect 4, release-aware: the release offset planes as input + avoid_repeats",
+                [RELEASE, "policy.params.avoid_repeats=true"]),
+    "release_wide": ("release-aware input + dilated convolutions + CoordConv + avoid_repeats",
+                     [RELEASE, "policy.params.dilations=[1,2,4,8,1]", "policy.params.coord_channels=true",
+                      "policy.params.avoid_repeats=true"]),
+}
+"""Variant name -> (what it tests, its overrides of the example spec)."""
+
+BASELINES = ["random_free_point"]
+PROTOCOLS = ["paper", "held_out"]
+MILESTONES = ("12", "18")
+PAPER = {"12": 0.767, "18": 0.867}
+QUICK = ["task.params.scene.rope.segments=10", "task.params.scene.camera.width=128",
+         "task.params.scene.camera.height=80", "train.demonstrations=6", "train.autonomous=6",
+         "train.change_target_every=4", "policy.params.channels=8", "policy.params.batch_size=8",
+         "policy.params.learn_starts=4", "evaluate.scenarios=2", "evaluate.max_steps=3", "evaluate.milestones=[2,3]"]
+
+
+def _overrides(simulator: str, seed: int, quick: bool) -> list[str]:
+    return [f"simulator.plugin={simulator}", f"seed={seed}", "evaluate.figures=0",
+            f"evaluate.protocol=[{','.join(PROTOCOLS)}]", *(QUICK if quick else [])]
+
+
+def _command(overrides: Sequence[str], *, out: Path, demonstrations: Path) -> list[str]:
+    args = [MANIPIPE, "run", str(SPEC), "--out", str(out), "--demonstrations", str(demonstrations)]
+    for override in overrides:
+        args += ["-o", override]
+    return args
+
+
+def _run(args: list[str], log: Path) -> tuple[int, Path | None, float]:
+    """Run one manipipe command, its output in ``log``; returns (exit code, run directory, wall seconds)."""
+    started = time.perf_counter()
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    with log.open("w") as handle:
+        code = subprocess.run(args, stdout=handle, stderr=subprocess.STDOUT, cwd=ROOT, env=env, check=False).returncode
+    run_dir = None
+    for line in log.read_text(errors="replace").splitlines():
+        if line.startswith("run directory: "):
+            run_dir = Path(line.removeprefix("run directory: ").removesuffix(" (resumed)"))
+            break
+    return code, run_dir, time.perf_counter() - started
+
+
+def repeated_actions(run_dir: Path, protocol: str, policy: str) -> dict[str, int]:
+    """Greedy evaluation steps of ``policy`` that repeated the previous action, and those that left rho unchanged."""
+    steps = repeats = unchanged = 0
+    previous: dict[str, int] = {}
+    for line in (run_dir / "metrics.jsonl").read_text().splitlines():
+        row = json.loads(line)
+        if row.get("type") != "transition" or row.get("phase") != "evaluate" or row.get("policy") != policy \
+                or row.get("protocol", "held_out") != protocol:
+            continue
+        steps += 1
+        repeats += previous.get(row["scenario"]) == row["action"]
+        unchanged += abs(float(row.get("rho_after", 0.0)) - float(row.get("rho_before", 0.0))) < 1e-12
+        previous[row["scenario"]] = row["action"]
+    return {"steps": steps, "repeated": repeats, "unchanged": unchanged}
+
+
+def job_record(variant: str, seed: int, run_dir: Path, wall: float) -> dict[str, Any]:
+    """The numbers of one finished job, from its summary.json and metrics.jsonl."""
+    summary = json.loads((run_dir / "summary.json").read_text())
+    protocols = summary.get("evaluate_protocols") or {summary.get("evaluate_protocol", "held_out"):
+                                                      summary["evaluate"]}
+    results: dict[str, Any] = {}
+    for protocol, policies in protocols.items():
+        for policy, numbers in policies.items():
+            results.setdefault(policy, {})[protocol] = {
+                "success_within": numbers["success_within"], "mean_final_rho": numbers.get("mean_final_rho"),
+                "failures": numbers["failures"], "repeats": repeated_actions(run_dir, protocol, policy)}
+    return {"variant": variant, "seed": seed, "run_dir": str(run_dir), "wall_s": round(wall, 1),
+            "train_wall_s": summary.get("train", {}).get("wall_time_s"),
+            "evaluate_wall_s": summary.get("evaluate_wall_time_s"), "results": results}
+
+
+def demonstration_terminals(directory: Path) -> list[dict[str, Any]]:
+    """Per recorded log: acted transitions, how many reached the curriculum threshold, planned ones."""
+    from manipipe.core.checkpoints import from_safe, read_checkpoint
+
+    rows = []
+    for path in sorted(directory.glob("demonstrations-*.ckpt")):
+        episodes = from_safe(read_checkpoint(path)["episodes"])
+        acted = [s["acted"] for e in episodes for s in e["steps"] if s["acted"] is not None]
+        planned = [p for e in episodes for s in e["steps"] for p in s["planned"]]
+        rows.append({"log": path.name, "episodes": len(episodes), "acted": len(acted),
+                     "at_threshold": sum(bool(a["ending"][1]) for a in acted),
+                     "planned": len(planned), "planned_at_threshold": sum(bool(p["ending"][1]) for p in planned)})
+    return rows
+
+
+def _stats(values: list[float]) -> str:
+    if not values:
+        return "-"
+    return (f"{np.mean(values):.1%} [{min(values):.1%}, {max(values):.1%}]" if len(values) > 1
+            else f"{values[0]:.1%} (1 seed)")
+
+
+def tables(records: list[dict[str, Any]], *, simulator: str, demonstrations: Path) -> tuple[str, dict[str, Any]]:
+    """The Markdown and JSON tables of the finished jobs."""
+    rows: dict[tuple[str, str], dict[str, Any]] = {}
+    for record in records:
+        for policy, by_protocol in record["results"].items():
+            name = record["variant"] if policy == "dqn" else policy
+            for protocol, numbers in by_protocol.items():
+                row = rows.setdefault((name, protocol), {"seeds": [], **{m: [] for m in MILESTONES}, "rho": [],
+                                                         "repeated": 0, "unchanged": 0, "steps": 0})
+                if record["seed"] in row["seeds"]:
+                    continue
+                row["seeds"].append(record["seed"])
+                for m in MILESTONES:
+                    row[m].append(float(numbers["success_within"].get(m, 0.0)))
+                row["rho"].append(float(numbers["mean_final_rho"] or 0.0))
+                for key in ("repeated", "unchanged", "steps"):
+                    row[key] += int(numbers["repeats"][key])
+    lines = [f"# The DQN at the paper's budget on {simulator}", "",
+             "Each cell: mean over training seeds [min, max]; paper (real robot, 30 scenarios): 76.7 % within 12 "
+             "steps, 86.7 % within 18. Generated by `benchmarks/dqn_variants.py`.", ""]
+    data: dict[str, Any] = {"simulator": simulator, "rows": [], "jobs": []}
+    for protocol in PROTOCOLS:
+        lines += [f"## Protocol `{protocol}`", "", "| policy | what it tests | seeds | within 12 steps | within 18 steps "
+                  "| mean final rho | greedy steps repeating the last action | steps leaving rho unchanged |",
+                  "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+        for (name, row_protocol), row in rows.items():
+            if row_protocol != protocol:
+                continue
+            what = VARIANTS[name][0] if name in VARIANTS else "baseline"
+            steps = max(1, row["steps"])
+            lines.append(f"| `{name}` | {what} | {', '.join(map(str, sorted(row['seeds'])))} | {_stats(row['12'])} | "
+                         f"{_stats(row['18'])} | {np.mean(row['rho']):.3f} | {row['repeated']}/{row['steps']} "
+                         f"({row['repeated'] / steps:.0%}) | {row['unchanged']}/{row['steps']} "
+                         f"({row['unchanged'] / steps:.0%}) |")
+            data["rows"].append({"policy": name, "protocol": protocol, "seeds": sorted(row["seeds"]),
+                                 "within_12": row["12"], "within_18": row["18"], "final_rho": row["rho"],
+                                 "repeated": row["repeated"], "unchanged": row["unchanged"], "steps": row["steps"]})
+        lines.append("")
+    terminals = demonstration_terminals(demonstrations) if demonstrations.is_dir() else []
+    if terminals:
+        lines += ["## Recorded demonstrations (suspect 1: transitions that reached the curriculum threshold)", "",
+                  "| log | episodes | acted | acted reaching the threshold | planned alternatives | planned reaching it |",
+                  "| --- | --- | --- | --- | --- | --- |"]
+        lines += [f"| `{t['log']}` | {t['episodes']} | {t['acted']} | {t['at_threshold']} | {t['planned']} | "
+                  f"{t['planned_at_threshold']} |" for t in terminals]
+        lines.append("")
+    lines += ["## Cost per job (this machine, 2 jobs side by side on 2 cores)", "",
+              "| variant | seed | train s | evaluate s (both protocols) | wall s |", "| --- | --- | --- | --- | --- |"]
+    for record in records:
+        lines.append(f"| `{record['variant']}` | {record['seed']} | {record['train_wall_s']} | "
+                     f"{record['evaluate_wall_s']} | {record['wall_s']} |")
+        data["jobs"].append({k: record[k] for k in ("variant", "seed", "run_dir", "train_wall_s", "evaluate_wall_s",
+                                                    "wall_s")})
+    data["demonstrations"] = terminals
+    return "\n".join(lines) + "\n", data
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the study (or continue it from OUT/jobs.jsonl) and write its tables."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, required=True)
+    parser.add_argument("--simulator", default="mujoco", choices=["mujoco", "pybullet"])
+    parser.add_argument("--seeds", type=int, nargs="+", default=[7, 8, 9])
+    parser.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=list(VARIANTS))
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--demonstrations", type=Path, default=None,
+                        help="where the demonstration logs are kept (default OUT/demonstrations)")
+    parser.add_argument("--quick", action="store_true", help="a smoke run: tiny rope, camera and budgets")
+    parser.add_argument("--tables-only", action="store_true", help="rewrite the tables from OUT/jobs.jsonl")
+    args = parser.parse_args(argv)
+    out: Path = args.out.resolve()
+    out.mkdir(parents=True, exist_ok=True)
+    demonstrations = (args.demonstrations or out / "demonstrations").resolve()
+    journal = out / "jobs.jsonl"
+    records = [json.loads(line) for line in journal.read_text().splitlines()] if journal.exists() else []
+    done = {(r["variant"], r["seed"]) for r in records}
+    (out / "logs").mkdir(exist_ok=True)
+
+    def record_demonstrations(seed: int) -> None:
+        overrides = _overrides(args.simulator, seed, args.quick) + [
+            "train.autonomous=0", "evaluate.scenarios=1", "evaluate.max_steps=1", "evaluate.baselines=[]",
+            "evaluate.protocol=[held_out]"]
+        code, _, wall = _run(_command(overrides, out=out / "runs" / "_record", demonstrations=demonstrations),
+                             out / "logs" / f"record-{seed}.log")
+        print(f"demonstrations of seed {seed}: exit {code}, {wall:.0f} s", flush=True)
+
+    def variant_job(variant: str, seed: int) -> dict[str, Any] | None:
+        overrides = _overrides(args.simulator, seed, args.quick) + VARIANTS[variant][1] + [
+            f"evaluate.baselines=[{','.join(BASELINES) if variant == args.variants[0] else ''}]"]
+        code, run_dir, wall = _run(_command(overrides, out=out / "runs" / variant, demonstrations=demonstrations),
+                                   out / "logs" / f"{variant}-{seed}.log")
+        if code != 0 or run_dir is None:
+            print(f"{variant} seed {seed}: failed (exit {code}), see {out / 'logs' / f'{variant}-{seed}.log'}",
+                  flush=True)
+            return None
+        result = job_record(variant, seed, run_dir if run_dir.is_absolute() else ROOT / run_dir, wall)
+        with journal.open("a") as handle:
+            handle.write(json.dumps(result) + "\n")
+        dqn = result["results"].get("dqn", {})
+        print(f"{variant} seed {seed}: " + "; ".join(
+            f"{p} {dqn[p]['success_within'].get(MILESTONES[0], 0):.0%}/{dqn[p]['success_within'].get(MILESTONES[1], 0):.0%}"
+            for p in dqn) + f" ({wall:.0f} s)", flush=True)
+        return result
+
+    if not args.tables_only:
+        key_files = list(demonstrations.glob("*.ckpt")) if demonstrations.is_dir() else []
+        pending_seeds = [s for s in args.seeds if any((v, s) not in done for v in args.variants)]
+        with ThreadPoolExecutor(max_workers=args.workers) as pool:
+            if not args.quick or not key_files:  # a recording job per seed whose log is not there yet
+                list(pool.map(record_demonstrations, pending_seeds))
+            todo = [(v, s) for s in args.seeds for v in args.variants if (v, s) not in done]
+            for result in pool.map(lambda job: variant_job(*job), todo):
+                if result is not None:
+                    records.append(result)
+    markdown, data = tables(records, simulator=args.simulator, demonstrations=demonstrations)
+    (out / "tables.md").write_text(markdown)
+    (out / "tables.json").write_text(json.dumps(data, indent=2) + "\n")
+    print(f"tables: {out / 'tables.md'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
