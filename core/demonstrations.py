@@ -29,7 +29,8 @@ import numpy as np
 from .errors import InputError
 from .types import State, Transition
 
-__all__ = ["DEMONSTRATION_FORMAT", "DemonstrationLog", "Ending", "demonstration_key", "demonstration_path", "learner_view"]
+__all__ = ["DEMONSTRATION_FORMAT", "DemonstrationLog", "Ending", "demonstration_key", "demonstration_path",
+           "learner_view"]
 
 DEMONSTRATION_FORMAT = "manipipe.demonstrations"
 DEMONSTRATION_VERSION = 1
@@ -156,7 +157,8 @@ class DemonstrationLog:
 
         path.parent.mkdir(parents=True, exist_ok=True)
         return write_checkpoint(path, {"log_format": DEMONSTRATION_FORMAT,
-                                       "log_version": DEMONSTRATION_VERSION, "key": self.key, "episodes": to_safe(self.episodes), "end": to_safe(self.end)})
+                                       "log_version": DEMONSTRATION_VERSION, "key": self.key,
+                                       "episodes": to_safe(self.episodes), "end": to_safe(self.end)})
 
     @classmethod
     def load(cls, path: Path, *, key: str) -> DemonstrationLog:

@@ -5,8 +5,13 @@ demonstrator acts and the learner learns from what it sees; phase 2, the learner
 (exploring). Goals come from the task's training goals and change every ``change_target_every``
 transitions or when the task's progress score reaches the current threshold, which rises from
 ``threshold_start`` by ``threshold_step`` every ``threshold_every`` transitions up to
-``threshold_end``. Evaluation: held-out scenarios (initial configurations and goals from their
-own seeded streams), steps until success, success within each milestone, failures by cause.
+``threshold_end``. As in the DLO paper, reaching the threshold changes the goal without ending the
+return (the transition is truncated, not terminal: ``train.terminal_at_threshold``) and the scene
+goes on as it lies under the new goal (``train.keep_scene``). The demonstration phase can be
+recorded once and replayed into any learner (:mod:`.demonstrations`). Evaluation: scenarios of
+a protocol (``held_out``: initial configurations and goals from their own seeded streams;
+``paper``: the training goals from new initial configurations), steps until success, success
+within each milestone, failures by cause.
 """
 
 from __future__ import annotations
@@ -178,8 +183,8 @@ class Trainer:
                     result.planned += 1
             metrics: dict[str, float] = {}
             if step["acted"] is not None:
-                metrics = self.learner.learn(transition_from(step["acted"], terminal_at_threshold=spec.terminal_at_threshold),
-                                             updates=spec.updates_per_transition)
+                acted = transition_from(step["acted"], terminal_at_threshold=spec.terminal_at_threshold)
+                metrics = self.learner.learn(acted, updates=spec.updates_per_transition)
             result.metrics.append({**step["metrics"], **metrics})
             if self.on_replayed_step is not None and step["row"] is not None:
                 self.on_replayed_step({**step["row"], **{f"learn_{k}": v for k, v in metrics.items()}})

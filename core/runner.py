@@ -421,8 +421,10 @@ def _evaluate_with_checkpoints(resolved: ResolvedSpec, pipeline: Pipeline, polic
                                run_dir: Path, log: MetricsLog, state: dict[str, Any] | None, *,
                                protocol: str = "held_out", index: int = 0,
                                ) -> tuple[dict[str, PolicyEvaluation], list[str], float]:
-    """Evaluate ``policies`` (the first is the main one) on ``protocol``'s scenarios, recording every finished
-    episode for resumption (figures only for the first protocol, ``index`` 0).
+    """Evaluate ``policies`` (the first is the main one) on ``protocol``'s scenarios, checkpointing every episode.
+
+    Every finished episode is recorded for resumption; figures are drawn only for the first
+    protocol (``index`` 0).
 
     Returns the evaluations, the per-episode figures (written as soon as an episode ends) and the
     evaluation wall time (including what a resumed run had spent before).

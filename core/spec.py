@@ -126,6 +126,10 @@ class TrainSpec(SpecModel):
         return self
 
 
+EvaluationProtocol = Literal["held_out", "paper"]
+"""The evaluation protocols ``evaluate.protocol`` can name."""
+
+
 class EvaluateSpec(SpecModel):
     """The evaluation protocol (section VI): held-out scenarios and success milestones."""
 
@@ -136,8 +140,8 @@ class EvaluateSpec(SpecModel):
     figures: int = Field(6, ge=0, description="Scenarios of the main policy drawn as step montages.")
     milestones: list[int] = Field(default_factory=lambda: [12, 18], description="Report success within N steps.")
     baselines: list[str] = Field(default_factory=list, description="Policies evaluated on the same scenarios.")
-    protocol: list[Literal["held_out", "paper"]] = Field(
-        default_factory=lambda: ["held_out"],
+    protocol: list[EvaluationProtocol] = Field(
+        default_factory=lambda: list[EvaluationProtocol](["held_out"]),
         description="Evaluation protocols, each on its own scenarios (the first is the main one: figures, headline). "
         "held_out: goals placed from their own seeded stream, never trained on (new target poses). paper: the "
         "training goals as they were trained on (the first train.targets of them), from new initial "

@@ -75,6 +75,9 @@ train:
   #   -o train.autonomous=1800 -o 'train.evaluate_at=[500,1000,1500]'
 
 evaluate:
+  # paper: the 30 training targets as trained on, from new initial shapes (as the paper's 30 scenarios);
+  # held_out: new target poses never trained on (the first protocol is the report's main one).
+  protocol: [paper, held_out]
   scenarios: 30
   seed: 10000
   max_steps: 18

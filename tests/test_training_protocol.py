@@ -82,7 +82,7 @@ def test_reaching_the_threshold_is_terminal_only_when_asked(terminal_at_threshol
     spec = small_spec(policy=DQN, train={"demonstrations": 6, "autonomous": 0, "change_target_every": 3,
                                          "targets": 2, "terminal_at_threshold": terminal_at_threshold,
                                          **LOW_THRESHOLD})
-    pipe, trainer, _, seen = _train(spec)
+    pipe, _, _, seen = _train(spec)
     task = pipe.task
     reached = [t for t in seen if task.progress(t.next_state) >= curriculum_threshold(spec.spec.train, 0)]
     assert reached, "the low threshold must be reached"

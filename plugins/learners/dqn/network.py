@@ -11,6 +11,8 @@ in row-major order (action ``a = i * cols + j`` is cell ``(i, j)``).
 
 from __future__ import annotations
 
+from typing import cast
+
 import torch
 from torch import nn
 
@@ -71,7 +73,7 @@ class GridQNetwork(nn.Module):
                                  f"{None if features is None else features.shape[1]}")
             parts.append(features.float())
         if self.coordinates:
-            coordinates: torch.Tensor = self.coordinate_planes
+            coordinates = cast(torch.Tensor, self.coordinate_planes)
             parts.append(coordinates.unsqueeze(0).expand(planes.shape[0], -1, -1, -1))
         return torch.cat(parts, dim=1) if len(parts) > 1 else planes
 

@@ -38,7 +38,8 @@ def release_offset_planes(current_grid: np.ndarray, current_path: FloatArray | N
         current_grid: ``M_t`` (rows x cols, 0/1).
         current_path: the current key-point path in pixels (None or < 2 points: all planes 0).
         target_path: the target path in pixels, oriented like the current one (A* nearest A).
-        height, width: the camera image's size.
+        height: the camera image's height in pixels.
+        width: the camera image's width in pixels.
     """
     rows, cols = current_grid.shape
     drow = np.zeros((rows, cols))

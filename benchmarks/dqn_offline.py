@@ -1,0 +1,152 @@
+"""Can the DQN's network tell a good grasp cell from a bad one? An offline test on recorded demonstrations.
+
+Usage (from the repository root, after ``benchmarks/dqn_variants.py`` recorded the logs)::
+
+    .venv/bin/python benchmarks/dqn_offline.py --train LOG [LOG ...] --test LOG --out benchmarks/results/dqn_mujoco
+
+The oracle demonstrator executes many candidate grasps from each state in the simulator before it
+acts, so every recorded demonstration step carries the real outcome (the Eq. 3 reward) of several
+cells of the same state. Each network variant (the ``dqn``'s ``GridQNetwork`` with the variant's
+params) is regressed on the rewards of the training logs' (state, cell) pairs, then asked, for every
+state of the test log (another seed: other rope shapes and target placements) with at least three
+simulated cells, which of them is best. Reported: how often its pick is the best cell, and the
+regret (best reward minus the reward of its pick) beside a random pick's. This measures suspect 4
+(what the network can see) apart from everything else the learning loop does.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+ROOT = Path(__file__).resolve().parents[1]
+FEATURES = ["release_drow", "release_dcol", "release_distance"]
+VARIANTS: dict[str, dict[str, Any]] = {
+    "paper": {},
+    "dilated+coord": {"dilations": [1, 2, 4, 8, 1], "coord_channels": True},
+    "kernel5": {"kernel_size": 5},
+    "release": {"input_features": FEATURES},
+    "release+dilated+coord": {"input_features": FEATURES, "dilations": [1, 2, 4, 8, 1], "coord_channels": True},
+}
+
+
+def samples(path: Path) -> list[dict[str, Any]]:
+    """Every recorded (state, cell, reward) of a demonstration log, acted and planned."""
+    from manipipe.core.checkpoints import from_safe, read_checkpoint
+
+    episodes = from_safe(read_checkpoint(path)["episodes"])
+    out = []
+    for episode in episodes:
+        for step in episode["steps"]:
+            for item in [*step["planned"], *([step["acted"]] if step["acted"] is not None else [])]:
+                state = item["state"]
+                out.append({"values": np.asarray(state["values"]), "valid": np.asarray(state["valid"], dtype=bool),
+                            "features": np.stack([np.asarray(state["features"][f], dtype=np.float32)
+                                                  for f in FEATURES]),
+                            "action": int(item["action"]), "reward": float(item["reward"])})
+    return out
+
+
+def groups(items: list[dict[str, Any]], minimum: int = 3) -> list[list[dict[str, Any]]]:
+    """Items grouped by state (the same grid), keeping states with at least ``minimum`` distinct cells."""
+    by_state: dict[bytes, dict[int, dict[str, Any]]] = {}
+    for item in items:
+        by_state.setdefault(item["values"].tobytes(), {})[item["action"]] = item
+    return [list(cells.values()) for cells in by_state.values() if len(cells) >= minimum]
+
+
+def fit(config: Any, items: list[dict[str, Any]], *, steps: int, seed: int, lr: float) -> torch.nn.Module:
+    """The variant's network regressed on the items' rewards (MSE on the taken cell, Adam at ``lr``)."""
+    from manipipe.plugins.learners.dqn.network import GridQNetwork
+
+    torch.manual_seed(seed)
+    network = GridQNetwork(config, rows=10, cols=16)
+    grids = torch.as_tensor(np.stack([i["values"] for i in items]).astype(np.int64))
+    features = torch.as_tensor(np.stack([i["features"] for i in items]))
+    actions = torch.as_tensor([i["action"] for i in items])
+    rewards = torch.as_tensor([i["reward"] for i in items], dtype=torch.float32)
+    optimizer = torch.optim.Adam(network.parameters(), lr=lr)
+    generator = torch.Generator().manual_seed(seed)
+    network.train()
+    for _ in range(steps):
+        batch = torch.randint(len(items), (128,), generator=generator)
+        q = network(grids[batch], features[batch] if config.input_features else None)
+        loss = torch.nn.functional.mse_loss(q.gather(1, actions[batch, None]).squeeze(1), rewards[batch])
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+    return network.eval()
+
+
+@torch.no_grad()
+def score(network: torch.nn.Module, config: Any, test: list[list[dict[str, Any]]]) -> dict[str, float]:
+    """Best-pick rate and regret of the network on the test states, beside a random pick's regret."""
+    best = regrets = random_regrets = 0.0
+    for group in test:
+        first = group[0]
+        q = network(torch.as_tensor(first["values"].astype(np.int64)),
+                    torch.as_tensor(first["features"]) if config.input_features else None)
+        rewards = {i["action"]: i["reward"] for i in group}
+        pick = max(rewards, key=lambda a: float(q[a]))
+        top = max(rewards.values())
+        best += rewards[pick] >= top - 1e-9
+        regrets += top - rewards[pick]
+        random_regrets += top - float(np.mean(list(rewards.values())))
+    n = max(1, len(test))
+    return {"states": len(test), "best_pick": best / n, "regret": regrets / n, "random_regret": random_regrets / n}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Fit every variant on the training logs (3 seeds each), score it on the test log, write the table."""
+    from manipipe.plugins.learners.dqn.config import DQNConfig
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--train", type=Path, nargs="+", required=True)
+    parser.add_argument("--test", type=Path, required=True)
+    parser.add_argument("--out", type=Path, required=True)
+    parser.add_argument("--steps", type=int, default=3000)
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    parser.add_argument("--lr", type=float, default=1e-3, help="Adam learning rate (the paper's DQN: 1e-4)")
+    parser.add_argument("--name", default="offline", help="the tables' file name (NAME.md, NAME.json)")
+    args = parser.parse_args(argv)
+    torch.set_num_threads(1)
+    train_items = [item for path in args.train for item in samples(path)]
+    test = groups(samples(args.test))
+    rows = []
+    for name, params in VARIANTS.items():
+        config = DQNConfig.model_validate(params)
+        scores = [score(fit(config, train_items, steps=args.steps, seed=seed, lr=args.lr), config, test)
+                  for seed in args.seeds]
+        row = {"variant": name, "params": params, **{k: [s[k] for s in scores] for k in scores[0]}}
+        rows.append(row)
+        print(f"{name}: best pick {np.mean(row['best_pick']):.1%}, regret {np.mean(row['regret']):.2f} "
+              f"(random {np.mean(row['random_regret']):.2f})", flush=True)
+    lines = ["# Offline: which grasp cell is best? (`benchmarks/dqn_offline.py`)", "",
+             f"Trained on {len(train_items)} simulated (state, cell, reward) outcomes of "
+             f"{', '.join(p.name for p in args.train)}; tested on the {len(test)} states of {args.test.name} with at "
+             f"least three simulated cells; {args.steps} Adam steps at {args.lr:g}, mean over network seeds "
+             f"{args.seeds} [min, max].", "",
+             "| network | best cell picked | regret (reward units) | a random pick's regret |",
+             "| --- | --- | --- | --- |"]
+    for row in rows:
+        params = json.dumps(row["params"]) if row["params"] else "(the paper: five 3x3)"
+        lines.append(f"| `{row['variant']}` {params} | "
+                     f"{np.mean(row['best_pick']):.1%} [{min(row['best_pick']):.1%}, {max(row['best_pick']):.1%}] | "
+                     f"{np.mean(row['regret']):.2f} [{min(row['regret']):.2f}, {max(row['regret']):.2f}] | "
+                     f"{np.mean(row['random_regret']):.2f} |")
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / f"{args.name}.md").write_text("\n".join(lines) + "\n")
+    (args.out / f"{args.name}.json").write_text(json.dumps(rows, indent=2) + "\n")
+    print(f"table: {args.out / f'{args.name}.md'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
