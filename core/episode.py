@@ -183,8 +183,8 @@ class DecisionStep:
     def retarget(self, scenario: Scenario) -> tuple[Observation, Percept, State]:
         """Start ``scenario``'s goal on the scene as it lies (no reset): the first observation, percept and state.
 
-        Training changes the goal this way when it keeps the scene (``train.keep_scene``), as the paper
-        changes the target and goes on manipulating the rope.
+        Training changes the goal this way when it keeps the scene (``train.keep_scene``): a new goal,
+        the world as the last one left it.
         """
         scene = self.scene
         if self.planner is not None:

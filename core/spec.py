@@ -89,7 +89,7 @@ class TrainSpec(SpecModel):
         "truncated: it still bootstraps). Transitions the task itself calls terminal are terminal either way.")
     keep_scene: bool = Field(
         True, description="When the goal changes (after change_target_every transitions or at the threshold), go on "
-        "from the scene as it lies, as the paper changes the target and keeps manipulating the rope. The scene is "
+        "from the scene as it lies (the reshaping paper changes the target and keeps manipulating). The scene is "
         "reset at the start, after a simulator fault, when the task ends the episode, at the change from "
         "demonstrations to autonomous transitions, and at the first goal change after keep_scene_for transitions "
         "without a reset (checkpoints are written at resets). Off: every goal starts from a freshly reset scene.")
@@ -145,7 +145,7 @@ class EvaluateSpec(SpecModel):
         description="Evaluation protocols, each on its own scenarios (the first is the main one: figures, headline). "
         "held_out: goals placed from their own seeded stream, never trained on (new target poses). paper: the "
         "training goals as they were trained on (the first train.targets of them), from new initial "
-        "configurations, as the DLO paper evaluated its 30 collected targets.")
+        "configurations, as the reshaping paper evaluated its 30 collected targets.")
 
     @model_validator(mode="after")
     def _protocols_distinct(self) -> EvaluateSpec:
