@@ -51,6 +51,11 @@ VARIANTS: dict[str, tuple[str, list[str]]] = {
               "policy.params.avoid_repeats=true"]),
     "release": ("suspect 4, release-aware: the release offset planes as input + avoid_repeats",
                 [RELEASE, "policy.params.avoid_repeats=true"]),
+    "release_plans": ("release-aware input + avoid_repeats + the oracle's simulated alternatives in the replay "
+                      "(learn_from_plans: real outcomes of ~12 cells per demonstrated state, beyond the paper)",
+                      [RELEASE, "policy.params.avoid_repeats=true", "train.learn_from_plans=true"]),
+    "plans": ("avoid_repeats + the oracle's simulated alternatives in the replay (learn_from_plans)",
+              ["policy.params.avoid_repeats=true", "train.learn_from_plans=true"]),
     "release_wide": ("release-aware input + dilated convolutions + CoordConv + avoid_repeats",
                      [RELEASE, "policy.params.dilations=[1,2,4,8,1]", "policy.params.coord_channels=true",
                       "policy.params.avoid_repeats=true"]),
@@ -120,6 +125,7 @@ def job_record(variant: str, seed: int, run_dir: Path, wall: float) -> dict[str,
             results.setdefault(policy, {})[protocol] = {
                 "success_within": numbers["success_within"], "mean_final_rho": numbers.get("mean_final_rho"),
                 "failures": numbers["failures"], "repeats": repeated_actions(run_dir, protocol, policy)}
+    wall = wall if np.isfinite(wall) else float(summary.get("wall_time_s", 0.0))  # an adopted run: its own time
     return {"variant": variant, "seed": seed, "run_dir": str(run_dir), "wall_s": round(wall, 1),
             "train_wall_s": summary.get("train", {}).get("wall_time_s"),
             "evaluate_wall_s": summary.get("evaluate_wall_time_s"), "results": results}
@@ -217,7 +223,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--demonstrations", type=Path, default=None,
                         help="where the demonstration logs are kept (default OUT/demonstrations)")
     parser.add_argument("--quick", action="store_true", help="a smoke run: tiny rope, camera and budgets")
+    parser.add_argument("--variant-major", action="store_true",
+                        help="run every seed of a variant before the next variant (default: every variant of a seed)")
     parser.add_argument("--tables-only", action="store_true", help="rewrite the tables from OUT/jobs.jsonl")
+    parser.add_argument("--adopt", nargs=3, action="append", default=[], metavar=("VARIANT", "SEED", "RUN_DIR"),
+                        help="journal a finished run of VARIANT and SEED that this script started but did not record "
+                        "(its parent was stopped); repeatable")
+    parser.add_argument("--baseline-seeds", type=int, nargs="*", default=None,
+                        help="the seeds whose first variant also evaluates the baselines (default: every seed)")
     args = parser.parse_args(argv)
     out: Path = args.out.resolve()
     out.mkdir(parents=True, exist_ok=True)
@@ -226,6 +239,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     records = [json.loads(line) for line in journal.read_text().splitlines()] if journal.exists() else []
     done = {(r["variant"], r["seed"]) for r in records}
     (out / "logs").mkdir(exist_ok=True)
+    for variant, seed, run_dir in args.adopt:
+        if (variant, int(seed)) not in done:
+            adopted = job_record(variant, int(seed), Path(run_dir).resolve(), float("nan"))
+            with journal.open("a") as handle:
+                handle.write(json.dumps(adopted) + "\n")
+            records.append(adopted)
+            done.add((variant, int(seed)))
 
     def record_demonstrations(seed: int) -> None:
         from manipipe.core.demonstrations import demonstration_path
@@ -241,8 +261,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"demonstrations of seed {seed}: exit {code}, {wall:.0f} s", flush=True)
 
     def variant_job(variant: str, seed: int) -> dict[str, Any] | None:
-        overrides = _overrides(args.simulator, seed, args.quick) + VARIANTS[variant][1] + [
-            f"evaluate.baselines=[{','.join(BASELINES) if variant == args.variants[0] else ''}]"]
+        baselines = variant == args.variants[0] and (args.baseline_seeds is None or seed in args.baseline_seeds)
+        overrides = [*_overrides(args.simulator, seed, args.quick), *VARIANTS[variant][1],
+                     f"evaluate.baselines=[{','.join(BASELINES) if baselines else ''}]"]
         code, run_dir, wall = _run(_command(overrides, out=out / "runs" / variant, demonstrations=demonstrations),
                                    out / "logs" / f"{variant}-{seed}.log")
         if code != 0 or run_dir is None:
@@ -261,7 +282,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         pending_seeds = [s for s in args.seeds if any((v, s) not in done for v in args.variants)]
         with ThreadPoolExecutor(max_workers=args.workers) as pool:
             list(pool.map(record_demonstrations, pending_seeds))  # a recording job per seed whose log is missing
-            todo = [(v, s) for s in args.seeds for v in args.variants if (v, s) not in done]
+            order = [(v, s) for v in args.variants for s in args.seeds] if args.variant_major else \
+                [(v, s) for s in args.seeds for v in args.variants]
+            todo = [job for job in order if job not in done]
             for result in pool.map(lambda job: variant_job(*job), todo):
                 if result is not None:
                     records.append(result)
