@@ -103,6 +103,23 @@ def score(network: torch.nn.Module, config: Any, test: list[list[dict[str, Any]]
     return {"states": len(test), "best_pick": best / n, "regret": regrets / n, "random_regret": random_regrets / n}
 
 
+def reference_picks(test: list[list[dict[str, Any]]]) -> dict[str, dict[str, float]]:
+    """Untrained references on the test states: a random pick, and the cell released farthest away."""
+    out = {"random pick": {"best_pick": 0.0, "regret": 0.0}, "largest release distance": {"best_pick": 0.0,
+                                                                                          "regret": 0.0}}
+    for group in test:
+        rewards = np.array([i["reward"] for i in group])
+        top = rewards.max()
+        distance = np.array([group[0]["features"][2].reshape(-1)[i["action"]] for i in group])
+        out["random pick"]["best_pick"] += float(np.mean(rewards >= top - 1e-9))
+        out["random pick"]["regret"] += float(top - rewards.mean())
+        pick = int(np.argmax(distance))
+        out["largest release distance"]["best_pick"] += float(rewards[pick] >= top - 1e-9)
+        out["largest release distance"]["regret"] += float(top - rewards[pick])
+    n = max(1, len(test))
+    return {name: {k: v / n for k, v in numbers.items()} for name, numbers in out.items()}
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Fit every variant on the training logs (3 seeds each), score it on the test log, write the table."""
     from manipipe.plugins.learners.dqn.config import DQNConfig
@@ -141,6 +158,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                      f"{np.mean(row['best_pick']):.1%} [{min(row['best_pick']):.1%}, {max(row['best_pick']):.1%}] | "
                      f"{np.mean(row['regret']):.2f} [{min(row['regret']):.2f}, {max(row['regret']):.2f}] | "
                      f"{np.mean(row['random_regret']):.2f} |")
+    for name, numbers in reference_picks(test).items():
+        lines.append(f"| {name} (no network) | {numbers['best_pick']:.1%} | {numbers['regret']:.2f} | - |")
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / f"{args.name}.md").write_text("\n".join(lines) + "\n")
     (args.out / f"{args.name}.json").write_text(json.dumps(rows, indent=2) + "\n")

@@ -261,6 +261,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"demonstrations of seed {seed}: exit {code}, {wall:.0f} s", flush=True)
 
     def variant_job(variant: str, seed: int) -> dict[str, Any] | None:
+        # Another study on the same OUT may have done it or be running it: skip it then.
+        journaled = journal.read_text().splitlines() if journal.exists() else []
+        running = out / "logs" / f"{variant}-{seed}.running"
+        if any((json.loads(line)["variant"], json.loads(line)["seed"]) == (variant, seed) for line in journaled) \
+                or running.exists():
+            return None
+        running.touch()
+        try:
+            return _variant_job(variant, seed)
+        finally:
+            running.unlink(missing_ok=True)
+
+    def _variant_job(variant: str, seed: int) -> dict[str, Any] | None:
         baselines = variant == args.variants[0] and (args.baseline_seeds is None or seed in args.baseline_seeds)
         overrides = [*_overrides(args.simulator, seed, args.quick), *VARIANTS[variant][1],
                      f"evaluate.baselines=[{','.join(BASELINES) if baselines else ''}]"]
