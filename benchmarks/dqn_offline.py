@@ -3,6 +3,7 @@
 Usage (from the repository root, after ``benchmarks/dqn_variants.py`` recorded the logs)::
 
     .venv/bin/python benchmarks/dqn_offline.py --train LOG [LOG ...] --test LOG --out benchmarks/results/dqn_mujoco
+    .venv/bin/python benchmarks/dqn_offline.py --train LOG --test LOG --out /tmp/x --diagnose --policy RUN/policy.ckpt
 
 The oracle demonstrator executes many candidate grasps from each state in the simulator before it
 acts, so every recorded demonstration step carries the real outcome (the Eq. 3 reward) of several
@@ -120,6 +121,63 @@ def reference_picks(test: list[list[dict[str, Any]]]) -> dict[str, dict[str, flo
     return {name: {k: v / n for k, v in numbers.items()} for name, numbers in out.items()}
 
 
+def exactness(paths: Sequence[Path]) -> dict[str, float]:
+    """How exact a match rho > 0.9 needs in the logs' demonstrated states (suspect 5).
+
+    For each acted state: the rope's and the target's cell counts, and the most cells that may
+    mismatch (rope cells off the target plus target cells without rope) while rho > 0.9.
+    """
+    from manipipe.core.checkpoints import from_safe, read_checkpoint
+
+    cells, allowed = [], []
+    for path in paths:
+        for episode in from_safe(read_checkpoint(path)["episodes"]):
+            for step in episode["steps"]:
+                if step["acted"] is None:
+                    continue
+                values = np.asarray(step["acted"]["state"]["values"])
+                rope, target = int((values >= 2).sum()), int(((values == 1) | (values == 3)).sum())
+                fits = [rope + target - 2 * o for o in range(min(rope, target) + 1)
+                        if o / max(1, rope + target - o) > 0.9]
+                cells.append(rope)
+                allowed.append(max(fits) if fits else 0)
+    return {"states": len(cells), "rope_cells_median": float(np.median(cells)),
+            "rope_cells_p10": float(np.percentile(cells, 10)), "rope_cells_p90": float(np.percentile(cells, 90)),
+            "exact_match_needed": float(np.mean(np.array(allowed) == 0))}
+
+
+@torch.no_grad()
+def score_policy(checkpoint: Path, test: list[list[dict[str, Any]]]) -> dict[str, float]:
+    """A trained ``dqn`` (its ``policy.ckpt``) asked the same question as the regressed networks."""
+    from manipipe.core.spaces import DiscreteSpace
+    from manipipe.core.types import State
+    from manipipe.plugins.learners.dqn.policy import DQNPolicy
+
+    payload = torch.load(checkpoint, map_location="cpu", weights_only=True)
+    policy = DQNPolicy(payload["config"], action_space=DiscreteSpace.grid(10, 16))
+    policy.load(checkpoint)
+    best = 0.0
+    for group in test:
+        first = group[0]
+        state = State(values=first["values"], valid_actions=first["valid"],
+                      features={name: first["features"][i] for i, name in enumerate(FEATURES)})
+        q = policy.action_values(state).reshape(-1)
+        rewards = {i["action"]: i["reward"] for i in group}
+        pick = max(rewards, key=lambda a: float(q[a]))
+        best += rewards[pick] >= max(rewards.values()) - 1e-9
+    return {"states": len(test), "best_pick": best / max(1, len(test))}
+
+
+def diagnose(args: argparse.Namespace) -> int:
+    """``--diagnose``: the exactness of the logs' states, and trained policies scored on each log."""
+    print(json.dumps({"exactness": exactness([*args.train, args.test])}))
+    for checkpoint in args.policy:
+        for path in [*args.train, args.test]:
+            result = score_policy(checkpoint, groups(samples(path)))
+            print(json.dumps({"policy": str(checkpoint), "log": path.name, **result}))
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Fit every variant on the training logs (3 seeds each), score it on the test log, write the table."""
     from manipipe.plugins.learners.dqn.config import DQNConfig
@@ -132,7 +190,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--lr", type=float, default=1e-3, help="Adam learning rate (the paper's DQN: 1e-4)")
     parser.add_argument("--name", default="offline", help="the tables' file name (NAME.md, NAME.json)")
+    parser.add_argument("--diagnose", action="store_true",
+                        help="train nothing: print how exact a match rho > 0.9 needs in the logs' states, and how "
+                        "often each --policy picks the best simulated cell of each log's states")
+    parser.add_argument("--policy", type=Path, nargs="*", default=[], help="trained dqn checkpoints (policy.ckpt)")
     args = parser.parse_args(argv)
+    if args.diagnose:
+        return diagnose(args)
     torch.set_num_threads(1)
     train_items = [item for path in args.train for item in samples(path)]
     test = groups(samples(args.test))
