@@ -5,8 +5,9 @@ demonstrator acts and the learner learns from what it sees; phase 2, the learner
 (exploring). Goals come from the task's training goals and change every ``change_target_every``
 transitions or when the task's progress score reaches the current threshold, which rises from
 ``threshold_start`` by ``threshold_step`` every ``threshold_every`` transitions up to
-``threshold_end``. Reaching the threshold changes the goal without ending the return (the transition is truncated, not terminal: ``train.terminal_at_threshold``) and the scene
-goes on as it lies under the new goal (``train.keep_scene``). The demonstration phase can be
+``threshold_end``. Reaching the threshold changes the goal without ending the return (the
+transition is truncated, not terminal: ``train.terminal_at_threshold``) and the scene goes on as
+it lies under the new goal (``train.keep_scene``). The demonstration phase can be
 recorded once and replayed into any learner (:mod:`.demonstrations`). Evaluation: scenarios of
 a protocol (``held_out``: initial configurations and goals from their own seeded streams;
 ``paper``: the training goals from new initial configurations), steps until success, success
