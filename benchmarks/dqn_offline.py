@@ -27,8 +27,10 @@ from typing import Any
 import numpy as np
 import torch
 
+from manipipe.plugins.tasks.rope_reshape.features import FEATURE_PLANES
+
 ROOT = Path(__file__).resolve().parents[1]
-FEATURES = ["release_drow", "release_dcol", "release_distance"]
+FEATURES = list(FEATURE_PLANES["release_offset"])  # the planes every grid_path state carries
 VARIANTS: dict[str, dict[str, Any]] = {
     "paper": {},
     "dilated+coord": {"dilations": [1, 2, 4, 8, 1], "coord_channels": True},
