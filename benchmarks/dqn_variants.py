@@ -56,6 +56,9 @@ VARIANTS: dict[str, tuple[str, list[str]]] = {
                       [RELEASE, "policy.params.avoid_repeats=true", "train.learn_from_plans=true"]),
     "plans": ("avoid_repeats + the oracle's simulated alternatives in the replay (learn_from_plans)",
               ["policy.params.avoid_repeats=true", "train.learn_from_plans=true"]),
+    "myopic_plans": ("the one-step reward only (gamma 0) learned from the oracle's simulated alternatives "
+                     "(learn_from_plans): can the network learn what the greedy ceiling knows?",
+                     ["policy.params.gamma=0.0", "train.learn_from_plans=true"]),
     "release_wide": ("release-aware input + dilated convolutions + CoordConv + avoid_repeats",
                      [RELEASE, "policy.params.dilations=[1,2,4,8,1]", "policy.params.coord_channels=true",
                       "policy.params.avoid_repeats=true"]),
