@@ -76,8 +76,9 @@ QUICK = ["task.params.scene.rope.segments=10", "task.params.scene.camera.width=1
 
 
 SCENES: dict[str, tuple[str, list[str]]] = {
-    "default": ("the example's scene: camera 0.8 m over the table, 5 cm cells, the 0.5 m rope covers 9-13 cells", []),
-    "fine_grid": ("the camera at 0.55 m (3.4 cm cells, the same 0.5 m rope covers 15-21 cells), "
+    "default": ("the example's scene: camera 0.8 m over the table, 5 cm cells, the 0.5 m rope covers a median of "
+                "10 cells (8-12) in the demonstrated states", []),
+    "fine_grid": ("the camera at 0.55 m (3.4 cm cells, the same 0.5 m rope covers a median of 17 cells, 14-19), "
                   "initial shapes 2 cm inside the view",
                   ["task.params.scene.camera.distance=0.55", "task.params.scene.workspace_margin=0.02"]),
 }
@@ -126,7 +127,7 @@ def repeated_actions(run_dir: Path, protocol: str, policy: str) -> dict[str, int
     return {"steps": steps, "repeated": repeats, "unchanged": unchanged}
 
 
-def job_record(variant: str, seed: int, run_dir: Path, wall: float) -> dict[str, Any]:
+def job_record(variant: str, seed: int, run_dir: Path, wall: float, scene: str = "default") -> dict[str, Any]:
     """The numbers of one finished job, from its summary.json and metrics.jsonl."""
     summary = json.loads((run_dir / "summary.json").read_text())
     protocols = summary.get("evaluate_protocols") or {summary.get("evaluate_protocol", "held_out"):
@@ -138,7 +139,7 @@ def job_record(variant: str, seed: int, run_dir: Path, wall: float) -> dict[str,
                 "success_within": numbers["success_within"], "mean_final_rho": numbers.get("mean_final_rho"),
                 "failures": numbers["failures"], "repeats": repeated_actions(run_dir, protocol, policy)}
     wall = wall if np.isfinite(wall) else float(summary.get("wall_time_s", 0.0))  # an adopted run: its own time
-    return {"variant": variant, "seed": seed, "run_dir": str(run_dir), "wall_s": round(wall, 1),
+    return {"variant": variant, "seed": seed, "scene": scene, "run_dir": str(run_dir), "wall_s": round(wall, 1),
             "train_wall_s": summary.get("train", {}).get("wall_time_s"),
             "evaluate_wall_s": summary.get("evaluate_wall_time_s"), "results": results}
 
@@ -252,12 +253,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     demonstrations = (args.demonstrations or out / "demonstrations").resolve()
     journal = out / "jobs.jsonl"
-    records = [json.loads(line) for line in journal.read_text().splitlines()] if journal.exists() else []
+    def journaled() -> list[dict[str, Any]]:  # this scene's finished jobs (a journal may hold other scenes')
+        lines = journal.read_text().splitlines() if journal.exists() else []
+        return [r for r in map(json.loads, lines) if r.get("scene", "default") == args.scene]
+
+    records = journaled()
     done = {(r["variant"], r["seed"]) for r in records}
     (out / "logs").mkdir(exist_ok=True)
     for variant, seed, run_dir in args.adopt:
         if (variant, int(seed)) not in done:
-            adopted = job_record(variant, int(seed), Path(run_dir).resolve(), float("nan"))
+            adopted = job_record(variant, int(seed), Path(run_dir).resolve(), float("nan"), args.scene)
             with journal.open("a") as handle:
                 handle.write(json.dumps(adopted) + "\n")
             records.append(adopted)
@@ -279,10 +284,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     def variant_job(variant: str, seed: int) -> dict[str, Any] | None:
         # Another study on the same OUT may have done it or be running it: skip it then.
-        journaled = journal.read_text().splitlines() if journal.exists() else []
         running = out / "logs" / f"{variant}-{seed}.running"
-        if any((json.loads(line)["variant"], json.loads(line)["seed"]) == (variant, seed) for line in journaled) \
-                or running.exists():
+        if any((r["variant"], r["seed"]) == (variant, seed) for r in journaled()) or running.exists():
             return None
         running.touch()
         try:
@@ -300,7 +303,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"{variant} seed {seed}: failed (exit {code}), see {out / 'logs' / f'{variant}-{seed}.log'}",
                   flush=True)
             return None
-        result = job_record(variant, seed, run_dir if run_dir.is_absolute() else ROOT / run_dir, wall)
+        result = job_record(variant, seed, run_dir if run_dir.is_absolute() else ROOT / run_dir, wall, args.scene)
         with journal.open("a") as handle:
             handle.write(json.dumps(result) + "\n")
         dqn = result["results"].get("dqn", {})
