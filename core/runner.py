@@ -227,12 +227,16 @@ def _evaluate_settings(resolved: ResolvedSpec) -> EvaluateSpec:
 
 def _budget_evaluator(resolved: ResolvedSpec, pipeline: Pipeline, job: TrainingJob,
                       log: MetricsLog) -> Any:
-    """The ``train.evaluate_at`` evaluation of ``job``'s learner: greedy, on the held-out scenarios."""
+    """The ``train.evaluate_at`` evaluation of ``job``'s learner: greedy, on the main protocol's scenarios.
+
+    The main protocol is the first of ``evaluate.protocol``, whose evaluation is also the curve's last
+    point (:func:`budget_curve`), so every point of the curve is measured on the same scenarios.
+    """
     settings = _evaluate_settings(resolved)
 
     def evaluate_budget(trainer: Trainer) -> list[dict[str, Any]]:
         at = trainer.result.transitions
-        scenarios = evaluation_scenarios(pipeline, settings)
+        scenarios = evaluation_scenarios(pipeline, settings, settings.protocol[0])
         bar = _progress(len(scenarios), f"evaluate {job.name} after {at} transitions", "episode")
 
         def on_step(phase: str, policy: str, scenario: Scenario, record: StepRecord) -> None:

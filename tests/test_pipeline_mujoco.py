@@ -168,6 +168,25 @@ def test_the_report_shows_success_against_training_budget(tmp_path, cli):
     assert "### Success against training budget" in report and "| 4 (end) | 0 |" in report
 
 
+def test_the_budget_curve_is_measured_on_the_main_protocols_scenarios(tmp_path, cli):
+    spec = tmp_path / "small.yaml"
+    data = json.loads(json.dumps(SMALL))
+    data.update(policy={"plugin": "q_learning"}, train={"demonstrations": 2, "autonomous": 2, "targets": 2,
+                                                         "change_target_every": 2, "threshold_start": 0.99,
+                                                         "threshold_end": 0.99})
+    data["evaluate"].update(scenarios=1, baselines=[], protocol=["paper", "held_out"])
+    spec.write_text(yaml.safe_dump(data))
+    code, _out, err = cli("run", str(spec), "--out", str(tmp_path / "runs"), "-o", "train.evaluate_at=[1]")
+    assert code == 0, err
+    run_dir = next((tmp_path / "runs").iterdir())
+    rows = [json.loads(line) for line in (run_dir / "metrics.jsonl").read_text().splitlines()]
+    budget = {r["scenario"] for r in rows if r["type"] == "transition" and r.get("phase") == "budget"}
+    main = {r["scenario"] for r in rows if r["type"] == "transition" and r.get("phase") == "evaluate"
+            and r.get("protocol", "paper") == "paper"}
+    # The curve's points and its last one (the main evaluation) are on the same (paper) scenarios.
+    assert budget and budget == main and all(name.startswith("paper-") for name in budget)
+
+
 @pytest.mark.parametrize(("points", "message"), [("[3,2]", "ascending"), ("[4]", "not below the 4 training")])
 def test_evaluate_at_outside_the_training_is_one_clear_line(tmp_path, cli, problem_line, points, message):
     spec = tmp_path / "small.yaml"
