@@ -59,6 +59,9 @@ VARIANTS: dict[str, tuple[str, list[str]]] = {
     "myopic_plans": ("the one-step reward only (gamma 0) learned from the oracle's simulated alternatives "
                      "(learn_from_plans): can the network learn what the greedy ceiling knows?",
                      ["policy.params.gamma=0.0", "train.learn_from_plans=true"]),
+    "budget_curve": ("the paper's method, also evaluated on the `paper` protocol after 200 (the end of the "
+                     "demonstrations) and 350 transitions (train.evaluate_at): success against the training budget",
+                     ["train.evaluate_at=[200,350]"]),
     "release_wide": ("release-aware input + dilated convolutions + CoordConv + avoid_repeats",
                      [RELEASE, "policy.params.dilations=[1,2,4,8,1]", "policy.params.coord_channels=true",
                       "policy.params.avoid_repeats=true"]),
@@ -69,6 +72,8 @@ BASELINES = ["random_free_point"]
 PROTOCOLS = ["paper", "held_out"]
 MILESTONES = ("12", "18")
 PAPER = {"12": 0.767, "18": 0.867}
+QUICK_EVALUATE_AT = "train.evaluate_at=[4,8]"
+"""``budget_curve``'s points in a ``--quick`` run (its budget is 12 transitions)."""
 QUICK = ["task.params.scene.rope.segments=10", "task.params.scene.camera.width=128",
          "task.params.scene.camera.height=80", "train.demonstrations=6", "train.autonomous=6",
          "train.change_target_every=4", "policy.params.channels=8", "policy.params.batch_size=8",
@@ -139,9 +144,42 @@ def job_record(variant: str, seed: int, run_dir: Path, wall: float, scene: str =
                 "success_within": numbers["success_within"], "mean_final_rho": numbers.get("mean_final_rho"),
                 "failures": numbers["failures"], "repeats": repeated_actions(run_dir, protocol, policy)}
     wall = wall if np.isfinite(wall) else float(summary.get("wall_time_s", 0.0))  # an adopted run: its own time
+    curve = [{"budget": int(row["points"][0]), "transitions": row["transitions"], "final": row["final"],
+              "success_within": row["success_within"]} for row in summary.get("train", {}).get("budget_curve", [])]
     return {"variant": variant, "seed": seed, "scene": scene, "run_dir": str(run_dir), "wall_s": round(wall, 1),
             "train_wall_s": summary.get("train", {}).get("wall_time_s"),
-            "evaluate_wall_s": summary.get("evaluate_wall_time_s"), "results": results}
+            "evaluate_wall_s": summary.get("evaluate_wall_time_s"), "results": results,
+            "curve": curve, "curve_protocol": summary.get("evaluate_protocol")}
+
+
+def curve_lines(records: list[dict[str, Any]]) -> tuple[list[str], list[dict[str, Any]]]:
+    """The success-against-budget table of the jobs that measured a curve (``budget_curve``), or nothing."""
+    points: dict[tuple[str, int], dict[str, Any]] = {}
+    for record in records:
+        for row in record.get("curve") or []:
+            point = points.setdefault((record["variant"], int(row["budget"])), {
+                "seeds": [], "transitions": [], **{m: [] for m in MILESTONES},
+                "protocol": record.get("curve_protocol")})
+            point["seeds"].append(record["seed"])
+            point["transitions"].append(int(row["transitions"]))
+            for m in MILESTONES:
+                point[m].append(float(row["success_within"].get(m, 0.0)))
+    if not points:
+        return [], []
+    lines = ["## Success against the training budget (`train.evaluate_at`)", "",
+             "The learner evaluated greedily after each budget on the main protocol's scenarios (the first of "
+             "`evaluate.protocol`); the last point is the run's own evaluation. Each point runs at the first episode "
+             "boundary at or after its budget.", "",
+             "| variant | protocol | budget (transitions run) | seeds | within 12 steps | within 18 steps |",
+             "| --- | --- | --- | --- | --- | --- |"]
+    data = []
+    for (variant, budget), point in sorted(points.items()):
+        ran = f"{min(point['transitions'])}-{max(point['transitions'])}" if len(set(point["transitions"])) > 1 \
+            else str(point["transitions"][0])
+        lines.append(f"| `{variant}` | `{point['protocol']}` | {budget} ({ran}) | "
+                     f"{', '.join(map(str, sorted(point['seeds'])))} | {_stats(point['12'])} | {_stats(point['18'])} |")
+        data.append({"variant": variant, "budget": budget, **point})
+    return [*lines, ""], data
 
 
 def demonstration_terminals(directory: Path) -> list[dict[str, Any]]:
@@ -207,6 +245,8 @@ def tables(records: list[dict[str, Any]], *, simulator: str, demonstrations: Pat
                                  "within_12": row["12"], "within_18": row["18"], "final_rho": row["rho"],
                                  "repeated": row["repeated"], "unchanged": row["unchanged"], "steps": row["steps"]})
         lines.append("")
+    curve, data["curve"] = curve_lines(records)
+    lines += curve
     terminals = demonstration_terminals(demonstrations) if demonstrations.is_dir() else []
     if terminals:
         lines += ["## Recorded demonstrations (suspect 1: transitions that reached the curriculum threshold)", "",
@@ -295,7 +335,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     def _variant_job(variant: str, seed: int) -> dict[str, Any] | None:
         baselines = variant == args.variants[0] and (args.baseline_seeds is None or seed in args.baseline_seeds)
-        overrides = [*_overrides(args.simulator, seed, args.quick, args.scene), *VARIANTS[variant][1],
+        chosen = [QUICK_EVALUATE_AT if args.quick and o.startswith("train.evaluate_at=") else o
+                  for o in VARIANTS[variant][1]]
+        overrides = [*_overrides(args.simulator, seed, args.quick, args.scene), *chosen,
                      f"evaluate.baselines=[{','.join(BASELINES) if baselines else ''}]"]
         code, run_dir, wall = _run(_command(overrides, out=out / "runs" / variant, demonstrations=demonstrations),
                                    out / "logs" / f"{variant}-{seed}.log")
