@@ -31,17 +31,36 @@ from manipipe.plugins.tasks.rope_reshape.features import FEATURE_PLANES
 
 ROOT = Path(__file__).resolve().parents[1]
 FEATURES = list(FEATURE_PLANES["release_offset"])  # the planes every grid_path state carries
+LANDING = ["landing_background", "landing_target", "landing_rope", "landing_overlap"]
+"""Offline-only planes derived from a recorded state: at each rope cell, one-hot, what the cell its grasp
+is released on shows (0 background, 1 target only, 2 rope only, 3 overlap): where the grasped part lands."""
 VARIANTS: dict[str, dict[str, Any]] = {
     "paper": {},
     "dilated+coord": {"dilations": [1, 2, 4, 8, 1], "coord_channels": True},
     "kernel5": {"kernel_size": 5},
     "release": {"input_features": FEATURES},
     "release+dilated+coord": {"input_features": FEATURES, "dilations": [1, 2, 4, 8, 1], "coord_channels": True},
+    "release+landing": {"input_features": FEATURES + LANDING},
+    "release+landing+kernel5": {"input_features": FEATURES + LANDING, "kernel_size": 5},
 }
 
 
+def landing_planes(values: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+    """The :data:`LANDING` planes of a grid state, from its ``release_drow`` / ``release_dcol`` planes."""
+    rows, cols = values.shape
+    planes = np.zeros((len(LANDING), rows, cols), dtype=np.float32)
+    for i, j in zip(*np.nonzero(values >= 2), strict=True):
+        ri = min(max(i + int(np.rint(offsets[0, i, j] * rows)), 0), rows - 1)
+        rj = min(max(j + int(np.rint(offsets[1, i, j] * cols)), 0), cols - 1)
+        planes[int(values[ri, rj]), i, j] = 1.0
+    return planes
+
+
 def samples(path: Path) -> list[dict[str, Any]]:
-    """Every recorded (state, cell, reward) of a demonstration log, acted and planned."""
+    """Every recorded (state, cell, reward) of a demonstration log, acted and planned.
+
+    Each item's ``features`` stacks the :data:`FEATURES` planes, then the :data:`LANDING` planes.
+    """
     from manipipe.core.checkpoints import from_safe, read_checkpoint
 
     episodes = from_safe(read_checkpoint(path)["episodes"])
@@ -50,9 +69,10 @@ def samples(path: Path) -> list[dict[str, Any]]:
         for step in episode["steps"]:
             for item in [*step["planned"], *([step["acted"]] if step["acted"] is not None else [])]:
                 state = item["state"]
-                out.append({"values": np.asarray(state["values"]), "valid": np.asarray(state["valid"], dtype=bool),
-                            "features": np.stack([np.asarray(state["features"][f], dtype=np.float32)
-                                                  for f in FEATURES]),
+                values = np.asarray(state["values"])
+                offsets = np.stack([np.asarray(state["features"][f], dtype=np.float32) for f in FEATURES])
+                out.append({"values": values, "valid": np.asarray(state["valid"], dtype=bool),
+                            "features": np.concatenate([offsets, landing_planes(values, offsets)]),
                             "action": int(item["action"]), "reward": float(item["reward"])})
     return out
 
@@ -72,7 +92,7 @@ def fit(config: Any, items: list[dict[str, Any]], *, steps: int, seed: int, lr: 
     torch.manual_seed(seed)
     network = GridQNetwork(config, rows=10, cols=16)
     grids = torch.as_tensor(np.stack([i["values"] for i in items]).astype(np.int64))
-    features = torch.as_tensor(np.stack([i["features"] for i in items]))
+    features = torch.as_tensor(np.stack([i["features"][: len(config.input_features)] for i in items]))
     actions = torch.as_tensor([i["action"] for i in items])
     rewards = torch.as_tensor([i["reward"] for i in items], dtype=torch.float32)
     optimizer = torch.optim.Adam(network.parameters(), lr=lr)
@@ -95,7 +115,7 @@ def score(network: torch.nn.Module, config: Any, test: list[list[dict[str, Any]]
     for group in test:
         first = group[0]
         q = network(torch.as_tensor(first["values"].astype(np.int64)),
-                    torch.as_tensor(first["features"]) if config.input_features else None)
+                    torch.as_tensor(first["features"][: len(config.input_features)]) if config.input_features else None)
         rewards = {i["action"]: i["reward"] for i in group}
         pick = max(rewards, key=lambda a: float(q[a]))
         top = max(rewards.values())
@@ -104,6 +124,15 @@ def score(network: torch.nn.Module, config: Any, test: list[list[dict[str, Any]]
         random_regrets += top - float(np.mean(list(rewards.values())))
     n = max(1, len(test))
     return {"states": len(test), "best_pick": best / n, "regret": regrets / n, "random_regret": random_regrets / n}
+
+
+def advantages(items: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The items with each reward minus the mean reward of its state's recorded cells (``--target advantage``)."""
+    by_state: dict[bytes, list[float]] = {}
+    for item in items:
+        by_state.setdefault(item["values"].tobytes(), []).append(item["reward"])
+    return [{**item, "reward": item["reward"] - float(np.mean(by_state[item["values"].tobytes()]))}
+            for item in items]
 
 
 def reference_picks(test: list[list[dict[str, Any]]]) -> dict[str, dict[str, float]]:
@@ -196,14 +225,21 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="train nothing: print how exact a match rho > 0.9 needs in the logs' states, and how "
                         "often each --policy picks the best simulated cell of each log's states")
     parser.add_argument("--policy", type=Path, nargs="*", default=[], help="trained dqn checkpoints (policy.ckpt)")
+    parser.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=list(VARIANTS))
+    parser.add_argument("--target", default="reward", choices=["reward", "advantage"],
+                        help="what is regressed: the Eq. 3 reward, or the reward minus its state's mean over the "
+                        "recorded cells (the within-state ranking a dueling head would learn)")
     args = parser.parse_args(argv)
     if args.diagnose:
         return diagnose(args)
     torch.set_num_threads(1)
     train_items = [item for path in args.train for item in samples(path)]
+    if args.target == "advantage":
+        train_items = advantages(train_items)
     test = groups(samples(args.test))
     rows = []
-    for name, params in VARIANTS.items():
+    for name in args.variants:
+        params = VARIANTS[name]
         config = DQNConfig.model_validate(params)
         scores = [score(fit(config, train_items, steps=args.steps, seed=seed, lr=args.lr), config, test)
                   for seed in args.seeds]
@@ -214,7 +250,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     lines = ["# Offline: which grasp cell is best? (`benchmarks/dqn_offline.py`)", "",
              f"Trained on {len(train_items)} simulated (state, cell, reward) outcomes of "
              f"{', '.join(p.name for p in args.train)}; tested on the {len(test)} states of {args.test.name} with at "
-             f"least three simulated cells; {args.steps} Adam steps at {args.lr:g}, mean over network seeds "
+             f"least three simulated cells; regressed on the {args.target}; {args.steps} Adam steps at {args.lr:g}, "
+             f"mean over network seeds "
              f"{args.seeds} [min, max].", "",
              "| network | best cell picked | regret (reward units) | a random pick's regret |",
              "| --- | --- | --- | --- |"]
