@@ -102,18 +102,23 @@ def _command(overrides: Sequence[str], *, out: Path, demonstrations: Path) -> li
     return args
 
 
+def _log_run_dir(log: Path) -> Path | None:
+    """The run directory a manipipe command's output ``log`` names, or None."""
+    if not log.is_file():
+        return None
+    for line in log.read_text(errors="replace").splitlines():
+        if line.startswith("run directory: "):
+            return Path(line.removeprefix("run directory: ").removesuffix(" (resumed)"))
+    return None
+
+
 def _run(args: list[str], log: Path) -> tuple[int, Path | None, float]:
     """Run one manipipe command, its output in ``log``; returns (exit code, run directory, wall seconds)."""
     started = time.perf_counter()
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     with log.open("w") as handle:
         code = subprocess.run(args, stdout=handle, stderr=subprocess.STDOUT, cwd=ROOT, env=env, check=False).returncode
-    run_dir = None
-    for line in log.read_text(errors="replace").splitlines():
-        if line.startswith("run directory: "):
-            run_dir = Path(line.removeprefix("run directory: ").removesuffix(" (resumed)"))
-            break
-    return code, run_dir, time.perf_counter() - started
+    return code, _log_run_dir(log), time.perf_counter() - started
 
 
 def repeated_actions(run_dir: Path, protocol: str, policy: str) -> dict[str, int]:
@@ -318,8 +323,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         resolved = load_spec(SPEC, overrides=overrides).spec.model_dump(mode="json")
         if demonstration_path(demonstrations, resolved).exists():
             return
-        code, _, wall = _run(_command(overrides, out=out / "runs" / "_record", demonstrations=demonstrations),
-                             out / "logs" / f"record-{seed}.log")
+        log = out / "logs" / f"record-{seed}.log"
+        command = _command(overrides, out=out / "runs" / "_record", demonstrations=demonstrations)
+        earlier = _log_run_dir(log)
+        if earlier is not None and (earlier / "checkpoints" / "training.ckpt").is_file() \
+                and not (earlier / "summary.json").exists():
+            command += ["--resume", str(earlier)]  # a recording stopped midway: its checkpoint carries the log so far
+        code, _, wall = _run(command, log)
         print(f"demonstrations of seed {seed}: exit {code}, {wall:.0f} s", flush=True)
 
     def variant_job(variant: str, seed: int) -> dict[str, Any] | None:

@@ -148,8 +148,9 @@ class Trainer:
 
     def run(self) -> TrainingResult:
         """Run episodes until every transition is done; checkpoint along the way (only where the scene resets)."""
-        if self.record is not None and self.result.transitions > 0:
-            self.record = None  # a resumed run has not seen the whole demonstration phase
+        if self.record is not None and self.record.transitions != self.result.transitions:
+            # A resumed run whose checkpoint did not carry the recording so far: it cannot complete the log.
+            self.record = None
         while not self.finished:
             if self._replaying:
                 self._replay_episode()

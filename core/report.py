@@ -81,7 +81,7 @@ def budget_lines(curve: Sequence[dict[str, Any]], figures: Sequence[str], *, pro
     header = ["training transitions", "of them planned", *[f"within {m} steps" for m in milestones],
               f"final {progress}", "void grasps"]
     lines = ["### Success against training budget", "",
-             "The learner evaluated greedily on the same held-out scenarios during training (`train.evaluate_at`, "
+             "The learner evaluated greedily on the main protocol's scenarios during training (`train.evaluate_at`, "
              "at the first episode boundary at or after each count) and at the end (the evaluation below). "
              "Acted transitions; the planned ones (`train.learn_from_plans`) are counted apart.", "",
              "| " + " | ".join(header) + " |", "|" + " --- |" * len(header)]

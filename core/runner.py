@@ -175,6 +175,14 @@ def _train_jobs(resolved: ResolvedSpec, pipeline: Pipeline, jobs: Sequence[Train
                       file=sys.stderr, flush=True)
             else:
                 record = DemonstrationLog(key=demonstration_key(dumped))
+                done = int(payload["trainer"]["transitions"]) if payload is not None else 0
+                if payload is not None and payload.get("recording") is not None:
+                    # Resuming a recording: the demonstrations acted before the checkpoint come back with it.
+                    record.episodes = from_safe(payload["recording"])
+                elif 0 < done < spec.train.demonstrations:
+                    raise InputError(f"{job.checkpoint}: this run was checkpointed at transition {done} of its "
+                                     f"demonstrations without recording them, so {log_path} cannot be completed: "
+                                     f"resume without --demonstrations, or start a new run with it")
 
         def on_recorded(recorded: DemonstrationLog, path: Path | None = log_path) -> None:
             assert path is not None
@@ -194,10 +202,12 @@ def _train_jobs(resolved: ResolvedSpec, pipeline: Pipeline, jobs: Sequence[Train
             log.write({"type": "episode", "phase": "train", "learner": job.name, **episode})
 
         def on_checkpoint(trainer: Trainer, job: TrainingJob = job, previous: float = previous,
-                          started: float = started) -> None:
+                          started: float = started, recording: DemonstrationLog | None = record) -> None:
             write_checkpoint(job.checkpoint, {
                 "learner": job.name, "trainer": to_safe(trainer.state()), "metrics_bytes": log.size(),
-                "train_wall_time_s": previous + time.perf_counter() - started, "spec": spec.model_dump(mode="json")})
+                "train_wall_time_s": previous + time.perf_counter() - started, "spec": spec.model_dump(mode="json"),
+                # A recording in progress (the log is saved only when the demonstration phase ends).
+                "recording": to_safe(recording.episodes) if recording is not None and not recording.end else None})
 
         def on_replayed_step(row: dict[str, Any], job: TrainingJob = job, bar: Any = bar) -> None:
             log.write({"type": "transition", "phase": "train", "learner": job.name, "replayed": True, **row})
@@ -261,17 +271,20 @@ def budget_curve(training: TrainingResult, final: PolicyEvaluation | None,
     """Success of the learner against its training budget: each ``evaluate_at`` evaluation, then the final one.
 
     Returns:
-        One row per evaluation: ``transitions``, ``planned``, ``final`` (the run's main evaluation) and the
+        One row per evaluation: ``points`` (the ``evaluate_at`` counts it stands for; the run's transitions
+        for the final one), ``transitions``, ``planned``, ``final`` (the run's main evaluation) and the
         :meth:`PolicyEvaluation.summary` fields.
     """
     rows = []
     for entry in training.budget:
         result = PolicyEvaluation(policy="", records=entry["records"], milestones=milestones,
                                   progress_name=progress_name)
-        rows.append({"transitions": int(entry["transitions"]), "planned": int(entry["planned"]), "final": False,
+        rows.append({"points": [int(n) for n in entry["points"]], "transitions": int(entry["transitions"]),
+                     "planned": int(entry["planned"]), "final": False,
                      **result.summary()})
     if final is not None:
-        rows.append({"transitions": training.transitions, "planned": training.planned, "final": True,
+        rows.append({"points": [training.transitions], "transitions": training.transitions,
+                     "planned": training.planned, "final": True,
                      **final.summary()})
     return rows
 

@@ -100,8 +100,8 @@ class TrainSpec(SpecModel):
     evaluate_at: list[int] = Field(
         default_factory=list,
         description="Training budgets (transition counts, ascending, below demonstrations + autonomous) at which "
-        "the learner is also evaluated greedily on the scenarios of the main (first) evaluate.protocol: a learning curve "
-        "of success against training budget, in the report. Each runs at the first episode boundary at or after "
+        "the learner is also evaluated greedily on the scenarios of the main (first) evaluate.protocol: a learning "
+        "curve of success against training budget, in the report. Each runs at the first episode boundary at or after "
         "its count; training goes on exactly as without it (episodes reset the scene from their own seeds and "
         "the perception RNG is put back).")
 

@@ -63,9 +63,9 @@ def _network(run_dir: Path) -> dict[str, torch.Tensor]:
     return payload["state"]["loss_module"]
 
 
-def _kill_after(repo: Path, out: Path, marker: str) -> Path:
+def _kill_after(repo: Path, out: Path, marker: str, *args: str) -> Path:
     """Start a run, SIGKILL it as soon as ``RUN_DIR/marker`` exists; returns the run directory."""
-    process = subprocess.Popen([MANIPIPE, "run", _spec(repo), *SMALL, "--out", str(out)],
+    process = subprocess.Popen([MANIPIPE, "run", _spec(repo), *SMALL, *args, "--out", str(out)],
                                stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, cwd=repo, env=ENV)
     assert process.stdout is not None
     run_dir = _run_dir(process.stdout.readline())
@@ -134,3 +134,52 @@ def test_resume_refuses_another_spec_and_a_corrupt_checkpoint(runs: dict[str, Pa
     corrupt = _run(repo, "--resume", str(copy))
     assert corrupt.returncode == 2
     assert "not a readable training checkpoint" in corrupt.stderr and "Traceback" not in corrupt.stderr
+
+
+# A checkpoint inside the demonstration phase: the scene (and so a checkpoint) is reset at the goal
+# change after 4 transitions, 2 before the 6 demonstrations end.
+RECORDING = ["-o", "train.keep_scene_for=2", "-o", "train.autonomous=2", "-o", "train.evaluate_at=[]",
+             "-o", "evaluate.scenarios=1", "-o", "evaluate.baselines=[]"]
+
+
+def _log(directory: Path) -> str:
+    """The one demonstration log in ``directory``, as comparable text."""
+    from manipipe.core.checkpoints import from_safe, read_checkpoint
+
+    def timeless(value: object) -> object:  # wall-clock fields differ between any two runs
+        if isinstance(value, dict):
+            return {k: timeless(v) for k, v in value.items() if k != "wall_time"}
+        return [timeless(v) for v in value] if isinstance(value, list) else value
+
+    (path,) = directory.glob("demonstrations-*.ckpt")
+    payload = read_checkpoint(path)
+    return json.dumps(timeless({"episodes": from_safe(payload["episodes"]), "end": from_safe(payload["end"])}),
+                      default=lambda a: a.tolist(), sort_keys=True)
+
+
+def _killed_in_the_demonstrations(repo: Path, out: Path, *args: str) -> Path:
+    run_dir = _kill_after(repo, out, "checkpoints/training.ckpt", *RECORDING, *args)
+    at = torch.load(run_dir / "checkpoints" / "training.ckpt", weights_only=True)["trainer"]["transitions"]
+    assert 0 < at < 6, "the run must be killed inside its demonstrations"
+    return run_dir
+
+
+def test_a_recording_killed_midway_resumes_into_the_log_of_an_uninterrupted_one(repo: Path, tmp_path: Path) -> None:
+    straight = _run(repo, *RECORDING, "--out", str(tmp_path / "straight"), "--demonstrations", str(tmp_path / "a"))
+    assert straight.returncode == 0, straight.stderr
+    killed = _killed_in_the_demonstrations(repo, tmp_path / "killed", "--demonstrations", str(tmp_path / "b"))
+    assert not list((tmp_path / "b").glob("*.ckpt")), "the log is written when the demonstration phase ends"
+    resumed = _run(repo, *RECORDING, "--resume", str(killed), "--demonstrations", str(tmp_path / "b"))
+    assert resumed.returncode == 0, resumed.stderr
+    # Every demonstration is in the log, the ones acted before the kill included, as recorded straight through.
+    assert _log(tmp_path / "b") == _log(tmp_path / "a")
+    assert _transitions(killed) == _transitions(_run_dir(straight.stdout))
+
+
+def test_resuming_an_unrecorded_demonstration_phase_into_a_log_is_refused(repo: Path, tmp_path: Path) -> None:
+    killed = _killed_in_the_demonstrations(repo, tmp_path / "killed")
+    refused = _run(repo, *RECORDING, "--resume", str(killed), "--demonstrations", str(tmp_path / "logs"))
+    assert refused.returncode == 2, refused.stderr
+    lines = refused.stderr.strip().splitlines()
+    assert len(lines) == 1 and "without recording them" in lines[0] and "Traceback" not in refused.stderr
+    assert not list((tmp_path / "logs").glob("*.ckpt"))
