@@ -75,9 +75,18 @@ def outcome_matrix(pipeline: Any, scenario: Any, points: np.ndarray, twins: int,
     if base is None or base.valid_actions is None or not base.valid_actions.any():
         return None
     cells = [int(a) for a in np.flatnonzero(base.valid_actions)]
+    rewards: list[list[float]] = []
+    rhos: list[list[float]] = []
+
+    def simulate(state: Any) -> None:  # every rope cell from the scene as laid (each step rolled back)
+        predictions = [model.predict(state, cell) for cell in cells]
+        rewards.append([float(p.reward) for p in predictions])
+        rhos.append([float(p.metrics.get("rho_after", float("nan"))) for p in predictions])
+
+    simulate(base)
     centre = points.mean(axis=0)
-    shapes, attempts = [points], 0
-    while len(shapes) < twins + 1 and attempts < tries:
+    attempts = 0
+    while len(rewards) < twins + 1 and attempts < tries:
         attempts += 1
         scale = float(rng.uniform(0.2, 1.0))  # small and large moves alike: the small ones keep the grid more often
         angle = math.radians(scale * float(rng.uniform(-turn, turn)))
@@ -85,19 +94,7 @@ def outcome_matrix(pipeline: Any, scenario: Any, points: np.ndarray, twins: int,
         shape = (points - centre) @ rotation.T + centre + scale * rng.uniform(-shift, shift, size=2)
         state = lay(shape)
         if state is not None and np.array_equal(state.values, base.values):
-            shapes.append(shape)
-    rewards, rhos = [], []
-    for shape in shapes:
-        state = lay(shape)
-        if state is None or not np.array_equal(state.values, base.values):
-            continue  # a twin that does not lay the same way twice (the settle is deterministic: never seen)
-        row_r, row_rho = [], []
-        for cell in cells:
-            prediction = model.predict(state, cell)
-            row_r.append(float(prediction.reward))
-            row_rho.append(float(prediction.metrics.get("rho_after", float("nan"))))
-        rewards.append(row_r)
-        rhos.append(row_rho)
+            simulate(state)
     return {"values": base.values.tolist(), "cells": cells, "reward": rewards, "rho": rhos, "tries": attempts,
             "twins": len(rewards) - 1}
 

@@ -95,7 +95,8 @@ class Trainer:
         self.demonstrations = demonstrations
         """A recorded demonstration phase to replay instead of running it (see :mod:`..demonstrations`)."""
         self.record = record
-        """An empty log to record the demonstration phase into (when it is run from the start)."""
+        """An empty log to record the demonstration phase into (a resumed run gets the part recorded before its
+        checkpoint back from :meth:`restore`)."""
         self.on_replayed_step = on_replayed_step
         self.on_recorded = on_recorded
         """Called with :attr:`record` once it holds the whole demonstration phase."""
@@ -124,20 +125,30 @@ class Trainer:
                     "perception": self.pipeline.perception_rng.bit_generator.state},
             "learner": {"name": self.learner.registry_name, "state": self.learner.state_dict()},
             "demonstrator": {"name": self.demonstrator.registry_name, "state": self.demonstrator.state_dict()},
+            # A recording in progress: its log is saved only when the demonstration phase ends.
+            "recording": self.record.episodes if self.record is not None and not self.record.end else None,
         }
 
     def restore(self, state: dict[str, Any]) -> None:
         """Continue from what :meth:`state` returned.
 
         Raises:
-            InputError: the state is for another learner or demonstrator.
+            InputError: the state is for another learner or demonstrator, or it stops inside the demonstration
+                phase without the recording of it that :attr:`record` is to complete.
         """
         for role, policy in (("learner", self.learner), ("demonstrator", self.demonstrator)):
             name = state[role]["name"]
             if name != policy.registry_name:
                 raise InputError(f"the checkpoint's {role} is {name!r}, the spec's is {policy.registry_name!r}")
             policy.load_state_dict(state[role]["state"])
-        self.result = TrainingResult(transitions=int(state["transitions"]), episodes=list(state["episodes"]),
+        done = int(state["transitions"])
+        if self.record is not None and 0 < done < self.spec.demonstrations:
+            if state.get("recording") is None:
+                raise InputError(f"the checkpoint stops at transition {done} of the demonstrations without "
+                                 f"recording them, so their log cannot be completed: resume without "
+                                 f"--demonstrations, or start a new run with it")
+            self.record.episodes = list(state["recording"])
+        self.result = TrainingResult(transitions=done, episodes=list(state["episodes"]),
                                      metrics=list(state["metrics"]), planned=int(state.get("planned", 0)),
                                      budget=list(state.get("budget", [])))
         self.episode = int(state["episode"])
@@ -149,8 +160,7 @@ class Trainer:
     def run(self) -> TrainingResult:
         """Run episodes until every transition is done; checkpoint along the way (only where the scene resets)."""
         if self.record is not None and self.record.transitions != self.result.transitions:
-            # A resumed run whose checkpoint did not carry the recording so far: it cannot complete the log.
-            self.record = None
+            self.record = None  # resumed past the demonstration phase: nothing is left to record
         while not self.finished:
             if self._replaying:
                 self._replay_episode()

@@ -175,14 +175,6 @@ def _train_jobs(resolved: ResolvedSpec, pipeline: Pipeline, jobs: Sequence[Train
                       file=sys.stderr, flush=True)
             else:
                 record = DemonstrationLog(key=demonstration_key(dumped))
-                done = int(payload["trainer"]["transitions"]) if payload is not None else 0
-                if payload is not None and payload.get("recording") is not None:
-                    # Resuming a recording: the demonstrations acted before the checkpoint come back with it.
-                    record.episodes = from_safe(payload["recording"])
-                elif 0 < done < spec.train.demonstrations:
-                    raise InputError(f"{job.checkpoint}: this run was checkpointed at transition {done} of its "
-                                     f"demonstrations without recording them, so {log_path} cannot be completed: "
-                                     f"resume without --demonstrations, or start a new run with it")
 
         def on_recorded(recorded: DemonstrationLog, path: Path | None = log_path) -> None:
             assert path is not None
@@ -202,12 +194,10 @@ def _train_jobs(resolved: ResolvedSpec, pipeline: Pipeline, jobs: Sequence[Train
             log.write({"type": "episode", "phase": "train", "learner": job.name, **episode})
 
         def on_checkpoint(trainer: Trainer, job: TrainingJob = job, previous: float = previous,
-                          started: float = started, recording: DemonstrationLog | None = record) -> None:
+                          started: float = started) -> None:
             write_checkpoint(job.checkpoint, {
                 "learner": job.name, "trainer": to_safe(trainer.state()), "metrics_bytes": log.size(),
-                "train_wall_time_s": previous + time.perf_counter() - started, "spec": spec.model_dump(mode="json"),
-                # A recording in progress (the log is saved only when the demonstration phase ends).
-                "recording": to_safe(recording.episodes) if recording is not None and not recording.end else None})
+                "train_wall_time_s": previous + time.perf_counter() - started, "spec": spec.model_dump(mode="json")})
 
         def on_replayed_step(row: dict[str, Any], job: TrainingJob = job, bar: Any = bar) -> None:
             log.write({"type": "transition", "phase": "train", "learner": job.name, "replayed": True, **row})
@@ -220,7 +210,10 @@ def _train_jobs(resolved: ResolvedSpec, pipeline: Pipeline, jobs: Sequence[Train
                           demonstrations=replay, record=record, on_replayed_step=on_replayed_step,
                           on_recorded=on_recorded)
         if payload is not None:
-            trainer.restore(from_safe(payload["trainer"]))
+            try:
+                trainer.restore(from_safe(payload["trainer"]))
+            except InputError as error:
+                raise InputError(f"{job.checkpoint}: {error}") from None
             bar.update(trainer.result.transitions)
             if not trainer.finished:
                 print(f"resuming {job.name} at transition {trainer.result.transitions} (episode {trainer.episode}) "

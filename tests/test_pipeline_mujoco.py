@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -144,17 +145,22 @@ def test_evaluating_at_a_training_budget_matches_a_run_trained_to_it_and_leaves_
         pipe.close()
 
 
-def test_the_report_shows_success_against_training_budget(tmp_path, cli):
+def _budget_run(tmp_path, cli, evaluate_at: str, **evaluate) -> Path:
+    """A q_learning run of 2 + 2 transitions evaluated on 1 scenario at ``evaluate_at``; its run directory."""
     spec = tmp_path / "small.yaml"
     data = json.loads(json.dumps(SMALL))
     data.update(policy={"plugin": "q_learning"}, train={"demonstrations": 2, "autonomous": 2, "targets": 2,
                                                          "change_target_every": 2, "threshold_start": 0.99,
                                                          "threshold_end": 0.99})
-    data["evaluate"].update(scenarios=1, baselines=[])
+    data["evaluate"].update(scenarios=1, baselines=[], **evaluate)
     spec.write_text(yaml.safe_dump(data))
-    code, _out, err = cli("run", str(spec), "--out", str(tmp_path / "runs"), "-o", "train.evaluate_at=[1,2]")
+    code, _out, err = cli("run", str(spec), "--out", str(tmp_path / "runs"), "-o", f"train.evaluate_at={evaluate_at}")
     assert code == 0, err
-    run_dir = next((tmp_path / "runs").iterdir())
+    return next((tmp_path / "runs").iterdir())
+
+
+def test_the_report_shows_success_against_training_budget(tmp_path, cli):
+    run_dir = _budget_run(tmp_path, cli, "[1,2]")
     summary = json.loads((run_dir / "summary.json").read_text())
     curve = summary["train"]["budget_curve"]
     # Episodes of 2 transitions: one evaluation at 2 stands for both counts, then the final one at 4.
@@ -169,16 +175,7 @@ def test_the_report_shows_success_against_training_budget(tmp_path, cli):
 
 
 def test_the_budget_curve_is_measured_on_the_main_protocols_scenarios(tmp_path, cli):
-    spec = tmp_path / "small.yaml"
-    data = json.loads(json.dumps(SMALL))
-    data.update(policy={"plugin": "q_learning"}, train={"demonstrations": 2, "autonomous": 2, "targets": 2,
-                                                         "change_target_every": 2, "threshold_start": 0.99,
-                                                         "threshold_end": 0.99})
-    data["evaluate"].update(scenarios=1, baselines=[], protocol=["paper", "held_out"])
-    spec.write_text(yaml.safe_dump(data))
-    code, _out, err = cli("run", str(spec), "--out", str(tmp_path / "runs"), "-o", "train.evaluate_at=[1]")
-    assert code == 0, err
-    run_dir = next((tmp_path / "runs").iterdir())
+    run_dir = _budget_run(tmp_path, cli, "[1]", protocol=["paper", "held_out"])
     rows = [json.loads(line) for line in (run_dir / "metrics.jsonl").read_text().splitlines()]
     budget = {r["scenario"] for r in rows if r["type"] == "transition" and r.get("phase") == "budget"}
     main = {r["scenario"] for r in rows if r["type"] == "transition" and r.get("phase") == "evaluate"
