@@ -182,13 +182,13 @@ def _train_jobs(resolved: ResolvedSpec, pipeline: Pipeline, jobs: Sequence[Train
             print(f"recorded the demonstrations in {path}", file=sys.stderr, flush=True)
         previous = float(payload["train_wall_time_s"]) if payload is not None else 0.0
         started = time.perf_counter()
-        bar = _progress(spec.train.demonstrations + spec.train.autonomous, f"train {job.name}", "transition")
+        bars: list[Any] = []  # the progress bar, made once the checkpoint (if any) is restored: bad input prints alone
 
         def on_step(phase: str, policy: str, scenario: Scenario, record: StepRecord, job: TrainingJob = job,
-                    bar: Any = bar) -> None:
+                    bars: list[Any] = bars) -> None:
             log.write({"type": "transition", "phase": phase, "learner": job.name, "scenario": scenario.name,
                        "goal": scenario.goal.name, **record.to_json()})
-            bar.update(1)
+            bars[0].update(1)
 
         def on_episode(episode: dict[str, Any], job: TrainingJob = job) -> None:
             log.write({"type": "episode", "phase": "train", "learner": job.name, **episode})
@@ -199,9 +199,9 @@ def _train_jobs(resolved: ResolvedSpec, pipeline: Pipeline, jobs: Sequence[Train
                 "learner": job.name, "trainer": to_safe(trainer.state()), "metrics_bytes": log.size(),
                 "train_wall_time_s": previous + time.perf_counter() - started, "spec": spec.model_dump(mode="json")})
 
-        def on_replayed_step(row: dict[str, Any], job: TrainingJob = job, bar: Any = bar) -> None:
+        def on_replayed_step(row: dict[str, Any], job: TrainingJob = job, bars: list[Any] = bars) -> None:
             log.write({"type": "transition", "phase": "train", "learner": job.name, "replayed": True, **row})
-            bar.update(1)
+            bars[0].update(1)
 
         main = job is jobs[0] and bool(spec.train.evaluate_at)
         trainer = Trainer(pipeline, spec.train, learner=job.learner, on_step=on_step, on_episode=on_episode,
@@ -214,10 +214,12 @@ def _train_jobs(resolved: ResolvedSpec, pipeline: Pipeline, jobs: Sequence[Train
                 trainer.restore(from_safe(payload["trainer"]))
             except InputError as error:
                 raise InputError(f"{job.checkpoint}: {error}") from None
-            bar.update(trainer.result.transitions)
-            if not trainer.finished:
-                print(f"resuming {job.name} at transition {trainer.result.transitions} (episode {trainer.episode}) "
-                      f"from {job.checkpoint}", file=sys.stderr, flush=True)
+        bar = _progress(spec.train.demonstrations + spec.train.autonomous, f"train {job.name}", "transition")
+        bars.append(bar)
+        bar.update(trainer.result.transitions)
+        if payload is not None and not trainer.finished:
+            print(f"resuming {job.name} at transition {trainer.result.transitions} (episode {trainer.episode}) "
+                  f"from {job.checkpoint}", file=sys.stderr, flush=True)
         job.result = trainer.run()
         bar.close()
         job.wall_time_s = previous + time.perf_counter() - started
