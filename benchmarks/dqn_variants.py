@@ -209,9 +209,11 @@ def _stats(values: list[float]) -> str:
             else f"{values[0]:.1%} (1 seed)")
 
 
-def tables(records: list[dict[str, Any]], *, simulator: str, demonstrations: Path,
-           scene: str = "default") -> tuple[str, dict[str, Any]]:
-    """The Markdown and JSON tables of the finished jobs."""
+def aggregate(records: list[dict[str, Any]]) -> dict[tuple[str, str], dict[str, Any]]:
+    """Per (policy, protocol): the seeds, success rates per milestone, final rhos and repeat counts of ``records``.
+
+    The DQN's rows are named by their variant, a baseline's by its policy (measured once per seed).
+    """
     rows: dict[tuple[str, str], dict[str, Any]] = {}
     for record in records:
         for policy, by_protocol in record["results"].items():
@@ -227,6 +229,44 @@ def tables(records: list[dict[str, Any]], *, simulator: str, demonstrations: Pat
                 row["rho"].append(float(numbers["mean_final_rho"] or 0.0))
                 for key in ("repeated", "unchanged", "steps"):
                     row[key] += int(numbers["repeats"][key])
+    return rows
+
+
+PARITY_POINTS = 10.0
+"""The issue's engine-parity target: PyBullet's success rates within this many points of MuJoCo's."""
+
+
+def parity_lines(rows: dict[tuple[str, str], dict[str, Any]], other: dict[tuple[str, str], dict[str, Any]], *,
+                 simulator: str, other_simulator: str) -> tuple[list[str], list[dict[str, Any]]]:
+    """The table comparing this engine's rows with ``other_simulator``'s, for the rows both measured."""
+    lines = [f"## Engine parity: {simulator} against {other_simulator}", "",
+             f"Mean success over each engine's seeds; the target is {simulator} within {PARITY_POINTS:.0f} points of "
+             f"{other_simulator} (issue 14). Each cell names its training seeds.", "",
+             f"| policy | protocol | within | {simulator} (seeds) | {other_simulator} (seeds) | difference (points) "
+             f"| within {PARITY_POINTS:.0f} points |",
+             "| --- | --- | --- | --- | --- | --- | --- |"]
+    data = []
+    for (name, protocol), row in rows.items():
+        theirs = other.get((name, protocol))
+        if theirs is None:
+            continue
+        for m in MILESTONES:
+            ours_mean, theirs_mean = float(np.mean(row[m])), float(np.mean(theirs[m]))
+            difference = 100.0 * (ours_mean - theirs_mean)
+            ours_seeds, their_seeds = (", ".join(map(str, sorted(r["seeds"]))) for r in (row, theirs))
+            lines.append(f"| `{name}` | `{protocol}` | {m} | {_stats(row[m])} ({ours_seeds}) | {_stats(theirs[m])} "
+                         f"({their_seeds}) | {difference:+.1f} | {'yes' if abs(difference) <= PARITY_POINTS else 'no'} "
+                         "|")
+            data.append({"policy": name, "protocol": protocol, "within": int(m), simulator: row[m],
+                         other_simulator: theirs[m], "difference_points": round(difference, 1),
+                         "seeds": sorted(row["seeds"]), f"{other_simulator}_seeds": sorted(theirs["seeds"])})
+    return ([*lines, ""] if data else []), data
+
+
+def tables(records: list[dict[str, Any]], *, simulator: str, demonstrations: Path, scene: str = "default",
+           compare_with: tuple[str, list[dict[str, Any]]] | None = None) -> tuple[str, dict[str, Any]]:
+    """The Markdown and JSON tables of the finished jobs (and their parity with another engine's, if given)."""
+    rows = aggregate(records)
     lines = [f"# The DQN at the paper's budget on {simulator}, scene `{scene}`", "",
              f"Scene `{scene}`: {SCENES[scene][0]}.", "",
              "Each cell: mean over training seeds [min, max]; paper (real robot, 30 scenarios): 76.7 % within 12 "
@@ -252,6 +292,10 @@ def tables(records: list[dict[str, Any]], *, simulator: str, demonstrations: Pat
         lines.append("")
     curve, data["curve"] = curve_lines(records)
     lines += curve
+    if compare_with is not None:
+        parity, data["parity"] = parity_lines(rows, aggregate(compare_with[1]), simulator=simulator,
+                                              other_simulator=compare_with[0])
+        lines += parity
     terminals = demonstration_terminals(demonstrations) if demonstrations.is_dir() else []
     if terminals:
         lines += ["## Recorded demonstrations (suspect 1: transitions that reached the curriculum threshold)", "",
@@ -261,7 +305,7 @@ def tables(records: list[dict[str, Any]], *, simulator: str, demonstrations: Pat
         lines += [f"| `{t['log']}` | {t['episodes']} | {t['acted']} | {t['at_threshold']} | {t['planned']} | "
                   f"{t['planned_at_threshold']} |" for t in terminals]
         lines.append("")
-    lines += ["## Cost per job (this machine, 2 jobs side by side on 2 cores)", "",
+    lines += ["## Cost per job (this machine, 2 cores, jobs side by side: `--workers`)", "",
               "| variant | seed | train s | evaluate s (both protocols) | wall s |", "| --- | --- | --- | --- | --- |"]
     for record in records:
         lines.append(f"| `{record['variant']}` | {record['seed']} | {record['train_wall_s']} | "
@@ -293,6 +337,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                         "(its parent was stopped); repeatable")
     parser.add_argument("--baseline-seeds", type=int, nargs="*", default=None,
                         help="the seeds whose first variant also evaluates the baselines (default: every seed)")
+    parser.add_argument("--compare-with", nargs=2, default=None, metavar=("SIMULATOR", "JOURNAL"),
+                        help="add the parity table against another engine's study (its jobs.jsonl), e.g. "
+                        "--compare-with mujoco benchmarks/results/dqn_mujoco/jobs.jsonl")
     args = parser.parse_args(argv)
     out: Path = args.out.resolve()
     out.mkdir(parents=True, exist_ok=True)
@@ -373,7 +420,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             for result in pool.map(lambda job: variant_job(*job), todo):
                 if result is not None:
                     records.append(result)
-    markdown, data = tables(records, simulator=args.simulator, demonstrations=demonstrations, scene=args.scene)
+    compare_with = None
+    if args.compare_with is not None:
+        other_simulator, other_journal = args.compare_with
+        other = [r for r in map(json.loads, Path(other_journal).read_text().splitlines())
+                 if r.get("scene", "default") == args.scene]
+        compare_with = (other_simulator, other)
+    markdown, data = tables(records, simulator=args.simulator, demonstrations=demonstrations, scene=args.scene,
+                            compare_with=compare_with)
     (out / "tables.md").write_text(markdown)
     (out / "tables.json").write_text(json.dumps(data, indent=2) + "\n")
     print(f"tables: {out / 'tables.md'}")
