@@ -1,0 +1,91 @@
+"""Parameters of the ``ariadne`` perception plugin (pydantic only: no scikit-image or OpenCV import)."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import Field, model_validator
+
+from manipipe.core.config import ComponentConfig
+from manipipe.plugins.perception.threshold.config import ThresholdConfig
+
+__all__ = ["AriadneConfig"]
+
+
+def _all_components() -> ThresholdConfig:
+    # every cable-like component: the walk, not the mask, isolates the rope between its end points
+    return ThresholdConfig(keep="all")
+
+
+class AriadneConfig(ComponentConfig):
+    """How :class:`~manipipe.plugins.perception.ariadne.perception.AriadnePerception` finds the rope.
+
+    The mask restricts where superpixels lie (Ariadne+ style); without one (``mask: none``) the whole
+    image is over-segmented, as in the original Ariadne. The end points seed the walk.
+    """
+
+    mask: Literal["threshold", "none"] = Field(
+        default="threshold",
+        description="threshold: superpixels only inside the `threshold` perception's mask (params under "
+        "`threshold`); none: SLIC over the whole image (the original Ariadne).",
+    )
+    threshold: ThresholdConfig = Field(
+        default_factory=_all_components,
+        description="The `threshold` perception's params for the mask (and the skeleton's end points); it keeps "
+        "every component by default, the walk picks the rope among them.",
+    )
+    endpoints: Literal["mask_skeleton", "ground_truth"] = Field(
+        default="mask_skeleton",
+        description="mask_skeleton: the ends of the mask's longest skeleton trail (needs mask: threshold); "
+        "ground_truth: the simulator's rope end vertices projected (privileged, for ablations).",
+    )
+    superpixels: Literal["auto", "mask_slic", "slic"] = Field(
+        default="auto",
+        description="slic: scikit-image SLIC (masked by the mask if any); mask_slic: SLIC's k-means on the mask's "
+        "pixels only (cost proportional to the mask's area); auto: mask_slic with a mask, slic without.",
+    )
+    superpixel_px: float = Field(
+        default=0.0, ge=0.0, le=200.0,
+        description="Superpixel side in pixels; 0: 1.5 x the rope's width measured on the mask (16 px without a mask).",
+    )
+    compactness: float = Field(default=10.0, gt=0.0, le=1000.0, description="SLIC's colour/space trade-off.")
+    sigma: float = Field(default=1.0, ge=0.0, le=10.0, description="SLIC's Gaussian pre-smoothing (slic only).")
+    iterations: int = Field(default=5, ge=1, le=50, description="k-means rounds of mask_slic.")
+    walks: int = Field(
+        default=8, ge=1, le=256,
+        description="Walks tried, half from each end point: the first of each end greedy, the rest sampled.",
+    )
+    color_sigma: float = Field(
+        default=12.0, gt=0.0, le=200.0,
+        description="CIELAB distance scale of the visual likelihood (to the mean colour walked so far).",
+    )
+    kappa: float = Field(default=4.0, ge=0.0, le=100.0, description="von Mises concentration of the turn likelihood.")
+    max_turn_deg: float = Field(default=90.0, gt=0.0, le=180.0, description="Largest turn between two steps.")
+    gap_px: float = Field(
+        default=-1.0, ge=-1.0, le=500.0,
+        description="Superpixels whose centroids lie within this many pixels are also candidates (to cross a gap "
+        "where something hides the rope); -1: three superpixel sides; 0: touching superpixels only.",
+    )
+    end_radius_px: float = Field(
+        default=0.0, ge=0.0, le=500.0,
+        description="A walk is closed on reaching a superpixel within this distance of the other end point "
+        "(never less than the superpixel side).",
+    )
+    max_nodes: int = Field(default=500, ge=2, le=100000, description="A walk longer than this is abandoned.")
+    min_likelihood: float = Field(
+        default=0.05, ge=0.0, lt=1.0,
+        description="A candidate below this likelihood is never taken; a walk with none is abandoned.",
+    )
+    smoothing_px: float = Field(
+        default=1.0, ge=0.0, le=50.0,
+        description="RMS distance the B-spline may keep from the walk's centroids (0: through them).",
+    )
+    n_keypoints: int = Field(default=64, ge=2, le=1000, description="Key points of the path, uniform in arc length.")
+
+    @model_validator(mode="after")
+    def _consistent(self) -> AriadneConfig:
+        if self.endpoints == "mask_skeleton" and self.mask == "none":
+            raise ValueError("endpoints: mask_skeleton needs a mask (mask: threshold), or use endpoints: ground_truth")
+        if self.superpixels == "mask_slic" and self.mask == "none":
+            raise ValueError("superpixels: mask_slic needs a mask (mask: threshold); use slic or auto")
+        return self

@@ -1,0 +1,108 @@
+"""``AriadnePerception``: the rope as the most likely walk on a superpixel graph between its two end points.
+
+Section V-B of the DLO-reshaping paper: Ariadne segments the image into superpixels, builds their
+adjacency graph and walks it from one end point of the rope to the other; the walk gives both the
+mask (its superpixels) and the ordered key points (their centroids, smoothed by a B-spline). The
+walk itself is in :mod:`manipipe.plugins.perception.ariadne.walk`; this module picks the mask that
+bounds the superpixels and the end points that seed the walk, and turns the walk into a percept.
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+import numpy as np
+
+from manipipe.core.interfaces.perception import Perception
+from manipipe.core.types import BoolArray, FloatArray, Observation, Percept
+from manipipe.plugins.perception.threshold.segmenter import ThresholdPerception, resample_uniform
+
+from .config import AriadneConfig
+from .walk import WalkParams, spline_path, superpixels, walk_between
+
+__all__ = ["AriadnePerception"]
+
+_DEFAULT_SIZE_PX = 16.0
+"""Superpixel side without a mask to measure the rope's width on."""
+
+
+class _NoRopeError(Exception):
+    """Internal signal: no rope, the reason as message."""
+
+
+class AriadnePerception(Perception):
+    """Superpixels (inside a rope mask, or over the whole image), the walk between the end points, its B-spline.
+
+    The percept's mask is the walked superpixels (inside the mask when there is one), its path the
+    walk's centroids from end point to end point, smoothed and resampled to ``n_keypoints`` points;
+    it starts at the end point whose pixel comes first in raster order, as ``threshold``'s does.
+    Random walks draw from the ``rng`` passed in: the same image and seed give the same percept.
+    """
+
+    Config: ClassVar[type[AriadneConfig]] = AriadneConfig
+    config: AriadneConfig
+
+    def _perceive(self, observation: Observation, *, rng: np.random.Generator) -> Percept:
+        frame = observation.image()
+        rgb = np.ascontiguousarray(frame.rgb)
+        height, width = rgb.shape[:2]
+        size = (int(width), int(height))
+        cfg = self.config
+        try:
+            mask, skeleton_ends, width_px = self._mask(observation)
+            a, b = self._endpoints(observation, skeleton_ends)
+            side = cfg.superpixel_px or (max(1.5 * width_px, 3.0) if mask is not None else _DEFAULT_SIZE_PX)
+            method = cfg.superpixels if cfg.superpixels != "auto" else ("mask_slic" if mask is not None else "slic")
+            graph = superpixels(rgb, size_px=side, compactness=cfg.compactness, sigma=cfg.sigma, mask=mask,
+                                method=method, iterations=cfg.iterations)
+            if graph.count == 0:
+                raise _NoRopeError("no superpixel to walk on")
+            params = WalkParams(walks=cfg.walks, color_sigma=cfg.color_sigma, kappa=cfg.kappa,
+                                max_turn_deg=cfg.max_turn_deg,
+                                gap_px=3.0 * graph.size_px if cfg.gap_px < 0 else cfg.gap_px,
+                                end_radius_px=cfg.end_radius_px, max_nodes=cfg.max_nodes,
+                                min_likelihood=cfg.min_likelihood)
+            result = walk_between(graph, a, b, params, rng=rng)
+            if result.best is None:
+                raise _NoRopeError(result.reason)
+        except _NoRopeError as why:
+            return Percept(found=False, reason=f"no rope found: {why}", image_size=size)
+        nodes = list(result.best.nodes)
+        points = np.vstack([a, graph.centroids[nodes], b])
+        if (a[1], a[0]) > (b[1], b[0]):
+            points = points[::-1]
+        path, length = resample_uniform(spline_path(points, smoothing_px=cfg.smoothing_px), cfg.n_keypoints)
+        walked: BoolArray = np.isin(graph.labels, nodes)
+        features: dict[str, float | int | str] = {
+            "superpixels": graph.count, "superpixel_px": round(graph.size_px, 2), "walk_superpixels": len(nodes),
+            "walk_score": round(result.best.score, 4), "walks_closed": sum(w.closed for w in result.walks),
+            "walks": len(result.walks), "length_px": length, "area_px": int(walked.sum()),
+        }
+        return Percept(found=True, mask=walked, path=path, image_size=size, features=features)
+
+    def _mask(self, observation: Observation) -> tuple[BoolArray | None, tuple[FloatArray, FloatArray] | None, float]:
+        """The mask that bounds the superpixels, its skeleton's end points and the rope's width (px) on it."""
+        if self.config.mask == "none":
+            return None, None, 0.0
+        percept = ThresholdPerception(self.config.threshold).perceive(observation, rng=np.random.default_rng(0))
+        if not percept.found or percept.mask is None or percept.endpoints is None:
+            raise _NoRopeError(f"no rope mask ({percept.reason})")
+        half_width = float(percept.features.get("half_width_px", 1.0))
+        mask = percept.mask
+        if not mask.any():
+            raise _NoRopeError("the rope mask is empty")
+        return mask, percept.endpoints, 2.0 * half_width
+
+    def _endpoints(self, observation: Observation,
+                   skeleton_ends: tuple[FloatArray, FloatArray] | None) -> tuple[FloatArray, FloatArray]:
+        """The two end points ``(u, v)`` that seed the walk."""
+        if self.config.endpoints == "mask_skeleton":
+            if skeleton_ends is None:
+                raise _NoRopeError("endpoints: mask_skeleton needs a mask")
+            return np.asarray(skeleton_ends[0], dtype=np.float64), np.asarray(skeleton_ends[1], dtype=np.float64)
+        truth = observation.ground_truth
+        if truth is None or truth.cable_vertices is None or len(truth.cable_vertices) < 2:
+            raise _NoRopeError("endpoints: ground_truth needs the simulator's rope vertices in the observation")
+        ends = observation.image().camera.project(np.asarray(truth.cable_vertices)[[0, -1]])
+        return ends[0].astype(np.float64), ends[1].astype(np.float64)
+

@@ -1,0 +1,370 @@
+"""Ariadne's walk on the superpixel graph (De Gregorio, Palli, Di Stefano: "Let's take a Walk on Superpixels Graphs").
+
+The image is over-segmented into SLIC superpixels; their region adjacency graph (RAG) links
+superpixels that touch, plus (to cross a short gap where something occludes the rope) those whose
+centroids lie within ``gap_px``. A walk starts at the superpixel of one end point and moves, one
+superpixel at a time, to the candidate with the best product of three likelihoods, as in Ariadne:
+
+- **visual**: ``exp(-|c - m|^2 / (2 sigma^2))``, ``c`` the candidate's mean CIELAB colour and ``m``
+  the mean colour of the superpixels walked so far;
+- **curvature**: a von Mises density on the turn between the last step and this one,
+  ``exp(kappa (cos(turn) - 1))`` (1 going straight), zero beyond ``max_turn``;
+- **distance**: ``exp(-max(0, d - s) / s)``, ``d`` the step length and ``s`` the superpixel size, so
+  skipping a superpixel or jumping a gap costs likelihood.
+
+A walk is *closed* when it reaches a superpixel within ``end_radius_px`` of the other end point; it
+is abandoned when no candidate scores above zero or it grows past ``max_nodes``. The first walk
+takes the best candidate at every step; the others sample candidates in proportion to their
+likelihood from the given generator (Ariadne's "arbitrary number of walks"); half start from each
+end. The closed walk with the highest mean log-likelihood per step wins. Its superpixel centroids,
+from end point to end point, are smoothed by a B-spline (scipy ``splprep``) into the key-point path.
+
+Pixel coordinates are ``(u, v)`` floats, the pixel in column ``c`` and row ``r`` centred at
+``(c + 0.5, r + 0.5)`` (as in :mod:`manipipe.core.camera`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+from scipy.interpolate import splev, splprep
+from scipy.spatial import cKDTree
+from skimage.measure import label as label_regions
+from skimage.segmentation import slic
+
+__all__ = ["Superpixels", "Walk", "WalkParams", "WalkResult", "spline_path", "superpixels", "walk_between"]
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+
+@dataclass(frozen=True)
+class Superpixels:
+    """An over-segmentation and its graph.
+
+    Attributes:
+        labels: ``(H, W)`` label image, ``0`` where no superpixel is (outside the mask), else ``1..n``.
+        centroids: ``(n + 1, 2)`` centroid ``(u, v)`` of each label (row 0 unused).
+        colors: ``(n + 1, 3)`` mean CIELAB colour of each label (row 0 unused).
+        sizes: ``(n + 1,)`` pixel count of each label.
+        neighbours: per label, the labels it touches (8-connected), sorted; entry 0 empty.
+        size_px: the nominal superpixel side in pixels (``sqrt`` of the mean area).
+    """
+
+    labels: NDArray[np.int64]
+    centroids: FloatArray
+    colors: FloatArray
+    sizes: IntArray
+    neighbours: tuple[IntArray, ...]
+    size_px: float
+
+    @property
+    def count(self) -> int:
+        """The number of superpixels."""
+        return len(self.sizes) - 1
+
+    def label_at(self, point: FloatArray, *, search_px: float) -> int:
+        """The superpixel under pixel ``(u, v)``, else the one with the nearest centroid within ``search_px``, or 0."""
+        height, width = self.labels.shape
+        col, row = math.floor(point[0]), math.floor(point[1])
+        if 0 <= row < height and 0 <= col < width and self.labels[row, col] > 0:
+            return int(self.labels[row, col])
+        if self.count == 0:
+            return 0
+        distances = np.linalg.norm(self.centroids[1:] - point, axis=1)
+        nearest = int(np.argmin(distances))
+        return nearest + 1 if distances[nearest] <= search_px else 0
+
+
+def superpixels(rgb: NDArray[np.uint8], *, size_px: float, compactness: float, sigma: float,
+                mask: NDArray[np.bool_] | None = None, method: str = "slic", iterations: int = 5) -> Superpixels:
+    """SLIC superpixels of about ``size_px`` x ``size_px`` pixels (inside ``mask`` if given) and their RAG.
+
+    Args:
+        rgb: ``(H, W, 3)`` uint8 image.
+        size_px: the wanted superpixel side in pixels (their count is the segmented area over its square).
+        compactness: SLIC's colour / space trade-off (higher: more square superpixels).
+        sigma: SLIC's Gaussian pre-smoothing (``slic`` only).
+        mask: where superpixels may lie; everywhere when None.
+        method: ``slic``: scikit-image's SLIC (on the whole image, masked when a mask is given);
+            ``mask_slic``: SLIC's local k-means in CIELAB + image position run on the mask's pixels
+            only (seeds on a ``size_px`` grid snapped to the mask, ``iterations`` rounds, each pixel
+            compared with its 9 nearest centres), then split into 8-connected pieces: the same
+            superpixels at a cost proportional to the mask's area, not the image's.
+        iterations: k-means rounds of ``mask_slic``.
+
+    Returns:
+        The superpixels (none when the mask is empty).
+    """
+    height, width = rgb.shape[:2]
+    area = int(mask.sum()) if mask is not None else height * width
+    if area == 0:
+        empty = np.zeros((height, width), dtype=np.int64)
+        return Superpixels(empty, np.zeros((1, 2)), np.zeros((1, 3)), np.zeros(1, dtype=np.int64),
+                           (np.zeros(0, np.int64),), size_px)
+    if method == "mask_slic":
+        if mask is None:
+            raise ValueError("mask_slic needs a mask")
+        rows, cols = np.nonzero(mask)
+        colour = _lab(rgb[rows, cols])
+        pieces = _mask_slic(rows, cols, colour, mask.shape, size_px=size_px, compactness=compactness,
+                            iterations=iterations)
+        labels = _merge_small(pieces, min_px=max(1, round(size_px * size_px / 4)))
+    else:
+        n_segments = max(1, round(area / (size_px * size_px)))
+        labels = np.asarray(slic(rgb, n_segments=n_segments, compactness=compactness, sigma=sigma, start_label=1,
+                                 mask=mask, channel_axis=-1, enforce_connectivity=True), dtype=np.int64)
+        if mask is not None:
+            labels[~mask] = 0
+        rows, cols = np.nonzero(labels)
+        colour = _lab(rgb[rows, cols])
+    values = labels[rows, cols]
+    used, dense = np.unique(values, return_inverse=True)
+    dense = dense.astype(np.int64) + 1
+    labels = np.zeros((height, width), dtype=np.int64)
+    labels[rows, cols] = dense
+    n = len(used)
+    sizes = np.bincount(dense, minlength=n + 1).astype(np.int64)
+    safe = np.maximum(sizes, 1)
+    centroids = np.column_stack([np.bincount(dense, weights=cols + 0.5, minlength=n + 1) / safe,
+                                 np.bincount(dense, weights=rows + 0.5, minlength=n + 1) / safe])
+    colors = np.column_stack([np.bincount(dense, weights=colour[:, i], minlength=n + 1) / safe for i in range(3)])
+    top, bottom, left, right = rows.min(), rows.max() + 1, cols.min(), cols.max() + 1
+    return Superpixels(labels, centroids, colors, sizes, _adjacency(labels[top:bottom, left:right], n),
+                       float(math.sqrt(area / max(n, 1))))
+
+
+def _lab(rgb: NDArray[np.uint8]) -> FloatArray:
+    """CIELAB (L 0..100, a and b about -128..127) of ``(N, 3)`` 8-bit RGB pixels, through OpenCV."""
+    lab = cv2.cvtColor(np.ascontiguousarray(rgb.reshape(-1, 1, 3)), cv2.COLOR_RGB2LAB).reshape(-1, 3)
+    out = lab.astype(np.float64)
+    out[:, 0] *= 100.0 / 255.0  # OpenCV's 8-bit Lab: L in 0..255, a and b offset by 128
+    out[:, 1:] -= 128.0
+    return out
+
+
+def _mask_slic(rows: IntArray, cols: IntArray, colour: FloatArray, shape: tuple[int, int], *, size_px: float,
+               compactness: float, iterations: int) -> NDArray[np.int64]:
+    """SLIC's k-means on the mask's pixels only, split into 8-connected pieces; a label image, 0 outside the mask."""
+    xy = np.column_stack([cols + 0.5, rows + 0.5])
+    top, left = rows.min(), cols.min()
+    grid_v, grid_u = np.mgrid[top + size_px / 2:rows.max() + 1:size_px, left + size_px / 2:cols.max() + 1:size_px]
+    grid = np.column_stack([grid_u.ravel(), grid_v.ravel()])
+    reach, nearest = cKDTree(xy).query(grid, distance_upper_bound=size_px * 0.75)
+    seeds = np.unique(nearest[np.isfinite(reach)])
+    if seeds.size == 0:
+        seeds = np.array([0])
+    centres_xy, centres_colour = xy[seeds], colour[seeds]
+    spatial = (compactness / size_px) ** 2
+    assignment = np.zeros(len(xy), dtype=np.int64)
+    for _ in range(max(1, iterations)):
+        k = min(9, len(centres_xy))
+        distance_xy, near = cKDTree(centres_xy).query(xy, k=k)
+        if k == 1:
+            distance_xy, near = distance_xy[:, None], near[:, None]
+        colour_distance = np.sum((colour[:, None, :] - centres_colour[near]) ** 2, axis=2)
+        assignment = near[np.arange(len(xy)), np.argmin(colour_distance + spatial * distance_xy ** 2, axis=1)]
+        _, assignment = np.unique(assignment, return_inverse=True)
+        counts = np.bincount(assignment).astype(np.float64)
+        centres_xy = np.column_stack([np.bincount(assignment, weights=xy[:, i]) / counts for i in range(2)])
+        centres_colour = np.column_stack([np.bincount(assignment, weights=colour[:, i]) / counts for i in range(3)])
+    bottom, right = rows.max() + 1, cols.max() + 1
+    crop = np.zeros((bottom - top, right - left), dtype=np.int64)
+    crop[rows - top, cols - left] = assignment + 1
+    labels = np.zeros(shape, dtype=np.int64)
+    pieces = label_regions(crop, connectivity=2, background=0)  # type: ignore[no-untyped-call]  # 8-connected
+    labels[top:bottom, left:right] = pieces
+    return labels
+
+
+def _merge_small(labels: NDArray[np.int64], *, min_px: int) -> NDArray[np.int64]:
+    """Merge every piece under ``min_px`` pixels into the touching piece it shares most border with (as SLIC does)."""
+    for _ in range(4):
+        sizes = np.bincount(labels.ravel())
+        small = np.flatnonzero((sizes < min_px) & (sizes > 0))
+        small = small[small > 0]
+        if small.size == 0:
+            break
+        pairs = []
+        for a, b in ((labels[:, :-1], labels[:, 1:]), (labels[:-1, :], labels[1:, :])):
+            touching = (a != b) & (a > 0) & (b > 0)
+            pairs.append(np.column_stack([a[touching], b[touching]]))
+        edges = np.concatenate([*pairs, *(p[:, ::-1] for p in pairs)])
+        edges = edges[np.isin(edges[:, 0], small)]
+        if len(edges) == 0:
+            break
+        # per small piece, the neighbour it touches most (ties: the larger neighbour)
+        keys, counts = np.unique(edges, axis=0, return_counts=True)
+        order = np.lexsort((sizes[keys[:, 1]], counts, keys[:, 0]))
+        keys = keys[order]
+        last = np.concatenate([keys[1:, 0] != keys[:-1, 0], [True]])
+        target = np.arange(len(sizes))
+        target[keys[last, 0]] = keys[last, 1]
+        labels = target[labels]
+    return labels
+
+
+def _adjacency(labels: NDArray[np.int64], n: int) -> tuple[IntArray, ...]:
+    """Per label, the labels that touch it (8-connected)."""
+    pairs = []
+    for a, b in ((labels[:, :-1], labels[:, 1:]), (labels[:-1, :], labels[1:, :]),
+                 (labels[:-1, :-1], labels[1:, 1:]), (labels[:-1, 1:], labels[1:, :-1])):
+        touching = (a != b) & (a > 0) & (b > 0)
+        pairs.append(np.column_stack([a[touching], b[touching]]))
+    edges = np.concatenate(pairs) if pairs else np.zeros((0, 2), dtype=np.int64)
+    edges = np.unique(np.sort(edges, axis=1), axis=0) if len(edges) else edges
+    both = np.concatenate([edges, edges[:, ::-1]])
+    order = np.lexsort((both[:, 1], both[:, 0]))
+    both = both[order]
+    starts = np.searchsorted(both[:, 0], np.arange(n + 2))
+    return tuple(both[starts[i]:starts[i + 1], 1].astype(np.int64) for i in range(n + 1))
+
+
+@dataclass(frozen=True)
+class WalkParams:
+    """The walk's likelihood terms and limits (see the module docstring)."""
+
+    walks: int = 8
+    color_sigma: float = 12.0
+    kappa: float = 4.0
+    max_turn_deg: float = 90.0
+    gap_px: float = 0.0
+    end_radius_px: float = 0.0
+    max_nodes: int = 500
+    min_likelihood: float = 0.05
+
+
+@dataclass(frozen=True)
+class Walk:
+    """One walk: its superpixels in order, whether it reached the other end, its mean log-likelihood per step."""
+
+    nodes: tuple[int, ...]
+    closed: bool
+    score: float
+
+
+@dataclass(frozen=True)
+class WalkResult:
+    """The best closed walk from end point ``a`` to ``b`` (``None`` if no walk closed), and every walk tried."""
+
+    best: Walk | None
+    walks: tuple[Walk, ...]
+    reason: str = ""
+
+
+def walk_between(graph: Superpixels, a: FloatArray, b: FloatArray, params: WalkParams, *,
+                 rng: np.random.Generator) -> WalkResult:
+    """Walk the superpixel graph from end point ``a`` to end point ``b`` (and back), keep the most likely closed walk.
+
+    The returned best walk runs from ``a``'s superpixel to ``b``'s, whichever end it was started from.
+    """
+    size = graph.size_px
+    end_radius = max(params.end_radius_px, size)
+    start = {0: graph.label_at(a, search_px=2.0 * size), 1: graph.label_at(b, search_px=2.0 * size)}
+    if start[0] == 0 or start[1] == 0:
+        which = "first" if start[0] == 0 else "second"
+        return WalkResult(None, (), f"the {which} end point lies on no superpixel (nor within {2.0 * size:.0f} px "
+                          "of one)")
+    if start[0] == start[1]:
+        return WalkResult(Walk((start[0],), True, 0.0), (Walk((start[0],), True, 0.0),))
+    centroids = graph.centroids
+    ends = (np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64))
+    near_end = {k: set(np.flatnonzero(np.linalg.norm(centroids - ends[k], axis=1) <= end_radius).tolist()) - {0}
+                | {start[k]} for k in (0, 1)}
+    tree = cKDTree(centroids[1:]) if params.gap_px > 0 else None
+    walks: list[Walk] = []
+    for index in range(max(1, params.walks)):
+        origin = index % 2  # half the walks from each end
+        greedy = index < 2
+        walk = _one_walk(graph, start[origin], near_end[1 - origin], ends[origin], params, tree,
+                         rng=None if greedy else rng)
+        if origin == 1:
+            walk = Walk(walk.nodes[::-1], walk.closed, walk.score)
+        walks.append(walk)
+    closed = [w for w in walks if w.closed]
+    if not closed:
+        longest = max(len(w.nodes) for w in walks)
+        return WalkResult(None, tuple(walks), f"no walk joined the end points ({len(walks)} walks, the longest "
+                          f"{longest} superpixels)")
+    best = max(closed, key=lambda w: (w.score, -len(w.nodes)))
+    return WalkResult(best, tuple(walks))
+
+
+def _one_walk(graph: Superpixels, first: int, goal: set[int], origin: FloatArray, params: WalkParams,
+              tree: cKDTree | None, *, rng: np.random.Generator | None) -> Walk:
+    """One walk from superpixel ``first`` until it reaches ``goal``; greedy when ``rng`` is None, else sampled."""
+    size = graph.size_px
+    cos_limit = math.cos(math.radians(params.max_turn_deg))
+    two_sigma2 = 2.0 * params.color_sigma ** 2
+    nodes = [first]
+    visited = {first}
+    color_sum = graph.colors[first] * graph.sizes[first]
+    weight = float(graph.sizes[first])
+    inward = graph.centroids[first] - origin
+    norm = float(np.linalg.norm(inward))
+    direction: FloatArray | None = inward / norm if norm > 0.5 * size else None  # from the end point's side
+    log_sum = 0.0
+    while len(nodes) < params.max_nodes:
+        current = nodes[-1]
+        if current in goal and len(nodes) > 1:
+            return Walk(tuple(nodes), True, log_sum / (len(nodes) - 1))
+        here = graph.centroids[current]
+        candidates = set(graph.neighbours[current].tolist())
+        for neighbour in list(candidates):
+            candidates.update(graph.neighbours[neighbour].tolist())  # two hops: skip a sliver superpixel
+        if tree is not None:
+            candidates.update(int(i) + 1 for i in tree.query_ball_point(here, params.gap_px))
+        candidates -= visited
+        if not candidates:
+            break
+        options = np.fromiter(candidates, dtype=np.int64)
+        steps = graph.centroids[options] - here
+        lengths = np.linalg.norm(steps, axis=1)
+        lengths = np.maximum(lengths, 1e-9)
+        model = color_sum / weight
+        visual = np.exp(-np.sum((graph.colors[options] - model) ** 2, axis=1) / two_sigma2)
+        distance = np.exp(-np.maximum(0.0, lengths - size) / size)
+        if direction is None:
+            curvature = np.ones(len(options))
+        else:
+            cosine = (steps @ direction) / lengths
+            curvature = np.where(cosine >= cos_limit, np.exp(params.kappa * (cosine - 1.0)), 0.0)
+        likelihood = visual * curvature * distance
+        if not np.any(likelihood >= params.min_likelihood):
+            break
+        if rng is None:
+            choice = int(np.argmax(likelihood))
+        else:
+            p = np.where(likelihood >= params.min_likelihood, likelihood, 0.0)
+            choice = int(rng.choice(len(options), p=p / p.sum()))
+        chosen = int(options[choice])
+        log_sum += math.log(float(likelihood[choice]))
+        direction = steps[choice] / lengths[choice]
+        nodes.append(chosen)
+        visited.add(chosen)
+        color_sum = color_sum + graph.colors[chosen] * graph.sizes[chosen]
+        weight += float(graph.sizes[chosen])
+    closed = nodes[-1] in goal and len(nodes) > 1
+    return Walk(tuple(nodes), closed, log_sum / max(1, len(nodes) - 1))
+
+
+def spline_path(points: FloatArray, *, smoothing_px: float, samples: int = 400) -> FloatArray:
+    """A smoothing B-spline through ordered ``points`` (scipy ``splprep``), evaluated at ``samples`` points.
+
+    ``smoothing_px`` is the allowed root-mean-square distance of the points from the curve; the end
+    points are kept. Fewer than 4 distinct points are returned as they are (a lower-degree spline
+    would add nothing).
+    """
+    points = np.asarray(points, dtype=np.float64)
+    keep = np.concatenate([[True], np.linalg.norm(np.diff(points, axis=0), axis=1) > 1e-6])
+    points = points[keep]
+    if len(points) < 4:
+        return points
+    tck, _ = splprep(points.T, s=len(points) * smoothing_px ** 2, k=3)
+    curve = np.column_stack(splev(np.linspace(0.0, 1.0, samples), tck))
+    curve[0], curve[-1] = points[0], points[-1]
+    return np.asarray(curve, dtype=np.float64)

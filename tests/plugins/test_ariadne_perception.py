@@ -1,0 +1,202 @@
+"""The ``ariadne`` perception: a walk on SLIC superpixels between the rope's end points (real scikit-image, SciPy)."""
+
+from __future__ import annotations
+
+import itertools
+from typing import Any
+
+import cv2
+import numpy as np
+import pytest
+from pydantic import ValidationError
+from scipy.spatial import cKDTree
+
+from manipipe.core.camera import CameraModel
+from manipipe.core.types import CameraImage, GroundTruth, Observation, Percept
+from manipipe.plugins.perception.ariadne.config import AriadneConfig
+from manipipe.plugins.perception.ariadne.perception import AriadnePerception
+from manipipe.plugins.perception.ariadne.walk import WalkParams, superpixels, walk_between
+from manipipe.plugins.tasks.rope_reshape.scene import describe
+from manipipe.plugins.tasks.rope_reshape.scene_config import RopeOnTableConfig
+
+ROPE, OTHER = (40, 35, 30), (60, 30, 20)
+
+
+def _camera(width: int, height: int) -> CameraModel:
+    return CameraModel(width=width, height=height, fx=100.0, fy=100.0, cx=width / 2, cy=height / 2,
+                       world_from_camera=np.eye(4))
+
+
+def _world(camera: CameraModel, pixels: np.ndarray, depth: float = 1.0) -> np.ndarray:
+    """World points 1 m in front of the identity camera that project onto ``pixels``."""
+    x = (pixels[:, 0] - camera.cx) * depth / camera.fx
+    y = (pixels[:, 1] - camera.cy) * depth / camera.fy
+    return np.column_stack([x, y, np.full(len(pixels), depth)])
+
+
+def _scene(curves: list[tuple[np.ndarray, tuple[int, int, int]]], *, size: tuple[int, int] = (240, 150),
+           thickness: int = 7, seed: int = 0) -> tuple[Observation, np.ndarray, np.ndarray]:
+    """A noisy, blotchy table with polyline cables; the first is the rope, whose mask and centre line come back."""
+    width, height = size
+    rng = np.random.default_rng(seed)
+    blotches = cv2.resize(rng.normal(0.0, 25.0, (height // 10, width // 10, 3)), (width, height))
+    table = np.clip(190.0 + blotches + rng.normal(0.0, 6.0, (height, width, 3)), 0, 255).astype(np.uint8)
+    rope_mask = np.zeros((height, width), np.uint8)
+    for index, (points, colour) in enumerate(curves):
+        fixed = np.round(points * 4).astype(np.int32).reshape(-1, 1, 2)
+        cv2.polylines(table, [fixed], False, colour, thickness, cv2.LINE_AA, shift=2)
+        if index == 0:
+            cv2.polylines(rope_mask, [fixed], False, 1, thickness, cv2.LINE_AA, shift=2)
+    camera = _camera(width, height)
+    truth = GroundTruth(cable_vertices=_world(camera, curves[0][0]), cable_mask=rope_mask.astype(bool))
+    observation = Observation(images={"top": CameraImage(rgb=table, camera=camera)}, ground_truth=truth)
+    return observation, rope_mask.astype(bool), curves[0][0]
+
+
+def _sine(t: np.ndarray, *, width: int = 240, height: int = 150) -> np.ndarray:
+    return np.column_stack([0.1 * width + 0.8 * width * t, 0.5 * height + 0.3 * height * np.sin(2.0 * np.pi * t)])
+
+
+def _perceive(observation: Observation, seed: int = 0, **params: Any) -> Percept:
+    return AriadnePerception(params).perceive(observation, rng=np.random.default_rng(seed))
+
+
+def _path_error(percept: Percept, centre: np.ndarray) -> float:
+    assert percept.path is not None
+    dense = np.vstack([np.linspace(a, b, 20, endpoint=False) for a, b in itertools.pairwise(centre)])
+    return float(cKDTree(dense).query(percept.path)[0].mean())
+
+
+def _iou(a: np.ndarray, b: np.ndarray) -> float:
+    return float((a & b).sum() / max(1, (a | b).sum()))
+
+
+def test_the_walk_follows_a_rope_from_end_to_end_on_a_blotchy_table() -> None:
+    centre = _sine(np.linspace(0.0, 1.0, 200))
+    observation, rope, _ = _scene([(centre, ROPE)])
+    percept = _perceive(observation)
+    assert percept.found, percept.reason
+    assert percept.path is not None and percept.mask is not None and len(percept.path) == 64
+    assert _path_error(percept, centre) < 1.5
+    assert _iou(percept.mask, rope) > 0.8
+    # ordered from end to end: the key points advance along the rope, starting at the raster-first end
+    progress = cKDTree(centre).query(percept.path)[1]
+    if progress[0] > progress[-1]:
+        progress = progress[::-1]
+    assert np.all(np.diff(progress) >= -2) and progress[-1] - progress[0] > 180
+    assert (percept.path[0][1], percept.path[0][0]) <= (percept.path[-1][1], percept.path[-1][0])
+    assert percept.features["walks_closed"] >= 1
+
+
+def test_at_a_crossing_the_walk_keeps_to_the_rope_between_its_true_end_points() -> None:
+    """Another cable crosses the rope: with the rope's own end points the walk goes straight through the crossing."""
+    centre = _sine(np.linspace(0.0, 1.0, 200))
+    crossing = np.column_stack([np.full(100, 120.0) + np.linspace(-10, 10, 100), np.linspace(5.0, 145.0, 100)])
+    observation, rope, _ = _scene([(centre, ROPE), (crossing, OTHER)], seed=1)
+    percept = _perceive(observation, endpoints="ground_truth")
+    assert percept.found, percept.reason
+    assert percept.mask is not None
+    assert _path_error(percept, centre) < 2.0
+    on_other = cKDTree(crossing).query(percept.path)[0] < 3.0
+    assert on_other.sum() <= 4  # only where the two cross
+    assert _iou(percept.mask, rope) > 0.7
+
+
+def _broken(gap: tuple[float, float], seed: int) -> Observation:
+    """The sine rope with the part between ``gap`` (curve parameters) hidden; the ground truth is the whole rope."""
+    t = np.linspace(0.0, 1.0, 200)
+    centre = _sine(t)
+    observation, _, _ = _scene([(centre[t < gap[0]], ROPE), (centre[t > gap[1]], ROPE)], seed=seed)
+    truth = observation.ground_truth
+    assert truth is not None
+    return Observation(images=observation.images, ground_truth=GroundTruth(
+        cable_vertices=_world(observation.image().camera, centre), cable_mask=truth.cable_mask))
+
+
+def test_a_rope_broken_by_a_wide_gap_is_not_found_with_a_reason() -> None:
+    percept = _perceive(_broken((0.4, 0.65), seed=2), endpoints="ground_truth")
+    assert not percept.found
+    assert "no walk joined the end points" in percept.reason
+
+
+def test_a_short_gap_where_something_hides_the_rope_is_crossed() -> None:
+    """A superpixel within gap_px (default: three superpixel sides) is a candidate even when it does not touch."""
+    observation = _broken((0.48, 0.53), seed=2)
+    assert _perceive(observation, endpoints="ground_truth").found
+    crossed_only_by_touching = _perceive(observation, endpoints="ground_truth", gap_px=0.0)
+    assert not crossed_only_by_touching.found and "no walk joined" in crossed_only_by_touching.reason
+
+
+def test_the_original_ariadne_without_a_mask_walks_superpixels_of_the_whole_image() -> None:
+    centre = _sine(np.linspace(0.0, 1.0, 200))
+    observation, rope, _ = _scene([(centre, ROPE)], seed=3)
+    percept = _perceive(observation, mask="none", endpoints="ground_truth", superpixel_px=8.0)
+    assert percept.found, percept.reason
+    assert percept.mask is not None
+    assert _path_error(percept, centre) < 3.0
+    assert (percept.mask & rope).sum() > 0.8 * rope.sum()  # the walked superpixels cover the rope
+
+
+def test_same_seed_same_walks_and_other_seeds_still_find_the_rope() -> None:
+    centre = _sine(np.linspace(0.0, 1.0, 200))
+    observation, _, _ = _scene([(centre, ROPE)], seed=4)
+    first, again = _perceive(observation, seed=5), _perceive(observation, seed=5)
+    assert first.path is not None and again.path is not None
+    np.testing.assert_array_equal(first.path, again.path)
+    for seed in (6, 7):
+        assert _path_error(_perceive(observation, seed=seed), centre) < 1.5
+
+
+def test_walk_between_the_ends_of_a_chain_of_superpixels_visits_them_in_order() -> None:
+    rgb = np.full((20, 64, 3), 200, np.uint8)
+    rgb[8:12, 2:62] = ROPE
+    mask = np.zeros((20, 64), bool)
+    mask[8:12, 2:62] = True
+    graph = superpixels(rgb, size_px=6.0, compactness=10.0, sigma=0.0, mask=mask, method="mask_slic")
+    assert graph.count >= 8
+    result = walk_between(graph, np.array([2.5, 10.0]), np.array([61.5, 10.0]), WalkParams(walks=2),
+                          rng=np.random.default_rng(0))
+    assert result.best is not None and result.best.closed
+    xs = graph.centroids[list(result.best.nodes), 0]
+    assert np.all(np.diff(xs) > 0)  # left to right, one superpixel after the next
+    assert len(result.best.nodes) >= graph.count - 2
+
+
+def test_on_a_mujoco_render_the_path_follows_the_projected_rope() -> None:
+    pytest.importorskip("mujoco")
+    from manipipe.plugins.simulators.mujoco.simulator import MujocoSimulator
+
+    scene = RopeOnTableConfig.model_validate({"rope": {"segments": 10}, "camera": {"width": 160, "height": 100},
+                                              "appearance": {"table": "textured", "texture_size": 32},
+                                              "settle": {"max_time": 1.0}})
+    simulator = MujocoSimulator({})
+    try:
+        live = simulator.create_scene(describe(scene, seed=0), seed=0)
+        observation = live.observe()
+    finally:
+        simulator.close()
+    truth = observation.ground_truth
+    assert truth is not None and truth.cable_vertices is not None and truth.cable_mask is not None
+    percept = _perceive(observation, endpoints="ground_truth")
+    assert percept.found, percept.reason
+    assert percept.mask is not None
+    projected = observation.image().camera.project(truth.cable_vertices)
+    assert _path_error(percept, projected) < 2.0
+    assert _iou(percept.mask, truth.cable_mask) > 0.6
+
+
+def test_inconsistent_params_are_refused_with_the_reason() -> None:
+    with pytest.raises(ValidationError, match="mask_skeleton needs a mask"):
+        AriadneConfig.model_validate({"mask": "none"})
+    with pytest.raises(ValidationError, match="mask_slic needs a mask"):
+        AriadneConfig.model_validate({"mask": "none", "endpoints": "ground_truth", "superpixels": "mask_slic"})
+    with pytest.raises(ValidationError, match="walks"):
+        AriadneConfig.model_validate({"walks": 0})
+
+
+def test_without_ground_truth_the_true_end_points_are_not_found_with_a_reason() -> None:
+    centre = _sine(np.linspace(0.0, 1.0, 200))
+    observation, _, _ = _scene([(centre, ROPE)])
+    bare = Observation(images=observation.images)
+    percept = _perceive(bare, endpoints="ground_truth")
+    assert not percept.found and "ground_truth needs the simulator's rope vertices" in percept.reason
