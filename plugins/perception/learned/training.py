@@ -1,0 +1,283 @@
+"""Training the rope segmenter and the end-point detector on self-labelled renders, from a recipe.
+
+A recipe (YAML, :class:`TrainingRecipe`) names the dataset folder, the network and the
+optimisation; ``train`` runs it with a progress bar, checkpoints atomically every
+``checkpoint_every`` steps into ``OUT/checkpoints/training.ckpt`` (network, optimiser, step, the
+batch generator's state and the loss log) and continues from there with ``resume``: a run killed
+at any step and resumed gives the same weights as one never stopped. At the end it writes
+``OUT/weights.ckpt`` (see :mod:`~manipipe.plugins.perception.learned.weights`), ``OUT/metrics.jsonl``
+(the loss every ``log_every`` steps) and ``OUT/summary.json`` (the held-out scores).
+
+Every ``held_out_every``-th frame of the dataset is held out of training and scored at the end:
+mask IoU against the cable mask (segmentation) or the end-point error in pixels of the frame
+(endpoints), both at the network's input scale mapped back to the frame.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+import cv2
+import numpy as np
+import torch
+from numpy.typing import NDArray
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from manipipe.core.checkpoints import from_safe, read_checkpoint, to_safe, write_checkpoint
+from manipipe.core.errors import InputError
+
+from .dataset import DloDataset, Frame
+from .detection import decode_peaks, endpoint_loss, endpoint_targets
+from .networks import UNet
+from .weights import build_network, save_weights
+
+__all__ = ["Augment", "TrainingRecipe", "prepare", "train"]
+
+_STRIDE = 4
+"""Pixels per cell of the end-point detector's output."""
+
+
+class Augment(BaseModel):
+    """Training-time augmentation on top of the renders' own randomisation (geometry, then colour, then sensor)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    flip: bool = Field(default=True, description="Random horizontal and vertical flips.")
+    scale: tuple[float, float] = Field(default=(0.8, 1.25), description="Random zoom range around the frame's centre.")
+    colour: float = Field(default=0.2, ge=0.0, le=1.0, description="Per-channel gain and offset jitter (fraction).")
+    hue_deg: float = Field(default=20.0, ge=0.0, le=180.0, description="Random hue rotation range (+/- degrees).")
+    blur: float = Field(default=0.3, ge=0.0, le=1.0, description="Probability of a Gaussian blur.")
+    noise: float = Field(default=4.0, ge=0.0, le=50.0, description="Gaussian pixel noise (8-bit levels).")
+    jpeg: tuple[int, int] = Field(default=(40, 95), description="JPEG quality range (re-encoded half the time).")
+
+
+class TrainingRecipe(BaseModel):
+    """What ``manipipe perception-train RECIPE`` trains, on what, how long."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    kind: Literal["segmentation", "endpoints"]
+    dataset: str = Field(description="The dataset folder (relative to the recipe file).")
+    input_size: tuple[int, int] = Field(default=(320, 200), description="The network's input (W, H) in pixels.")
+    widths: list[int] = Field(default=[16, 32, 64, 96], min_length=2, max_length=6)
+    steps: int = Field(default=3000, ge=1, le=1_000_000)
+    batch_size: int = Field(default=8, ge=1, le=512)
+    learning_rate: float = Field(default=1e-3, gt=0.0, le=1.0)
+    weight_decay: float = Field(default=1e-4, ge=0.0, le=1.0)
+    seed: int = Field(default=0, ge=0)
+    held_out_every: int = Field(default=10, ge=2, description="Every n-th frame is held out of training.")
+    checkpoint_every: int = Field(default=100, ge=1)
+    log_every: int = Field(default=20, ge=1)
+    threads: int = Field(default=0, ge=0, le=256, description="torch threads (0: torch's default).")
+    sigma_cells: float = Field(default=1.5, gt=0.0, le=10.0, description="End-point heatmap Gaussian (cells).")
+    threshold: float = Field(default=0.3, gt=0.0, lt=1.0, description="End-point score threshold when scoring.")
+    augment: Augment = Field(default_factory=Augment)
+
+    @model_validator(mode="after")
+    def _sizes(self) -> TrainingRecipe:
+        multiple = 2 ** (len(self.widths) - 1)
+        width, height = self.input_size
+        if width % multiple or height % multiple or width < multiple or height < multiple:
+            raise ValueError(f"input_size {width}x{height} must be multiples of {multiple} (2 ** (len(widths) - 1))")
+        return self
+
+
+@dataclass(frozen=True)
+class Sample:
+    """One augmented training image at the network's input size and its labels."""
+
+    rgb: NDArray[np.uint8]
+    cables: NDArray[np.bool_]
+    endpoints: NDArray[np.float64]
+
+
+def _affine(frame_size: tuple[int, int], input_size: tuple[int, int], *, zoom: float, flip_u: bool,
+            flip_v: bool) -> NDArray[np.float64]:
+    """The 2x3 map (pixel-centre coordinates) from the frame to the input: fit, zoom about the centre, flip."""
+    (fw, fh), (iw, ih) = frame_size, input_size
+    scale = min(iw / fw, ih / fh) * zoom
+    sx, sy = (-scale if flip_u else scale), (-scale if flip_v else scale)
+    return np.array([[sx, 0.0, iw / 2 - sx * fw / 2], [0.0, sy, ih / 2 - sy * fh / 2]])
+
+
+def _warp_points(matrix: NDArray[np.float64], points: NDArray[np.float64]) -> NDArray[np.float64]:
+    return np.asarray(points @ matrix[:, :2].T + matrix[:, 2], dtype=np.float64)
+
+
+def _cv_matrix(matrix: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The same map in OpenCV's pixel-index coordinates (a pixel's centre at its index, not index + 0.5)."""
+    shift = matrix[:, :2] @ np.array([0.5, 0.5]) + matrix[:, 2] - 0.5
+    return np.column_stack([matrix[:, :2], shift])
+
+
+def prepare(frame: Frame, input_size: tuple[int, int], augment: Augment | None,
+            rng: np.random.Generator | None) -> Sample:
+    """``frame`` at the network's input size; augmented (geometry, colour, sensor) when ``augment`` and ``rng``."""
+    height, width = frame.rgb.shape[:2]
+    if augment is None or rng is None:
+        matrix = _affine((width, height), input_size, zoom=1.0, flip_u=False, flip_v=False)
+    else:
+        matrix = _affine((width, height), input_size, zoom=float(rng.uniform(*augment.scale)),
+                         flip_u=augment.flip and bool(rng.random() < 0.5),
+                         flip_v=augment.flip and bool(rng.random() < 0.5))
+    cv = _cv_matrix(matrix)
+    rgb = np.asarray(cv2.warpAffine(frame.rgb, cv, input_size, flags=cv2.INTER_AREA, borderMode=cv2.BORDER_REFLECT),
+                     dtype=np.uint8)
+    cables = cv2.warpAffine(frame.cables.astype(np.uint8), cv, input_size, flags=cv2.INTER_LINEAR,
+                            borderMode=cv2.BORDER_REFLECT) > 0
+    endpoints = _warp_points(matrix, frame.endpoints)
+    if augment is not None and rng is not None:
+        rgb = _colour(rgb, augment, rng)
+    return Sample(rgb=np.asarray(rgb, dtype=np.uint8), cables=np.asarray(cables), endpoints=endpoints)
+
+
+def _colour(rgb: NDArray[np.uint8], augment: Augment, rng: np.random.Generator) -> NDArray[np.uint8]:
+    image = rgb
+    if augment.hue_deg > 0:
+        hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV).astype(np.float64)
+        hsv[..., 0] = (hsv[..., 0] + rng.uniform(-augment.hue_deg, augment.hue_deg) / 2.0) % 180.0
+        image = np.asarray(cv2.cvtColor(hsv.astype(np.uint8), cv2.COLOR_HSV2RGB), dtype=np.uint8)
+    gain = 1.0 + rng.uniform(-augment.colour, augment.colour, size=3)
+    offset = rng.uniform(-augment.colour, augment.colour, size=3) * 64.0
+    out = np.asarray(image, dtype=np.float64) * gain + offset
+    if rng.random() < augment.blur:
+        out = np.asarray(cv2.GaussianBlur(out, (0, 0), float(rng.uniform(0.5, 1.5))), dtype=np.float64)
+    if augment.noise > 0:
+        out = out + rng.normal(0.0, augment.noise, size=out.shape)
+    image = np.clip(out, 0, 255).astype(np.uint8)
+    if rng.random() < 0.5:
+        quality = int(rng.integers(augment.jpeg[0], augment.jpeg[1] + 1))
+        ok, encoded = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, quality])
+        if ok:
+            image = np.asarray(cv2.imdecode(encoded, cv2.IMREAD_UNCHANGED), dtype=np.uint8)
+    return image
+
+
+def _tensor(images: list[NDArray[np.uint8]]) -> torch.Tensor:
+    return torch.from_numpy(np.stack(images)).permute(0, 3, 1, 2).float() / 255.0
+
+
+def _loss(network: UNet, kind: str, samples: list[Sample], recipe: TrainingRecipe) -> torch.Tensor:
+    output = network(_tensor([s.rgb for s in samples]))
+    if kind == "segmentation":
+        target = torch.from_numpy(np.stack([s.cables for s in samples])[:, None].astype(np.float32))
+        bce = torch.nn.functional.binary_cross_entropy_with_logits(output, target)
+        p = torch.sigmoid(output)
+        dice = 1.0 - (2.0 * (p * target).sum() + 1.0) / (p.sum() + target.sum() + 1.0)
+        return bce + dice
+    heat, offset, where = endpoint_targets([s.endpoints for s in samples], cells=tuple(output.shape[-2:]),
+                                           stride=_STRIDE, sigma=recipe.sigma_cells)
+    return endpoint_loss(output, heat, offset, where)
+
+
+def _progress(total: int, initial: int, description: str) -> Any:
+    from tqdm import tqdm
+
+    return tqdm(total=total, initial=initial, desc=description, unit="step", file=sys.stderr, dynamic_ncols=True,
+                mininterval=0.5)
+
+
+def train(recipe: TrainingRecipe, *, base: Path, out: Path, resume: bool = False, progress: bool = True,
+          stop_after: int | None = None) -> dict[str, Any]:
+    """Run ``recipe`` (its dataset relative to ``base``) into ``out``; returns the summary.
+
+    Args:
+        recipe: what to train.
+        base: the folder the recipe's relative paths start from.
+        out: the run folder (checkpoints, weights, metrics, summary).
+        resume: continue from ``out``'s checkpoint (refused when it was written by another recipe).
+        progress: show a progress bar.
+        stop_after: stop (checkpointed) after this many steps in total, as a killed run would; None: run on.
+
+    Raises:
+        InputError: an unreadable dataset or checkpoint, or a checkpoint of another recipe.
+    """
+    dataset = DloDataset(base / recipe.dataset)
+    held = [i for i in range(len(dataset)) if i % recipe.held_out_every == recipe.held_out_every - 1]
+    training = [i for i in range(len(dataset)) if i not in set(held)] or list(range(len(dataset)))
+    if recipe.threads:
+        torch.set_num_threads(recipe.threads)
+    torch.manual_seed(recipe.seed)
+    network = build_network(recipe.kind, recipe.widths)
+    optimizer = torch.optim.AdamW(network.parameters(), lr=recipe.learning_rate, weight_decay=recipe.weight_decay)
+    schedule = torch.optim.lr_scheduler.LambdaLR(
+        optimizer, lambda s: 0.5 * (1.0 + math.cos(math.pi * min(s, recipe.steps) / recipe.steps)))
+    rng = np.random.default_rng(recipe.seed)
+    step, log = 0, []
+    checkpoint = out / "checkpoints" / "training.ckpt"
+    recipe_json = recipe.model_dump(mode="json")
+    if resume and checkpoint.is_file():
+        state = read_checkpoint(checkpoint)
+        if state.get("recipe") != recipe_json:
+            raise InputError(f"{checkpoint}: written by another recipe; resume with the same recipe or a new --out")
+        network.load_state_dict(state["network"])
+        optimizer.load_state_dict(state["optimizer"])
+        schedule.load_state_dict(state["schedule"])
+        rng.bit_generator.state = from_safe(state["rng"])
+        step, log = int(state["step"]), list(from_safe(state["log"]))
+    out.mkdir(parents=True, exist_ok=True)
+    bar = _progress(recipe.steps, step, f"train {recipe.kind}") if progress else None
+    network.train()
+    end = recipe.steps if stop_after is None else min(recipe.steps, stop_after)
+    while step < end:
+        picks = rng.choice(training, size=recipe.batch_size, replace=len(training) < recipe.batch_size)
+        samples = [prepare(dataset[int(i)], recipe.input_size, recipe.augment, rng) for i in picks]
+        loss = _loss(network, recipe.kind, samples, recipe)
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()  # type: ignore[no-untyped-call]
+        optimizer.step()
+        schedule.step()
+        step += 1
+        if step % recipe.log_every == 0 or step == recipe.steps:
+            log.append({"step": step, "loss": round(float(loss.detach()), 6)})
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix(loss=f"{float(loss.detach()):.4f}")
+        if step % recipe.checkpoint_every == 0 or step == end:
+            write_checkpoint(checkpoint, {"recipe": recipe_json, "network": network.state_dict(),
+                                          "optimizer": optimizer.state_dict(), "schedule": schedule.state_dict(),
+                                          "rng": to_safe(rng.bit_generator.state), "step": step,
+                                          "log": to_safe(log)})
+    if bar is not None:
+        bar.close()
+    summary: dict[str, Any] = {"kind": recipe.kind, "steps": step, "finished": step >= recipe.steps,
+                               "frames": len(dataset), "training_frames": len(training), "held_out_frames": len(held),
+                               "losses": log[-1:] if log else []}
+    (out / "metrics.jsonl").write_text("".join(json.dumps(row) + "\n" for row in log))
+    if step >= recipe.steps:
+        network.eval()
+        summary["held_out"] = score(network, recipe, [dataset[i] for i in held])
+        save_weights(out / "weights.ckpt", network, kind=recipe.kind, input_size=recipe.input_size,
+                     recipe=recipe_json, training={"steps": step, "final_loss": log[-1]["loss"] if log else None,
+                                                   "held_out": summary["held_out"]})
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    return summary
+
+
+@torch.no_grad()
+def score(network: UNet, recipe: TrainingRecipe, frames: list[Frame]) -> dict[str, float]:
+    """Held-out scores: mean mask IoU (segmentation) or mean end-point error in frame pixels (endpoints)."""
+    if not frames:
+        return {}
+    values = []
+    for frame in frames:
+        sample = prepare(frame, recipe.input_size, None, None)
+        output = network(_tensor([sample.rgb]))[0]
+        if recipe.kind == "segmentation":
+            predicted = output[0].numpy() > 0.0
+            union = np.logical_or(predicted, sample.cables).sum()
+            values.append(float(np.logical_and(predicted, sample.cables).sum() / union) if union else 1.0)
+            continue
+        height, width = frame.rgb.shape[:2]
+        to_frame = min(recipe.input_size[0] / width, recipe.input_size[1] / height)
+        peaks = decode_peaks(output, stride=_STRIDE, threshold=recipe.threshold, top_k=4, min_distance_px=2.0)
+        for point in sample.endpoints:
+            distances = [math.hypot(u - point[0], v - point[1]) for u, v, _ in peaks]
+            values.append((min(distances) if distances else float(max(recipe.input_size))) / to_frame)
+    key = "mask_iou" if recipe.kind == "segmentation" else "endpoint_error_px"
+    return {key: round(float(np.mean(values)), 4), f"{key}_median": round(float(np.median(values)), 4)}

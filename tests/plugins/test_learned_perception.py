@@ -1,0 +1,162 @@
+"""The learned rope perception's parts: dataset folder, networks, heads, training, weights (real torch)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+import torch
+
+from manipipe.core.errors import InputError
+from manipipe.plugins.perception.learned.dataset import DloDataset, Frame, frame_indices, write_frame, write_header
+from manipipe.plugins.perception.learned.detection import decode_peaks, endpoint_targets
+from manipipe.plugins.perception.learned.networks import UNet, endpoint_net, segmentation_net
+from manipipe.plugins.perception.learned.training import TrainingRecipe, prepare, train
+from manipipe.plugins.perception.learned.weights import load_weights, save_weights
+
+SIZE = (48, 30)
+
+
+def _frame(rng: np.random.Generator, size: tuple[int, int] = SIZE) -> Frame:
+    """A random dark curve on a noisy light table, labelled as a render would be."""
+    width, height = size
+    t = np.linspace(0.0, 1.0, 30)
+    start = rng.uniform([4, 4], [width / 3, height - 4])
+    end = rng.uniform([2 * width / 3, 4], [width - 4, height - 4])
+    bend = rng.uniform(-6.0, 6.0)
+    path = start + np.outer(t, end - start) + np.outer(np.sin(np.pi * t) * bend, [0.0, 1.0])
+    rgb = np.clip(rng.normal(200.0, 12.0, (height, width, 3)), 0, 255).astype(np.uint8)
+    mask = np.zeros((height, width), np.uint8)
+    points = np.round((path - 0.5) * 4).astype(np.int32).reshape(-1, 1, 2)
+    cv2.polylines(rgb, [points], False, (40, 30, 30), 3, cv2.LINE_AA, shift=2)
+    cv2.polylines(mask, [points], False, 1, 3, cv2.LINE_AA, shift=2)
+    return Frame(rgb=rgb, rope=mask > 0, cables=mask > 0, path=path, endpoints=path[[0, -1]],
+                 meta={"engine": "drawn", "rope_width_px": 3.0})
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    directory = tmp_path_factory.mktemp("data") / "frames"
+    write_header(directory, {"made_by": "test"})
+    rng = np.random.default_rng(0)
+    for index in range(24):
+        write_frame(directory, index, _frame(rng))
+    return directory
+
+
+def _recipe(kind: str, **overrides: object) -> TrainingRecipe:
+    size = (48, 32) if kind == "endpoints" else (48, 30)
+    widths = [8, 16, 24, 32] if kind == "endpoints" else [8, 16]
+    return TrainingRecipe.model_validate({"kind": kind, "dataset": "frames", "input_size": size, "widths": widths,
+                                          "steps": 20, "batch_size": 4, "learning_rate": 1e-2, "log_every": 1,
+                                          "checkpoint_every": 5, "threads": 1, **overrides})
+
+
+def test_frames_round_trip_and_an_incomplete_frame_is_not_read(dataset: Path, tmp_path: Path) -> None:
+    frames = DloDataset(dataset)
+    assert len(frames) == 24
+    again = _frame(np.random.default_rng(0))
+    first = frames[0]
+    np.testing.assert_array_equal(first.rgb, again.rgb)
+    np.testing.assert_array_equal(first.rope, again.rope)
+    np.testing.assert_allclose(first.endpoints, again.endpoints, atol=1e-3)
+    labels = json.loads((dataset / "frames" / "000000.json").read_text())
+    assert len(labels["boxes"]) == 2 and labels["meta"]["engine"] == "drawn"
+    # a writer killed after the images but before the labels: the frame does not exist
+    copy = tmp_path / "copy"
+    write_header(copy, {})
+    write_frame(copy, 0, again)
+    write_frame(copy, 1, again)
+    (copy / "frames" / "000001.json").unlink()
+    assert frame_indices(copy) == [0] and len(DloDataset(copy)) == 1
+
+
+def test_a_folder_that_is_no_dataset_is_one_clear_error(tmp_path: Path) -> None:
+    with pytest.raises(InputError, match="no dataset here"):
+        DloDataset(tmp_path)
+    (tmp_path / "dataset.json").write_text(json.dumps({"format": "something else", "version": 1}))
+    with pytest.raises(InputError, match=r"not a manipipe\.dlo_frames dataset"):
+        DloDataset(tmp_path)
+
+
+def test_the_networks_give_their_outputs_at_their_strides() -> None:
+    images = torch.rand(2, 3, 32, 48)
+    assert segmentation_net([8, 16, 24]).eval()(images).shape == (2, 1, 32, 48)
+    assert endpoint_net([8, 16, 24, 32]).eval()(images).shape == (2, 3, 8, 12)
+    with pytest.raises(ValueError, match="out_stride"):
+        UNet([8, 16], out_stride=4)
+
+
+def test_decoding_the_targets_finds_the_end_points_to_a_fraction_of_a_pixel() -> None:
+    points = np.array([[10.3, 7.9], [37.6, 22.2]])
+    heat, offset, _ = endpoint_targets([points], cells=(8, 12), stride=4, sigma=1.0)
+    logits = torch.logit(heat[0].clamp(1e-4, 1 - 1e-4))
+    peaks = decode_peaks(torch.cat([logits, offset[0]]), stride=4, threshold=0.5, top_k=4, min_distance_px=2.0)
+    assert len(peaks) == 2
+    found = np.array(sorted((u, v) for u, v, _ in peaks))
+    np.testing.assert_allclose(found, points, atol=1e-4)
+
+
+def test_prepare_maps_the_end_points_with_the_image() -> None:
+    frame = _frame(np.random.default_rng(4), size=(96, 60))
+    sample = prepare(frame, (48, 30), None, None)
+    for u, v in sample.endpoints:  # the curve's end lies on the scaled mask
+        row, col = int(v), int(u)
+        assert sample.cables[max(0, row - 1):row + 2, max(0, col - 1):col + 2].any()
+    np.testing.assert_allclose(sample.endpoints, frame.endpoints / 2.0, atol=1e-9)
+
+
+@pytest.mark.parametrize("kind", ["segmentation", "endpoints"])
+def test_twenty_steps_reduce_the_loss(dataset: Path, tmp_path: Path, kind: str) -> None:
+    summary = train(_recipe(kind), base=dataset.parent, out=tmp_path / "run", progress=False)
+    losses = [row["loss"] for row in map(json.loads, (tmp_path / "run" / "metrics.jsonl").read_text().splitlines())]
+    assert len(losses) == 20
+    assert np.mean(losses[-5:]) < 0.8 * np.mean(losses[:5])
+    assert summary["finished"] and summary["held_out_frames"] == 2
+    loaded = load_weights(tmp_path / "run" / "weights.ckpt", kind=kind)
+    assert loaded.input_size == _recipe(kind).input_size and loaded.training["steps"] == 20
+
+
+def test_a_run_stopped_midway_and_resumed_ends_with_the_same_weights(dataset: Path, tmp_path: Path) -> None:
+    recipe = _recipe("segmentation", steps=10)
+    train(recipe, base=dataset.parent, out=tmp_path / "straight", progress=False)
+    stopped = train(recipe, base=dataset.parent, out=tmp_path / "resumed", progress=False, stop_after=5)
+    assert not stopped["finished"] and not (tmp_path / "resumed" / "weights.ckpt").exists()
+    train(recipe, base=dataset.parent, out=tmp_path / "resumed", progress=False, resume=True)
+    a = load_weights(tmp_path / "straight" / "weights.ckpt", kind="segmentation").network.state_dict()
+    b = load_weights(tmp_path / "resumed" / "weights.ckpt", kind="segmentation").network.state_dict()
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    with pytest.raises(InputError, match="written by another recipe"):
+        train(_recipe("segmentation", steps=12), base=dataset.parent, out=tmp_path / "resumed", progress=False,
+              resume=True)
+
+
+def test_bad_weights_files_are_one_clear_line(tmp_path: Path) -> None:
+    garbage = tmp_path / "garbage.ckpt"
+    garbage.write_bytes(b"not a checkpoint")
+    with pytest.raises(InputError, match=r"garbage\.ckpt: not a readable training checkpoint"):
+        load_weights(garbage, kind="segmentation")
+    network = segmentation_net([8, 16])
+    path = save_weights(tmp_path / "seg.ckpt", network, kind="segmentation", input_size=(48, 30), recipe={},
+                        training={})
+    with pytest.raises(InputError, match="holds segmentation weights, this component needs endpoints weights"):
+        load_weights(path, kind="endpoints")
+    state = network.state_dict()
+    state.pop(next(iter(state)))
+    from manipipe.core.checkpoints import write_checkpoint
+
+    write_checkpoint(tmp_path / "short.ckpt", {"kind": "segmentation", "widths": [8, 16], "input_size": [48, 30],
+                                               "state": state})
+    with pytest.raises(InputError, match="the weights do not fit the network"):
+        load_weights(tmp_path / "short.ckpt", kind="segmentation")
+
+
+def test_recipes_refuse_input_sizes_the_network_cannot_take() -> None:
+    from pydantic import ValidationError
+
+    with pytest.raises(ValidationError, match="must be multiples of 8"):
+        TrainingRecipe.model_validate({"kind": "segmentation", "dataset": "d", "input_size": [50, 30],
+                                       "widths": [8, 16, 24, 32]})
