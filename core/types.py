@@ -60,12 +60,16 @@ class GroundTruth:
         cable_vertices: ``(N, 3)`` world positions of the cable's vertices, in order along it.
         cable_mask: ``(H, W)`` ground-truth cable mask of the default camera (segmentation render).
         object_poses: poses of named rigid objects.
+        object_masks: ``(H, W)`` masks of the default camera per group of rigid objects (the objects'
+            ``group``, e.g. every distractor cable), from the same segmentation render; groups without
+            a visible pixel map to an empty mask; objects without a group have none.
         extras: anything else a backend exposes (contacts, velocities, ...).
     """
 
     cable_vertices: FloatArray | None = None
     cable_mask: BoolArray | None = None
     object_poses: Mapping[str, Pose] = field(default_factory=dict)
+    object_masks: Mapping[str, BoolArray] = field(default_factory=dict)
     extras: Mapping[str, Any] = field(default_factory=dict)
 
 

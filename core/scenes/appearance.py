@@ -15,7 +15,8 @@ from numpy.typing import NDArray
 
 from .description import SceneDescription
 
-__all__ = ["colour_far_from", "home_position", "quat_mul", "smooth_noise", "table_texture", "yaw_quat"]
+__all__ = ["colour_far_from", "home_position", "photo_texture", "quat_mul", "smooth_noise", "table_texture",
+           "yaw_quat"]
 
 def smooth_noise(rng: np.random.Generator, size: int, cells: int) -> NDArray[np.float64]:
     """Value noise in [0, 1]: a ``cells`` x ``cells`` random lattice, smoothstep-interpolated to ``size`` px."""
@@ -46,6 +47,40 @@ def table_texture(size: int, rng: np.random.Generator) -> NDArray[np.uint8]:
     dark = light * float(rng.uniform(0.68, 0.78))
     t = np.clip(0.75 * grain + 0.25 * fine, 0.0, 1.0)[..., None]
     rgb = light * (1.0 - t) + dark * t
+    return np.asarray(np.clip(rgb * 255.0 + 0.5, 0, 255), dtype=np.uint8)
+
+
+def photo_texture(size: int, rng: np.random.Generator) -> NDArray[np.uint8]:
+    """A seeded photograph-like background, ``(size, size, 3)`` uint8 RGB: noise, stripes and patches.
+
+    Unlike :func:`table_texture` nothing keeps it light: its tones span dark to bright, its colours
+    any hue, with a few sharp-edged patches (papers, mats, tape) and a stripe pattern (fabric, boards)
+    at a random angle and period, so that no single threshold separates an object from it.
+    """
+    y, x = np.mgrid[0:size, 0:size] / float(size)
+    base = np.array(colorsys.hsv_to_rgb(float(rng.random()), float(rng.uniform(0.0, 0.7)),
+                                        float(rng.uniform(0.15, 1.0))))
+    octaves = np.zeros((size, size))
+    for cells, weight in ((2, 0.5), (6, 0.3), (24, 0.2)):
+        octaves = octaves + weight * smooth_noise(rng, size, cells)
+    rgb = base[None, None, :] * (1.0 + 0.8 * (octaves[..., None] - 0.5))
+    tint = np.array(colorsys.hsv_to_rgb(float(rng.random()), float(rng.uniform(0.2, 0.8)), 1.0))
+    rgb = rgb * (1.0 - 0.3 * smooth_noise(rng, size, 3)[..., None] * (1.0 - tint))
+    angle = float(rng.uniform(0.0, math.pi))
+    period = float(rng.uniform(0.02, 0.2))
+    phase = (x * math.cos(angle) + y * math.sin(angle)) / period
+    stripes = (0.5 + 0.5 * np.sin(2.0 * math.pi * phase)) ** float(rng.uniform(1.0, 4.0))
+    rgb = rgb * (1.0 - float(rng.uniform(0.0, 0.35)) * stripes[..., None])
+    for _ in range(int(rng.integers(2, 7))):
+        colour = np.array(colorsys.hsv_to_rgb(float(rng.random()), float(rng.uniform(0.0, 1.0)),
+                                              float(rng.uniform(0.1, 1.0))))
+        centre, half = rng.uniform(0.0, 1.0, size=2), rng.uniform(0.04, 0.25, size=2)
+        turn = float(rng.uniform(0.0, math.pi))
+        du, dv = x - centre[0], y - centre[1]
+        a, b = du * math.cos(turn) + dv * math.sin(turn), -du * math.sin(turn) + dv * math.cos(turn)
+        inside = (np.abs(a) <= half[0]) & (np.abs(b) <= half[1]) if rng.random() < 0.6 else \
+            (a / half[0]) ** 2 + (b / half[1]) ** 2 <= 1.0
+        rgb[inside] = colour * (0.85 + 0.3 * smooth_noise(rng, size, 12)[inside, None])
     return np.asarray(np.clip(rgb * 255.0 + 0.5, 0, 255), dtype=np.uint8)
 
 

@@ -187,6 +187,8 @@ class RigidObject:
             pushed (its pose is in the observation's ground truth).
         vertices: a mesh's ``(V, 3)`` vertices in its own frame (m), e.g. from ``trimesh``.
         faces: a mesh's ``(F, 3)`` triangles (vertex indices).
+        group: a name the object shares with others whose pixels the ground truth masks together
+            (``GroundTruth.object_masks[group]``); empty: no mask.
     """
 
     name: str
@@ -199,6 +201,7 @@ class RigidObject:
     mass: float = 0.0
     vertices: FloatArray | None = field(default=None, compare=False)
     faces: NDArray[np.int64] | None = field(default=None, compare=False)
+    group: str = ""
 
     def __post_init__(self) -> None:
         if self.kind not in OBJECT_KINDS:
@@ -319,6 +322,14 @@ class SceneDescription:
     arm: ArmConfig = field(default_factory=ArmConfig)
     settle: SettleConfig = field(default_factory=SettleConfig)
     health: HealthConfig = field(default_factory=HealthConfig)
+
+    def object_groups(self) -> dict[str, tuple[int, ...]]:
+        """The indices (into ``objects``) of each group's objects, for the ground truth's ``object_masks``."""
+        groups: dict[str, list[int]] = {}
+        for index, part in enumerate(self.objects):
+            if part.group:
+                groups.setdefault(part.group, []).append(index)
+        return {group: tuple(indices) for group, indices in groups.items()}
 
     def belt_velocities(self, rng: np.random.Generator, scenario: Scenario | None) -> dict[str, tuple[float, float]]:
         """Every belt's velocity for a reset: the belt layout's where it names the belt, else the belt's own.

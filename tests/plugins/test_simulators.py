@@ -260,6 +260,32 @@ def test_scene_builds_for_each_appearance(backend, look):
         sim.close()
 
 
+def test_the_hard_appearance_masks_the_other_cables_apart_from_the_rope(backend):
+    """Other cables (group ``cable``) get their own ground-truth mask from the rope's segmentation render."""
+    sim = backend.simulator({"appearance": {"table": "hard", "cables": 3, "distractors": 2},
+                             "camera": {"width": 240, "height": 150}})
+    try:
+        live = sim.create_scene(seed=4)
+        obs = live.observe()
+    finally:
+        sim.close()
+    truth = obs.ground_truth
+    cables, rope = truth.object_masks["cable"], truth.cable_mask
+    assert set(truth.object_masks) == {"cable"}
+    assert cables.shape == rope.shape == obs.image().rgb.shape[:2]
+    assert rope.any() and cables.any() and not (cables & rope).any()
+    scene = describe(sim.scene_params, seed=4)
+    parts = [scene.objects[i] for i in scene.object_groups()["cable"]]
+    camera = obs.image().camera
+    metres_per_px = sim.scene_params.camera.view_extent()[0] / camera.width
+    drawn = sum(2.0 * o.size[0] * (2.0 * o.size[1] + 2.0 * o.size[0]) for o in parts) / metres_per_px ** 2
+    assert 0.3 * drawn <= cables.sum() <= 1.2 * drawn  # about the cables' footprint, less where they overlap
+    centres = camera.project(np.array([o.position for o in parts]))
+    inside = [cables[int(v), int(u)] or rope[int(v), int(u)] for u, v in centres
+              if 0 <= u < camera.width and 0 <= v < camera.height]
+    assert np.mean(inside) > 0.6  # most segment centres show a cable (some lie under the rope or another cable)
+
+
 def test_same_scene_seed_same_appearance_other_seed_differs(backend):
     sim = backend.simulator({"appearance": {"table": "cluttered"}})
     try:

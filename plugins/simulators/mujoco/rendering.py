@@ -16,6 +16,7 @@ import os
 import subprocess
 import sys
 import weakref
+from collections.abc import Collection, Mapping
 from types import ModuleType
 from typing import Any
 
@@ -229,14 +230,24 @@ class OffscreenRenderer:
         One segmentation render (flat ID colours, so occlusion is exact); ``objtype`` defaults to
         ``mjOBJ_FLEX``, the rope.
         """
+        kind = int(self._mujoco.mjtObj.mjOBJ_FLEX) if objtype is None else int(objtype)
+        return self.masks(data, {"mask": (kind, None if objid is None else (int(objid),))})["mask"]
+
+    def masks(self, data: Any,
+              wanted: Mapping[str, tuple[int, Collection[int] | None]]) -> dict[str, NDArray[np.bool_]]:
+        """Several masks from one segmentation render: name -> the pixels of objects ``(objtype, ids or None: all)``.
+
+        No render happens when none of the objects is in the scene (every mask is empty then).
+        """
         mujoco = self._mujoco
-        kind = int(mujoco.mjtObj.mjOBJ_FLEX) if objtype is None else int(objtype)
         renderer = self._update(data)
         scene = renderer.scene
-        segids = [g.segid + 1 for g in scene.geoms[: scene.ngeom]
-                  if g.objtype == kind and (objid is None or g.objid == objid) and g.segid >= 0]
-        if not segids:
-            return np.zeros((self.height, self.width), dtype=bool)
+        geoms = scene.geoms[: scene.ngeom]
+        segids = {name: [g.segid + 1 for g in geoms if g.objtype == kind and (ids is None or g.objid in ids)
+                         and g.segid >= 0] for name, (kind, ids) in wanted.items()}
+        empty = np.zeros((self.height, self.width), dtype=bool)
+        if not any(segids.values()):
+            return {name: empty.copy() for name in wanted}
         flags = scene.flags.copy()
         try:
             scene.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = True
@@ -246,9 +257,15 @@ class OffscreenRenderer:
             np.copyto(scene.flags, flags)
         packed = (ids[..., 0].astype(np.uint32) | (ids[..., 1].astype(np.uint32) << 8)
                   | (ids[..., 2].astype(np.uint32) << 16))
-        if len(segids) == 1:
-            return np.asarray(packed == np.uint32(segids[0]))
-        return np.isin(packed, np.asarray(segids, dtype=np.uint32))
+        out: dict[str, NDArray[np.bool_]] = {}
+        for name, wanted_ids in segids.items():
+            if not wanted_ids:
+                out[name] = empty.copy()
+            elif len(wanted_ids) == 1:
+                out[name] = np.asarray(packed == np.uint32(wanted_ids[0]))
+            else:
+                out[name] = np.isin(packed, np.asarray(wanted_ids, dtype=np.uint32))
+        return out
 
     def close(self) -> None:
         """Free the GL context; calling it again does nothing."""

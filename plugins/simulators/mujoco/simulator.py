@@ -304,6 +304,12 @@ class MujocoScene(SettlingScene):
                 hidden_groups=(GRIPPER_GROUP,))
         return self._renderer
 
+    def _group_geoms(self) -> dict[str, tuple[int, ...]]:
+        """The geom ids of each group of rigid objects (``RigidObject.group``)."""
+        objects = self.config.objects
+        return {group: tuple(mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, objects[i].name) for i in indices)
+                for group, indices in self.config.object_groups().items()}
+
     def render_mask(self) -> NDArray[np.bool_]:
         """The ground-truth cable mask of the camera (segmentation render of the cable's flex; empty without one)."""
         self._check_open()
@@ -319,12 +325,17 @@ class MujocoScene(SettlingScene):
         renderer = self._ensure_renderer()
         mujoco.mj_forward(self.model, self.data)
         rgb = renderer.rgb(self.data)
-        mask = (renderer.mask(self.data, objtype=int(mujoco.mjtObj.mjOBJ_FLEX), objid=self.cable_model.flex_id)
-                if self.cable_model.flex_id >= 0 else None)
+        geom = int(mujoco.mjtObj.mjOBJ_GEOM)
+        wanted: dict[str, tuple[int, tuple[int, ...] | None]] = {
+            f"group:{group}": (geom, geoms) for group, geoms in self._group_geoms().items()}
+        if self.cable_model.flex_id >= 0:
+            wanted["cable"] = (int(mujoco.mjtObj.mjOBJ_FLEX), (self.cable_model.flex_id,))
+        masks = renderer.masks(self.data, wanted) if wanted else {}
         truth = GroundTruth(
             object_poses=self.object_poses(),
             cable_vertices=self.vertices() if self.config.cable is not None else None,
-            cable_mask=mask,
+            cable_mask=masks.get("cable"),
+            object_masks={name.removeprefix("group:"): mask for name, mask in masks.items() if name != "cable"},
             extras={
                 "belt_velocities": {name: tuple(float(v) for v in self.model.geom_surfacevel[geom, :2])
                                     for name, geom in self.cable_model.belt_geoms.items()},

@@ -507,6 +507,8 @@ class PybulletScene(SettlingScene):
             object_poses=self.object_poses(),
             cable_vertices=self.vertices() if self.config.cable is not None else None,
             cable_mask=self.cable_mask(frame.segmentation) if self.config.cable is not None else None,
+            object_masks={group: np.isin(frame.segmentation, [self.world.object_bodies[i] for i in indices])
+                          for group, indices in self.config.object_groups().items()},
             extras={
                 "belt_velocities": dict(self._belt_velocity),
                 "attached": self._gripper.holding,

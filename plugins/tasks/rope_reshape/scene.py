@@ -9,27 +9,31 @@ the scenario's initial shape, else a seeded random rope or a library shape.
 
 from __future__ import annotations
 
+import colorsys
 import functools
+import itertools
 import math
 from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 from pydantic import ValidationError
 
 from manipipe.core.errors import InputError, InvalidInputError
 from manipipe.core.interfaces.component import format_validation_error
 from manipipe.core.interfaces.simulator import Scene, Simulator
-from manipipe.core.scenes.appearance import colour_far_from, quat_mul, table_texture, yaw_quat
+from manipipe.core.scenes.appearance import colour_far_from, photo_texture, quat_mul, table_texture, yaw_quat
 from manipipe.core.scenes.cable_layout import chain_along, self_crossing
-from manipipe.core.scenes.description import RigidObject, SceneDescription
+from manipipe.core.scenes.description import LightingConfig, RigidObject, SceneDescription
 from manipipe.core.types import FloatArray, Scenario, ShapeGoal
 
 from .dlo.path import as_path
 from .dlo.targets import SHAPES, target_library
 from .scene_config import RopeOnTableConfig
 
-__all__ = ["CABLE_NAME", "build_scene", "describe", "distractors", "initial_shape", "random_rope", "workspace_box"]
+__all__ = ["CABLE_NAME", "build_scene", "describe", "distractor_cables", "distractors", "initial_shape", "random_rope",
+           "workspace_box"]
 
 CABLE_NAME = "rope"
 """The rope's name in the scene; its vertex bodies are ``rope_<i>``."""
@@ -67,14 +71,84 @@ def describe(config: RopeOnTableConfig, *, seed: int) -> SceneDescription:
     """
     rng = np.random.default_rng(seed)
     look = config.appearance.table
-    texture = table_texture(config.appearance.texture_size, rng) if look in ("textured", "cluttered") else None
-    parts = distractors(config, rng) if look == "cluttered" else ()
+    rope, lighting = config.rope, config.lighting
+    if look == "hard":
+        photo = photo_texture(config.appearance.texture_size, rng)
+        texture: NDArray[np.uint8] | None = photo
+        rope = rope.model_copy(update={"colour": _hard_rope_colour(photo, rng)})
+        lighting = _hard_light(config, rng)
+        parts = (*distractors(config, rng), *distractor_cables(config, rng, rope_colour=rope.colour))
+    else:
+        texture = table_texture(config.appearance.texture_size, rng) if look in ("textured", "cluttered") else None
+        parts = distractors(config, rng) if look == "cluttered" else ()
     return SceneDescription(
-        name="rope_on_table", surface=config.table, texture=texture, cable=config.rope, cable_name=CABLE_NAME,
+        name="rope_on_table", surface=config.table, texture=texture, cable=rope, cable_name=CABLE_NAME,
         layout=functools.partial(initial_shape, config), objects=parts, camera=config.camera,
-        lighting=config.lighting, robot=config.robot, gripper=config.gripper, arm=config.arm, settle=config.settle,
+        lighting=lighting, robot=config.robot, gripper=config.gripper, arm=config.arm, settle=config.settle,
         health=config.health,
     )
+
+
+def _hard_rope_colour(texture: NDArray[np.uint8], rng: np.random.Generator) -> tuple[float, float, float]:
+    """Any colour; a third of the time close to the table's mean colour (low contrast)."""
+    if rng.random() < 1.0 / 3.0:
+        mean = texture.reshape(-1, 3).mean(axis=0) / 255.0
+        direction = rng.normal(size=3)
+        colour = mean + direction / np.linalg.norm(direction) * float(rng.uniform(0.08, 0.2))
+    else:
+        colour = np.array(colorsys.hsv_to_rgb(float(rng.random()), float(rng.uniform(0.0, 1.0)),
+                                              float(rng.uniform(0.05, 1.0))))
+    r, g, b = (float(c) for c in np.clip(colour, 0.0, 1.0))
+    return (r, g, b)
+
+
+def _hard_light(config: RopeOnTableConfig, rng: np.random.Generator) -> LightingConfig:
+    """The scene's light from a random direction up to 50 deg off vertical, of random strength and shine."""
+    tilt, azimuth = math.radians(float(rng.uniform(0.0, 50.0))), float(rng.uniform(-math.pi, math.pi))
+    direction = (math.sin(tilt) * math.cos(azimuth), math.sin(tilt) * math.sin(azimuth), -math.cos(tilt))
+    return config.lighting.model_copy(update={
+        "direction": direction, "ambient": float(rng.uniform(0.15, 0.6)), "diffuse": float(rng.uniform(0.3, 0.85)),
+        "specular": float(rng.uniform(0.0, 0.5))})
+
+
+def distractor_cables(scene: RopeOnTableConfig, rng: np.random.Generator, *,
+                      rope_colour: tuple[float, float, float]) -> tuple[RigidObject, ...]:
+    """Other cables lying on the table (visual-only capsule chains, group ``cable``), crossing the rope's area.
+
+    Each is a smooth random curve of 0.3-1 rope lengths and 0.5-1.3 rope radii; a third share the
+    rope's colour family. Half lie over the rope's height (they hide it where they cross), half
+    under it. Nothing collides with them.
+    """
+    lo, hi = workspace_box(scene)
+    table, radius = scene.table.height, scene.rope.radius
+    out: list[RigidObject] = []
+    for cable in range(scene.appearance.cables):
+        thickness = float(rng.uniform(0.5, 1.3)) * radius
+        length = float(rng.uniform(0.3, 1.0)) * scene.rope.length
+        segment = max(min(0.02, length / 10.0), 2.5 * thickness)
+        points = max(3, round(length / segment) + 1)
+        try:
+            path = random_rope(rng, n=points, segment=segment, radius=thickness, lo=lo, hi=hi)
+        except InputError:
+            continue  # no room for this one
+        if rng.random() < 1.0 / 3.0:
+            colour = np.clip(np.array(rope_colour) + rng.normal(0.0, 0.06, size=3), 0.0, 1.0)
+        else:
+            colour = np.array(colorsys.hsv_to_rgb(float(rng.random()), float(rng.uniform(0.0, 1.0)),
+                                                  float(rng.uniform(0.05, 1.0))))
+        over = bool(rng.random() < 0.5)
+        z = table + (2.0 * radius + thickness if over else 0.3 * thickness)
+        for k, (a, b) in enumerate(itertools.pairwise(path)):
+            step = b - a
+            quat = quat_mul(yaw_quat(math.atan2(step[1], step[0])),
+                            np.array([math.cos(math.pi / 4), 0.0, math.sin(math.pi / 4), 0.0]))
+            middle = 0.5 * (a + b)
+            out.append(RigidObject(
+                name=f"cable_{cable}_{k}", kind="capsule", size=(thickness, 0.5 * float(np.linalg.norm(step))),
+                position=(float(middle[0]), float(middle[1]), z),
+                quaternion=(float(quat[0]), float(quat[1]), float(quat[2]), float(quat[3])),
+                rgba=(float(colour[0]), float(colour[1]), float(colour[2]), 1.0), collides=False, group="cable"))
+    return tuple(out)
 
 
 def distractors(scene: RopeOnTableConfig, rng: np.random.Generator) -> tuple[RigidObject, ...]:

@@ -36,15 +36,20 @@ __all__ = ["AppearanceConfig", "RopeOnTableConfig"]
 
 
 class AppearanceConfig(ComponentConfig):
-    """How the table looks.
+    """How the table and the rope look.
 
-    ``plain``, ``textured`` (a generated wood/noise texture) or ``cluttered`` (textured plus
-    distractor objects of other colours and thin shapes). Seeded by the scene seed.
+    ``plain``, ``textured`` (a generated wood/noise texture), ``cluttered`` (textured plus
+    distractor objects of other colours and thin shapes) or ``hard``: a photograph-like background
+    of any colour (multi-scale noise, stripes, patches), a rope of any colour (a third of the scenes
+    close to the table's own colour), other cables lying across it (some over it, hiding it, some
+    under), the clutter, and a light of random direction and strength (highlights; shadows when
+    ``lighting.shadows``). Everything is drawn from the scene seed, the same on every engine.
     """
 
-    table: Literal["plain", "textured", "cluttered"] = Field(default="plain")
+    table: Literal["plain", "textured", "cluttered", "hard"] = Field(default="plain")
     texture_size: int = Field(default=256, ge=16, le=2048, description="Generated texture resolution (px).")
-    distractors: int = Field(default=6, ge=0, le=50, description="Distractor objects when cluttered.")
+    distractors: int = Field(default=6, ge=0, le=50, description="Distractor objects when cluttered or hard.")
+    cables: int = Field(default=3, ge=0, le=12, description="Other cables lying on the table when hard.")
 
 
 class RopeOnTableConfig(SceneConfig):

@@ -1,0 +1,60 @@
+"""The rope scene's ``hard`` appearance, described once for every engine: any colours, other cables, moved lights."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from manipipe.core.scenes.appearance import photo_texture
+from manipipe.plugins.tasks.rope_reshape.scene import describe
+from manipipe.plugins.tasks.rope_reshape.scene_config import RopeOnTableConfig
+
+HARD = RopeOnTableConfig.model_validate({"appearance": {"table": "hard", "cables": 3, "distractors": 4,
+                                                        "texture_size": 64}})
+
+
+def test_one_seed_gives_one_scene_and_seeds_differ() -> None:
+    a, b, c = describe(HARD, seed=5), describe(HARD, seed=5), describe(HARD, seed=6)
+    assert a.texture is not None and b.texture is not None and c.texture is not None
+    np.testing.assert_array_equal(a.texture, b.texture)
+    assert a.cable is not None and b.cable is not None and c.cable is not None
+    assert a.cable.colour == b.cable.colour and a.objects == b.objects and a.lighting == b.lighting
+    assert a.cable.colour != c.cable.colour and a.lighting != c.lighting
+
+
+def test_ropes_of_any_colour_and_a_third_close_to_the_table() -> None:
+    scenes = [describe(HARD, seed=s) for s in range(60)]
+    colours = np.array([s.cable.colour for s in scenes if s.cable is not None])
+    assert colours.std(axis=0).min() > 0.15  # not one rope colour: spread over every channel
+    assert (colours.mean(axis=1) > 0.6).sum() >= 5  # light ropes too, not only dark ones
+    close = [np.linalg.norm(np.array(s.cable.colour) - s.texture.reshape(-1, 3).mean(axis=0) / 255.0) <= 0.2 + 1e-9
+             for s in scenes if s.cable is not None and s.texture is not None]
+    assert 10 <= sum(close) <= 35
+
+
+def test_other_cables_lie_across_the_view_over_and_under_the_rope() -> None:
+    heights: list[float] = []
+    for seed in range(10):
+        scene = describe(HARD, seed=seed)
+        groups = scene.object_groups()
+        cables = [scene.objects[i] for i in groups.get("cable", ())]
+        assert {o.name.split("_")[1] for o in cables} <= {"0", "1", "2"} and len(cables) >= 10
+        assert all(o.kind == "capsule" and not o.collides for o in cables)
+        x0, x1, y0, y1 = HARD.workspace()
+        assert all(x0 <= o.position[0] <= x1 and y0 <= o.position[1] <= y1 for o in cables)
+        heights += [o.position[2] - o.size[0] - HARD.table.height for o in cables]
+    radius = HARD.rope.radius
+    assert any(h > radius for h in heights) and any(h < 0.0 for h in heights)  # over the rope, and under it
+
+
+def test_other_appearances_are_unchanged_by_the_hard_one() -> None:
+    for look in ("plain", "textured", "cluttered"):
+        scene = describe(RopeOnTableConfig.model_validate({"appearance": {"table": look}}), seed=3)
+        assert scene.cable is not None and scene.cable.colour == RopeOnTableConfig().rope.colour
+        assert scene.lighting == RopeOnTableConfig().lighting and not scene.object_groups()
+
+
+def test_photo_textures_span_dark_to_bright_and_every_hue() -> None:
+    means = np.array([photo_texture(32, np.random.default_rng(s)).reshape(-1, 3).mean(axis=0) for s in range(40)])
+    brightness = means.mean(axis=1)
+    assert brightness.min() < 90 and brightness.max() > 170
+    assert (means.argmax(axis=1) == 0).any() and (means.argmax(axis=1) == 1).any() and (means.argmax(axis=1) == 2).any()
