@@ -57,7 +57,28 @@ def _build_parser() -> argparse.ArgumentParser:
     run.add_argument("--demonstrations", type=Path, metavar="DIR",
                      help="record the demonstration phase into DIR, or replay it from there when DIR already holds "
                      "this spec's (keyed by everything the phase depends on; the learner's params are not part of it)")
+    _add_plugin_commands(commands)
     return parser
+
+
+def _add_plugin_commands(commands: Any) -> None:
+    """The subcommands plugins register (``registry.add_command``); a plugin whose module fails is left out."""
+    import importlib
+
+    from manipipe.registry import get_registry
+
+    for entry in get_registry().commands():
+        if entry.name in COMMANDS:
+            continue
+        try:
+            module = importlib.import_module(entry.module)
+            sub = commands.add_parser(entry.name, help=entry.help)
+            module.configure(sub)
+        except Exception as error:  # a broken plugin command must not break the built-in ones
+            print(f"manipipe: warning: command {entry.name!r} ({entry.module}) is unavailable: "
+                  f"{type(error).__name__}: {error}", file=sys.stderr)
+            continue
+        sub.set_defaults(plugin_command=module.run)
 
 
 def _block_list(args: argparse.Namespace) -> list[str]:
@@ -155,6 +176,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return EXIT_BAD_INPUT
     try:
+        if args.command not in COMMANDS:
+            return int(args.plugin_command(args))
         return COMMANDS[args.command](args)
     except SpecError as error:
         for problem in error.problems:

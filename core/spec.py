@@ -396,6 +396,42 @@ def load_spec(
     return resolve_spec(load_yaml_file(source), overrides=overrides, block=block)
 
 
+ModelT = typing.TypeVar("ModelT", bound=BaseModel)
+
+
+def load_model_file(source: str | os.PathLike[str], model: type[ModelT], *, overrides: Iterable[str] = ()) -> ModelT:
+    """Load the YAML file ``source`` (with ``-o`` style ``overrides``) as a pydantic ``model``: a recipe, a data spec.
+
+    Raises:
+        SpecError: one problem per bad field, each with the file, line and field (and the valid
+            choices where known), as for pipeline specs.
+    """
+    loaded = load_yaml_file(source)
+    data = copy.deepcopy(loaded.data) if isinstance(loaded.data, dict) else loaded.data
+    if not isinstance(data, dict):
+        raise SpecError([SpecProblem(SourceLocation(loaded.file, 1, 1), "", "the file must hold a mapping of keys")])
+    problems: list[SpecProblem] = []
+    override_locations: dict[tuple[str | int, ...], SourceLocation] = {}
+    for index, text in enumerate(overrides):
+        try:
+            path, value, location = parse_override(text, index=index)
+        except SpecError as error:
+            problems.extend(error.problems)
+            continue
+        message = set_by_path(data, path, value)
+        if message:
+            problems.append(SpecProblem(location, ".".join(str(p) for p in path), message))
+            continue
+        override_locations[tuple(path)] = location
+    if problems:
+        raise SpecError(problems)
+    try:
+        return model.model_validate(data)
+    except ValidationError as error:
+        located = _pydantic_problems(error, model=model, base=(), locate=_choose_locator(loaded, override_locations))
+        raise SpecError(sorted(located, key=_problem_order)) from None
+
+
 def load_spec_text(
     text: str | bytes, *, file: str = "<string>", overrides: Iterable[str] = (), block: Iterable[str] = ()
 ) -> ResolvedSpec:

@@ -104,11 +104,22 @@ def did_you_mean(name: str, known: Iterable[str]) -> str:
     return f"; did you mean {matches[0]!r}?" if matches else ""
 
 
+@dataclass(frozen=True)
+class CommandEntry:
+    """A ``manipipe`` subcommand a plugin provides (see :meth:`ComponentRegistry.add_command`)."""
+
+    name: str
+    module: str
+    help: str
+    origin: Origin | None = None
+
+
 class ComponentRegistry:
     """All components the loaded plugins provide, by kind and name."""
 
     def __init__(self) -> None:
         self._entries: dict[tuple[str, str], ComponentEntry] = {}
+        self._commands: dict[str, CommandEntry] = {}
         self._current_origin: Origin | None = None
         self.hidden: set[tuple[str, str]] = set()
 
@@ -209,6 +220,24 @@ class ComponentRegistry:
         component = cls(config, **kwargs)
         component.registry_name = name
         return component
+
+    def add_command(self, name: str, *, module: str, help: str) -> None:
+        """Register a ``manipipe NAME`` subcommand; called from a plugin's ``manipipe_register`` hook.
+
+        ``module`` (imported when the command line is built, so keep it light: heavy imports inside
+        ``run``) defines ``configure(parser: argparse.ArgumentParser) -> None`` (its arguments) and
+        ``run(args: argparse.Namespace) -> int`` (its exit code; raise ``InputError`` for bad input).
+        """
+        if not name.replace("-", "_").isidentifier():
+            raise PluginError(f"command name {name!r} must be letters, digits, '-' and '_'")
+        if name in self._commands:
+            raise PluginError(f"name clash: command {name!r} is registered by {self._commands[name].origin} "
+                              f"and by {self._current_origin}")
+        self._commands[name] = CommandEntry(name=name, module=module, help=help, origin=self._current_origin)
+
+    def commands(self) -> list[CommandEntry]:
+        """The registered subcommands, by name."""
+        return [self._commands[name] for name in sorted(self._commands)]
 
     def hide(self, kind: str, name: str) -> None:
         """Hide one component (the block list)."""

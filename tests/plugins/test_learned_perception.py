@@ -160,3 +160,21 @@ def test_recipes_refuse_input_sizes_the_network_cannot_take() -> None:
     with pytest.raises(ValidationError, match="must be multiples of 8"):
         TrainingRecipe.model_validate({"kind": "segmentation", "dataset": "d", "input_size": [50, 30],
                                        "widths": [8, 16, 24, 32]})
+
+
+def test_the_train_command_runs_a_recipe_and_refuses_a_bad_one(dataset: Path, cli, problem_line: str) -> None:
+    import re
+
+    recipe = dataset.parent / "recipe.yaml"
+    recipe.write_text("kind: endpoints\ndataset: frames\ninput_size: [48, 32]\nwidths: [8, 16, 24, 32]\nsteps: 4\n"
+                      "batch_size: 2\nthreads: 1\n")
+    out = dataset.parent / "cli_run"
+    code, stdout, err = cli("perception-train", str(recipe), "--out", str(out))
+    assert code == 0, err
+    assert f"weights: {out / 'weights.ckpt'}" in stdout and "endpoint_error_px" in stdout
+    assert load_weights(out / "weights.ckpt", kind="endpoints").training["steps"] == 4
+    recipe.write_text("kind: endpoint\ndataset: frames\n")
+    code, _, err = cli("perception-train", str(recipe), "--out", str(out))
+    lines = err.strip().splitlines()
+    assert code == 2 and len(lines) == 1 and re.match(problem_line, lines[0]) and ":1:" in lines[0]
+    assert "'segmentation'" in lines[0] and "'endpoints'" in lines[0]

@@ -40,7 +40,10 @@ def register_gym_env() -> None:
 
 @hookimpl
 def manipipe_register(registry: ComponentRegistry) -> None:
-    """Add the rope application's components."""
+    """Add the rope application's components and its ``perception-data`` command."""
+    registry.add_command("perception-data", module=f"{_PACKAGE}.perception_data",
+                         help="render self-labelled rope frames (masks, vertex paths, end points) for the learned "
+                         "perception")
     registry.add(
         "representation", "grid_path",
         factory=f"{_PACKAGE}.representation:GridPathRepresentation", config=GridPathConfig,

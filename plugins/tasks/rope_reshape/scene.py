@@ -155,7 +155,7 @@ def distractors(scene: RopeOnTableConfig, rng: np.random.Generator) -> tuple[Rig
     """Seeded flat distractors lying in view: tiles (boxes), discs (cylinders) and thin wires (capsules).
 
     None is taller than the rope's radius, so the rope, which does not collide with them, always
-    lies visibly on top; none has the rope's colour.
+    lies visibly on top; none has the rope's colour. The wires are cable-like: group ``cable``.
     """
     x0, x1, y0, y1 = scene.workspace()
     z = scene.table.height
@@ -186,7 +186,7 @@ def distractors(scene: RopeOnTableConfig, rng: np.random.Generator) -> tuple[Rig
         colour = colour_far_from(rng, avoid)
         out.append(RigidObject(name=f"distractor_{len(out)}", kind=kind, size=size, position=position,
                                quaternion=(float(quat[0]), float(quat[1]), float(quat[2]), float(quat[3])),
-                               rgba=(*colour, 1.0), collides=False))
+                               rgba=(*colour, 1.0), collides=False, group="cable" if kind == "capsule" else ""))
     return tuple(out)
 
 

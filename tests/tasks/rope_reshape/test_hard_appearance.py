@@ -36,7 +36,7 @@ def test_other_cables_lie_across_the_view_over_and_under_the_rope() -> None:
     for seed in range(10):
         scene = describe(HARD, seed=seed)
         groups = scene.object_groups()
-        cables = [scene.objects[i] for i in groups.get("cable", ())]
+        cables = [scene.objects[i] for i in groups.get("cable", ()) if scene.objects[i].name.startswith("cable_")]
         assert {o.name.split("_")[1] for o in cables} <= {"0", "1", "2"} and len(cables) >= 10
         assert all(o.kind == "capsule" and not o.collides for o in cables)
         x0, x1, y0, y1 = HARD.workspace()
@@ -50,7 +50,9 @@ def test_other_appearances_are_unchanged_by_the_hard_one() -> None:
     for look in ("plain", "textured", "cluttered"):
         scene = describe(RopeOnTableConfig.model_validate({"appearance": {"table": look}}), seed=3)
         assert scene.cable is not None and scene.cable.colour == RopeOnTableConfig().rope.colour
-        assert scene.lighting == RopeOnTableConfig().lighting and not scene.object_groups()
+        assert scene.lighting == RopeOnTableConfig().lighting
+        wires = [o for o in scene.objects if o.kind == "capsule"]
+        assert scene.object_groups() == ({"cable": tuple(scene.objects.index(o) for o in wires)} if wires else {})
 
 
 def test_photo_textures_span_dark_to_bright_and_every_hue() -> None:

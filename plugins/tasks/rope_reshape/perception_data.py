@@ -1,0 +1,229 @@
+"""``manipipe perception-data SPEC --out DIR``: rope renders that label themselves, for the learned perception.
+
+The DLO paper labelled its YOLO training images with a tool that propagates a first frame's
+boxes through a video; a simulator labels every render exactly. Each frame is one fresh rope
+scene on one engine (the spec's simulators in turn) under domain randomisation: the appearance
+(plain, textured, cluttered or hard: any rope and table colours, other cables, moved lights),
+the rope's length and thickness, the camera's height and centre, a few random pick-and-drops
+(so the rope also lies crossed over itself), then sensor effects on the image (blur, noise,
+JPEG). Its labels: the rope's mask, every cable's mask (the rope and the other cables), the
+rope's vertices projected in rope order and its two end points with boxes.
+
+Frame ``i`` is drawn from ``numpy.random.default_rng([seed, i])`` alone, so the dataset does not
+depend on how often it was interrupted: a run continued with ``--resume`` (or the same command
+again) writes only the frames still missing, identical to an uninterrupted run's. The folder is
+the format of :mod:`manipipe.plugins.perception.learned.dataset`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from .scene_config import RopeOnTableConfig
+
+__all__ = ["PerceptionDataSpec", "Randomise", "Sensor", "configure", "generate", "run"]
+
+Look = Literal["plain", "textured", "cluttered", "hard"]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+
+class Randomise(_Strict):
+    """What changes from frame to frame (uniform ranges ``[low, high]``)."""
+
+    appearances: list[Look] = Field(default=["plain", "textured", "cluttered", "hard"], min_length=1,
+                                    description="The looks drawn from, uniformly.")
+    camera_distance: tuple[float, float] = Field(default=(0.7, 0.9), description="Camera height over the table (m).")
+    look_at_jitter: float = Field(default=0.03, ge=0.0, le=0.5, description="Image centre shift on the table (m).")
+    rope_length: tuple[float, float] = Field(default=(0.35, 0.6), description="Rope length (m).")
+    rope_radius: tuple[float, float] = Field(
+        default=(0.003, 0.008), description="Rope radius (m), at most 0.45 of a segment (what the engines can build).")
+    drops: tuple[int, int] = Field(default=(0, 2), description="Random pick-and-drops before the frame is taken.")
+
+    @model_validator(mode="after")
+    def _ordered(self) -> Randomise:
+        for name in ("camera_distance", "rope_length", "rope_radius", "drops"):
+            low, high = getattr(self, name)
+            if not 0 <= low <= high:
+                raise ValueError(f"{name}: need 0 <= low <= high, got [{low}, {high}]")
+        return self
+
+
+class Sensor(_Strict):
+    """Camera effects applied to each rendered image."""
+
+    blur: float = Field(default=0.3, ge=0.0, le=1.0, description="Probability of a Gaussian blur (sigma 0.5-1.5 px).")
+    noise: tuple[float, float] = Field(default=(0.0, 6.0), description="Gaussian noise std range (8-bit levels).")
+    jpeg: float = Field(default=0.5, ge=0.0, le=1.0, description="Probability of JPEG compression.")
+    jpeg_quality: tuple[int, int] = Field(default=(40, 95), description="JPEG quality range.")
+
+
+class PerceptionDataSpec(_Strict):
+    """The dataset ``manipipe perception-data`` writes."""
+
+    frames: int = Field(default=200, ge=1, le=1_000_000)
+    seed: int = Field(default=0, ge=0)
+    simulators: list[Literal["mujoco", "pybullet"]] = Field(default=["mujoco", "pybullet"], min_length=1,
+                                                           description="Engines, used in turn frame by frame.")
+    scene: RopeOnTableConfig = Field(default_factory=RopeOnTableConfig,
+                                     description="The rope task's scene params every frame starts from.")
+    randomise: Randomise = Field(default_factory=Randomise)
+    sensor: Sensor = Field(default_factory=Sensor)
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    """The command's arguments."""
+    parser.add_argument("spec", metavar="SPEC", help="the data spec (YAML; see examples/perception/data.yaml)")
+    parser.add_argument("--out", type=Path, required=True, help="the dataset folder (continued when it exists)")
+    parser.add_argument("-o", dest="overrides", action="append", default=[], metavar="dotted.key=value")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Write the dataset; prints its folder."""
+    from manipipe.core.spec import load_model_file
+
+    spec = load_model_file(args.spec, PerceptionDataSpec, overrides=args.overrides)
+    written = generate(spec, args.out)
+    print(f"dataset: {args.out} ({spec.frames} frames, {written} written now)")
+    return 0
+
+
+def _frame_config(spec: PerceptionDataSpec, rng: np.random.Generator) -> RopeOnTableConfig:
+    """The scene params of one frame: the spec's scene with this frame's draws."""
+    draw = spec.randomise
+    base = spec.scene.model_dump(mode="json")
+    look = draw.appearances[int(rng.integers(len(draw.appearances)))]
+    length = float(rng.uniform(*draw.rope_length))
+    segment = length / spec.scene.rope.segments
+    low, high = draw.rope_radius
+    radius = float(rng.uniform(min(low, 0.45 * segment), min(high, 0.45 * segment)))
+    look_at = np.asarray(spec.scene.camera.look_at) + rng.uniform(-draw.look_at_jitter, draw.look_at_jitter, 2)
+    base["appearance"] = {**base["appearance"], "table": look}
+    base["rope"] = {**base["rope"], "length": length, "radius": radius}
+    base["camera"] = {**base["camera"], "distance": float(rng.uniform(*draw.camera_distance)),
+                      "look_at": [float(look_at[0]), float(look_at[1])]}
+    return RopeOnTableConfig.model_validate(base)
+
+
+def _sensor(rgb: np.ndarray, sensor: Sensor, rng: np.random.Generator) -> np.ndarray:
+    import cv2
+
+    out = rgb.astype(np.float64)
+    if rng.random() < sensor.blur:
+        out = np.asarray(cv2.GaussianBlur(out, (0, 0), float(rng.uniform(0.5, 1.5))), dtype=np.float64)
+    out = out + rng.normal(0.0, float(rng.uniform(*sensor.noise)), size=out.shape)
+    image = np.clip(out + 0.5, 0, 255).astype(np.uint8)
+    if rng.random() < sensor.jpeg:
+        quality = int(rng.integers(sensor.jpeg_quality[0], sensor.jpeg_quality[1] + 1))
+        ok, encoded = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, quality])
+        if ok:
+            image = np.asarray(cv2.imdecode(encoded, cv2.IMREAD_UNCHANGED), dtype=np.uint8)
+    return image
+
+
+def _drops(live: Any, config: RopeOnTableConfig, count: int, rng: np.random.Generator) -> None:
+    """``count`` random pick-and-drops of the rope (a random vertex to a random point of the workspace)."""
+    from manipipe.core.components.primitives import DropPrimitive, PickPrimitive
+    from manipipe.core.types import Pose
+
+    from .scene import workspace_box
+
+    lo, hi = workspace_box(config)
+    z = config.table.height
+    pick, drop = PickPrimitive({}), DropPrimitive({})
+    for _ in range(count):
+        vertices = live.observe().ground_truth.cable_vertices
+        k = int(rng.integers(len(vertices)))
+        target = rng.uniform(lo, hi)
+        grasp = pick.execute(robot=live.robot, target=Pose.from_xyz_yaw(vertices[k][0], vertices[k][1], z))
+        if grasp.success:
+            drop.execute(robot=live.robot, target=Pose.from_xyz_yaw(float(target[0]), float(target[1]), z))
+        live.robot.go_home()
+        live.settle(max_time=config.settle.max_time)
+
+
+def render_frame(spec: PerceptionDataSpec, index: int, simulators: Mapping[str, Any]) -> Any:
+    """Frame ``index`` of ``spec``: a fresh scene on its engine, drops, a render, its labels."""
+    from manipipe.plugins.perception.learned.dataset import Frame
+
+    from .scene import describe
+
+    rng = np.random.default_rng([spec.seed, index])
+    engine = spec.simulators[index % len(spec.simulators)]
+    config = _frame_config(spec, rng)
+    scene_seed = int(rng.integers(2**31 - 1))
+    description = describe(config, seed=scene_seed)
+    live = simulators[engine].create_scene(description, seed=scene_seed)
+    try:
+        live.reset(seed=scene_seed)
+        _drops(live, config, int(rng.integers(spec.randomise.drops[0], spec.randomise.drops[1] + 1)), rng)
+        observation = live.observe()
+    finally:
+        live.close()
+    truth = observation.ground_truth
+    frame = observation.image()
+    path = frame.camera.project(truth.cable_vertices)
+    rope = np.asarray(truth.cable_mask, dtype=bool)
+    cables = rope | np.asarray(truth.object_masks.get("cable", np.zeros_like(rope)), dtype=bool)
+    camera = config.camera
+    width_px = 2.0 * config.rope.radius * frame.camera.fy / camera.distance
+    meta = {"engine": engine, "appearance": config.appearance.table, "scene_seed": scene_seed, "index": index,
+            "rope_colour": list(description.cable.colour) if description.cable is not None else None,
+            "rope_length": config.rope.length, "rope_radius": config.rope.radius, "camera_distance": camera.distance,
+            "rope_width_px": round(width_px, 3)}
+    return Frame(rgb=_sensor(frame.rgb, spec.sensor, rng), rope=rope, cables=cables, path=path,
+                 endpoints=path[[0, -1]], meta=meta)
+
+
+def generate(spec: PerceptionDataSpec, out: Path, *, progress: bool = True) -> int:
+    """Write the frames of ``spec`` still missing in ``out``; returns how many were written.
+
+    Raises:
+        InputError: ``out`` holds a dataset written from another spec.
+    """
+    from manipipe.core.errors import InputError
+    from manipipe.plugins.perception.learned.dataset import frame_indices, write_frame, write_header
+    from manipipe.registry import get_registry
+
+    header = out / "dataset.json"
+    made = {"made_by": "manipipe perception-data", "spec": spec.model_dump(mode="json")}
+    if header.is_file():
+        try:
+            earlier = json.loads(header.read_text()).get("spec")
+        except ValueError:
+            earlier = None
+        if earlier != made["spec"]:
+            raise InputError(f"{header}: written from another data spec; use a new --out or the same spec")
+    else:
+        write_header(out, made)
+    done = set(frame_indices(out))
+    todo = [i for i in range(spec.frames) if i not in done]
+    registry = get_registry()
+    simulators = {name: registry.build("simulator", name, {}) for name in dict.fromkeys(spec.simulators)}
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=spec.frames, initial=spec.frames - len(todo), desc="perception data", unit="frame",
+                   file=sys.stderr, dynamic_ncols=True, mininterval=0.5)
+    try:
+        for index in todo:
+            write_frame(out, index, render_frame(spec, index, simulators))
+            if bar is not None:
+                bar.update(1)
+    finally:
+        if bar is not None:
+            bar.close()
+        for simulator in simulators.values():
+            simulator.close()
+    return len(todo)
