@@ -209,7 +209,8 @@ def generate(spec: PerceptionDataSpec, out: Path, *, progress: bool = True) -> i
     done = set(frame_indices(out))
     todo = [i for i in range(spec.frames) if i not in done]
     registry = get_registry()
-    simulators: dict[str, Any] = {name: registry.build("simulator", name, {}) for name in dict.fromkeys(spec.simulators)}
+    engines = dict.fromkeys(spec.simulators)
+    simulators: dict[str, Any] = {name: registry.build("simulator", name, {}) for name in engines}
     bar = None
     if progress:
         from tqdm import tqdm
