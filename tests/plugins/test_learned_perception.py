@@ -11,9 +11,13 @@ import pytest
 import torch
 
 from manipipe.core.errors import InputError
+from manipipe.core.testing.examples import example_camera
+from manipipe.core.types import CameraImage, Observation
 from manipipe.plugins.perception.learned.dataset import DloDataset, Frame, frame_indices, write_frame, write_header
 from manipipe.plugins.perception.learned.detection import decode_peaks, endpoint_targets
+from manipipe.plugins.perception.learned.endpoints import DloEndpointsPerception
 from manipipe.plugins.perception.learned.networks import UNet, endpoint_net, segmentation_net
+from manipipe.plugins.perception.learned.segmentation import DloSegmentationPerception
 from manipipe.plugins.perception.learned.training import TrainingRecipe, prepare, train
 from manipipe.plugins.perception.learned.weights import load_weights, save_weights
 
@@ -178,3 +182,61 @@ def test_the_train_command_runs_a_recipe_and_refuses_a_bad_one(dataset: Path, cl
     lines = err.strip().splitlines()
     assert code == 2 and len(lines) == 1 and re.match(problem_line, lines[0]) and ":1:" in lines[0]
     assert "'segmentation'" in lines[0] and "'endpoints'" in lines[0]
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """Both networks trained for 120 steps on 40 drawn 96x60 frames (a few seconds each on one core)."""
+    directory = tmp_path_factory.mktemp("trained") / "frames"
+    write_header(directory, {})
+    rng = np.random.default_rng(0)
+    for index in range(40):
+        write_frame(directory, index, _frame(rng, size=(96, 60)))
+    weights = {}
+    for kind, widths in (("segmentation", [8, 16, 32]), ("endpoints", [8, 16, 24, 32])):
+        recipe = TrainingRecipe.model_validate({"kind": kind, "dataset": "frames", "input_size": (96, 64),
+                                                "widths": widths, "steps": 120, "batch_size": 4,
+                                                "learning_rate": 3e-3, "threads": 1})
+        train(recipe, base=directory.parent, out=directory.parent / kind, progress=False)
+        weights[kind] = directory.parent / kind / "weights.ckpt"
+    return weights
+
+
+def _observation(frame: Frame) -> Observation:
+    height, width = frame.rgb.shape[:2]
+    return Observation(images={"top": CameraImage(rgb=frame.rgb, camera=example_camera(width, height))})
+
+
+def test_the_trained_segmenter_finds_an_unseen_rope_and_its_path(trained: dict[str, Path]) -> None:
+    frame = _frame(np.random.default_rng(99), size=(96, 60))
+    percept = DloSegmentationPerception({"weights": str(trained["segmentation"])}).perceive(
+        _observation(frame), rng=np.random.default_rng(0))
+    assert percept.found, percept.reason
+    assert percept.mask is not None and percept.path is not None
+    assert (percept.mask & frame.rope).sum() / (percept.mask | frame.rope).sum() > 0.6
+    ends = np.array([percept.path[0], percept.path[-1]])
+    error = min(np.linalg.norm(ends - frame.endpoints, axis=1).sum(),
+                np.linalg.norm(ends[::-1] - frame.endpoints, axis=1).sum()) / 2
+    assert error < 4.0
+
+
+def test_the_trained_detector_finds_both_ends_of_an_unseen_rope(trained: dict[str, Path]) -> None:
+    frame = _frame(np.random.default_rng(98), size=(96, 60))
+    detector = DloEndpointsPerception({"weights": str(trained["endpoints"]), "min_distance_px": 4.0})
+    percept = detector.perceive(_observation(frame), rng=np.random.default_rng(0))
+    assert percept.found, percept.reason
+    assert percept.path is not None and percept.mask is not None and percept.path.shape == (2, 2)
+    truth = sorted(frame.endpoints.tolist(), key=lambda p: (p[1], p[0]))
+    assert np.abs(percept.path - np.array(truth)).max() < 3.0
+    assert percept.mask[int(percept.path[0][1]), int(percept.path[0][0])]
+    blank = np.full((60, 96, 3), 200, np.uint8)
+    nothing = detector.perceive(Observation(images={"top": CameraImage(rgb=blank, camera=example_camera(96, 60))}),
+                                rng=np.random.default_rng(0))
+    assert not nothing.found and "end point(s) above the score threshold" in nothing.reason
+
+
+def test_a_missing_or_wrong_weights_file_is_one_clear_line(trained: dict[str, Path], tmp_path: Path) -> None:
+    with pytest.raises(InputError, match="no segmentation weights here"):
+        DloSegmentationPerception({"weights": str(tmp_path / "none.ckpt")})
+    with pytest.raises(InputError, match="holds endpoints weights, this component needs segmentation weights"):
+        DloSegmentationPerception({"weights": str(trained["endpoints"])})

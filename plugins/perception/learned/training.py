@@ -36,7 +36,8 @@ from .detection import decode_peaks, endpoint_loss, endpoint_targets
 from .networks import UNet
 from .weights import build_network, save_weights
 
-__all__ = ["Augment", "TrainingRecipe", "prepare", "train"]
+__all__ = ["Augment", "TrainingRecipe", "fit_matrix", "opencv_matrix", "prepare", "score", "train",
+           "warp_points"]
 
 _STRIDE = 4
 """Pixels per cell of the end-point detector's output."""
@@ -96,7 +97,7 @@ class Sample:
     endpoints: NDArray[np.float64]
 
 
-def _affine(frame_size: tuple[int, int], input_size: tuple[int, int], *, zoom: float, flip_u: bool,
+def fit_matrix(frame_size: tuple[int, int], input_size: tuple[int, int], *, zoom: float, flip_u: bool,
             flip_v: bool) -> NDArray[np.float64]:
     """The 2x3 map (pixel-centre coordinates) from the frame to the input: fit, zoom about the centre, flip."""
     (fw, fh), (iw, ih) = frame_size, input_size
@@ -105,11 +106,12 @@ def _affine(frame_size: tuple[int, int], input_size: tuple[int, int], *, zoom: f
     return np.array([[sx, 0.0, iw / 2 - sx * fw / 2], [0.0, sy, ih / 2 - sy * fh / 2]])
 
 
-def _warp_points(matrix: NDArray[np.float64], points: NDArray[np.float64]) -> NDArray[np.float64]:
+def warp_points(matrix: NDArray[np.float64], points: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``(n, 2)`` pixel points mapped by the 2x3 ``matrix``."""
     return np.asarray(points @ matrix[:, :2].T + matrix[:, 2], dtype=np.float64)
 
 
-def _cv_matrix(matrix: NDArray[np.float64]) -> NDArray[np.float64]:
+def opencv_matrix(matrix: NDArray[np.float64]) -> NDArray[np.float64]:
     """The same map in OpenCV's pixel-index coordinates (a pixel's centre at its index, not index + 0.5)."""
     shift = matrix[:, :2] @ np.array([0.5, 0.5]) + matrix[:, 2] - 0.5
     return np.column_stack([matrix[:, :2], shift])
@@ -120,17 +122,17 @@ def prepare(frame: Frame, input_size: tuple[int, int], augment: Augment | None,
     """``frame`` at the network's input size; augmented (geometry, colour, sensor) when ``augment`` and ``rng``."""
     height, width = frame.rgb.shape[:2]
     if augment is None or rng is None:
-        matrix = _affine((width, height), input_size, zoom=1.0, flip_u=False, flip_v=False)
+        matrix = fit_matrix((width, height), input_size, zoom=1.0, flip_u=False, flip_v=False)
     else:
-        matrix = _affine((width, height), input_size, zoom=float(rng.uniform(*augment.scale)),
+        matrix = fit_matrix((width, height), input_size, zoom=float(rng.uniform(*augment.scale)),
                          flip_u=augment.flip and bool(rng.random() < 0.5),
                          flip_v=augment.flip and bool(rng.random() < 0.5))
-    cv = _cv_matrix(matrix)
+    cv = opencv_matrix(matrix)
     rgb = np.asarray(cv2.warpAffine(frame.rgb, cv, input_size, flags=cv2.INTER_AREA, borderMode=cv2.BORDER_REFLECT),
                      dtype=np.uint8)
     cables = cv2.warpAffine(frame.cables.astype(np.uint8), cv, input_size, flags=cv2.INTER_LINEAR,
                             borderMode=cv2.BORDER_REFLECT) > 0
-    endpoints = _warp_points(matrix, frame.endpoints)
+    endpoints = warp_points(matrix, frame.endpoints)
     if augment is not None and rng is not None:
         rgb = _colour(rgb, augment, rng)
     return Sample(rgb=np.asarray(rgb, dtype=np.uint8), cables=np.asarray(cables), endpoints=endpoints)

@@ -37,7 +37,7 @@ from manipipe.core.types import BoolArray, FloatArray, Observation, Percept
 from .config import ThresholdConfig
 from .skeleton import longest_skeleton_path
 
-__all__ = ["ThresholdPerception", "resample_uniform"]
+__all__ = ["ThresholdPerception", "percept_from_mask", "resample_uniform"]
 
 
 class _NoRopeError(Exception):
@@ -56,35 +56,13 @@ class ThresholdPerception(Perception):
     def _perceive(self, observation: Observation, *, rng: np.random.Generator) -> Percept:
         rgb = np.ascontiguousarray(observation.image().rgb)
         height, width = rgb.shape[:2]
-        size = (int(width), int(height))
         try:
             mask, features = self._segment(rgb)
-            skeleton = np.asarray(skeletonize(mask), dtype=np.bool_)  # type: ignore[no-untyped-call]
-            distance = cv2.distanceTransform(mask.astype(np.uint8), cv2.DIST_L2, 5)
-            width_px = 2.0 * float(np.median(distance[skeleton])) if skeleton.any() else 0.0
-            walk = longest_skeleton_path(skeleton, max_reuse_px=3.0 * width_px)
-            if len(walk.pixels) < self.config.min_skeleton_px:
-                raise _NoRopeError(
-                    f"skeleton too short ({len(walk.pixels)} px < min_skeleton_px="
-                    f"{self.config.min_skeleton_px})"
-                )
         except _NoRopeError as why:
-            return Percept(found=False, reason=f"no rope found: {why}", image_size=size)
-        if tuple(walk.pixels[0]) > tuple(walk.pixels[-1]):
-            walk = walk.reversed()
-        pixels = walk.pixels
-        points = pixels[:, ::-1].astype(np.float64) + 0.5
-        points = _smooth(points, self.config.smooth_px)
-        half_width = max(float(np.median(distance[pixels[:, 0], pixels[:, 1]])) - 0.5, 0.5)
-        if walk.free_ends[1]:
-            points = _fit_end(points, mask, half_width)
-        if walk.free_ends[0]:
-            points = _fit_end(points[::-1], mask, half_width)[::-1]
-        path, length = resample_uniform(points, self.config.n_keypoints)
-        features.update(
-            skeleton_px=len(pixels), length_px=length, half_width_px=half_width, free_ends=sum(walk.free_ends)
-        )
-        return Percept(found=True, mask=mask, path=path, image_size=size, features=features)
+            return Percept(found=False, reason=f"no rope found: {why}", image_size=(int(width), int(height)))
+        cfg = self.config
+        return percept_from_mask(mask, features=features, n_keypoints=cfg.n_keypoints,
+                                 min_skeleton_px=cfg.min_skeleton_px, smooth_px=cfg.smooth_px)
 
     def _segment(self, rgb: NDArray[np.uint8]) -> tuple[BoolArray, dict[str, float | int | str]]:
         """The cleaned rope mask and a few numbers about it; raises :class:`_NoRopeError`."""
@@ -158,6 +136,38 @@ class ThresholdPerception(Perception):
                     f"min_contrast={cfg.min_contrast})"
                 )
         return np.asarray(rope)
+
+
+def percept_from_mask(mask: BoolArray, *, features: dict[str, float | int | str] | None = None, n_keypoints: int = 64,
+                      min_skeleton_px: int = 5, smooth_px: int = 2) -> Percept:
+    """The percept of a rope ``mask``: the mask and its ordered key-point path (steps 4 and 5 above).
+
+    Any segmenter's mask (a threshold's, a network's) becomes a percept this way; a skeleton
+    shorter than ``min_skeleton_px`` is no rope (``found=False`` with the reason).
+    """
+    height, width = mask.shape
+    size = (int(width), int(height))
+    features = dict(features or {})
+    skeleton = np.asarray(skeletonize(mask), dtype=np.bool_)  # type: ignore[no-untyped-call]
+    distance = cv2.distanceTransform(mask.astype(np.uint8), cv2.DIST_L2, 5)
+    width_px = 2.0 * float(np.median(distance[skeleton])) if skeleton.any() else 0.0
+    walk = longest_skeleton_path(skeleton, max_reuse_px=3.0 * width_px)
+    if len(walk.pixels) < min_skeleton_px:
+        return Percept(found=False, reason=f"no rope found: skeleton too short ({len(walk.pixels)} px < "
+                       f"min_skeleton_px={min_skeleton_px})", image_size=size)
+    if tuple(walk.pixels[0]) > tuple(walk.pixels[-1]):
+        walk = walk.reversed()
+    pixels = walk.pixels
+    points = pixels[:, ::-1].astype(np.float64) + 0.5
+    points = _smooth(points, smooth_px)
+    half_width = max(float(np.median(distance[pixels[:, 0], pixels[:, 1]])) - 0.5, 0.5)
+    if walk.free_ends[1]:
+        points = _fit_end(points, mask, half_width)
+    if walk.free_ends[0]:
+        points = _fit_end(points[::-1], mask, half_width)[::-1]
+    path, length = resample_uniform(points, n_keypoints)
+    features.update(skeleton_px=len(pixels), length_px=length, half_width_px=half_width, free_ends=sum(walk.free_ends))
+    return Percept(found=True, mask=mask, path=path, image_size=size, features=features)
 
 
 def _ellipse(size: int) -> NDArray[np.uint8]:

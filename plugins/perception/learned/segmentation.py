@@ -1,0 +1,63 @@
+"""``DloSegmentationPerception``: the learned cable mask (a U-Net), and the rope's skeleton path on it."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any, ClassVar
+
+import cv2
+import numpy as np
+
+from manipipe.core.interfaces.perception import Perception
+from manipipe.core.types import BoolArray, Observation, Percept
+from manipipe.plugins.perception.threshold.segmenter import percept_from_mask
+
+from .config import DloSegmentationConfig
+from .inference import network_output, opencv_matrix, resolve_weights
+
+__all__ = ["DloSegmentationPerception"]
+
+
+class DloSegmentationPerception(Perception):
+    """Every cable-like pixel by a network trained on self-labelled renders; the largest piece is the rope.
+
+    The image is fitted to the network's input (aspect kept), its logits mapped back to the frame
+    (bilinear) and thresholded; then, as ``threshold`` does with its mask: connected pieces, the
+    skeleton's longest trail, the ordered key points. Used under ``ariadne`` (``mask: learned``)
+    every piece is kept and the walk picks the rope. Deterministic (``rng`` unused).
+    """
+
+    Config: ClassVar[type[DloSegmentationConfig]] = DloSegmentationConfig
+    config: DloSegmentationConfig
+
+    def __init__(self, config: DloSegmentationConfig | Mapping[str, Any] | None = None) -> None:
+        super().__init__(config)
+        self.weights = resolve_weights(self.config.weights, "segmentation")
+
+    def cable_mask(self, rgb: np.ndarray) -> BoolArray:
+        """The mask of every cable-like pixel of ``rgb`` (before pieces are chosen)."""
+        import torch
+
+        if self.config.threads:
+            torch.set_num_threads(self.config.threads)
+        output, matrix = network_output(self.weights, rgb)
+        height, width = rgb.shape[:2]
+        logits = cv2.warpAffine(output[0], opencv_matrix(matrix), (width, height),
+                                flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_REPLICATE)
+        level = float(np.log(self.config.threshold / (1.0 - self.config.threshold)))
+        return np.asarray(logits > level)
+
+    def _perceive(self, observation: Observation, *, rng: np.random.Generator) -> Percept:
+        rgb = np.ascontiguousarray(observation.image().rgb)
+        height, width = rgb.shape[:2]
+        mask = self.cable_mask(rgb)
+        n_labels, labels, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
+        areas = stats[1:n_labels, cv2.CC_STAT_AREA]
+        big = np.flatnonzero(areas >= self.config.min_area_px)
+        if big.size == 0:
+            return Percept(found=False, reason=f"no rope found: no cable piece of at least min_area_px="
+                           f"{self.config.min_area_px} px", image_size=(int(width), int(height)))
+        kept = big[[int(np.argmax(areas[big]))]] if self.config.keep == "largest" else big
+        chosen: BoolArray = np.isin(labels, kept + 1)
+        return percept_from_mask(chosen, features={"area_px": int(chosen.sum()), "components": int(kept.size)},
+                                 n_keypoints=self.config.n_keypoints)
