@@ -240,3 +240,20 @@ def test_a_missing_or_wrong_weights_file_is_one_clear_line(trained: dict[str, Pa
         DloSegmentationPerception({"weights": str(tmp_path / "none.ckpt")})
     with pytest.raises(InputError, match="holds endpoints weights, this component needs segmentation weights"):
         DloSegmentationPerception({"weights": str(trained["endpoints"])})
+
+
+def test_ariadne_walks_the_learned_mask_between_the_detected_end_points(trained: dict[str, Path]) -> None:
+    from scipy.spatial import cKDTree
+
+    from manipipe.plugins.perception.ariadne.perception import AriadnePerception
+
+    frame = _frame(np.random.default_rng(97), size=(96, 60))
+    ariadne = AriadnePerception({"mask": "learned", "endpoints": "detector",
+                                 "segmentation": {"weights": str(trained["segmentation"])},
+                                 "detector": {"weights": str(trained["endpoints"]), "min_distance_px": 4.0}})
+    percept = ariadne.perceive(_observation(frame), rng=np.random.default_rng(0))
+    assert percept.found, percept.reason
+    assert percept.path is not None
+    dense = np.vstack([np.linspace(a, b, 10, endpoint=False) for a, b in zip(frame.path[:-1], frame.path[1:],
+                                                                              strict=True)])
+    assert float(cKDTree(dense).query(percept.path)[0].mean()) < 2.0

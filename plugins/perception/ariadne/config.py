@@ -7,6 +7,7 @@ from typing import Literal
 from pydantic import Field, model_validator
 
 from manipipe.core.config import ComponentConfig
+from manipipe.plugins.perception.learned.config import DloEndpointsConfig, DloSegmentationConfig
 from manipipe.plugins.perception.threshold.config import ThresholdConfig
 
 __all__ = ["AriadneConfig"]
@@ -24,21 +25,32 @@ class AriadneConfig(ComponentConfig):
     image is over-segmented, as in the original Ariadne. The end points seed the walk.
     """
 
-    mask: Literal["threshold", "none"] = Field(
+    mask: Literal["threshold", "learned", "none"] = Field(
         default="threshold",
         description="threshold: superpixels only inside the `threshold` perception's mask (params under "
-        "`threshold`); none: SLIC over the whole image (the original Ariadne).",
+        "`threshold`); learned: inside the `dlo_segmentation` network's cable mask (params under `segmentation`; "
+        "every piece kept); none: SLIC over the whole image (the original Ariadne).",
+    )
+    segmentation: DloSegmentationConfig = Field(
+        default_factory=lambda: DloSegmentationConfig(keep="all"),
+        description="The `dlo_segmentation` params for mask: learned.",
     )
     threshold: ThresholdConfig = Field(
         default_factory=_all_components,
         description="The `threshold` perception's params for the mask (and the skeleton's end points); it keeps "
         "every component by default, the walk picks the rope among them.",
     )
-    endpoints: Literal["mask_skeleton", "ground_truth"] = Field(
+    endpoints: Literal["detector", "mask_skeleton", "ground_truth"] = Field(
         default="mask_skeleton",
-        description="mask_skeleton: the ends of the mask's longest skeleton trail (needs mask: threshold); "
-        "ground_truth: the simulator's rope end vertices projected (privileged, for ablations).",
+        description="detector: the `dlo_endpoints` network's candidates (params under `detector`), the walk tried "
+        "between the strongest pairs; mask_skeleton: the ends of the mask's longest skeleton trail (needs a "
+        "mask); ground_truth: the simulator's rope end vertices projected (privileged, for ablations).",
     )
+    detector: DloEndpointsConfig = Field(default_factory=DloEndpointsConfig,
+                                         description="The `dlo_endpoints` params for endpoints: detector.")
+    pairs: int = Field(default=4, ge=2, le=12,
+                       description="endpoints: detector: the walk is tried between every pair of this many strongest "
+                       "candidates; the most likely closed walk wins.")
     superpixels: Literal["auto", "mask_slic", "slic"] = Field(
         default="auto",
         description="slic: scikit-image SLIC (masked by the mask if any); mask_slic: SLIC's k-means on the mask's "
@@ -85,7 +97,8 @@ class AriadneConfig(ComponentConfig):
     @model_validator(mode="after")
     def _consistent(self) -> AriadneConfig:
         if self.endpoints == "mask_skeleton" and self.mask == "none":
-            raise ValueError("endpoints: mask_skeleton needs a mask (mask: threshold), or use endpoints: ground_truth")
+            raise ValueError("endpoints: mask_skeleton needs a mask (mask: threshold or learned), or use endpoints: "
+                             "detector or ground_truth")
         if self.superpixels == "mask_slic" and self.mask == "none":
-            raise ValueError("superpixels: mask_slic needs a mask (mask: threshold); use slic or auto")
+            raise ValueError("superpixels: mask_slic needs a mask (mask: threshold or learned); use slic or auto")
         return self

@@ -9,7 +9,9 @@ bounds the superpixels and the end points that seed the walk, and turns the walk
 
 from __future__ import annotations
 
-from typing import ClassVar
+import itertools
+from collections.abc import Mapping
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -42,6 +44,19 @@ class AriadnePerception(Perception):
     Config: ClassVar[type[AriadneConfig]] = AriadneConfig
     config: AriadneConfig
 
+    def __init__(self, config: AriadneConfig | Mapping[str, Any] | None = None) -> None:
+        super().__init__(config)
+        self._segmenter: Any = None
+        self._detector: Any = None
+        if self.config.mask == "learned":
+            from manipipe.plugins.perception.learned.segmentation import DloSegmentationPerception
+
+            self._segmenter = DloSegmentationPerception(self.config.segmentation.model_copy(update={"keep": "all"}))
+        if self.config.endpoints == "detector":
+            from manipipe.plugins.perception.learned.endpoints import DloEndpointsPerception
+
+            self._detector = DloEndpointsPerception(self.config.detector)
+
     def _perceive(self, observation: Observation, *, rng: np.random.Generator) -> Percept:
         frame = observation.image()
         rgb = np.ascontiguousarray(frame.rgb)
@@ -50,7 +65,7 @@ class AriadnePerception(Perception):
         cfg = self.config
         try:
             mask, skeleton_ends, width_px = self._mask(observation)
-            a, b = self._endpoints(observation, skeleton_ends)
+            pairs = self._endpoint_pairs(observation, skeleton_ends)
             side = cfg.superpixel_px or (max(1.5 * width_px, 3.0) if mask is not None else _DEFAULT_SIZE_PX)
             method = cfg.superpixels if cfg.superpixels != "auto" else ("mask_slic" if mask is not None else "slic")
             graph = superpixels(rgb, size_px=side, compactness=cfg.compactness, sigma=cfg.sigma, mask=mask,
@@ -62,11 +77,15 @@ class AriadnePerception(Perception):
                                 gap_px=3.0 * graph.size_px if cfg.gap_px < 0 else cfg.gap_px,
                                 end_radius_px=cfg.end_radius_px, max_nodes=cfg.max_nodes,
                                 min_likelihood=cfg.min_likelihood)
-            result = walk_between(graph, a, b, params, rng=rng)
-            if result.best is None:
-                raise _NoRopeError(result.reason)
+            tried = [(walk_between(graph, a, b, params, rng=rng), a, b) for a, b in pairs]
+            closed = [(r, a, b) for r, a, b in tried if r.best is not None]
+            if not closed:
+                raise _NoRopeError(tried[0][0].reason + (f" (tried {len(tried)} pairs of detected end points)"
+                                                         if len(tried) > 1 else ""))
+            result, a, b = max(closed, key=lambda t: t[0].best.score if t[0].best is not None else -np.inf)
         except _NoRopeError as why:
             return Percept(found=False, reason=f"no rope found: {why}", image_size=size)
+        assert result.best is not None
         nodes = list(result.best.nodes)
         points = np.vstack([a, graph.centroids[nodes], b])
         if (a[1], a[0]) > (b[1], b[0]):
@@ -84,7 +103,8 @@ class AriadnePerception(Perception):
         """The mask that bounds the superpixels, its skeleton's end points and the rope's width (px) on it."""
         if self.config.mask == "none":
             return None, None, 0.0
-        percept = ThresholdPerception(self.config.threshold).perceive(observation, rng=np.random.default_rng(0))
+        segmenter = self._segmenter if self._segmenter is not None else ThresholdPerception(self.config.threshold)
+        percept = segmenter.perceive(observation, rng=np.random.default_rng(0))
         if not percept.found or percept.mask is None or percept.endpoints is None:
             raise _NoRopeError(f"no rope mask ({percept.reason})")
         half_width = float(percept.features.get("half_width_px", 1.0))
@@ -93,9 +113,21 @@ class AriadnePerception(Perception):
             raise _NoRopeError("the rope mask is empty")
         return mask, percept.endpoints, 2.0 * half_width
 
+    def _endpoint_pairs(self, observation: Observation, skeleton_ends: tuple[FloatArray, FloatArray] | None,
+                        ) -> list[tuple[FloatArray, FloatArray]]:
+        """The end-point pairs ``((u, v), (u, v))`` to walk between, the likeliest first."""
+        if self.config.endpoints == "detector":
+            found = self._detector.detect(np.ascontiguousarray(observation.image().rgb))
+            if len(found) < 2:
+                raise _NoRopeError(f"the detector found {len(found)} end point(s), need 2")
+            best = found[:self.config.pairs]
+            pairs = sorted(itertools.combinations(range(len(best)), 2), key=lambda ij: -best[ij[0]][2] * best[ij[1]][2])
+            return [(np.array(best[i][:2]), np.array(best[j][:2])) for i, j in pairs]
+        return [self._endpoints(observation, skeleton_ends)]
+
     def _endpoints(self, observation: Observation,
                    skeleton_ends: tuple[FloatArray, FloatArray] | None) -> tuple[FloatArray, FloatArray]:
-        """The two end points ``(u, v)`` that seed the walk."""
+        """The two end points ``(u, v)`` that seed the walk (from the mask's skeleton or the ground truth)."""
         if self.config.endpoints == "mask_skeleton":
             if skeleton_ends is None:
                 raise _NoRopeError("endpoints: mask_skeleton needs a mask")
