@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 from pathlib import Path
 
@@ -254,6 +255,5 @@ def test_ariadne_walks_the_learned_mask_between_the_detected_end_points(trained:
     percept = ariadne.perceive(_observation(frame), rng=np.random.default_rng(0))
     assert percept.found, percept.reason
     assert percept.path is not None
-    dense = np.vstack([np.linspace(a, b, 10, endpoint=False) for a, b in zip(frame.path[:-1], frame.path[1:],
-                                                                              strict=True)])
+    dense = np.vstack([np.linspace(a, b, 10, endpoint=False) for a, b in itertools.pairwise(frame.path)])
     assert float(cKDTree(dense).query(percept.path)[0].mean()) < 2.0

@@ -1,0 +1,175 @@
+"""Rope perception on held-out self-labelled renders: every component, every appearance, both engines.
+
+Usage (from the repository root, after ``manipipe perception-data`` wrote a held-out set)::
+
+    .venv/bin/manipipe perception-data examples/perception/data.yaml --out data/dlo_held_out -o seed=1 -o frames=240
+    .venv/bin/python benchmarks/dlo_perception.py --data data/dlo_held_out --out benchmarks/results/dlo_perception
+    .venv/bin/python benchmarks/dlo_perception.py --data DIR --out /tmp/p --components threshold ariadne_true_ends
+
+Per frame and component: the mask IoU against the manipulated rope's ground-truth mask, the path
+error (the mean, over both directions, of the distance from each key point of one path to the
+other path: percept to the rope's projected vertices and back), the end-point error (the mean
+distance of the two ends, best pairing) and the wall time of ``perceive`` on one core (torch and
+OpenCV limited to one thread). A frame a component does not find scores IoU 0 and counts as a
+miss; its path and end-point errors are left out of the means (the miss rate is beside them).
+Results: ``OUT/perception.json`` (every frame), ``OUT/perception.md`` (mean and median per engine,
+appearance and component).
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import sys
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+
+COMPONENTS: dict[str, tuple[str, dict[str, Any]]] = {
+    "threshold": ("threshold", {}),
+    "dlo_segmentation": ("dlo_segmentation", {}),
+    "ariadne_threshold": ("ariadne", {"mask": "threshold", "endpoints": "mask_skeleton"}),
+    "ariadne_learned": ("ariadne", {"mask": "learned", "endpoints": "detector"}),
+    "ariadne_true_ends": ("ariadne", {"mask": "learned", "endpoints": "ground_truth"}),
+}
+"""Row name -> (registered perception, its params)."""
+
+
+def _camera(width: int, height: int) -> Any:
+    from manipipe.core.camera import CameraModel
+
+    return CameraModel(width=width, height=height, fx=100.0, fy=100.0, cx=width / 2, cy=height / 2,
+                       world_from_camera=np.eye(4))
+
+
+def observation(frame: Any) -> Any:
+    """The frame as an observation whose ground truth holds the rope's vertices (an identity camera, depth 1)."""
+    from manipipe.core.types import CameraImage, GroundTruth, Observation
+
+    height, width = frame.rgb.shape[:2]
+    camera = _camera(width, height)
+    world = np.column_stack([(frame.path[:, 0] - camera.cx) / camera.fx, (frame.path[:, 1] - camera.cy) / camera.fy,
+                             np.ones(len(frame.path))])
+    return Observation(images={"top": CameraImage(rgb=frame.rgb, camera=camera)},
+                       ground_truth=GroundTruth(cable_vertices=world, cable_mask=frame.rope))
+
+
+def _dense(path: np.ndarray, step: float = 0.5) -> np.ndarray:
+    pieces = [path[:1]]
+    for a, b in itertools.pairwise(path):
+        count = max(1, int(np.ceil(np.linalg.norm(b - a) / step)))
+        pieces.append(a + np.outer(np.arange(1, count + 1) / count, b - a))
+    return np.vstack(pieces)
+
+
+def scores(percept: Any, frame: Any) -> dict[str, float | bool]:
+    """IoU, path error and end-point error of one percept against the frame's labels."""
+    from scipy.spatial import cKDTree
+
+    if not percept.found or percept.mask is None or percept.path is None:
+        return {"found": False, "iou": 0.0}
+    union = np.logical_or(percept.mask, frame.rope).sum()
+    iou = float(np.logical_and(percept.mask, frame.rope).sum() / union) if union else 0.0
+    truth, found = _dense(frame.path), _dense(percept.path)
+    path_error = 0.5 * (float(cKDTree(truth).query(percept.path)[0].mean())
+                        + float(cKDTree(found).query(frame.path)[0].mean()))
+    ends = np.array([percept.path[0], percept.path[-1]])
+    end_error = min(np.linalg.norm(ends - frame.endpoints, axis=1).mean(),
+                    np.linalg.norm(ends[::-1] - frame.endpoints, axis=1).mean())
+    return {"found": True, "iou": iou, "path_error_px": path_error, "endpoint_error_px": float(end_error)}
+
+
+def _build(name: str, params: dict[str, Any]) -> Any:
+    from manipipe.registry import get_registry
+
+    return get_registry().build("perception", name, params)
+
+
+def evaluate(data: Path, components: Sequence[str], *, limit: int | None,
+             progress: Callable[[int, int], None] | None = None) -> list[dict[str, Any]]:
+    """Every frame x component's scores and time."""
+    import cv2
+    import torch
+
+    from manipipe.plugins.perception.learned.dataset import DloDataset
+
+    cv2.setNumThreads(1)
+    torch.set_num_threads(1)
+    frames = DloDataset(data)
+    count = len(frames) if limit is None else min(limit, len(frames))
+    built = {row: _build(*COMPONENTS[row]) for row in components}
+    rows = []
+    for index in range(count):
+        frame = frames[index]
+        seen = observation(frame)
+        for row, component in built.items():
+            started = time.perf_counter()
+            percept = component.perceive(seen, rng=np.random.default_rng(index))
+            elapsed = time.perf_counter() - started
+            rows.append({"frame": frames.indices[index], "engine": frame.meta.get("engine"),
+                         "appearance": frame.meta.get("appearance"), "component": row,
+                         "ms": round(1000.0 * elapsed, 2), "size": list(frame.rgb.shape[1::-1]),
+                         **scores(percept, frame)})
+        if progress is not None:
+            progress(index + 1, count)
+    return rows
+
+
+def table(rows: list[dict[str, Any]]) -> str:
+    """The Markdown summary: per engine, appearance and component."""
+    lines = ["# Rope perception on held-out renders", "",
+             "Mean [median] per engine, appearance and component; IoU against the manipulated rope's mask (a miss "
+             "scores 0); path and end-point errors in pixels over the frames found; time per frame on one core. "
+             "Generated by `benchmarks/dlo_perception.py`.", "",
+             "| engine | appearance | component | frames | found | mask IoU | path error px | end-point error px "
+             "| ms per frame |", "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    keys = sorted({(r["engine"], r["appearance"], r["component"]) for r in rows},
+                  key=lambda k: (str(k[0]), str(k[1]), list(COMPONENTS).index(k[2])))
+    for engine, look, component in keys:
+        group = [r for r in rows if (r["engine"], r["appearance"], r["component"]) == (engine, look, component)]
+        found = [r for r in group if r["found"]]
+
+        def stat(values: list[float], digits: int = 2) -> str:
+            if not values:
+                return "-"
+            return f"{np.mean(values):.{digits}f} [{np.median(values):.{digits}f}]"
+
+        lines.append(f"| {engine} | {look} | `{component}` | {len(group)} | {len(found)}/{len(group)} | "
+                     f"{stat([r['iou'] for r in group], 3)} | {stat([r['path_error_px'] for r in found])} | "
+                     f"{stat([r['endpoint_error_px'] for r in found])} | {stat([r['ms'] for r in group], 1)} |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Score the components on a held-out dataset and write the tables."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--data", type=Path, required=True, help="a dataset folder written by perception-data")
+    parser.add_argument("--out", type=Path, required=True)
+    parser.add_argument("--components", nargs="+", default=list(COMPONENTS), choices=list(COMPONENTS))
+    parser.add_argument("--limit", type=int, default=None, help="score only the first N frames")
+    args = parser.parse_args(argv)
+    from tqdm import tqdm
+
+    bar = tqdm(desc="perception", unit="frame", file=sys.stderr)
+
+    def progress(done: int, total: int) -> None:
+        bar.total = total
+        bar.update(done - bar.n)
+
+    rows = evaluate(args.data, args.components, limit=args.limit, progress=progress)
+    bar.close()
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "perception.json").write_text(json.dumps(rows, indent=1) + "\n")
+    (args.out / "perception.md").write_text(table(rows))
+    print(f"tables: {args.out / 'perception.md'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
