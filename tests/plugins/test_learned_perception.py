@@ -114,6 +114,18 @@ def test_prepare_maps_the_end_points_with_the_image() -> None:
     np.testing.assert_allclose(sample.endpoints, frame.endpoints / 2.0, atol=1e-9)
 
 
+def test_a_training_crop_is_a_window_of_the_fitted_image_with_its_labels() -> None:
+    frame = _frame(np.random.default_rng(5), size=(96, 60))
+    whole = prepare(frame, (96, 60), None, None)
+    rng = np.random.default_rng(1)
+    crop = prepare(frame, (96, 60), None, rng, crop=(48, 32))
+    assert crop.rgb.shape == (32, 48, 3) and crop.cables.shape == (32, 48)
+    again = np.random.default_rng(1)
+    left, top = int(again.integers(0, 49)), int(again.integers(0, 29))
+    np.testing.assert_array_equal(crop.rgb, whole.rgb[top:top + 32, left:left + 48])
+    np.testing.assert_allclose(crop.endpoints, whole.endpoints - [left, top])
+
+
 @pytest.mark.parametrize("kind", ["segmentation", "endpoints"])
 def test_twenty_steps_reduce_the_loss(dataset: Path, tmp_path: Path, kind: str) -> None:
     summary = train(_recipe(kind), base=dataset.parent, out=tmp_path / "run", progress=False)
@@ -171,8 +183,8 @@ def test_the_train_command_runs_a_recipe_and_refuses_a_bad_one(dataset: Path, cl
     import re
 
     recipe = dataset.parent / "recipe.yaml"
-    recipe.write_text("kind: endpoints\ndataset: frames\ninput_size: [48, 32]\nwidths: [8, 16, 24, 32]\nsteps: 4\n"
-                      "batch_size: 2\nthreads: 1\n")
+    recipe.write_text(f"kind: endpoints\ndataset: {dataset}\ninput_size: [48, 32]\ncrop_size: [32, 24]\n"
+                      "widths: [8, 16, 24, 32]\nsteps: 4\nbatch_size: 2\nthreads: 1\n")
     out = dataset.parent / "cli_run"
     code, stdout, err = cli("perception-train", str(recipe), "--out", str(out))
     assert code == 0, err

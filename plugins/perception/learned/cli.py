@@ -11,7 +11,7 @@ __all__ = ["configure", "run"]
 
 def configure(parser: argparse.ArgumentParser) -> None:
     """The command's arguments."""
-    parser.add_argument("recipe", metavar="RECIPE", help="the training recipe (YAML; its dataset relative to it)")
+    parser.add_argument("recipe", metavar="RECIPE", help="the training recipe (YAML; dataset relative to here)")
     parser.add_argument("--out", type=Path, required=True, help="the run folder: checkpoints, weights, metrics")
     parser.add_argument("--resume", action="store_true", help="continue from the run folder's checkpoint")
     parser.add_argument("-o", dest="overrides", action="append", default=[], metavar="dotted.key=value")
@@ -24,7 +24,7 @@ def run(args: argparse.Namespace) -> int:
     from .training import TrainingRecipe, train
 
     recipe = load_model_file(args.recipe, TrainingRecipe, overrides=args.overrides)
-    summary = train(recipe, base=Path(args.recipe).resolve().parent, out=args.out, resume=args.resume)
+    summary = train(recipe, base=Path.cwd(), out=args.out, resume=args.resume)
     print(json.dumps(summary.get("held_out", {})))
     print(f"run directory: {args.out}")
     if summary["finished"]:

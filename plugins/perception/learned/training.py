@@ -63,8 +63,11 @@ class TrainingRecipe(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     kind: Literal["segmentation", "endpoints"]
-    dataset: str = Field(description="The dataset folder (relative to the recipe file).")
+    dataset: str = Field(description="The dataset folder (relative to the current directory).")
     input_size: tuple[int, int] = Field(default=(320, 200), description="The network's input (W, H) in pixels.")
+    crop_size: tuple[int, int] | None = Field(
+        default=None, description="Train on random (W, H) crops of the fitted image (the network is fully "
+        "convolutional: it still runs on the whole input_size image); None: the whole image.")
     widths: list[int] = Field(default=[16, 32, 64, 96], min_length=2, max_length=6)
     steps: int = Field(default=3000, ge=1, le=1_000_000)
     batch_size: int = Field(default=8, ge=1, le=512)
@@ -82,9 +85,16 @@ class TrainingRecipe(BaseModel):
     @model_validator(mode="after")
     def _sizes(self) -> TrainingRecipe:
         multiple = 2 ** (len(self.widths) - 1)
-        width, height = self.input_size
-        if width % multiple or height % multiple or width < multiple or height < multiple:
-            raise ValueError(f"input_size {width}x{height} must be multiples of {multiple} (2 ** (len(widths) - 1))")
+        for name in ("input_size", "crop_size"):
+            size = getattr(self, name)
+            if size is None:
+                continue
+            width, height = size
+            if width % multiple or height % multiple or width < multiple or height < multiple:
+                raise ValueError(f"{name} {width}x{height} must be multiples of {multiple} (2 ** (len(widths) - 1))")
+        if self.crop_size is not None and (self.crop_size[0] > self.input_size[0]
+                                           or self.crop_size[1] > self.input_size[1]):
+            raise ValueError(f"crop_size {self.crop_size} must fit inside input_size {self.input_size}")
         return self
 
 
@@ -118,15 +128,23 @@ def opencv_matrix(matrix: NDArray[np.float64]) -> NDArray[np.float64]:
 
 
 def prepare(frame: Frame, input_size: tuple[int, int], augment: Augment | None,
-            rng: np.random.Generator | None) -> Sample:
-    """``frame`` at the network's input size; augmented (geometry, colour, sensor) when ``augment`` and ``rng``."""
+            rng: np.random.Generator | None, crop: tuple[int, int] | None = None) -> Sample:
+    """``frame`` at the network's input size; augmented (geometry, colour, sensor) when ``augment`` and ``rng``.
+
+    With ``crop`` (and ``rng``), a random ``(W, H)`` window of the fitted image instead of all of it.
+    """
     height, width = frame.rgb.shape[:2]
     if augment is None or rng is None:
         matrix = fit_matrix((width, height), input_size, zoom=1.0, flip_u=False, flip_v=False)
     else:
         matrix = fit_matrix((width, height), input_size, zoom=float(rng.uniform(*augment.scale)),
-                         flip_u=augment.flip and bool(rng.random() < 0.5),
-                         flip_v=augment.flip and bool(rng.random() < 0.5))
+                            flip_u=augment.flip and bool(rng.random() < 0.5),
+                            flip_v=augment.flip and bool(rng.random() < 0.5))
+    if crop is not None and rng is not None:
+        matrix = matrix.copy()
+        matrix[:, 2] -= (float(rng.integers(0, input_size[0] - crop[0] + 1)),
+                         float(rng.integers(0, input_size[1] - crop[1] + 1)))
+        input_size = crop
     cv = opencv_matrix(matrix)
     rgb = np.asarray(cv2.warpAffine(frame.rgb, cv, input_size, flags=cv2.INTER_AREA, borderMode=cv2.BORDER_REFLECT),
                      dtype=np.uint8)
@@ -186,11 +204,13 @@ def _progress(total: int, initial: int, description: str) -> Any:
 
 def train(recipe: TrainingRecipe, *, base: Path, out: Path, resume: bool = False, progress: bool = True,
           stop_after: int | None = None) -> dict[str, Any]:
-    """Run ``recipe`` (its dataset relative to ``base``) into ``out``; returns the summary.
+    """Run ``recipe`` (its dataset relative to ``base``, the current directory for the command) into ``out``.
+
+    Returns the summary.
 
     Args:
         recipe: what to train.
-        base: the folder the recipe's relative paths start from.
+        base: the folder the recipe's relative dataset path starts from.
         out: the run folder (checkpoints, weights, metrics, summary).
         resume: continue from ``out``'s checkpoint (refused when it was written by another recipe).
         progress: show a progress bar.
@@ -228,7 +248,7 @@ def train(recipe: TrainingRecipe, *, base: Path, out: Path, resume: bool = False
     end = recipe.steps if stop_after is None else min(recipe.steps, stop_after)
     while step < end:
         picks = rng.choice(training, size=recipe.batch_size, replace=len(training) < recipe.batch_size)
-        samples = [prepare(dataset[int(i)], recipe.input_size, recipe.augment, rng) for i in picks]
+        samples = [prepare(dataset[int(i)], recipe.input_size, recipe.augment, rng, recipe.crop_size) for i in picks]
         loss = _loss(network, recipe.kind, samples, recipe)
         optimizer.zero_grad(set_to_none=True)
         loss.backward()  # type: ignore[no-untyped-call]
