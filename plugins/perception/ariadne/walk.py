@@ -149,29 +149,45 @@ def _lab(rgb: NDArray[np.uint8]) -> FloatArray:
 
 def _mask_slic(rows: IntArray, cols: IntArray, colour: FloatArray, shape: tuple[int, int], *, size_px: float,
                compactness: float, iterations: int) -> NDArray[np.int64]:
-    """SLIC's k-means on the mask's pixels only, split into 8-connected pieces; a label image, 0 outside the mask."""
+    """SLIC's k-means on the mask's pixels only, split into 8-connected pieces; a label image, 0 outside the mask.
+
+    As in SLIC, one centre starts in each ``size_px`` grid cell the mask reaches (at the mean of
+    its mask pixels) and a pixel is only ever compared with the centres that started in its own
+    and the 8 surrounding cells: a fixed table of 9 candidates per pixel, so an iteration costs
+    9 distances per mask pixel and no search.
+    """
     xy = np.column_stack([cols + 0.5, rows + 0.5])
-    top, left = rows.min(), cols.min()
-    grid_v, grid_u = np.mgrid[top + size_px / 2:rows.max() + 1:size_px, left + size_px / 2:cols.max() + 1:size_px]
-    grid = np.column_stack([grid_u.ravel(), grid_v.ravel()])
-    reach, nearest = cKDTree(xy).query(grid, distance_upper_bound=size_px * 0.75)
-    seeds = np.unique(nearest[np.isfinite(reach)])
-    if seeds.size == 0:
-        seeds = np.array([0])
-    centres_xy, centres_colour = xy[seeds], colour[seeds]
+    top, left = int(rows.min()), int(cols.min())
+    cell_r = ((rows - top) // size_px).astype(np.int64)
+    cell_c = ((cols - left) // size_px).astype(np.int64)
+    n_r, n_c = int(cell_r.max()) + 2, int(cell_c.max()) + 2
+    cell = cell_r * n_c + cell_c
+    used, seeds_of = np.unique(cell, return_inverse=True)  # one centre per grid cell the mask reaches
+    counts = np.bincount(seeds_of).astype(np.float64)
+    centres_xy = np.column_stack([np.bincount(seeds_of, weights=xy[:, i]) / counts for i in range(2)])
+    centres_colour = np.column_stack([np.bincount(seeds_of, weights=colour[:, i]) / counts for i in range(3)])
+    table = np.full((n_r + 1) * (n_c + 1), -1, dtype=np.int64)  # grid cell (padded by one) -> its centre
+    padded = (used // n_c + 1) * (n_c + 1) + (used % n_c + 1)
+    table[padded] = np.arange(len(used))
+    here = (cell_r + 1) * (n_c + 1) + (cell_c + 1)
+    offsets = np.array([dr * (n_c + 1) + dc for dr in (-1, 0, 1) for dc in (-1, 0, 1)])
+    candidates = table[np.clip(here[:, None] + offsets[None, :], 0, len(table) - 1)]  # (N, 9), -1: none
+    valid = candidates >= 0
+    safe = np.where(valid, candidates, 0)
     spatial = (compactness / size_px) ** 2
-    assignment = np.zeros(len(xy), dtype=np.int64)
+    assignment = seeds_of
     for _ in range(max(1, iterations)):
-        k = min(9, len(centres_xy))
-        distance_xy, near = cKDTree(centres_xy).query(xy, k=k)
-        if k == 1:
-            distance_xy, near = distance_xy[:, None], near[:, None]
-        colour_distance = np.sum((colour[:, None, :] - centres_colour[near]) ** 2, axis=2)
-        assignment = near[np.arange(len(xy)), np.argmin(colour_distance + spatial * distance_xy ** 2, axis=1)]
-        _, assignment = np.unique(assignment, return_inverse=True)
-        counts = np.bincount(assignment).astype(np.float64)
-        centres_xy = np.column_stack([np.bincount(assignment, weights=xy[:, i]) / counts for i in range(2)])
-        centres_colour = np.column_stack([np.bincount(assignment, weights=colour[:, i]) / counts for i in range(3)])
+        d_xy = np.sum((xy[:, None, :] - centres_xy[safe]) ** 2, axis=2)
+        d_colour = np.sum((colour[:, None, :] - centres_colour[safe]) ** 2, axis=2)
+        distance = np.where(valid, d_colour + spatial * d_xy, np.inf)
+        assignment = safe[np.arange(len(xy)), np.argmin(distance, axis=1)]
+        counts = np.bincount(assignment, minlength=len(used)).astype(np.float64)
+        alive = counts > 0
+        for i in range(2):
+            centres_xy[alive, i] = np.bincount(assignment, weights=xy[:, i], minlength=len(used))[alive] / counts[alive]
+        for i in range(3):
+            centres_colour[alive, i] = (np.bincount(assignment, weights=colour[:, i], minlength=len(used))[alive]
+                                        / counts[alive])
     bottom, right = rows.max() + 1, cols.max() + 1
     crop = np.zeros((bottom - top, right - left), dtype=np.int64)
     crop[rows - top, cols - left] = assignment + 1
