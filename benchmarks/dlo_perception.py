@@ -146,6 +146,45 @@ def table(rows: list[dict[str, Any]]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def figure(frame: Any, component: Any, path: Path) -> None:
+    """A Fig. 3-style row for one frame: input, superpixels and walk, mask, the 10 x 16 grid (Ariadne only: panel 2)."""
+    import cv2
+
+    from manipipe.plugins.perception.ariadne.perception import AriadnePerception
+    from manipipe.plugins.tasks.rope_reshape.dlo.grid import spatial_grid
+
+    seen = observation(frame)
+    height, width = frame.rgb.shape[:2]
+    panels = [frame.rgb.copy()]
+    if isinstance(component, AriadnePerception):
+        trace = component.trace(seen, rng=np.random.default_rng(0))
+        percept, walk = trace.percept, frame.rgb.copy()
+        if trace.graph is not None:
+            labels = trace.graph.labels
+            borders = np.zeros(labels.shape, dtype=bool)
+            borders[:, 1:] |= labels[:, 1:] != labels[:, :-1]
+            borders[1:, :] |= labels[1:, :] != labels[:-1, :]
+            walk[borders] = (255, 220, 0)
+            if len(trace.nodes) >= 2:
+                centres = np.round(trace.graph.centroids[trace.nodes] * 4).astype(np.int32)
+                cv2.polylines(walk, [centres], False, (255, 0, 0), 2, cv2.LINE_AA, shift=2)
+        panels.append(walk)
+    else:
+        percept = component.perceive(seen, rng=np.random.default_rng(0))
+    mask = np.zeros((height, width, 3), np.uint8)
+    grid = np.zeros((height, width, 3), np.uint8)
+    if percept.found and percept.mask is not None:
+        mask[percept.mask] = 255
+        cells = spatial_grid(percept.mask)
+        grid = cv2.resize((cells * 255).astype(np.uint8), (width, height), interpolation=cv2.INTER_NEAREST)
+        grid = np.repeat(grid[..., None], 3, axis=2)
+        if percept.path is not None:
+            cv2.polylines(mask, [np.round(percept.path * 4).astype(np.int32)], False, (255, 0, 0), 2, cv2.LINE_AA,
+                          shift=2)
+    panels += [mask, grid]
+    cv2.imwrite(str(path), cv2.cvtColor(np.hstack(panels), cv2.COLOR_RGB2BGR))
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Score the components on a held-out dataset and write the tables."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -153,6 +192,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument("--components", nargs="+", default=list(COMPONENTS), choices=list(COMPONENTS))
     parser.add_argument("--limit", type=int, default=None, help="score only the first N frames")
+    parser.add_argument("--figures", type=int, default=1,
+                        help="Fig. 3-style rows (input, superpixels and walk, mask, grid) of the first N frames of "
+                        "each engine and appearance, per component, in OUT/figures/")
     args = parser.parse_args(argv)
     from tqdm import tqdm
 
@@ -167,6 +209,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "perception.json").write_text(json.dumps(rows, indent=1) + "\n")
     (args.out / "perception.md").write_text(table(rows))
+    if args.figures:
+        from manipipe.plugins.perception.learned.dataset import DloDataset
+
+        frames = DloDataset(args.data)
+        (args.out / "figures").mkdir(exist_ok=True)
+        shown: dict[tuple[Any, Any], int] = {}
+        for position in range(len(frames) if args.limit is None else min(args.limit, len(frames))):
+            frame = frames[position]
+            key = (frame.meta.get("engine"), frame.meta.get("appearance"))
+            if shown.get(key, 0) >= args.figures:
+                continue
+            shown[key] = shown.get(key, 0) + 1
+            for row in args.components:
+                figure(frame, _build(*COMPONENTS[row]),
+                       args.out / "figures" / f"{key[0]}-{key[1]}-{frames.indices[position]:06d}-{row}.png")
     print(f"tables: {args.out / 'perception.md'}")
     return 0
 

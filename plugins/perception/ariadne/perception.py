@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import itertools
 from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
@@ -20,12 +21,21 @@ from manipipe.core.types import BoolArray, FloatArray, Observation, Percept
 from manipipe.plugins.perception.threshold.segmenter import ThresholdPerception, resample_uniform
 
 from .config import AriadneConfig
-from .walk import WalkParams, spline_path, superpixels, walk_between
+from .walk import Superpixels, WalkParams, spline_path, superpixels, walk_between
 
-__all__ = ["AriadnePerception"]
+__all__ = ["AriadnePerception", "AriadneTrace"]
 
 _DEFAULT_SIZE_PX = 16.0
 """Superpixel side without a mask to measure the rope's width on."""
+
+
+@dataclass(frozen=True)
+class AriadneTrace:
+    """A percept and how Ariadne made it: the superpixel graph (None when it stopped before) and the walk."""
+
+    percept: Percept
+    graph: Superpixels | None
+    nodes: list[int]
 
 
 class _NoRopeError(Exception):
@@ -48,6 +58,7 @@ class AriadnePerception(Perception):
         super().__init__(config)
         self._segmenter: Any = None
         self._detector: Any = None
+        self._last: tuple[Superpixels, list[int]] | None = None
         if self.config.mask == "learned":
             from manipipe.plugins.perception.learned.segmentation import DloSegmentationPerception
 
@@ -56,6 +67,13 @@ class AriadnePerception(Perception):
             from manipipe.plugins.perception.learned.endpoints import DloEndpointsPerception
 
             self._detector = DloEndpointsPerception(self.config.detector)
+
+    def trace(self, observation: Observation, *, rng: np.random.Generator) -> AriadneTrace:
+        """The percept with what made it (the superpixel graph and the winning walk), for figures."""
+        self._last = None
+        percept = self.perceive(observation, rng=rng)
+        graph, nodes = self._last if self._last is not None else (None, [])
+        return AriadneTrace(percept=percept, graph=graph, nodes=nodes)
 
     def _perceive(self, observation: Observation, *, rng: np.random.Generator) -> Percept:
         frame = observation.image()
@@ -87,11 +105,13 @@ class AriadnePerception(Perception):
             return Percept(found=False, reason=f"no rope found: {why}", image_size=size)
         assert result.best is not None
         nodes = list(result.best.nodes)
+        self._last = (graph, nodes)
         points = np.vstack([a, graph.centroids[nodes], b])
         if (a[1], a[0]) > (b[1], b[0]):
             points = points[::-1]
-        path, length = resample_uniform(spline_path(points, smoothing_px=cfg.smoothing_px), cfg.n_keypoints)
-        walked: BoolArray = np.isin(graph.labels, nodes)
+        curve = spline_path(points, smoothing_px=cfg.smoothing_px)
+        path, length = resample_uniform(curve, cfg.n_keypoints)
+        walked: BoolArray = np.isin(graph.labels, _crossed(graph, curve, nodes))
         features: dict[str, float | int | str] = {
             "superpixels": graph.count, "superpixel_px": round(graph.size_px, 2), "walk_superpixels": len(nodes),
             "walk_score": round(result.best.score, 4), "walks_closed": sum(w.closed for w in result.walks),
@@ -138,3 +158,16 @@ class AriadnePerception(Perception):
         ends = observation.image().camera.project(np.asarray(truth.cable_vertices)[[0, -1]])
         return ends[0].astype(np.float64), ends[1].astype(np.float64)
 
+
+def _crossed(graph: Superpixels, curve: FloatArray, nodes: list[int]) -> list[int]:
+    """The walk's superpixels and every other one its curve passes over (a step may skip a sliver)."""
+    dense, _ = resample_uniform(curve, max(2, int(np.ceil(len(curve) and _length(curve))) * 2))
+    height, width = graph.labels.shape
+    cols = np.clip(np.floor(dense[:, 0]).astype(int), 0, width - 1)
+    rows = np.clip(np.floor(dense[:, 1]).astype(int), 0, height - 1)
+    under = set(graph.labels[rows, cols].tolist()) - {0}
+    return sorted(under | set(nodes))
+
+
+def _length(curve: FloatArray) -> float:
+    return float(np.linalg.norm(np.diff(curve, axis=0), axis=1).sum())
