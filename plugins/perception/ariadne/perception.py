@@ -72,7 +72,9 @@ class AriadnePerception(Perception):
         """The percept with what made it (the superpixel graph and the winning walk), for figures."""
         self._last = None
         percept = self.perceive(observation, rng=rng)
-        graph, nodes = self._last if self._last is not None else (None, [])
+        if self._last is None:
+            return AriadneTrace(percept=percept, graph=None, nodes=[])
+        graph, nodes = self._last
         return AriadneTrace(percept=percept, graph=graph, nodes=nodes)
 
     def _perceive(self, observation: Observation, *, rng: np.random.Generator) -> Percept:
