@@ -284,6 +284,30 @@ def _pydantic_problems(
     return problems
 
 
+def _apply_overrides(data: dict[str, Any], overrides: Iterable[str]) -> dict[tuple[str | int, ...], SourceLocation]:
+    """Apply ``-o dotted.key=value`` overrides to ``data`` in place; returns where each came from.
+
+    Raises:
+        SpecError: one problem per override that does not parse or does not fit ``data``.
+    """
+    problems: list[SpecProblem] = []
+    locations: dict[tuple[str | int, ...], SourceLocation] = {}
+    for index, text in enumerate(overrides, start=1):
+        try:
+            path, value, location = parse_override(text, index=index)
+        except SpecError as error:
+            problems.extend(error.problems)
+            continue
+        message = set_by_path(data, path, value)
+        if message:
+            problems.append(SpecProblem(location, ".".join(str(p) for p in path), message))
+            continue
+        locations[tuple(path)] = location
+    if problems:
+        raise SpecError(problems)
+    return locations
+
+
 def _choose_locator(
     loaded: LoadedYaml, override_locations: dict[tuple[str | int, ...], SourceLocation]
 ) -> typing.Callable[[tuple[str | int, ...], bool], SourceLocation]:
@@ -312,22 +336,9 @@ def resolve_spec(
     if not isinstance(data, dict):
         raise SpecError([SpecProblem(loaded.locate(()), "", "a spec must be a mapping of sections "
                                      f"(name, seed, simulator, ...), got {type(data).__name__}")])
-    override_locations: dict[tuple[str | int, ...], SourceLocation] = {}
     override_texts = tuple(overrides)
-    for index, text in enumerate(override_texts, start=1):
-        try:
-            path, value, location = parse_override(text, index=index)
-        except SpecError as error:
-            problems.extend(error.problems)
-            continue
-        message = set_by_path(data, path, value)
-        if message:
-            problems.append(SpecProblem(location, ".".join(str(p) for p in path), message))
-            continue
-        override_locations[tuple(path)] = location
+    override_locations = _apply_overrides(data, override_texts)
     locate = _choose_locator(loaded, override_locations)
-    if problems:
-        raise SpecError(problems)
 
     try:
         spec = PipelineSpec.model_validate(data)
@@ -407,24 +418,10 @@ def load_model_file(source: str | os.PathLike[str], model: type[ModelT], *, over
             choices where known), as for pipeline specs.
     """
     loaded = load_yaml_file(source)
-    data = copy.deepcopy(loaded.data) if isinstance(loaded.data, dict) else loaded.data
+    data = copy.deepcopy(loaded.data)
     if not isinstance(data, dict):
-        raise SpecError([SpecProblem(SourceLocation(loaded.file, 1, 1), "", "the file must hold a mapping of keys")])
-    problems: list[SpecProblem] = []
-    override_locations: dict[tuple[str | int, ...], SourceLocation] = {}
-    for index, text in enumerate(overrides):
-        try:
-            path, value, location = parse_override(text, index=index)
-        except SpecError as error:
-            problems.extend(error.problems)
-            continue
-        message = set_by_path(data, path, value)
-        if message:
-            problems.append(SpecProblem(location, ".".join(str(p) for p in path), message))
-            continue
-        override_locations[tuple(path)] = location
-    if problems:
-        raise SpecError(problems)
+        raise SpecError([SpecProblem(loaded.locate(()), "", "the file must hold a mapping of keys")])
+    override_locations = _apply_overrides(data, overrides)
     try:
         return model.model_validate(data)
     except ValidationError as error:
