@@ -15,6 +15,7 @@ randomise:
   rope_length: [0.35, 0.6]
   rope_radius: [0.003, 0.008]
   drops: [0, 2]
+  shadows: 0.3
 sensor:
   blur: 0.3
   noise: [0.0, 6.0]

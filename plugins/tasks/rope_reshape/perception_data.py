@@ -4,7 +4,7 @@ The DLO paper labelled its YOLO training images with a tool that propagates a fi
 boxes through a video; a simulator labels every render exactly. Each frame is one fresh rope
 scene on one engine (the spec's simulators in turn) under domain randomisation: the appearance
 (plain, textured, cluttered or hard: any rope and table colours, other cables, moved lights),
-the rope's length and thickness, the camera's height and centre, a few random pick-and-drops
+the rope's length and thickness, the camera's height and centre, shadows on or off, a few random pick-and-drops
 (so the rope also lies crossed over itself), then sensor effects on the image (blur, noise,
 JPEG). Its labels: the rope's mask, every cable's mask (the rope and the other cables), the
 rope's vertices projected in rope order and its two end points with boxes.
@@ -49,6 +49,8 @@ class Randomise(_Strict):
     rope_radius: tuple[float, float] = Field(
         default=(0.003, 0.008), description="Rope radius (m), at most 0.45 of a segment (what the engines can build).")
     drops: tuple[int, int] = Field(default=(0, 2), description="Random pick-and-drops before the frame is taken.")
+    shadows: float = Field(default=0.3, ge=0.0, le=1.0,
+                           description="Probability that the light casts shadows (3-4x slower renders on a CPU).")
 
     @model_validator(mode="after")
     def _ordered(self) -> Randomise:
@@ -112,6 +114,7 @@ def _frame_config(spec: PerceptionDataSpec, rng: np.random.Generator) -> RopeOnT
     base["rope"] = {**base["rope"], "length": length, "radius": radius}
     base["camera"] = {**base["camera"], "distance": float(rng.uniform(*draw.camera_distance)),
                       "look_at": [float(look_at[0]), float(look_at[1])]}
+    base["lighting"] = {**base["lighting"], "shadows": bool(rng.random() < draw.shadows)}
     return RopeOnTableConfig.model_validate(base)
 
 
