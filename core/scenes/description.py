@@ -88,18 +88,35 @@ class CableConfig(ComponentConfig):
 
 
 class CameraConfig(ComponentConfig):
-    """An overhead camera: straight down at ``look_at`` from ``distance`` above the surface."""
+    """An overhead camera: at ``distance`` above the surface, looking at ``look_at``, straight down or tilted.
+
+    With ``tilt_deg`` the camera moves sideways (towards ``tilt_azimuth_deg``, counter-clockwise
+    from world +x) at the same height until its optical axis makes that angle with the vertical,
+    still through ``look_at``; image up stays as close to world +y as the tilt allows. The view
+    extent and workspace stay those of the untilted camera (for the few degrees of jitter this is
+    meant for, the image still covers them).
+    """
 
     width: int = Field(default=960, ge=8, le=4096, description="Image width (px).")
     height: int = Field(default=600, ge=8, le=4096, description="Image height (px).")
     fovy_deg: float = Field(default=34.7, gt=1.0, lt=170.0, description="Vertical field of view (deg).")
     distance: float = Field(default=0.8, gt=0.05, le=5.0, description="Height of the camera above the surface (m).")
     look_at: tuple[float, float] = Field(default=(0.0, 0.0), description="Surface point at the image centre (m).")
+    tilt_deg: float = Field(default=0.0, ge=0.0, le=30.0, description="Optical axis off the vertical (deg).")
+    tilt_azimuth_deg: float = Field(default=0.0, ge=-360.0, le=360.0,
+                                    description="Direction the camera moves to tilt (deg from world +x).")
+
+    def eye(self, *, table_height: float) -> tuple[float, float, float]:
+        """The camera centre in the world (m)."""
+        x, y = self.look_at
+        shift = self.distance * math.tan(math.radians(self.tilt_deg))
+        azimuth = math.radians(self.tilt_azimuth_deg)
+        return (x + shift * math.cos(azimuth), y + shift * math.sin(azimuth), table_height + self.distance)
 
     def model(self, *, table_height: float) -> CameraModel:
-        """The pinhole model: world +x to the right of the image, world +y to its top."""
+        """The pinhole model: world +x to the right of the image, world +y to its top (untilted)."""
         x, y = self.look_at
-        return CameraModel.look_at(eye=(x, y, table_height + self.distance), target=(x, y, table_height),
+        return CameraModel.look_at(eye=self.eye(table_height=table_height), target=(x, y, table_height),
                                    up=(0.0, 1.0, 0.0), width=self.width, height=self.height,
                                    fovy_deg=self.fovy_deg)
 

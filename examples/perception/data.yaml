@@ -12,6 +12,7 @@ randomise:
   appearances: [plain, textured, cluttered, hard, hard]
   camera_distance: [0.7, 0.9]
   look_at_jitter: 0.03
+  camera_tilt_deg: [0.0, 6.0]
   rope_length: [0.35, 0.6]
   rope_radius: [0.003, 0.008]
   drops: [0, 2]

@@ -286,6 +286,23 @@ def test_the_hard_appearance_masks_the_other_cables_apart_from_the_rope(backend)
     assert np.mean(inside) > 0.6  # most segment centres show a cable (some lie under the rope or another cable)
 
 
+def test_a_tilted_camera_renders_what_its_camera_model_projects(backend):
+    """With tilt, the rendered rope and the rope's vertices projected by the observation's camera model agree."""
+    sim = backend.simulator({"camera": {"width": 160, "height": 100, "tilt_deg": 12.0, "tilt_azimuth_deg": 30.0}})
+    try:
+        obs = sim.create_scene(seed=2).reset(seed=2)
+    finally:
+        sim.close()
+    camera, mask = obs.image().camera, obs.ground_truth.cable_mask
+    straight = RopeOnTableConfig.model_validate({"camera": {"width": 160, "height": 100}}).camera_model()
+    vertices = obs.ground_truth.cable_vertices
+    assert np.abs(camera.project(vertices) - straight.project(vertices)).max() > 2.0  # the camera did tilt
+    pixels = camera.project(vertices)
+    hits = [mask[max(0, int(v) - 1):int(v) + 2, max(0, int(u) - 1):int(u) + 2].any() for u, v in pixels
+            if 0 <= u < 160 and 0 <= v < 100]
+    assert len(hits) >= 0.8 * len(vertices) and np.mean(hits) > 0.9
+
+
 def test_same_scene_seed_same_appearance_other_seed_differs(backend):
     sim = backend.simulator({"appearance": {"table": "cluttered"}})
     try:

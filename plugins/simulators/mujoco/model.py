@@ -122,6 +122,10 @@ def _mjcf(settings: MujocoConfig, scene: SceneDescription, parts: tuple[RigidObj
     direction = np.asarray(light.direction, dtype=float)
     direction = direction / max(float(np.linalg.norm(direction)), 1e-12)
     light_pos = (x, y, table.height + camera.distance)
+    # MuJoCo's camera looks along its -z with x to the image's right and y to its top: the pinhole
+    # model's (OpenCV) x, and minus its y
+    rotation = camera.model(table_height=table.height).world_from_camera[:3, :3]
+    axes = (*rotation[:, 0], *(-rotation[:, 1]))
     geoms = []
     for part in parts:
         if part.mass > 0.0:
@@ -176,7 +180,8 @@ def _mjcf(settings: MujocoConfig, scene: SceneDescription, parts: tuple[RigidObj
     <light name="sun" directional="true" pos="{_v(light_pos)}" dir="{_v(direction)}"
            ambient="{_v([light.ambient] * 3)}" diffuse="{_v([light.diffuse] * 3)}"
            specular="{_v([light.specular] * 3)}" castshadow="{str(light.shadows).lower()}"/>
-    <camera name="{CAMERA}" pos="{_v((x, y, table.height + camera.distance))}" fovy="{_f(camera.fovy_deg)}"/>
+    <camera name="{CAMERA}" pos="{_v(camera.eye(table_height=table.height))}" xyaxes="{_v(axes)}"
+            fovy="{_f(camera.fovy_deg)}"/>
     <geom name="table" type="box" size="{_v((table.size_x / 2, table.size_y / 2, TABLE_THICKNESS / 2))}"
           pos="{_v((x, y, table.height - TABLE_THICKNESS / 2))}" {table_look} conaffinity="{TABLE_AFFINITY}"
           friction="{_v((table.friction, 0.005, 0.0001))}"/>

@@ -4,7 +4,7 @@ The DLO paper labelled its YOLO training images with a tool that propagates a fi
 boxes through a video; a simulator labels every render exactly. Each frame is one fresh rope
 scene on one engine (the spec's simulators in turn) under domain randomisation: the appearance
 (plain, textured, cluttered or hard: any rope and table colours, other cables, moved lights),
-the rope's length and thickness, the camera's height and centre, shadows on or off, a few random pick-and-drops
+the rope's length and thickness, the camera's height, centre and tilt, shadows on or off, a few random pick-and-drops
 (so the rope also lies crossed over itself), then sensor effects on the image (blur, noise,
 JPEG). Its labels: the rope's mask, every cable's mask (the rope and the other cables), the
 rope's vertices projected in rope order and its two end points with boxes.
@@ -45,6 +45,8 @@ class Randomise(_Strict):
                                     description="The looks drawn from, uniformly.")
     camera_distance: tuple[float, float] = Field(default=(0.7, 0.9), description="Camera height over the table (m).")
     look_at_jitter: float = Field(default=0.03, ge=0.0, le=0.5, description="Image centre shift on the table (m).")
+    camera_tilt_deg: tuple[float, float] = Field(default=(0.0, 6.0),
+                                                 description="Camera tilt off the vertical (deg), any direction.")
     rope_length: tuple[float, float] = Field(default=(0.35, 0.6), description="Rope length (m).")
     rope_radius: tuple[float, float] = Field(
         default=(0.003, 0.008), description="Rope radius (m), at most 0.45 of a segment (what the engines can build).")
@@ -54,7 +56,7 @@ class Randomise(_Strict):
 
     @model_validator(mode="after")
     def _ordered(self) -> Randomise:
-        for name in ("camera_distance", "rope_length", "rope_radius", "drops"):
+        for name in ("camera_distance", "camera_tilt_deg", "rope_length", "rope_radius", "drops"):
             low, high = getattr(self, name)
             if not 0 <= low <= high:
                 raise ValueError(f"{name}: need 0 <= low <= high, got [{low}, {high}]")
@@ -114,6 +116,8 @@ def _frame_config(spec: PerceptionDataSpec, rng: np.random.Generator) -> RopeOnT
     base["rope"] = {**base["rope"], "length": length, "radius": radius}
     base["camera"] = {**base["camera"], "distance": float(rng.uniform(*draw.camera_distance)),
                       "look_at": [float(look_at[0]), float(look_at[1])]}
+    base["camera"]["tilt_deg"] = float(rng.uniform(*draw.camera_tilt_deg))
+    base["camera"]["tilt_azimuth_deg"] = float(rng.uniform(-180.0, 180.0))
     base["lighting"] = {**base["lighting"], "shadows": bool(rng.random() < draw.shadows)}
     return RopeOnTableConfig.model_validate(base)
 
