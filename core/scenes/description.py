@@ -133,6 +133,7 @@ class LightingConfig(ComponentConfig):
     diffuse: float = Field(default=0.6, ge=0.0, le=1.0)
     specular: float = Field(default=0.05, ge=0.0, le=1.0)
     direction: tuple[float, float, float] = Field(default=(0.2, -0.3, -1.0))
+    colour: RGB = Field(default=(1.0, 1.0, 1.0), description="Colour of the diffuse light (each channel in [0, 1]).")
     shadows: bool = Field(default=False, description="Cast shadows (slow on CPU renderers).")
 
 

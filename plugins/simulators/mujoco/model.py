@@ -178,7 +178,7 @@ def _mjcf(settings: MujocoConfig, scene: SceneDescription, parts: tuple[RigidObj
   </visual>{asset_xml}
   <worldbody>
     <light name="sun" directional="true" pos="{_v(light_pos)}" dir="{_v(direction)}"
-           ambient="{_v([light.ambient] * 3)}" diffuse="{_v([light.diffuse] * 3)}"
+           ambient="{_v([light.ambient] * 3)}" diffuse="{_v([light.diffuse * c for c in light.colour])}"
            specular="{_v([light.specular] * 3)}" castshadow="{str(light.shadows).lower()}"/>
     <camera name="{CAMERA}" pos="{_v(camera.eye(table_height=table.height))}" xyaxes="{_v(axes)}"
             fovy="{_f(camera.fovy_deg)}"/>

@@ -97,7 +97,7 @@ class TinyRenderer:
         self._flat: tuple[int, NDArray[np.uint8], NDArray[np.bool_]] | None = None
         self._light: dict[str, Any] = {
             "lightDirection": [float(v) for v in -direction],  # TinyRenderer points from the surface to the light
-            "lightColor": [1.0, 1.0, 1.0],
+            "lightColor": [float(c) for c in lighting.colour],
             "lightAmbientCoeff": float(lighting.ambient),
             "lightDiffuseCoeff": float(lighting.diffuse),
             "lightSpecularCoeff": float(lighting.specular),

@@ -103,12 +103,13 @@ def _hard_rope_colour(texture: NDArray[np.uint8], rng: np.random.Generator) -> t
 
 
 def _hard_light(config: RopeOnTableConfig, rng: np.random.Generator) -> LightingConfig:
-    """The scene's light from a random direction up to 50 deg off vertical, of random strength and shine."""
+    """The scene's light from a random direction up to 50 deg off vertical, of random strength, shine and tint."""
     tilt, azimuth = math.radians(float(rng.uniform(0.0, 50.0))), float(rng.uniform(-math.pi, math.pi))
     direction = (math.sin(tilt) * math.cos(azimuth), math.sin(tilt) * math.sin(azimuth), -math.cos(tilt))
+    tint = colorsys.hsv_to_rgb(float(rng.random()), float(rng.uniform(0.0, 0.35)), 1.0)
     return config.lighting.model_copy(update={
         "direction": direction, "ambient": float(rng.uniform(0.15, 0.6)), "diffuse": float(rng.uniform(0.3, 0.85)),
-        "specular": float(rng.uniform(0.0, 0.5))})
+        "specular": float(rng.uniform(0.0, 0.5)), "colour": tuple(float(c) for c in tint)})
 
 
 def distractor_cables(scene: RopeOnTableConfig, rng: np.random.Generator, *,

@@ -46,6 +46,14 @@ def test_other_cables_lie_across_the_view_over_and_under_the_rope() -> None:
     assert any(h > radius for h in heights) and any(h < 0.0 for h in heights)  # over the rope, and under it
 
 
+def test_hard_lights_come_from_many_directions_with_tints() -> None:
+    lights = [describe(HARD, seed=s).lighting for s in range(30)]
+    tilts = [np.degrees(np.arccos(-d.direction[2] / np.linalg.norm(d.direction))) for d in lights]
+    assert max(tilts) > 30.0 and min(tilts) < 15.0
+    assert len({d.colour for d in lights}) == 30 and all(min(d.colour) >= 0.6 for d in lights)
+    assert all(max(d.colour) == 1.0 for d in lights)  # tinted, never dimmed by the colour
+
+
 def test_other_appearances_are_unchanged_by_the_hard_one() -> None:
     for look in ("plain", "textured", "cluttered"):
         scene = describe(RopeOnTableConfig.model_validate({"appearance": {"table": look}}), seed=3)
