@@ -113,7 +113,10 @@ def superpixels(rgb: NDArray[np.uint8], *, size_px: float, compactness: float, s
         colour = _lab(rgb[rows, cols])
         pieces = _mask_slic(rows, cols, colour, mask.shape, size_px=size_px, compactness=compactness,
                             iterations=iterations)
-        labels = _merge_small(pieces, min_px=max(1, round(size_px * size_px / 4)))
+        top, bottom, left, right = rows.min(), rows.max() + 1, cols.min(), cols.max() + 1
+        labels = np.zeros_like(pieces)
+        labels[top:bottom, left:right] = _merge_small(pieces[top:bottom, left:right],
+                                                      min_px=max(1, round(size_px * size_px / 4)))
     else:
         n_segments = max(1, round(area / (size_px * size_px)))
         labels = np.asarray(slic(rgb, n_segments=n_segments, compactness=compactness, sigma=sigma, start_label=1,
@@ -291,12 +294,12 @@ def walk_between(graph: Superpixels, a: FloatArray, b: FloatArray, params: WalkP
     ends = (np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64))
     near_end = {k: set(np.flatnonzero(np.linalg.norm(centroids - ends[k], axis=1) <= end_radius).tolist()) - {0}
                 | {start[k]} for k in (0, 1)}
-    tree = cKDTree(centroids[1:]) if params.gap_px > 0 else None
+    candidates_of = _candidates(graph, params.gap_px)
     walks: list[Walk] = []
     for index in range(max(1, params.walks)):
         origin = index % 2  # half the walks from each end
         greedy = index < 2
-        walk = _one_walk(graph, start[origin], near_end[1 - origin], ends[origin], params, tree,
+        walk = _one_walk(graph, start[origin], near_end[1 - origin], ends[origin], params, candidates_of,
                          rng=None if greedy else rng)
         if origin == 1:
             walk = Walk(walk.nodes[::-1], walk.closed, walk.score)
@@ -310,14 +313,30 @@ def walk_between(graph: Superpixels, a: FloatArray, b: FloatArray, params: WalkP
     return WalkResult(best, tuple(walks))
 
 
+def _candidates(graph: Superpixels, gap_px: float) -> list[IntArray]:
+    """Per superpixel, every one a step may reach: touching, two touches away (past a sliver), within ``gap_px``."""
+    tree = cKDTree(graph.centroids[1:]) if gap_px > 0 and graph.count else None
+    near = tree.query_ball_point(graph.centroids[1:], gap_px) if tree is not None else None
+    out: list[IntArray] = [np.zeros(0, dtype=np.int64)]
+    for node in range(1, graph.count + 1):
+        first = graph.neighbours[node]
+        parts = [first, *(graph.neighbours[int(n)] for n in first)]
+        if near is not None:
+            parts.append(np.asarray(near[node - 1], dtype=np.int64) + 1)
+        reach = np.unique(np.concatenate(parts)) if parts else np.zeros(0, dtype=np.int64)
+        out.append(reach[reach != node])
+    return out
+
+
 def _one_walk(graph: Superpixels, first: int, goal: set[int], origin: FloatArray, params: WalkParams,
-              tree: cKDTree | None, *, rng: np.random.Generator | None) -> Walk:
+              candidates_of: list[IntArray], *, rng: np.random.Generator | None) -> Walk:
     """One walk from superpixel ``first`` until it reaches ``goal``; greedy when ``rng`` is None, else sampled."""
     size = graph.size_px
     cos_limit = math.cos(math.radians(params.max_turn_deg))
     two_sigma2 = 2.0 * params.color_sigma ** 2
     nodes = [first]
-    visited = {first}
+    visited = np.zeros(graph.count + 1, dtype=bool)
+    visited[first] = True
     color_sum = graph.colors[first] * graph.sizes[first]
     weight = float(graph.sizes[first])
     inward = graph.centroids[first] - origin
@@ -328,40 +347,31 @@ def _one_walk(graph: Superpixels, first: int, goal: set[int], origin: FloatArray
         current = nodes[-1]
         if current in goal and len(nodes) > 1:
             return Walk(tuple(nodes), True, log_sum / (len(nodes) - 1))
-        here = graph.centroids[current]
-        candidates = set(graph.neighbours[current].tolist())
-        for neighbour in list(candidates):
-            candidates.update(graph.neighbours[neighbour].tolist())  # two hops: skip a sliver superpixel
-        if tree is not None:
-            candidates.update(int(i) + 1 for i in tree.query_ball_point(here, params.gap_px))
-        candidates -= visited
-        if not candidates:
+        options = candidates_of[current]
+        options = options[~visited[options]]
+        if not len(options):
             break
-        options = np.fromiter(candidates, dtype=np.int64)
-        steps = graph.centroids[options] - here
-        lengths = np.linalg.norm(steps, axis=1)
-        lengths = np.maximum(lengths, 1e-9)
-        model = color_sum / weight
-        visual = np.exp(-np.sum((graph.colors[options] - model) ** 2, axis=1) / two_sigma2)
-        distance = np.exp(-np.maximum(0.0, lengths - size) / size)
-        if direction is None:
-            curvature = np.ones(len(options))
-        else:
+        steps = graph.centroids[options] - graph.centroids[current]
+        lengths = np.maximum(np.sqrt(np.einsum("ij,ij->i", steps, steps)), 1e-9)
+        difference = graph.colors[options] - color_sum / weight
+        likelihood = np.exp(-np.einsum("ij,ij->i", difference, difference) / two_sigma2
+                            - np.maximum(0.0, lengths - size) / size)  # visual x distance
+        if direction is not None:
             cosine = (steps @ direction) / lengths
-            curvature = np.where(cosine >= cos_limit, np.exp(params.kappa * (cosine - 1.0)), 0.0)
-        likelihood = visual * curvature * distance
-        if not np.any(likelihood >= params.min_likelihood):
+            likelihood = np.where(cosine >= cos_limit, likelihood * np.exp(params.kappa * (cosine - 1.0)), 0.0)
+        allowed = likelihood >= params.min_likelihood
+        if not allowed.any():
             break
         if rng is None:
             choice = int(np.argmax(likelihood))
         else:
-            p = np.where(likelihood >= params.min_likelihood, likelihood, 0.0)
+            p = np.where(allowed, likelihood, 0.0)
             choice = int(rng.choice(len(options), p=p / p.sum()))
         chosen = int(options[choice])
         log_sum += math.log(float(likelihood[choice]))
         direction = steps[choice] / lengths[choice]
         nodes.append(chosen)
-        visited.add(chosen)
+        visited[chosen] = True
         color_sum = color_sum + graph.colors[chosen] * graph.sizes[chosen]
         weight += float(graph.sizes[chosen])
     closed = nodes[-1] in goal and len(nodes) > 1
