@@ -59,7 +59,8 @@ def test_picks_and_drops_move_the_rope_through_the_planner(engine, planner):
         "representation": {"plugin": "grid_path", "params": {"target_width_m": 0.02}},
         "policy": {"plugin": "random_free_point"},
         "release": {"plugin": "projection"},
-        "planner": {"plugin": planner},
+        # a wall-clock budget far above need: the test is about reaching, not speed (a busy machine must not fail it)
+        "planner": {"plugin": planner, "params": {"time_limit": 60.0}},
         "task": {"plugin": "rope_reshape", "params": {"library_size": 4, "max_steps": 3, "scene": ARM_SCENE}},
         "evaluate": {"scenarios": 1, "max_steps": 3, "milestones": [3], "baselines": []},
     }
