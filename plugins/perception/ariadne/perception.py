@@ -163,13 +163,10 @@ class AriadnePerception(Perception):
 
 def _crossed(graph: Superpixels, curve: FloatArray, nodes: list[int]) -> list[int]:
     """The walk's superpixels and every other one its curve passes over (a step may skip a sliver)."""
-    dense, _ = resample_uniform(curve, max(2, int(np.ceil(len(curve) and _length(curve))) * 2))
+    _, length = resample_uniform(curve, 2)
+    dense, _ = resample_uniform(curve, max(2, 2 * int(np.ceil(length))))  # two samples per pixel of path
     height, width = graph.labels.shape
     cols = np.clip(np.floor(dense[:, 0]).astype(int), 0, width - 1)
     rows = np.clip(np.floor(dense[:, 1]).astype(int), 0, height - 1)
     under = set(graph.labels[rows, cols].tolist()) - {0}
     return sorted(under | set(nodes))
-
-
-def _length(curve: FloatArray) -> float:
-    return float(np.linalg.norm(np.diff(curve, axis=0), axis=1).sum())

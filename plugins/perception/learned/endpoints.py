@@ -16,7 +16,6 @@ from .inference import network_output, resolve_weights, to_frame
 
 __all__ = ["DloEndpointsPerception"]
 
-_STRIDE = 4
 
 
 class DloEndpointsPerception(Perception):
@@ -43,8 +42,9 @@ class DloEndpointsPerception(Perception):
             torch.set_num_threads(self.config.threads)
         output, matrix = network_output(self.weights, rgb)
         scale = float(np.sqrt(abs(np.linalg.det(matrix[:, :2]))))
-        peaks = decode_peaks(torch.from_numpy(output), stride=_STRIDE, threshold=self.config.threshold,
-                             top_k=self.config.top_k, min_distance_px=self.config.min_distance_px * scale)
+        peaks = decode_peaks(torch.from_numpy(output), stride=self.weights.network.out_stride,
+                             threshold=self.config.threshold, top_k=self.config.top_k,
+                             min_distance_px=self.config.min_distance_px * scale)
         if not peaks:
             return []
         points = to_frame(matrix, np.array([[u, v] for u, v, _ in peaks]))

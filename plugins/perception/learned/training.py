@@ -39,10 +39,6 @@ from .weights import build_network, save_weights
 __all__ = ["Augment", "TrainingRecipe", "fit_matrix", "opencv_matrix", "prepare", "score", "train",
            "warp_points"]
 
-_STRIDE = 4
-"""Pixels per cell of the end-point detector's output."""
-
-
 class Augment(BaseModel):
     """Training-time augmentation on top of the renders' own randomisation (geometry, then colour, then sensor)."""
 
@@ -191,7 +187,7 @@ def _loss(network: UNet, kind: str, samples: list[Sample], recipe: TrainingRecip
         dice = 1.0 - (2.0 * (p * target).sum() + 1.0) / (p.sum() + target.sum() + 1.0)
         return bce + dice
     heat, offset, where = endpoint_targets([s.endpoints for s in samples], cells=tuple(output.shape[-2:]),
-                                           stride=_STRIDE, sigma=recipe.sigma_cells)
+                                           stride=network.out_stride, sigma=recipe.sigma_cells)
     return endpoint_loss(output, heat, offset, where)
 
 
@@ -297,7 +293,8 @@ def score(network: UNet, recipe: TrainingRecipe, frames: list[Frame]) -> dict[st
             continue
         height, width = frame.rgb.shape[:2]
         to_frame = min(recipe.input_size[0] / width, recipe.input_size[1] / height)
-        peaks = decode_peaks(output, stride=_STRIDE, threshold=recipe.threshold, top_k=4, min_distance_px=2.0)
+        peaks = decode_peaks(output, stride=network.out_stride, threshold=recipe.threshold, top_k=4,
+                             min_distance_px=2.0)
         for point in sample.endpoints:
             distances = [math.hypot(u - point[0], v - point[1]) for u, v, _ in peaks]
             values.append((min(distances) if distances else float(max(recipe.input_size))) / to_frame)
