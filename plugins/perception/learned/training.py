@@ -36,7 +36,7 @@ from .detection import decode_peaks, endpoint_loss, endpoint_targets
 from .networks import UNet
 from .weights import build_network, save_weights
 
-__all__ = ["Augment", "TrainingRecipe", "fit_matrix", "opencv_matrix", "prepare", "score", "train",
+__all__ = ["Augment", "TrainingRecipe", "camera_effects", "fit_matrix", "opencv_matrix", "prepare", "score", "train",
            "warp_points"]
 
 class Augment(BaseModel):
@@ -161,17 +161,31 @@ def _colour(rgb: NDArray[np.uint8], augment: Augment, rng: np.random.Generator) 
     gain = 1.0 + rng.uniform(-augment.colour, augment.colour, size=3)
     offset = rng.uniform(-augment.colour, augment.colour, size=3) * 64.0
     out = np.asarray(image, dtype=np.float64) * gain + offset
-    if rng.random() < augment.blur:
+    return camera_effects(out, rng, blur=augment.blur, noise=(augment.noise, augment.noise), jpeg=0.5,
+                          quality=augment.jpeg)
+
+
+def camera_effects(image: NDArray[np.floating] | NDArray[np.uint8], rng: np.random.Generator, *, blur: float,
+                   noise: tuple[float, float], jpeg: float, quality: tuple[int, int]) -> NDArray[np.uint8]:
+    """A camera's degradations: blur, noise, JPEG; shared by the data generator and training.
+
+    A Gaussian blur with probability ``blur`` (sigma 0.5-1.5 px), Gaussian noise whose std is drawn
+    from ``noise`` (8-bit levels), JPEG compression with probability ``jpeg`` at a quality drawn from
+    ``quality``.
+    """
+    out = np.asarray(image, dtype=np.float64)
+    if rng.random() < blur:
         out = np.asarray(cv2.GaussianBlur(out, (0, 0), float(rng.uniform(0.5, 1.5))), dtype=np.float64)
-    if augment.noise > 0:
-        out = out + rng.normal(0.0, augment.noise, size=out.shape)
-    image = np.clip(out, 0, 255).astype(np.uint8)
-    if rng.random() < 0.5:
-        quality = int(rng.integers(augment.jpeg[0], augment.jpeg[1] + 1))
-        ok, encoded = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, quality])
+    std = noise[0] if noise[0] == noise[1] else float(rng.uniform(*noise))
+    if std > 0:
+        out = out + rng.normal(0.0, std, size=out.shape)
+    degraded = np.clip(out, 0, 255).astype(np.uint8)
+    if rng.random() < jpeg:
+        level = int(rng.integers(quality[0], quality[1] + 1))
+        ok, encoded = cv2.imencode(".jpg", degraded, [cv2.IMWRITE_JPEG_QUALITY, level])
         if ok:
-            image = np.asarray(cv2.imdecode(encoded, cv2.IMREAD_UNCHANGED), dtype=np.uint8)
-    return image
+            degraded = np.asarray(cv2.imdecode(encoded, cv2.IMREAD_UNCHANGED), dtype=np.uint8)
+    return degraded
 
 
 def _tensor(images: list[NDArray[np.uint8]]) -> torch.Tensor:

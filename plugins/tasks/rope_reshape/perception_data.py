@@ -123,19 +123,10 @@ def _frame_config(spec: PerceptionDataSpec, rng: np.random.Generator) -> RopeOnT
 
 
 def _sensor(rgb: np.ndarray, sensor: Sensor, rng: np.random.Generator) -> np.ndarray:
-    import cv2
+    from manipipe.plugins.perception.learned.training import camera_effects
 
-    out = rgb.astype(np.float64)
-    if rng.random() < sensor.blur:
-        out = np.asarray(cv2.GaussianBlur(out, (0, 0), float(rng.uniform(0.5, 1.5))), dtype=np.float64)
-    out = out + rng.normal(0.0, float(rng.uniform(*sensor.noise)), size=out.shape)
-    image = np.clip(out + 0.5, 0, 255).astype(np.uint8)
-    if rng.random() < sensor.jpeg:
-        quality = int(rng.integers(sensor.jpeg_quality[0], sensor.jpeg_quality[1] + 1))
-        ok, encoded = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, quality])
-        if ok:
-            image = np.asarray(cv2.imdecode(encoded, cv2.IMREAD_UNCHANGED), dtype=np.uint8)
-    return image
+    return camera_effects(rgb, rng, blur=sensor.blur, noise=sensor.noise, jpeg=sensor.jpeg,
+                          quality=sensor.jpeg_quality)
 
 
 def _drops(live: Any, config: RopeOnTableConfig, count: int, rng: np.random.Generator) -> None:
