@@ -72,7 +72,11 @@ class Trainer:
     Episodes are the unit of resumption: :meth:`state` (at an episode boundary) holds the counters,
     the metrics so far, the acting and perception RNG states and the learner's (and demonstrator's)
     ``state_dict``; :meth:`restore` puts them back, after which :meth:`run` continues exactly as an
-    uninterrupted run would (each episode resets the scene from its own seed).
+    uninterrupted run would. An episode resets the scene from its own seed, or, with
+    ``train.keep_scene``, goes on from the scene the last one left: the state then also holds the
+    scene itself (:meth:`~manipipe.core.interfaces.simulator.Scene.export_state`), which
+    :meth:`restore` imports into the scene built anew. A scene that cannot export its state is
+    checkpointed only where it resets.
     """
 
     def __init__(self, pipeline: Pipeline, spec: TrainSpec, *, learner: GraspPolicy | None = None,
@@ -105,6 +109,8 @@ class Trainer:
         """Whether the next episode goes on from the scene as the last one left it (``spec.keep_scene``)."""
         self._scene_since = 0
         """Transitions since the scene was last reset."""
+        self._scene_episode = 0
+        """The episode that last reset the scene (a resumed run rebuilds the kept scene with its scenario)."""
 
     @property
     def total(self) -> int:
@@ -127,14 +133,18 @@ class Trainer:
             "demonstrator": {"name": self.demonstrator.registry_name, "state": self.demonstrator.state_dict()},
             # A recording in progress: its log is saved only when the demonstration phase ends.
             "recording": self.record.episodes if self.record is not None and not self.record.end else None,
+            # The scene the next episode goes on from (train.keep_scene); None where it resets.
+            "scene": {"episode": self._scene_episode, "since": self._scene_since,
+                      "state": self.pipeline.scene.export_state()} if self._keep_scene else None,
         }
 
     def restore(self, state: dict[str, Any]) -> None:
         """Continue from what :meth:`state` returned.
 
         Raises:
-            InputError: the state is for another learner or demonstrator, or it stops inside the demonstration
-                phase without the recording of it that :attr:`record` is to complete.
+            InputError: the state is for another learner or demonstrator, it stops inside the demonstration
+                phase without the recording of it that :attr:`record` is to complete, or its kept scene is not
+                this pipeline's.
         """
         for role, policy in (("learner", self.learner), ("demonstrator", self.demonstrator)):
             name = state[role]["name"]
@@ -152,13 +162,18 @@ class Trainer:
                                      metrics=list(state["metrics"]), planned=int(state.get("planned", 0)),
                                      budget=list(state.get("budget", [])))
         self.episode = int(state["episode"])
-        self._keep_scene, self._scene_since = False, 0  # checkpoints are written where the scene resets
+        kept = state.get("scene")
+        self._keep_scene, self._scene_since = kept is not None, 0
+        if kept is not None:  # build the scene as its episode reset it, then put the saved world in it
+            self._scene_episode, self._scene_since = int(kept["episode"]), int(kept["since"])
+            self.pipeline.stepper.reset(self._scenario(self._scene_episode))
+            self.pipeline.scene.import_state(kept["state"])
         self.rng.bit_generator.state = state["rng"]["acting"]
         self.pipeline.perception_rng.bit_generator.state = state["rng"]["perception"]
         self._checkpointed = self.result.transitions
 
     def run(self) -> TrainingResult:
-        """Run episodes until every transition is done; checkpoint along the way (only where the scene resets)."""
+        """Run episodes until every transition is done; checkpoint along the way (at episode boundaries)."""
         if self.record is not None and self.record.transitions != self.result.transitions:
             self.record = None  # resumed past the demonstration phase: nothing is left to record
         while not self.finished:
@@ -168,7 +183,8 @@ class Trainer:
                 self._run_episode()
             self._evaluate_budget()
             due = self.result.transitions - self._checkpointed >= self.spec.checkpoint_every
-            if self.on_checkpoint is not None and (due or self.finished) and not self._keep_scene:
+            exportable = not self._keep_scene or self.pipeline.scene.supports_state_export
+            if self.on_checkpoint is not None and (due or self.finished) and exportable:
                 self.on_checkpoint(self)
                 self._checkpointed = self.result.transitions
         return self.result
@@ -260,11 +276,14 @@ class Trainer:
     def _actor(self, transitions: int) -> GraspPolicy:
         return self.demonstrator if transitions < self.spec.demonstrations else self.learner
 
+    def _scenario(self, episode: int) -> Scenario:
+        """Training episode ``episode``'s scenario: the goals in turn, a seed of its own."""
+        return Scenario(name=f"train-{episode:04d}", goal=self.goals[episode % len(self.goals)],
+                        seed=spawn_seed(self.pipeline.seed, "train", episode))
+
     def _run_episode(self) -> None:
         pipeline, result, spec = self.pipeline, self.result, self.spec
-        goal = self.goals[self.episode % len(self.goals)]
-        scenario = Scenario(name=f"train-{self.episode:04d}", goal=goal,
-                            seed=spawn_seed(pipeline.seed, "train", self.episode))
+        scenario = self._scenario(self.episode)
         control = TrainingControl(self)
         recording = self.record is not None and result.transitions < spec.demonstrations
         if recording:
@@ -280,7 +299,7 @@ class Trainer:
 
         kept = self._keep_scene
         if not kept:
-            self._scene_since = 0
+            self._scene_since, self._scene_episode = 0, self.episode
         episode = run_episode(pipeline.stepper, scenario, control, rng=self.rng, on_step=on_step, keep_scene=kept)
         steps = episode.steps
         self._scene_since += len(steps)

@@ -92,11 +92,12 @@ class TrainSpec(SpecModel):
         "from the scene as it lies (the reshaping paper changes the target and keeps manipulating). The scene is "
         "reset at the start, after a simulator fault, when the task ends the episode, at the change from "
         "demonstrations to autonomous transitions, and at the first goal change after keep_scene_for transitions "
-        "without a reset (checkpoints are written at resets). Off: every goal starts from a freshly reset scene.")
+        "without a reset. A checkpoint written while the scene is kept carries the scene's state, so a resumed run "
+        "goes on from the same world. Off: every goal starts from a freshly reset scene.")
     keep_scene_for: int = Field(
         100, ge=1, description="keep_scene: the most transitions run on one scene before it is reset at a goal change.")
-    checkpoint_every: int = Field(50, ge=1, description="Checkpoint every this many transitions (at the next scene "
-                                  "reset).")
+    checkpoint_every: int = Field(50, ge=1, description="Checkpoint every this many transitions (at the next "
+                                  "episode boundary).")
     evaluate_at: list[int] = Field(
         default_factory=list,
         description="Training budgets (transition counts, ascending, below demonstrations + autonomous) at which "

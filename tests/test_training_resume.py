@@ -2,7 +2,8 @@
 
 Real MuJoCo (10-segment rope, 128x80 camera), real TorchRL DQN (8 channels, batch 8), the real CLI in
 subprocesses: one run straight through; one killed (SIGKILL) right after its first training
-checkpoint, one killed right after its first evaluated episode, each continued with
+checkpoint (taken on a rope kept across targets: it carries the simulator's state), one killed right
+after its first evaluated episode, each continued with
 ``manipipe run SPEC --resume RUN_DIR``. Every logged number, the final network and the evaluation
 must be identical.
 """
@@ -85,8 +86,10 @@ def runs(repo: Path, tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path
     straight = _run(repo, "--out", str(root / "straight"))
     assert straight.returncode == 0, straight.stderr
     in_training = _kill_after(repo, root / "killed-training", "checkpoints/training.ckpt")
-    killed_at = torch.load(in_training / "checkpoints" / "training.ckpt", weights_only=True)["trainer"]["transitions"]
+    checkpoint = torch.load(in_training / "checkpoints" / "training.ckpt", weights_only=True)["trainer"]
+    killed_at = checkpoint["transitions"]
     assert 0 < killed_at < 14
+    assert checkpoint["scene"] is not None, "the checkpoint must be taken on a kept rope (train.keep_scene)"
     resumed = _run(repo, "--resume", str(in_training))
     assert resumed.returncode == 0, resumed.stderr
     assert _run_dir(resumed.stdout) == in_training
@@ -136,8 +139,8 @@ def test_resume_refuses_another_spec_and_a_corrupt_checkpoint(runs: dict[str, Pa
     assert "not a readable training checkpoint" in corrupt.stderr and "Traceback" not in corrupt.stderr
 
 
-# A checkpoint inside the demonstration phase: the scene (and so a checkpoint) is reset at the goal
-# change after 4 transitions, 2 before the 6 demonstrations end.
+# A checkpoint inside the demonstration phase: the first goal changes after 4 transitions, 2 before the
+# 6 demonstrations end (the scene is reset there too: keep_scene_for=2).
 RECORDING = ["-o", "train.keep_scene_for=2", "-o", "train.autonomous=2", "-o", "train.evaluate_at=[]",
              "-o", "evaluate.scenarios=1", "-o", "evaluate.baselines=[]"]
 

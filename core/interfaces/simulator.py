@@ -109,6 +109,31 @@ class Scene(abc.ABC):
         """Free a snapshot that will not be restored again (a no-op where snapshots hold no engine memory)."""
         del snapshot
 
+    @property
+    def supports_state_export(self) -> bool:
+        """Whether :meth:`export_state` / :meth:`import_state` are implemented (kept scenes' checkpoints need them)."""
+        return type(self).export_state is not Scene.export_state
+
+    def export_state(self) -> dict[str, Any]:
+        """The world as plain data (numpy arrays and numbers) that :meth:`import_state` puts back in another process.
+
+        What :meth:`save_state` keeps, made to outlive the engine: a training checkpoint carries it when
+        the scene goes on across episodes (``train.keep_scene``), so a resumed run continues on the same
+        world bit for bit. The gripper must be open.
+
+        Raises:
+            ManipipeError: When the backend cannot export its state, or the gripper holds something.
+        """
+        raise ManipipeError(f"{type(self).__name__} cannot export its state")
+
+    def import_state(self, state: Mapping[str, Any]) -> None:
+        """Return to a state :meth:`export_state` exported from a scene built from the same description.
+
+        Raises:
+            InputError: The state is of another engine or of a scene with other bodies.
+        """
+        raise ManipipeError(f"{type(self).__name__} cannot import a state")
+
 
 class Simulator(Component):
     """A physics backend (MuJoCo, PyBullet) that compiles a task's scene description into live :class:`Scene` s.

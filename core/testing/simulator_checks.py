@@ -39,6 +39,7 @@ __all__ = [
     "check_simulator_scene_without_cable",
     "check_simulator_settles",
     "check_simulator_snapshot_round_trip",
+    "check_simulator_state_export",
     "check_simulator_void_grasp",
     "contract_scene_description",
     "element_scene_description",
@@ -311,6 +312,68 @@ def check_simulator_pick_lift_release(component: Component) -> None:
         _healthy(component, scene, "after a pick, lift and release")
 
 
+def _pick_and_drop(component: Component, scene: Scene, vertex: np.ndarray) -> np.ndarray:
+    """Grasp the cable at ``vertex``, pull it 3 cm aside, let go and settle 0.3 s; the cable's vertices after."""
+    config = _config(component, scene)
+    z, robot = config.surface.height, scene.robot
+    _move(component, robot, np.array([vertex[0], vertex[1], z + config.gripper.grasp_height]),
+          linear=False, what="move_to(the vertex)")
+    robot.close_gripper()
+    _move(component, robot, np.array([vertex[0] + 0.03, vertex[1], z + 0.03]), linear=True, what="move_to(aside)")
+    robot.open_gripper()
+    scene.settle(max_time=0.3)
+    return _vertices(component, scene.observe())
+
+
+def _plain(value: object) -> bool:
+    """Whether ``value`` is plain data: numpy arrays, numbers, strings, None, and lists / dicts of them."""
+    if isinstance(value, dict):
+        return all(isinstance(k, str) and _plain(v) for k, v in value.items())
+    if isinstance(value, list | tuple):
+        return all(_plain(v) for v in value)
+    return value is None or isinstance(value, np.ndarray | np.generic | bool | int | float | str)
+
+
+def check_simulator_state_export(component: Component) -> None:
+    """A scene that ``supports_state_export`` goes on in another scene from its exported state (else: nothing).
+
+    The export is plain data (what a checkpoint can hold); imported into a second scene of the same
+    description, reset to another seed first, a pick and drop repeats the first scene's within a
+    nanometre. Exporting while the gripper holds the cable raises ManipipeError.
+    """
+    with _scene(component) as scene, _scene(component) as other:
+        vertices = _vertices(component, scene.reset(seed=8))
+        if not scene.supports_state_export:
+            raise SkipCheck(f"{type(scene).__name__} does not export its state (supports_state_export is False)")
+        k = len(vertices) // 3
+        exported = scene.export_state()
+        if not _plain(exported):
+            _fail(component, "export_state() must return plain data (numpy arrays, numbers, strings, lists, dicts)")
+        first = _pick_and_drop(component, scene, vertices[k])
+        other.reset(seed=9)
+        other.import_state(exported)
+        imported = _vertices(component, other.observe())
+        if not np.allclose(imported, vertices, rtol=0.0, atol=_REPEAT_TOLERANCE):
+            _fail(component, f"import_state() must put the cable where the exported scene had it; it is "
+                  f"{float(np.abs(imported - vertices).max()):.3g} m off")
+        again = _pick_and_drop(component, other, vertices[k])
+        if not np.allclose(again, first, rtol=0.0, atol=_REPEAT_TOLERANCE):
+            _fail(component, f"a pick and drop after import_state() must repeat the exporting scene's (within "
+                  f"{_REPEAT_TOLERANCE:g} m); it differs by {float(np.abs(again - first).max()):.3g} m")
+        config = _config(component, other)
+        _move(component, other.robot, np.array([again[k, 0], again[k, 1], config.surface.height
+                                                + config.gripper.grasp_height]), linear=False, what="move_to(a vertex)")
+        if other.robot.close_gripper().attached is None:
+            _fail(component, f"closing the gripper on cable vertex {k} caught nothing")
+        try:
+            other.export_state()
+        except ManipipeError:
+            pass
+        else:
+            _fail(component, "export_state() while the gripper holds the cable must raise ManipipeError")
+        other.robot.open_gripper()
+
+
 def check_simulator_snapshot_round_trip(component: Component) -> None:
     """A scene that ``supports_snapshots`` repeats a pick and drop after ``restore_state`` (else: nothing to check).
 
@@ -328,15 +391,7 @@ def check_simulator_snapshot_round_trip(component: Component) -> None:
         snapshot = scene.save_state()
 
         def pick_and_drop() -> np.ndarray:
-            robot = scene.robot
-            _move(component, robot, np.array([vertices[k, 0], vertices[k, 1], z + config.gripper.grasp_height]),
-                  linear=False, what="move_to(the vertex)")
-            robot.close_gripper()
-            _move(component, robot, np.array([vertices[k, 0] + 0.03, vertices[k, 1], z + 0.03]),
-                  linear=True, what="move_to(aside)")
-            robot.open_gripper()
-            scene.settle(max_time=0.3)
-            return _vertices(component, scene.observe())
+            return _pick_and_drop(component, scene, vertices[k])
 
         first = pick_and_drop()
         scene.restore_state(snapshot)
@@ -566,6 +621,7 @@ SIMULATOR_CHECKS: tuple[Check, ...] = (
     check_simulator_projection_matches_mask,
     check_simulator_settles,
     check_simulator_snapshot_round_trip,
+    check_simulator_state_export,
     check_simulator_pick_lift_release,
     check_simulator_void_grasp,
     check_simulator_go_home_out_of_view,

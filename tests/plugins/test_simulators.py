@@ -538,6 +538,39 @@ def test_a_restored_state_repeats_the_run_exactly(backend, scene):
     # refusing a snapshot while holding, and restoring after a reset: check_simulator_snapshot_round_trip
 
 
+def test_an_exported_state_continues_the_run_in_a_new_scene(backend, scene, tmp_path):
+    """What a training checkpoint does with a kept scene: export, write, read, import into a fresh engine, go on."""
+    from manipipe.core.checkpoints import from_safe, read_checkpoint, to_safe, write_checkpoint
+    from manipipe.core.errors import InputError
+
+    scene.reset(seed=6)
+    pick_and_drop(scene, 3, np.array([0.04, -0.03]))
+    assert scene.supports_state_export
+    path = write_checkpoint(tmp_path / "scene.ckpt", {"scene": to_safe(scene.export_state())})
+    gripper, clock = scene.robot.joint_positions(), backend.clock(scene)
+
+    def run(live: Any) -> np.ndarray:
+        results = pick_and_drop(live, 6, np.array([-0.05, 0.02]))
+        assert results[2].attached == "rope_6"
+        if backend.repeat_settle:
+            live.settle(max_time=backend.repeat_settle)
+        return live.vertices()
+
+    first = run(scene)
+    other = backend.simulator()
+    try:
+        fresh = other.create_scene(seed=0)
+        fresh.reset(seed=11)  # another world first: the import replaces all of it
+        fresh.import_state(from_safe(read_checkpoint(path)["scene"]))
+        assert backend.clock(fresh) == clock and np.array_equal(fresh.robot.joint_positions(), gripper)
+        assert np.allclose(run(fresh), first, rtol=0.0, atol=backend.repeat_atol)
+        foreign = {"engine": "mujoco" if backend.name == "pybullet" else "pybullet"}
+        with pytest.raises(InputError, match="scene"):
+            fresh.import_state(foreign)
+    finally:
+        other.close()
+
+
 # ----------------------------------------------------------------------------- a scene without a cable
 def test_a_scene_without_a_cable_compiles_and_runs(backend):
     from manipipe.core.scenes.description import CameraConfig, RigidObject, SceneDescription
@@ -763,6 +796,27 @@ def test_the_kit_catches_a_snapshot_that_does_not_repeat_the_run(backend):
     check_simulator_snapshot_round_trip(backend.simulator_class(backend.contract_params))
     with pytest.raises(ContractViolationError, match="must repeat the first"):
         check_simulator_snapshot_round_trip(ForgetfulSimulator(backend.contract_params))
+
+
+@PYBULLET_ONLY
+def test_the_kit_catches_an_import_that_does_not_continue_the_run(backend):
+    from manipipe.core.testing.simulator_checks import check_simulator_state_export
+
+    class ForgetfulScene(backend.scene_class):
+        """Imports the positions but sets the cable moving: the run does not continue the exported one."""
+
+        def import_state(self, state):
+            super().import_state(state)
+            for capsule in range(len(self.world.capsules)):
+                backend.kick(self, capsule, 0.05)
+
+    class ForgetfulSimulator(backend.simulator_class):
+        def _build_scene(self, description, *, seed):
+            return ForgetfulScene(description, settings=self.config, seed=seed)
+
+    check_simulator_state_export(backend.simulator_class(backend.contract_params))
+    with pytest.raises(ContractViolationError, match="after import_state"):
+        check_simulator_state_export(ForgetfulSimulator(backend.contract_params))
 
 
 # ----------------------------------------------------------------------------- MuJoCo: GL backend selection

@@ -8,6 +8,7 @@ lazily created offscreen renderer. ``reset`` lays the cable where the descriptio
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -15,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from manipipe.core.camera import CameraModel
-from manipipe.core.errors import InvalidInputError, ManipipeError
+from manipipe.core.errors import InputError, InvalidInputError, ManipipeError
 from manipipe.core.interfaces.simulator import Simulator
 from manipipe.core.scenes.arm import ready_home
 from manipipe.core.scenes.cable_layout import initial_heights
@@ -271,6 +272,28 @@ class MujocoScene(SettlingScene):
         if isinstance(self._gripper, MujocoArm):  # hold the arm where the snapshot has it
             self._gripper.place(self._gripper.joint_positions())
         mujoco.mj_forward(self.model, self.data)
+
+    def export_state(self) -> dict[str, Any]:
+        """The snapshot of :meth:`save_state` as plain arrays (MuJoCo's state vectors need no engine memory)."""
+        snapshot = self.save_state()
+        return {"engine": "mujoco", "physics": snapshot.physics.copy(), "warmstart": snapshot.warmstart.copy()}
+
+    def import_state(self, state: Mapping[str, Any]) -> None:
+        """Restore a state :meth:`export_state` exported from a scene of the same model.
+
+        Raises:
+            InputError: The state is of another engine or of a model of another size.
+        """
+        self._check_open()
+        if state.get("engine") != "mujoco":
+            raise InputError(f"the saved scene is a {state.get('engine')!r} scene, this one is MuJoCo's")
+        physics, warmstart = (np.asarray(state[key], dtype=float) for key in ("physics", "warmstart"))
+        sizes = (mujoco.mj_stateSize(self.model, mujoco.mjtState.mjSTATE_FULLPHYSICS),
+                 mujoco.mj_stateSize(self.model, mujoco.mjtState.mjSTATE_WARMSTART))
+        if (physics.shape, warmstart.shape) != ((sizes[0],), (sizes[1],)):
+            raise InputError(f"the saved scene's state has {physics.size} + {warmstart.size} values, this model's "
+                             f"{sizes[0]} + {sizes[1]}: it was saved from another scene")
+        self.restore_state(Snapshot(physics=physics, warmstart=warmstart))
 
     # ------------------------------------------------------------------ physics
     @property

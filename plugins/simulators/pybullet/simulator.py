@@ -17,13 +17,17 @@ MuJoCo cable's vertices.
 from __future__ import annotations
 
 import contextlib
+import tempfile
+from collections.abc import Mapping
 from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from manipipe.core.camera import CameraModel
-from manipipe.core.errors import InvalidInputError, ManipipeError
+from manipipe.core.errors import InputError, InvalidInputError, ManipipeError
 from manipipe.core.interfaces.simulator import Simulator
 from manipipe.core.scenes.arm import FingerBox, ready_home
 from manipipe.core.scenes.cable_layout import initial_heights
@@ -446,12 +450,56 @@ class PybulletScene(SettlingScene):
         self._check_open()
         self._gripper.open_gripper()
         p.restoreState(stateId=snapshot.state, physicsClientId=self.client)
+        self._restored(gripper=snapshot.gripper, time=snapshot.time)
+
+    def _restored(self, *, gripper: FloatArray, time: float) -> None:
+        """Put the gripper and the clock where a restored state has them, and read the bodies again."""
         if isinstance(self._gripper, PybulletArm):
-            self._gripper.place(snapshot.gripper)
+            self._gripper.place(gripper)
         else:
-            self._gripper._set(snapshot.gripper)
-        self._time = snapshot.time
+            self._gripper._set(gripper)
+        self._time = time
         self._read()
+
+    def export_state(self) -> dict[str, Any]:
+        """The snapshot of :meth:`save_state` as plain data: Bullet's world file (``saveBullet``) as bytes.
+
+        Raises:
+            ManipipeError: When the gripper holds the cable.
+        """
+        self._check_open()
+        if self._gripper.attached is not None:
+            raise ManipipeError("open the gripper before exporting the scene's state")
+        with tempfile.TemporaryDirectory() as folder:
+            path = Path(folder) / "state.bullet"
+            p.saveBullet(str(path), physicsClientId=self.client)
+            world = np.frombuffer(path.read_bytes(), dtype=np.uint8).copy()
+        return {"engine": "pybullet", "world": world, "time": float(self._time),
+                "gripper": np.array(self._gripper.joint_positions(), dtype=float)}
+
+    def import_state(self, state: Mapping[str, Any]) -> None:
+        """Restore a state :meth:`export_state` exported from a scene built from the same description.
+
+        Raises:
+            InputError: The state is of another engine, or Bullet refuses it (a world with other bodies).
+        """
+        self._check_open()
+        if state.get("engine") != "pybullet":
+            raise InputError(f"the saved scene is a {state.get('engine')!r} scene, this one is PyBullet's")
+        gripper = np.asarray(state["gripper"], dtype=float)
+        if gripper.shape != np.shape(self._gripper.joint_positions()):
+            raise InputError(f"the saved scene's gripper has {gripper.size} joints, this one "
+                             f"{np.size(self._gripper.joint_positions())}: it was saved from another scene")
+        self._gripper.open_gripper()
+        with tempfile.TemporaryDirectory() as folder:
+            path = Path(folder) / "state.bullet"
+            path.write_bytes(np.asarray(state["world"], dtype=np.uint8).tobytes())
+            try:
+                p.restoreState(fileName=str(path), physicsClientId=self.client)
+            except p.error as error:
+                raise InputError(f"Bullet cannot restore the saved scene ({error}): it was saved from another "
+                                 f"scene") from None
+        self._restored(gripper=gripper, time=float(state["time"]))
 
     def discard_state(self, snapshot: Snapshot) -> None:
         """Free Bullet's copy of a snapshot (it cannot be restored afterwards)."""
