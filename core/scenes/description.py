@@ -80,11 +80,21 @@ class CableConfig(ComponentConfig):
         default=(1.0, 0.005, 0.0001), description="Sliding, torsional and rolling friction."
     )
     colour: RGB = Field(default=(0.08, 0.08, 0.1), description="Cable colour.")
+    pattern: tuple[RGB, ...] = Field(
+        default=(), max_length=4, description="A banded cable: the colours that follow ``colour`` along it, each "
+        "band pattern_length long, in turn (empty: the cable has one colour).")
+    pattern_length: float = Field(default=0.03, gt=0.0, le=1.0, description="Length of one colour band (m).")
 
     @property
     def segment_length(self) -> float:
         """Rest length of one segment (m)."""
         return self.length / self.segments
+
+    def segment_colours(self) -> tuple[RGB, ...]:
+        """Each segment's colour from the first vertex on: the band its middle lies in (colour, then pattern)."""
+        bands = (self.colour, *self.pattern)
+        middles = (np.arange(self.segments) + 0.5) * self.segment_length
+        return tuple(bands[int(m // self.pattern_length) % len(bands)] for m in middles)
 
 
 class CameraConfig(ComponentConfig):

@@ -88,12 +88,16 @@ def test_the_walk_follows_a_rope_from_end_to_end_on_a_blotchy_table() -> None:
     assert percept.features["walks_closed"] >= 1
 
 
-def test_at_a_crossing_the_walk_keeps_to_the_rope_between_its_true_end_points() -> None:
-    """Another cable crosses the rope: with the rope's own end points the walk goes straight through the crossing."""
+@pytest.mark.parametrize("bands", [1, 3])
+def test_at_a_crossing_the_walk_keeps_to_the_rope_between_its_true_end_points(bands: int) -> None:
+    """Another cable crosses the rope: with the rope's own end points the walk goes straight through the crossing.
+
+    Also when the walk accepts new colours (``bands: 3``): the turn onto the other cable decides.
+    """
     centre = _sine(np.linspace(0.0, 1.0, 200))
     crossing = np.column_stack([np.full(100, 120.0) + np.linspace(-10, 10, 100), np.linspace(5.0, 145.0, 100)])
     observation, rope, _ = _scene([(centre, ROPE), (crossing, OTHER)], seed=1)
-    percept = _perceive(observation, endpoints="ground_truth")
+    percept = _perceive(observation, endpoints="ground_truth", bands=bands)
     assert percept.found, percept.reason
     assert percept.mask is not None
     assert _path_error(percept, centre) < 2.0
@@ -185,9 +189,37 @@ def test_on_a_mujoco_render_the_path_follows_the_projected_rope() -> None:
     assert _iou(percept.mask, truth.cable_mask) > 0.6
 
 
+def test_a_banded_rope_is_walked_when_the_walk_knows_ropes_show_several_colours() -> None:
+    """A red-white-black rope in MuJoCo under the simulator's cable mask: one colour (Ariadne's) stops at the first
+    band; ``bands: 3`` walks it end to end."""
+    pytest.importorskip("mujoco")
+    from manipipe.plugins.simulators.mujoco.simulator import MujocoSimulator
+
+    scene = RopeOnTableConfig.model_validate({
+        "rope": {"segments": 20, "pattern": [[0.9, 0.1, 0.1], [0.95, 0.95, 0.95]], "pattern_length": 0.04},
+        "camera": {"width": 160, "height": 100}, "appearance": {"table": "textured", "texture_size": 32},
+        "settle": {"max_time": 1.0}})
+    simulator = MujocoSimulator({})
+    try:
+        observation = simulator.create_scene(describe(scene, seed=0), seed=0).reset(seed=3)
+    finally:
+        simulator.close()
+    truth = observation.ground_truth
+    assert truth is not None and truth.cable_vertices is not None and truth.cable_mask is not None
+    one_colour = _perceive(observation, endpoints="ground_truth", mask="ground_truth")
+    assert not one_colour.found and "no walk joined the end points" in one_colour.reason
+    banded = _perceive(observation, endpoints="ground_truth", mask="ground_truth", bands=3)
+    assert banded.found, banded.reason
+    assert banded.mask is not None
+    assert _path_error(banded, observation.image().camera.project(truth.cable_vertices)) < 1.5
+    assert _iou(banded.mask, truth.cable_mask) > 0.85
+
+
 def test_inconsistent_params_are_refused_with_the_reason() -> None:
-    with pytest.raises(ValidationError, match="mask_skeleton needs a mask"):
+    with pytest.raises(ValidationError, match="mask_skeleton needs a rope mask"):
         AriadneConfig.model_validate({"mask": "none"})
+    with pytest.raises(ValidationError, match="not ground_truth"):
+        AriadneConfig.model_validate({"mask": "ground_truth"})
     with pytest.raises(ValidationError, match="mask_slic needs a mask"):
         AriadneConfig.model_validate({"mask": "none", "endpoints": "ground_truth", "superpixels": "mask_slic"})
     with pytest.raises(ValidationError, match="walks"):

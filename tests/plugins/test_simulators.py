@@ -286,6 +286,25 @@ def test_the_hard_appearance_masks_the_other_cables_apart_from_the_rope(backend)
     assert np.mean(inside) > 0.6  # most segment centres show a cable (some lie under the rope or another cable)
 
 
+def test_a_banded_rope_shows_its_bands_and_its_mask_covers_them(backend):
+    red = (0.9, 0.1, 0.1)
+    frames = {}
+    for pattern in ((), (red,)):
+        sim = backend.simulator({"rope": {"segments": 20, "pattern": list(pattern), "pattern_length": 0.05},
+                                 "camera": {"width": 160, "height": 100}})
+        try:
+            obs = sim.create_scene(seed=0).reset(seed=3)
+            frames[len(pattern)] = (obs.image().rgb.astype(float), obs.ground_truth.cable_mask)
+        finally:
+            sim.close()
+    (plain, plain_mask), (banded, banded_mask) = frames[0], frames[1]
+    reddish = (banded[..., 0] > 150) & (banded[..., 1] < 90)
+    assert reddish[banded_mask].mean() > 0.2 and not (plain[..., 0] > 150)[plain_mask & (plain[..., 1] < 90)].any()
+    assert (~reddish & banded_mask).mean() > 0.2 * banded_mask.mean()  # the base colour's bands too
+    assert not (reddish & ~banded_mask).sum() > 0.05 * reddish.sum()  # the mask covers the bands
+    assert abs(int(banded_mask.sum()) - int(plain_mask.sum())) <= 0.1 * plain_mask.sum()
+
+
 def test_a_tilted_camera_renders_what_its_camera_model_projects(backend):
     """With tilt, the rendered rope and the rope's vertices projected by the observation's camera model agree."""
     sim = backend.simulator({"camera": {"width": 160, "height": 100, "tilt_deg": 12.0, "tilt_azimuth_deg": 30.0}})

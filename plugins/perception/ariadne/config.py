@@ -25,11 +25,13 @@ class AriadneConfig(ComponentConfig):
     image is over-segmented, as in the original Ariadne. The end points seed the walk.
     """
 
-    mask: Literal["threshold", "learned", "none"] = Field(
+    mask: Literal["threshold", "learned", "ground_truth", "none"] = Field(
         default="threshold",
         description="threshold: superpixels only inside the `threshold` perception's mask (params under "
         "`threshold`); learned: inside the `dlo_segmentation` network's cable mask (params under `segmentation`; "
-        "every piece kept); none: SLIC over the whole image (the original Ariadne).",
+        "every piece kept); ground_truth: inside the simulator's mask of every cable (the rope and the others: "
+        "a perfect semantic mask, privileged, for ablations); none: SLIC over the whole image (the original "
+        "Ariadne).",
     )
     segmentation: DloSegmentationConfig = Field(
         default_factory=lambda: DloSegmentationConfig(keep="all"),
@@ -71,6 +73,14 @@ class AriadneConfig(ComponentConfig):
         default=12.0, gt=0.0, le=200.0,
         description="CIELAB distance scale of the visual likelihood (to the mean colour walked so far).",
     )
+    bands: int = Field(
+        default=1, ge=1, le=8,
+        description="Colours a rope may show in turn (a banded rope): the visual likelihood is to the nearest "
+        "colour walked so far, and a new colour costs new_band_likelihood while fewer than this were seen. "
+        "1: one colour (Ariadne's).",
+    )
+    new_band_likelihood: float = Field(
+        default=0.2, gt=0.0, le=1.0, description="bands > 1: the visual likelihood of a colour not walked yet.")
     kappa: float = Field(default=4.0, ge=0.0, le=100.0, description="von Mises concentration of the turn likelihood.")
     max_turn_deg: float = Field(default=90.0, gt=0.0, le=180.0, description="Largest turn between two steps.")
     gap_px: float = Field(
@@ -96,9 +106,9 @@ class AriadneConfig(ComponentConfig):
 
     @model_validator(mode="after")
     def _consistent(self) -> AriadneConfig:
-        if self.endpoints == "mask_skeleton" and self.mask == "none":
-            raise ValueError("endpoints: mask_skeleton needs a mask (mask: threshold or learned), or use endpoints: "
-                             "detector or ground_truth")
+        if self.endpoints == "mask_skeleton" and self.mask in ("none", "ground_truth"):
+            raise ValueError(f"endpoints: mask_skeleton needs a rope mask (mask: threshold or learned; not "
+                             f"{self.mask}), or use endpoints: detector or ground_truth")
         if self.superpixels == "mask_slic" and self.mask == "none":
             raise ValueError("superpixels: mask_slic needs a mask (mask: threshold or learned); use slic or auto")
         return self

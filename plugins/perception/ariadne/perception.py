@@ -14,7 +14,9 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
+import cv2
 import numpy as np
+from skimage.morphology import skeletonize
 
 from manipipe.core.interfaces.perception import Perception
 from manipipe.core.types import BoolArray, FloatArray, Observation, Percept
@@ -96,7 +98,8 @@ class AriadnePerception(Perception):
                                 max_turn_deg=cfg.max_turn_deg,
                                 gap_px=3.0 * graph.size_px if cfg.gap_px < 0 else cfg.gap_px,
                                 end_radius_px=cfg.end_radius_px, max_nodes=cfg.max_nodes,
-                                min_likelihood=cfg.min_likelihood)
+                                min_likelihood=cfg.min_likelihood, bands=cfg.bands,
+                                new_band_likelihood=cfg.new_band_likelihood)
             tried = [(walk_between(graph, a, b, params, rng=rng), a, b) for a, b in pairs]
             closed = [(r, a, b) for r, a, b in tried if r.best is not None]
             if not closed:
@@ -125,6 +128,9 @@ class AriadnePerception(Perception):
         """The mask that bounds the superpixels, its skeleton's end points and the rope's width (px) on it."""
         if self.config.mask == "none":
             return None, None, 0.0
+        if self.config.mask == "ground_truth":
+            mask = _true_cables_mask(observation)
+            return mask, None, _width_px(mask)
         segmenter = self._segmenter if self._segmenter is not None else ThresholdPerception(self.config.threshold)
         percept = segmenter.perceive(observation, rng=np.random.default_rng(0))
         if not percept.found or percept.mask is None or percept.endpoints is None:
@@ -159,6 +165,27 @@ class AriadnePerception(Perception):
             raise _NoRopeError("endpoints: ground_truth needs the simulator's rope vertices in the observation")
         ends = observation.image().camera.project(np.asarray(truth.cable_vertices)[[0, -1]])
         return ends[0].astype(np.float64), ends[1].astype(np.float64)
+
+
+def _true_cables_mask(observation: Observation) -> BoolArray:
+    """The simulator's mask of every cable in view: the rope's and the other cables' (``mask: ground_truth``)."""
+    truth = observation.ground_truth
+    if truth is None or truth.cable_mask is None:
+        raise _NoRopeError("mask: ground_truth needs the simulator's cable mask in the observation")
+    mask = np.asarray(truth.cable_mask, dtype=bool)
+    others = truth.object_masks.get("cable")
+    if others is not None:
+        mask = mask | np.asarray(others, dtype=bool)
+    if not mask.any():
+        raise _NoRopeError("the simulator's cable mask is empty (no rope in view)")
+    return mask
+
+
+def _width_px(mask: BoolArray) -> float:
+    """A cable mask's width (px): twice the median distance from its skeleton to the background."""
+    skeleton = np.asarray(skeletonize(mask), dtype=np.bool_)  # type: ignore[no-untyped-call]
+    distance = cv2.distanceTransform(mask.astype(np.uint8), cv2.DIST_L2, 5)
+    return 2.0 * max(float(np.median(distance[skeleton])) - 0.5, 0.5) if skeleton.any() else 1.0
 
 
 def _crossed(graph: Superpixels, curve: FloatArray, nodes: list[int]) -> list[int]:

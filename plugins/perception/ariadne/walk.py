@@ -6,7 +6,11 @@ centroids lie within ``gap_px``. A walk starts at the superpixel of one end poin
 superpixel at a time, to the candidate with the best product of three likelihoods, as in Ariadne:
 
 - **visual**: ``exp(-|c - m|^2 / (2 sigma^2))``, ``c`` the candidate's mean CIELAB colour and ``m``
-  the mean colour of the superpixels walked so far;
+  the mean colour of the superpixels walked so far. A banded rope (``bands`` > 1) shows several
+  colours in turn: the walk keeps the mean of each colour it has walked (a superpixel farther than
+  2 sigma from all of them starts a new one, up to ``bands``), ``m`` is the nearest, and while a
+  colour is left to discover a candidate's visual likelihood is at least ``new_band_likelihood``
+  (the price of entering a band not seen yet: the turn and distance terms decide there);
 - **curvature**: a von Mises density on the turn between the last step and this one,
   ``exp(kappa (cos(turn) - 1))`` (1 going straight), zero beyond ``max_turn``;
 - **distance**: ``exp(-max(0, d - s) / s)``, ``d`` the step length and ``s`` the superpixel size, so
@@ -255,6 +259,8 @@ class WalkParams:
     end_radius_px: float = 0.0
     max_nodes: int = 500
     min_likelihood: float = 0.05
+    bands: int = 1
+    new_band_likelihood: float = 0.2
 
 
 @dataclass(frozen=True)
@@ -337,8 +343,7 @@ def _one_walk(graph: Superpixels, first: int, goal: set[int], origin: FloatArray
     nodes = [first]
     visited = np.zeros(graph.count + 1, dtype=bool)
     visited[first] = True
-    color_sum = graph.colors[first] * graph.sizes[first]
-    weight = float(graph.sizes[first])
+    palette = _Palette(graph.colors[first] * graph.sizes[first], float(graph.sizes[first]), params)
     inward = graph.centroids[first] - origin
     norm = float(np.linalg.norm(inward))
     direction: FloatArray | None = inward / norm if norm > 0.5 * size else None  # from the end point's side
@@ -353,9 +358,8 @@ def _one_walk(graph: Superpixels, first: int, goal: set[int], origin: FloatArray
             break
         steps = graph.centroids[options] - graph.centroids[current]
         lengths = np.maximum(np.sqrt(np.einsum("ij,ij->i", steps, steps)), 1e-9)
-        difference = graph.colors[options] - color_sum / weight
-        likelihood = np.exp(-np.einsum("ij,ij->i", difference, difference) / two_sigma2
-                            - np.maximum(0.0, lengths - size) / size)  # visual x distance
+        likelihood = palette.visual(graph.colors[options], two_sigma2) \
+            * np.exp(-np.maximum(0.0, lengths - size) / size)  # visual x distance
         if direction is not None:
             cosine = (steps @ direction) / lengths
             likelihood = np.where(cosine >= cos_limit, likelihood * np.exp(params.kappa * (cosine - 1.0)), 0.0)
@@ -372,10 +376,40 @@ def _one_walk(graph: Superpixels, first: int, goal: set[int], origin: FloatArray
         direction = steps[choice] / lengths[choice]
         nodes.append(chosen)
         visited[chosen] = True
-        color_sum = color_sum + graph.colors[chosen] * graph.sizes[chosen]
-        weight += float(graph.sizes[chosen])
+        palette.add(graph.colors[chosen], float(graph.sizes[chosen]))
     closed = nodes[-1] in goal and len(nodes) > 1
     return Walk(tuple(nodes), closed, log_sum / max(1, len(nodes) - 1))
+
+
+class _Palette:
+    """The colours a walk has walked: one size-weighted mean CIELAB colour per band (one unless ``params.bands``)."""
+
+    def __init__(self, colour_sum: FloatArray, weight: float, params: WalkParams) -> None:
+        self.sums, self.weights = [np.asarray(colour_sum, dtype=np.float64)], [weight]
+        self.bands, self.floor = max(1, params.bands), params.new_band_likelihood
+        self.join = (2.0 * params.color_sigma) ** 2
+        """A colour within 2 sigma of a band's mean belongs to that band."""
+
+    def _distances(self, colours: FloatArray) -> FloatArray:
+        means = np.stack([s / w for s, w in zip(self.sums, self.weights, strict=True)])
+        difference = colours[:, None, :] - means[None, :, :]
+        return np.asarray(np.einsum("ijk,ijk->ij", difference, difference), dtype=np.float64)
+
+    def visual(self, colours: FloatArray, two_sigma2: float) -> FloatArray:
+        """The visual likelihood of candidates of ``colours`` ``(n, 3)``: to the nearest band's mean colour."""
+        likelihood = np.exp(-self._distances(colours).min(axis=1) / two_sigma2)
+        return np.maximum(likelihood, self.floor) if len(self.sums) < self.bands else likelihood
+
+    def add(self, colour: FloatArray, weight: float) -> None:
+        """Walk a superpixel of ``colour`` and ``weight`` pixels: into the nearest band, or a new one."""
+        distances = self._distances(colour[None, :])[0]
+        nearest = int(np.argmin(distances))
+        if distances[nearest] > self.join and len(self.sums) < self.bands:
+            self.sums.append(colour * weight)
+            self.weights.append(weight)
+        else:
+            self.sums[nearest] = self.sums[nearest] + colour * weight
+            self.weights[nearest] += weight
 
 
 def spline_path(points: FloatArray, *, smoothing_px: float, samples: int = 400) -> FloatArray:

@@ -16,7 +16,7 @@ import os
 import subprocess
 import sys
 import weakref
-from collections.abc import Collection, Mapping
+from collections.abc import Callable, Collection, Mapping
 from types import ModuleType
 from typing import Any
 
@@ -181,10 +181,14 @@ class OffscreenRenderer:
         hidden_groups: geom groups never drawn (the gripper lives in one).
         flex_vertices: draw flex vertices as spheres, which closes the seams between a 1D flex's
             edge capsules (the rope would otherwise show light cracks at every vertex).
+        overlay: called with the ``mujoco.MjvScene`` after every scene update, before rendering, to add
+            geoms of its own (a banded cable's coloured segments); what it adds is drawn in both the
+            RGB and the segmentation render.
     """
 
     def __init__(self, model: Any, *, width: int, height: int, camera: str, backend: str = "auto",
-                 shadows: bool = False, hidden_groups: tuple[int, ...] = (5,), flex_vertices: bool = True) -> None:
+                 shadows: bool = False, hidden_groups: tuple[int, ...] = (5,), flex_vertices: bool = True,
+                 overlay: Callable[[Any], None] | None = None) -> None:
         self.backend = select_backend(backend)
         mujoco = import_mujoco()
         self._mujoco = mujoco
@@ -206,6 +210,7 @@ class OffscreenRenderer:
         for group in hidden_groups:
             self._option.geomgroup[group] = 0
         self._option.flags[mujoco.mjtVisFlag.mjVIS_FLEXVERT] = bool(flex_vertices)
+        self._overlay = overlay
         _live.add(self)
 
     @property
@@ -217,6 +222,8 @@ class OffscreenRenderer:
         if self._renderer is None:
             raise ManipipeError("the renderer is closed")
         self._renderer.update_scene(data, camera=self._camera, scene_option=self._option)
+        if self._overlay is not None:
+            self._overlay(self._renderer.scene)
         return self._renderer
 
     def rgb(self, data: Any) -> NDArray[np.uint8]:

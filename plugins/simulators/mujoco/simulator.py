@@ -324,8 +324,41 @@ class MujocoScene(SettlingScene):
             self._renderer = OffscreenRenderer(
                 self.model, width=self.config.camera.width, height=self.config.camera.height, camera=CAMERA,
                 backend=self.settings.render_backend, shadows=self.config.lighting.shadows,
-                hidden_groups=(GRIPPER_GROUP,))
+                hidden_groups=(GRIPPER_GROUP,), overlay=self._paint_bands if self._bands else None)
         return self._renderer
+
+    @property
+    def _bands(self) -> list[tuple[int, tuple[float, float, float]]]:
+        """The banded cable's segments not of its base colour (the flex draws the base colour): index, colour."""
+        cable = self.config.cable
+        if cable is None or not cable.pattern:
+            return []
+        return [(i, colour) for i, colour in enumerate(cable.segment_colours()) if colour != cable.colour]
+
+    def _paint_bands(self, scene: Any) -> None:
+        """Draw the banded segments over the flex: a capsule per segment, a hair thicker, labelled as the flex.
+
+        A MuJoCo flex has one colour; the bands are visual-only geoms added to the rendered scene, with the
+        flex's object type, id and segmentation id, so the ground-truth mask covers them as the cable.
+        """
+        cable = self.config.cable
+        assert cable is not None
+        flex = int(mujoco.mjtObj.mjOBJ_FLEX)
+        drawn = [g for g in scene.geoms[: scene.ngeom] if g.objtype == flex and g.objid == self.cable_model.flex_id]
+        if not drawn:
+            return
+        segid, vertices = drawn[0].segid, self.vertices()
+        for i, colour in self._bands:
+            if scene.ngeom >= scene.maxgeom:
+                return
+            geom = scene.geoms[scene.ngeom]
+            mujoco.mjv_initGeom(geom, int(mujoco.mjtGeom.mjGEOM_CAPSULE), np.zeros(3), np.zeros(3), np.eye(3).ravel(),
+                                np.array([*colour, 1.0], dtype=np.float32))
+            mujoco.mjv_connector(geom, int(mujoco.mjtGeom.mjGEOM_CAPSULE), 1.04 * cable.radius, vertices[i],
+                                 vertices[i + 1])
+            geom.objtype, geom.objid, geom.segid = flex, self.cable_model.flex_id, segid
+            geom.category = int(mujoco.mjtCatBit.mjCAT_DYNAMIC)
+            scene.ngeom += 1
 
     def _group_geoms(self) -> dict[str, tuple[int, ...]]:
         """The geom ids of each group of rigid objects (``RigidObject.group``)."""

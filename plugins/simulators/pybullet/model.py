@@ -337,8 +337,10 @@ def build_world(settings: PybulletConfig, scene: SceneDescription, *, client: in
     p.setCollisionFilterGroupMask(table, -1, _TABLE_GROUP, _ROPE_GROUP | _free_mask(scene), physicsClientId=client)
     length = rope.segment_length
     collision = p.createCollisionShape(p.GEOM_CAPSULE, radius=rope.radius, height=length, physicsClientId=client)
-    visual = p.createVisualShape(p.GEOM_CAPSULE, radius=rope.radius, length=length, rgbaColor=[*rope.colour, 1.0],
-                                 physicsClientId=client)
+    colours = rope.segment_colours()
+    visuals = {colour: p.createVisualShape(p.GEOM_CAPSULE, radius=rope.radius, length=length,
+                                           rgbaColor=[*colour, 1.0], physicsClientId=client)
+               for colour in dict.fromkeys(colours)}  # one visual shape per band colour
     x, y = scene.camera.look_at
     z = scene.surface.height + rope.radius + 0.002
     down_x = [0.0, math.sin(math.pi / 4.0), 0.0, math.cos(math.pi / 4.0)]  # local z along world +x
@@ -347,7 +349,8 @@ def build_world(settings: PybulletConfig, scene: SceneDescription, *, client: in
     inertia = capsule_inertia(mass, rope.radius, length)
     mask = _TABLE_GROUP | (_ROPE_GROUP if settings.self_collision else 0) | _free_mask(scene)
     for i in range(rope.segments):
-        body = p.createMultiBody(baseMass=mass, baseCollisionShapeIndex=collision, baseVisualShapeIndex=visual,
+        body = p.createMultiBody(baseMass=mass, baseCollisionShapeIndex=collision,
+                                 baseVisualShapeIndex=visuals[colours[i]],
                                  basePosition=[x + (i + 0.5) * length, y, z], baseOrientation=down_x,
                                  physicsClientId=client)
         if body < 0:

@@ -177,6 +177,7 @@ def render_frame(spec: PerceptionDataSpec, index: int, simulators: Mapping[str, 
     width_px = 2.0 * config.rope.radius * frame.camera.fy / camera.distance
     meta = {"engine": engine, "appearance": config.appearance.table, "scene_seed": scene_seed, "index": index,
             "rope_colour": list(description.cable.colour) if description.cable is not None else None,
+            "rope_pattern": [list(c) for c in description.cable.pattern] if description.cable is not None else [],
             "rope_length": config.rope.length, "rope_radius": config.rope.radius, "camera_distance": camera.distance,
             "rope_width_px": round(width_px, 3)}
     return Frame(rgb=_sensor(frame.rgb, spec.sensor, rng), rope=rope, cables=cables, path=path,

@@ -25,7 +25,7 @@ from manipipe.core.interfaces.component import format_validation_error
 from manipipe.core.interfaces.simulator import Scene, Simulator
 from manipipe.core.scenes.appearance import colour_far_from, photo_texture, quat_mul, table_texture, yaw_quat
 from manipipe.core.scenes.cable_layout import chain_along, self_crossing
-from manipipe.core.scenes.description import LightingConfig, RigidObject, SceneDescription
+from manipipe.core.scenes.description import CableConfig, LightingConfig, RigidObject, SceneDescription
 from manipipe.core.types import FloatArray, Scenario, ShapeGoal
 
 from .dlo.path import as_path
@@ -76,6 +76,8 @@ def describe(config: RopeOnTableConfig, *, seed: int) -> SceneDescription:
         photo = photo_texture(config.appearance.texture_size, rng)
         texture: NDArray[np.uint8] | None = photo
         rope = rope.model_copy(update={"colour": _hard_rope_colour(photo, rng)})
+        # the bands from a stream of their own: the scene's other draws stay those of an unbanded rope
+        rope = _hard_rope_pattern(rope, np.random.default_rng([seed, 1]), config.appearance.patterned)
         lighting = _hard_light(config, rng)
         parts = (*distractors(config, rng), *distractor_cables(config, rng, rope_colour=rope.colour))
     else:
@@ -100,6 +102,21 @@ def _hard_rope_colour(texture: NDArray[np.uint8], rng: np.random.Generator) -> t
                                               float(rng.uniform(0.05, 1.0))))
     r, g, b = (float(c) for c in np.clip(colour, 0.0, 1.0))
     return (r, g, b)
+
+
+def _hard_rope_pattern(rope: CableConfig, rng: np.random.Generator, fraction: float) -> CableConfig:
+    """``rope`` banded (``fraction`` of the time): 1-2 more colours, light, dark or any hue, bands of 1.5-6 cm."""
+    if rng.random() >= fraction:
+        return rope
+    pattern = []
+    for _ in range(int(rng.integers(1, 3))):
+        kind = rng.random()
+        value = float(rng.uniform(0.85, 1.0)) if kind < 0.3 else float(rng.uniform(0.0, 0.12)) if kind < 0.5 \
+            else float(rng.uniform(0.3, 1.0))
+        saturation = 0.0 if kind < 0.5 else float(rng.uniform(0.4, 1.0))
+        r, g, b = colorsys.hsv_to_rgb(float(rng.random()), saturation, value)
+        pattern.append((float(r), float(g), float(b)))
+    return rope.model_copy(update={"pattern": tuple(pattern), "pattern_length": float(rng.uniform(0.015, 0.06))})
 
 
 def _hard_light(config: RopeOnTableConfig, rng: np.random.Generator) -> LightingConfig:

@@ -41,7 +41,8 @@ class AppearanceConfig(ComponentConfig):
     ``plain``, ``textured`` (a generated wood/noise texture), ``cluttered`` (textured plus
     distractor objects of other colours and thin shapes) or ``hard``: a photograph-like background
     of any colour (multi-scale noise, stripes, patches), a rope of any colour (a third of the scenes
-    close to the table's own colour), other cables lying across it (some over it, hiding it, some
+    close to the table's own colour; ``patterned`` of them banded in two or three colours), other
+    cables lying across it (some over it, hiding it, some
     under), the clutter, and a light of random direction and strength (highlights; shadows when
     ``lighting.shadows``). Everything is drawn from the scene seed, the same on every engine.
     """
@@ -50,6 +51,8 @@ class AppearanceConfig(ComponentConfig):
     texture_size: int = Field(default=256, ge=16, le=2048, description="Generated texture resolution (px).")
     distractors: int = Field(default=6, ge=0, le=50, description="Distractor objects when cluttered or hard.")
     cables: int = Field(default=3, ge=0, le=12, description="Other cables lying on the table when hard.")
+    patterned: float = Field(default=1.0 / 3.0, ge=0.0, le=1.0,
+                             description="When hard: the fraction of scenes whose rope is banded in 2-3 colours.")
 
 
 class RopeOnTableConfig(SceneConfig):

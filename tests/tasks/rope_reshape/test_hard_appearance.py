@@ -68,3 +68,20 @@ def test_photo_textures_span_dark_to_bright_and_every_hue() -> None:
     brightness = means.mean(axis=1)
     assert brightness.min() < 90 and brightness.max() > 170
     assert (means.argmax(axis=1) == 0).any() and (means.argmax(axis=1) == 1).any() and (means.argmax(axis=1) == 2).any()
+
+
+def test_a_third_of_the_hard_ropes_are_banded_without_changing_the_rest_of_the_scene() -> None:
+    scenes = [describe(HARD, seed=s) for s in range(60)]
+    banded = [s.cable for s in scenes if s.cable is not None and s.cable.pattern]
+    assert 12 <= len(banded) <= 30
+    assert {len(c.pattern) for c in banded} == {1, 2}
+    assert all(0.015 <= c.pattern_length <= 0.06 for c in banded)
+    cable = banded[0]
+    colours = cable.segment_colours()
+    assert len(colours) == cable.segments and set(colours) == {cable.colour, *cable.pattern}
+    plain = RopeOnTableConfig.model_validate({**HARD.model_dump(), "appearance": {**HARD.appearance.model_dump(),
+                                                                                  "patterned": 0.0}})
+    for seed in range(10):  # the bands come from a stream of their own
+        a, b = describe(HARD, seed=seed), describe(plain, seed=seed)
+        assert a.cable is not None and b.cable is not None and not b.cable.pattern
+        assert a.objects == b.objects and a.lighting == b.lighting and a.cable.colour == b.cable.colour
