@@ -35,6 +35,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 from numpy.typing import NDArray
+from scipy import sparse
 from scipy.interpolate import splev, splprep
 from scipy.spatial import cKDTree
 from skimage.measure import label as label_regions
@@ -300,12 +301,12 @@ def walk_between(graph: Superpixels, a: FloatArray, b: FloatArray, params: WalkP
     ends = (np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64))
     near_end = {k: set(np.flatnonzero(np.linalg.norm(centroids - ends[k], axis=1) <= end_radius).tolist()) - {0}
                 | {start[k]} for k in (0, 1)}
-    candidates_of = _candidates(graph, params.gap_px)
+    reach = _candidates(graph, params.gap_px)
     walks: list[Walk] = []
     for index in range(max(1, params.walks)):
         origin = index % 2  # half the walks from each end
         greedy = index < 2
-        walk = _one_walk(graph, start[origin], near_end[1 - origin], ends[origin], params, candidates_of,
+        walk = _one_walk(graph, start[origin], near_end[1 - origin], ends[origin], params, reach,
                          rng=None if greedy else rng)
         if origin == 1:
             walk = Walk(walk.nodes[::-1], walk.closed, walk.score)
@@ -319,23 +320,52 @@ def walk_between(graph: Superpixels, a: FloatArray, b: FloatArray, params: WalkP
     return WalkResult(best, tuple(walks))
 
 
-def _candidates(graph: Superpixels, gap_px: float) -> list[IntArray]:
-    """Per superpixel, every one a step may reach: touching, two touches away (past a sliver), within ``gap_px``."""
-    tree = cKDTree(graph.centroids[1:]) if gap_px > 0 and graph.count else None
-    near = tree.query_ball_point(graph.centroids[1:], gap_px) if tree is not None else None
-    out: list[IntArray] = [np.zeros(0, dtype=np.int64)]
-    for node in range(1, graph.count + 1):
-        first = graph.neighbours[node]
-        parts = [first, *(graph.neighbours[int(n)] for n in first)]
-        if near is not None:
-            parts.append(np.asarray(near[node - 1], dtype=np.int64) + 1)
-        reach = np.unique(np.concatenate(parts)) if parts else np.zeros(0, dtype=np.int64)
-        out.append(reach[reach != node])
-    return out
+@dataclass(frozen=True)
+class _Steps:
+    """What never changes during the walks: per superpixel, the candidates, the steps to them and their lengths."""
+
+    options: list[IntArray]
+    steps: list[FloatArray]
+    lengths: list[FloatArray]
+    distance: list[FloatArray]
+    """The distance likelihood of each step, ``exp(-max(0, d - s) / s)``."""
+
+
+def _candidates(graph: Superpixels, gap_px: float) -> _Steps:
+    """Per superpixel, every one a step may reach (touching, two touches away past a sliver, within ``gap_px``).
+
+    One sparse product gives the two-touch reach of every superpixel at once; each row is sorted.
+    """
+    n = graph.count
+    rows = np.repeat(np.arange(n + 1), [len(nb) for nb in graph.neighbours])
+    cols = np.concatenate(graph.neighbours) if n else np.zeros(0, dtype=np.int64)
+    touch = sparse.csr_matrix((np.ones(len(cols)), (rows, cols)), shape=(n + 1, n + 1))
+    reach = touch + touch @ touch
+    if gap_px > 0 and n:
+        pairs = cKDTree(graph.centroids[1:]).query_pairs(gap_px, output_type="ndarray") + 1
+        near = sparse.csr_matrix((np.ones(2 * len(pairs)), (np.concatenate([pairs[:, 0], pairs[:, 1]]),
+                                                             np.concatenate([pairs[:, 1], pairs[:, 0]]))),
+                                 shape=(n + 1, n + 1))
+        reach = reach + near
+    reach = sparse.csr_matrix(reach)
+    reach.setdiag(0)
+    reach.eliminate_zeros()
+    reach.sort_indices()
+    size = graph.size_px
+    options, steps, lengths, distance = [], [], [], []
+    for node in range(n + 1):
+        reached = reach.indices[reach.indptr[node]:reach.indptr[node + 1]].astype(np.int64)
+        step = graph.centroids[reached] - graph.centroids[node]
+        length = np.maximum(np.sqrt(np.einsum("ij,ij->i", step, step)), 1e-9)
+        options.append(reached)
+        steps.append(step)
+        lengths.append(length)
+        distance.append(np.exp(-np.maximum(0.0, length - size) / size))
+    return _Steps(options, steps, lengths, distance)
 
 
 def _one_walk(graph: Superpixels, first: int, goal: set[int], origin: FloatArray, params: WalkParams,
-              candidates_of: list[IntArray], *, rng: np.random.Generator | None) -> Walk:
+              reach: _Steps, *, rng: np.random.Generator | None) -> Walk:
     """One walk from superpixel ``first`` until it reaches ``goal``; greedy when ``rng`` is None, else sampled."""
     size = graph.size_px
     cos_limit = math.cos(math.radians(params.max_turn_deg))
@@ -343,23 +373,22 @@ def _one_walk(graph: Superpixels, first: int, goal: set[int], origin: FloatArray
     nodes = [first]
     visited = np.zeros(graph.count + 1, dtype=bool)
     visited[first] = True
-    palette = _Palette(graph.colors[first] * graph.sizes[first], float(graph.sizes[first]), params)
+    palette = _Palette(graph.colors[first], float(graph.sizes[first]), params)
     inward = graph.centroids[first] - origin
     norm = float(np.linalg.norm(inward))
     direction: FloatArray | None = inward / norm if norm > 0.5 * size else None  # from the end point's side
     log_sum = 0.0
+    colors = graph.colors
     while len(nodes) < params.max_nodes:
         current = nodes[-1]
         if current in goal and len(nodes) > 1:
             return Walk(tuple(nodes), True, log_sum / (len(nodes) - 1))
-        options = candidates_of[current]
-        options = options[~visited[options]]
+        free = ~visited[reach.options[current]]
+        options = reach.options[current][free]
         if not len(options):
             break
-        steps = graph.centroids[options] - graph.centroids[current]
-        lengths = np.maximum(np.sqrt(np.einsum("ij,ij->i", steps, steps)), 1e-9)
-        likelihood = palette.visual(graph.colors[options], two_sigma2) \
-            * np.exp(-np.maximum(0.0, lengths - size) / size)  # visual x distance
+        steps, lengths = reach.steps[current][free], reach.lengths[current][free]
+        likelihood = palette.visual(colors[options], two_sigma2) * reach.distance[current][free]  # visual x distance
         if direction is not None:
             cosine = (steps @ direction) / lengths
             likelihood = np.where(cosine >= cos_limit, likelihood * np.exp(params.kappa * (cosine - 1.0)), 0.0)
@@ -376,7 +405,7 @@ def _one_walk(graph: Superpixels, first: int, goal: set[int], origin: FloatArray
         direction = steps[choice] / lengths[choice]
         nodes.append(chosen)
         visited[chosen] = True
-        palette.add(graph.colors[chosen], float(graph.sizes[chosen]))
+        palette.add(colors[chosen], float(graph.sizes[chosen]))
     closed = nodes[-1] in goal and len(nodes) > 1
     return Walk(tuple(nodes), closed, log_sum / max(1, len(nodes) - 1))
 
@@ -384,32 +413,39 @@ def _one_walk(graph: Superpixels, first: int, goal: set[int], origin: FloatArray
 class _Palette:
     """The colours a walk has walked: one size-weighted mean CIELAB colour per band (one unless ``params.bands``)."""
 
-    def __init__(self, colour_sum: FloatArray, weight: float, params: WalkParams) -> None:
-        self.sums, self.weights = [np.asarray(colour_sum, dtype=np.float64)], [weight]
+    def __init__(self, colour: FloatArray, weight: float, params: WalkParams) -> None:
+        self.means = np.asarray(colour, dtype=np.float64)[None, :].copy()
+        self.weights = [weight]
         self.bands, self.floor = max(1, params.bands), params.new_band_likelihood
         self.join = (2.0 * params.color_sigma) ** 2
         """A colour within 2 sigma of a band's mean belongs to that band."""
 
     def _distances(self, colours: FloatArray) -> FloatArray:
-        means = np.stack([s / w for s, w in zip(self.sums, self.weights, strict=True)])
-        difference = colours[:, None, :] - means[None, :, :]
+        """Squared CIELAB distances ``(n, bands so far)`` of ``colours`` to each band's mean."""
+        difference = colours[:, None, :] - self.means[None, :, :]
         return np.asarray(np.einsum("ijk,ijk->ij", difference, difference), dtype=np.float64)
 
     def visual(self, colours: FloatArray, two_sigma2: float) -> FloatArray:
         """The visual likelihood of candidates of ``colours`` ``(n, 3)``: to the nearest band's mean colour."""
-        likelihood = np.exp(-self._distances(colours).min(axis=1) / two_sigma2)
-        return np.maximum(likelihood, self.floor) if len(self.sums) < self.bands else likelihood
+        if len(self.means) == 1:
+            difference = colours - self.means[0]
+            nearest = np.einsum("ij,ij->i", difference, difference)
+        else:
+            nearest = self._distances(colours).min(axis=1)
+        likelihood = np.exp(-nearest / two_sigma2)
+        return np.maximum(likelihood, self.floor) if len(self.means) < self.bands else likelihood
 
     def add(self, colour: FloatArray, weight: float) -> None:
         """Walk a superpixel of ``colour`` and ``weight`` pixels: into the nearest band, or a new one."""
         distances = self._distances(colour[None, :])[0]
         nearest = int(np.argmin(distances))
-        if distances[nearest] > self.join and len(self.sums) < self.bands:
-            self.sums.append(colour * weight)
+        if distances[nearest] > self.join and len(self.means) < self.bands:
+            self.means = np.vstack([self.means, colour])
             self.weights.append(weight)
         else:
-            self.sums[nearest] = self.sums[nearest] + colour * weight
-            self.weights[nearest] += weight
+            total = self.weights[nearest] + weight
+            self.means[nearest] = (self.means[nearest] * self.weights[nearest] + colour * weight) / total
+            self.weights[nearest] = total
 
 
 def spline_path(points: FloatArray, *, smoothing_px: float, samples: int = 400) -> FloatArray:
