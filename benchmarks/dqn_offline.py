@@ -77,6 +77,32 @@ def samples(path: Path) -> list[dict[str, Any]]:
     return out
 
 
+def mirrored(items: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The items and their three mirror images (rows flipped, columns flipped, both: ``--augment mirror``).
+
+    The scene is mirror-symmetric (an overhead camera centred on the table, isotropic friction, a
+    release rule that follows the paths), so a mirrored state's mirrored cell has the same reward.
+    The release offsets change sign along the flipped axis; the distance and landing planes move
+    with their cells.
+    """
+    out = []
+    for item in items:
+        rows, cols = item["values"].shape
+        row, col = divmod(item["action"], cols)
+        for flip_rows, flip_cols in ((False, False), (True, False), (False, True), (True, True)):
+            def flipped(plane: np.ndarray, flip_rows: bool = flip_rows, flip_cols: bool = flip_cols) -> np.ndarray:
+                return np.ascontiguousarray(plane[::-1 if flip_rows else 1, ::-1 if flip_cols else 1])
+
+            features = np.stack([flipped(plane) for plane in item["features"]])
+            features[0] *= -1.0 if flip_rows else 1.0  # release_drow
+            features[1] *= -1.0 if flip_cols else 1.0  # release_dcol
+            action = (rows - 1 - row if flip_rows else row) * cols + (cols - 1 - col if flip_cols else col)
+            valid = flipped(item["valid"].reshape(rows, cols)).ravel()
+            out.append({**item, "values": flipped(item["values"]), "valid": valid, "features": features,
+                        "action": action})
+    return out
+
+
 def groups(items: list[dict[str, Any]], minimum: int = 3) -> list[list[dict[str, Any]]]:
     """Items grouped by state (the same grid), keeping states with at least ``minimum`` distinct cells."""
     by_state: dict[bytes, dict[int, dict[str, Any]]] = {}
@@ -229,6 +255,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--target", default="reward", choices=["reward", "advantage"],
                         help="what is regressed: the Eq. 3 reward, or the reward minus its state's mean over the "
                         "recorded cells (the within-state ranking a dueling head would learn)")
+    parser.add_argument("--augment", default="none", choices=["none", "mirror"],
+                        help="mirror: train on every state's three mirror images too (the scene's symmetry)")
     args = parser.parse_args(argv)
     if args.diagnose:
         return diagnose(args)
@@ -236,6 +264,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     train_items = [item for path in args.train for item in samples(path)]
     if args.target == "advantage":
         train_items = advantages(train_items)
+    if args.augment == "mirror":
+        train_items = mirrored(train_items)
     test = groups(samples(args.test))
     rows = []
     for name in args.variants:
@@ -250,7 +280,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     lines = ["# Offline: which grasp cell is best? (`benchmarks/dqn_offline.py`)", "",
              f"Trained on {len(train_items)} simulated (state, cell, reward) outcomes of "
              f"{', '.join(p.name for p in args.train)}; tested on the {len(test)} states of {args.test.name} with at "
-             f"least three simulated cells; regressed on the {args.target}; {args.steps} Adam steps at {args.lr:g}, "
+             f"least three simulated cells; regressed on the {args.target}"
+             f"{' with every state mirrored three ways' if args.augment == 'mirror' else ''}; {args.steps} Adam "
+             f"steps at {args.lr:g}, "
              f"mean over network seeds "
              f"{args.seeds} [min, max].", "",
              "| network | best cell picked | regret (reward units) | a random pick's regret |",

@@ -62,6 +62,9 @@ VARIANTS: dict[str, tuple[str, list[str]]] = {
     "budget_curve": ("the paper's method, also evaluated on the `paper` protocol after 200 (the end of the "
                      "demonstrations) and 350 transitions (train.evaluate_at): success against the training budget",
                      ["train.evaluate_at=[200,350]"]),
+    "mirror": ("the limit (learning the grid-to-cell function from few states): every transition also stored "
+               "mirrored three ways (augment: mirror, the scene's symmetry: 4x the replay)",
+               ["policy.params.augment=mirror"]),
     "release_wide": ("release-aware input + dilated convolutions + CoordConv + avoid_repeats",
                      [RELEASE, "policy.params.dilations=[1,2,4,8,1]", "policy.params.coord_channels=true",
                       "policy.params.avoid_repeats=true"]),
