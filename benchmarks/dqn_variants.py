@@ -115,6 +115,36 @@ def _log_run_dir(log: Path) -> Path | None:
     return None
 
 
+def _alive(marker: Path) -> bool:
+    """Whether ``marker`` (a job's ``.running`` file) names a study process that still runs (a stale one does not)."""
+    try:
+        pid = int(marker.read_text().strip() or "0")
+    except (FileNotFoundError, ValueError):
+        return marker.exists()  # an older study's marker without its pid: respected
+    if pid <= 0:
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _resume_args(log: Path) -> list[str]:
+    """``--resume RUN_DIR`` when ``log`` names a run that stopped midway (a checkpoint and no summary), else nothing.
+
+    A stopped study (its parent killed, the machine's session over) continues each interrupted run
+    from its last checkpoint, in training or in evaluation, instead of starting it again.
+    """
+    earlier = _log_run_dir(log)
+    if earlier is not None and (earlier / "checkpoints" / "training.ckpt").is_file() \
+            and not (earlier / "summary.json").exists():
+        return ["--resume", str(earlier)]
+    return []
+
+
 def _run(args: list[str], log: Path) -> tuple[int, Path | None, float]:
     """Run one manipipe command, its output in ``log``; returns (exit code, run directory, wall seconds)."""
     started = time.perf_counter()
@@ -374,20 +404,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         if demonstration_path(demonstrations, resolved).exists():
             return
         log = out / "logs" / f"record-{seed}.log"
-        command = _command(overrides, out=out / "runs" / "_record", demonstrations=demonstrations)
-        earlier = _log_run_dir(log)
-        if earlier is not None and (earlier / "checkpoints" / "training.ckpt").is_file() \
-                and not (earlier / "summary.json").exists():
-            command += ["--resume", str(earlier)]  # a recording stopped midway: its checkpoint carries the log so far
+        # a recording stopped midway continues: its checkpoint carries the log so far
+        command = _command(overrides, out=out / "runs" / "_record", demonstrations=demonstrations) + _resume_args(log)
         code, _, wall = _run(command, log)
         print(f"demonstrations of seed {seed}: exit {code}, {wall:.0f} s", flush=True)
 
     def variant_job(variant: str, seed: int) -> dict[str, Any] | None:
         # Another study on the same OUT may have done it or be running it: skip it then.
         running = out / "logs" / f"{variant}-{seed}.running"
-        if any((r["variant"], r["seed"]) == (variant, seed) for r in journaled()) or running.exists():
+        if any((r["variant"], r["seed"]) == (variant, seed) for r in journaled()) or _alive(running):
             return None
-        running.touch()
+        running.write_text(str(os.getpid()))
         try:
             return _variant_job(variant, seed)
         finally:
@@ -399,8 +426,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                   for o in VARIANTS[variant][1]]
         overrides = [*_overrides(args.simulator, seed, args.quick, args.scene), *chosen,
                      f"evaluate.baselines=[{','.join(BASELINES) if baselines else ''}]"]
-        code, run_dir, wall = _run(_command(overrides, out=out / "runs" / variant, demonstrations=demonstrations),
-                                   out / "logs" / f"{variant}-{seed}.log")
+        log = out / "logs" / f"{variant}-{seed}.log"
+        code, run_dir, wall = _run(_command(overrides, out=out / "runs" / variant, demonstrations=demonstrations)
+                                   + _resume_args(log), log)
         if code != 0 or run_dir is None:
             print(f"{variant} seed {seed}: failed (exit {code}), see {out / 'logs' / f'{variant}-{seed}.log'}",
                   flush=True)
