@@ -19,7 +19,14 @@ from manipipe.plugins.perception.learned.detection import decode_peaks, endpoint
 from manipipe.plugins.perception.learned.endpoints import DloEndpointsPerception
 from manipipe.plugins.perception.learned.networks import UNet, endpoint_net, segmentation_net
 from manipipe.plugins.perception.learned.segmentation import DloSegmentationPerception
-from manipipe.plugins.perception.learned.training import TrainingRecipe, prepare, train
+from manipipe.plugins.perception.learned.training import (
+    Augment,
+    TrainingRecipe,
+    background_bank,
+    paste_on_background,
+    prepare,
+    train,
+)
 from manipipe.plugins.perception.learned.weights import load_weights, save_weights
 
 SIZE = (48, 30)
@@ -112,6 +119,21 @@ def test_prepare_maps_the_end_points_with_the_image() -> None:
         row, col = int(v), int(u)
         assert sample.cables[max(0, row - 1):row + 2, max(0, col - 1):col + 2].any()
     np.testing.assert_allclose(sample.endpoints, frame.endpoints / 2.0, atol=1e-9)
+
+
+def test_pasting_keeps_the_cables_and_puts_another_world_around_them() -> None:
+    rgb = np.full((60, 96, 3), 120, dtype=np.uint8)
+    cables = np.zeros((60, 96), dtype=bool)
+    cables[28:33, 10:86] = True
+    rgb[cables] = (20, 30, 200)
+    first, again, other = (background_bank(Augment(backgrounds=2), (96, 60), seed) for seed in (3, 3, 4))
+    assert all(np.array_equal(a, b) for a, b in zip(first, again, strict=True)) and len(first) == 2
+    assert not np.array_equal(first[0], other[0]) and first[0].shape[:2] == (96, 96)
+    out = paste_on_background(rgb, cables, first[0], np.random.default_rng(0))
+    assert np.array_equal(out[cables], rgb[cables])
+    far = cv2.dilate(cables.astype(np.uint8), np.ones((5, 5), np.uint8)) == 0
+    assert (out[far] != 120).any(axis=1).mean() > 0.9  # the old table is gone around the cables
+    assert background_bank(Augment(background=0.0), (96, 60), 3) == []
 
 
 def test_a_training_crop_is_a_window_of_the_fitted_image_with_its_labels() -> None:

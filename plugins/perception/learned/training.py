@@ -18,6 +18,7 @@ from __future__ import annotations
 import json
 import math
 import sys
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -36,8 +37,8 @@ from .detection import decode_peaks, endpoint_loss, endpoint_targets
 from .networks import UNet
 from .weights import build_network, save_weights
 
-__all__ = ["Augment", "TrainingRecipe", "camera_effects", "fit_matrix", "opencv_matrix", "prepare", "score", "train",
-           "warp_points"]
+__all__ = ["Augment", "TrainingRecipe", "background_bank", "camera_effects", "fit_matrix", "opencv_matrix",
+           "paste_on_background", "prepare", "score", "train", "warp_points"]
 
 class Augment(BaseModel):
     """Training-time augmentation on top of the renders' own randomisation (geometry, then colour, then sensor)."""
@@ -51,6 +52,11 @@ class Augment(BaseModel):
     blur: float = Field(default=0.3, ge=0.0, le=1.0, description="Probability of a Gaussian blur.")
     noise: float = Field(default=4.0, ge=0.0, le=50.0, description="Gaussian pixel noise (8-bit levels).")
     jpeg: tuple[int, int] = Field(default=(40, 95), description="JPEG quality range (re-encoded half the time).")
+    background: float = Field(
+        default=0.3, ge=0.0, le=1.0, description="Probability that everything but the cables is replaced by a "
+        "photograph-like background (cut and paste onto another world: no one table is learned as the background).")
+    backgrounds: int = Field(default=32, ge=1, le=1024,
+                             description="Backgrounds drawn once per training (from the recipe's seed) to paste on.")
 
 
 class TrainingRecipe(BaseModel):
@@ -123,11 +129,39 @@ def opencv_matrix(matrix: NDArray[np.float64]) -> NDArray[np.float64]:
     return np.column_stack([matrix[:, :2], shift])
 
 
+def background_bank(augment: Augment, input_size: tuple[int, int], seed: int) -> list[NDArray[np.uint8]]:
+    """``augment.backgrounds`` photograph-like backgrounds (``photo_texture``) at least ``input_size`` large.
+
+    Drawn from their own streams (``[seed, 2, k]``), so a resumed training pastes on the same ones.
+    """
+    from manipipe.core.scenes.appearance import photo_texture
+
+    if augment.background <= 0:
+        return []
+    side = max(input_size)
+    return [photo_texture(side, np.random.default_rng([seed, 2, k])) for k in range(augment.backgrounds)]
+
+
+def paste_on_background(rgb: NDArray[np.uint8], cables: NDArray[np.bool_], background: NDArray[np.uint8],
+              rng: np.random.Generator) -> NDArray[np.uint8]:
+    """``rgb``'s cables (their mask grown by a pixel, for the anti-aliased edge) on a flipped crop of ``background``."""
+    height, width = rgb.shape[:2]
+    top = int(rng.integers(0, background.shape[0] - height + 1))
+    left = int(rng.integers(0, background.shape[1] - width + 1))
+    window = background[top:top + height, left:left + width]
+    window = window[::-1 if rng.random() < 0.5 else 1, ::-1 if rng.random() < 0.5 else 1]
+    keep = cv2.dilate(cables.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+    return np.where(keep[..., None], rgb, window).astype(np.uint8)
+
+
 def prepare(frame: Frame, input_size: tuple[int, int], augment: Augment | None,
-            rng: np.random.Generator | None, crop: tuple[int, int] | None = None) -> Sample:
+            rng: np.random.Generator | None, crop: tuple[int, int] | None = None,
+            backgrounds: Sequence[NDArray[np.uint8]] = ()) -> Sample:
     """``frame`` at the network's input size; augmented (geometry, colour, sensor) when ``augment`` and ``rng``.
 
-    With ``crop`` (and ``rng``), a random ``(W, H)`` window of the fitted image instead of all of it.
+    With ``crop`` (and ``rng``), a random ``(W, H)`` window of the fitted image instead of all of it. With
+    ``backgrounds`` (:func:`background_bank`), ``augment.background`` of the frames have their cables pasted
+    on one of them before the colour and sensor effects.
     """
     height, width = frame.rgb.shape[:2]
     if augment is None or rng is None:
@@ -148,6 +182,8 @@ def prepare(frame: Frame, input_size: tuple[int, int], augment: Augment | None,
                             borderMode=cv2.BORDER_REFLECT) > 0
     endpoints = warp_points(matrix, frame.endpoints)
     if augment is not None and rng is not None:
+        if backgrounds and rng.random() < augment.background:
+            rgb = paste_on_background(rgb, cables, backgrounds[int(rng.integers(len(backgrounds)))], rng)
         rgb = _colour(rgb, augment, rng)
     return Sample(rgb=np.asarray(rgb, dtype=np.uint8), cables=np.asarray(cables), endpoints=endpoints)
 
@@ -240,6 +276,7 @@ def train(recipe: TrainingRecipe, *, base: Path, out: Path, resume: bool = False
     schedule = torch.optim.lr_scheduler.LambdaLR(
         optimizer, lambda s: 0.5 * (1.0 + math.cos(math.pi * min(s, recipe.steps) / recipe.steps)))
     rng = np.random.default_rng(recipe.seed)
+    backgrounds = background_bank(recipe.augment, recipe.crop_size or recipe.input_size, recipe.seed)
     step, log = 0, []
     checkpoint = out / "checkpoints" / "training.ckpt"
     recipe_json = recipe.model_dump(mode="json")
@@ -258,7 +295,8 @@ def train(recipe: TrainingRecipe, *, base: Path, out: Path, resume: bool = False
     end = recipe.steps if stop_after is None else min(recipe.steps, stop_after)
     while step < end:
         picks = rng.choice(training, size=recipe.batch_size, replace=len(training) < recipe.batch_size)
-        samples = [prepare(dataset[int(i)], recipe.input_size, recipe.augment, rng, recipe.crop_size) for i in picks]
+        samples = [prepare(dataset[int(i)], recipe.input_size, recipe.augment, rng, recipe.crop_size, backgrounds)
+                   for i in picks]
         loss = _loss(network, recipe.kind, samples, recipe)
         optimizer.zero_grad(set_to_none=True)
         loss.backward()  # type: ignore[no-untyped-call]
