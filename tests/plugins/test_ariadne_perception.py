@@ -16,6 +16,7 @@ from manipipe.core.types import CameraImage, GroundTruth, Observation, Percept
 from manipipe.plugins.perception.ariadne.config import AriadneConfig
 from manipipe.plugins.perception.ariadne.perception import AriadnePerception
 from manipipe.plugins.perception.ariadne.walk import WalkParams, superpixels, walk_between
+from manipipe.plugins.perception.threshold.segmenter import ThresholdPerception
 from manipipe.plugins.tasks.rope_reshape.scene import describe
 from manipipe.plugins.tasks.rope_reshape.scene_config import RopeOnTableConfig
 
@@ -186,7 +187,12 @@ def test_on_a_mujoco_render_the_path_follows_the_projected_rope() -> None:
     assert percept.mask is not None
     projected = observation.image().camera.project(truth.cable_vertices)
     assert _path_error(percept, projected) < 2.0
-    assert _iou(percept.mask, truth.cable_mask) > 0.6
+    # the mask is the threshold mask's pixels along the walk: all of the rope it shows, nothing else
+    threshold = ThresholdPerception(AriadneConfig().threshold).perceive(observation, rng=np.random.default_rng(0))
+    assert threshold.mask is not None
+    assert not (percept.mask & ~threshold.mask).any()
+    shown = truth.cable_mask & threshold.mask
+    assert (percept.mask & shown).sum() >= 0.95 * shown.sum()
 
 
 def test_a_banded_rope_is_walked_when_the_walk_knows_ropes_show_several_colours() -> None:
@@ -213,6 +219,31 @@ def test_a_banded_rope_is_walked_when_the_walk_knows_ropes_show_several_colours(
     assert banded.mask is not None
     assert _path_error(banded, observation.image().camera.project(truth.cable_vertices)) < 1.5
     assert _iou(banded.mask, truth.cable_mask) > 0.85
+
+
+def test_a_large_image_is_walked_on_a_smaller_copy_and_mapped_back() -> None:
+    """A 480x300 render: the walk runs where the rope is 4 px wide, the path and mask come back at full size."""
+    pytest.importorskip("mujoco")
+    from manipipe.plugins.simulators.mujoco.simulator import MujocoSimulator
+
+    scene = RopeOnTableConfig.model_validate({"rope": {"segments": 10}, "camera": {"width": 480, "height": 300},
+                                              "appearance": {"table": "hard", "texture_size": 64, "cables": 2},
+                                              "settle": {"max_time": 1.0}})
+    simulator = MujocoSimulator({})
+    try:
+        observation = simulator.create_scene(describe(scene, seed=1), seed=1).reset(seed=1)
+    finally:
+        simulator.close()
+    truth = observation.ground_truth
+    assert truth is not None and truth.cable_vertices is not None and truth.cable_mask is not None
+    projected = observation.image().camera.project(truth.cable_vertices)
+    small = _perceive(observation, endpoints="ground_truth", mask="ground_truth", bands=3)
+    full = _perceive(observation, endpoints="ground_truth", mask="ground_truth", bands=3, working_width_px=0)
+    assert small.found and full.found, (small.reason, full.reason)
+    assert small.mask is not None and small.mask.shape == truth.cable_mask.shape
+    assert float(small.features["scale"]) < 0.8 and float(full.features["scale"]) == 1.0
+    assert _path_error(small, projected) < 1.5 and _path_error(full, projected) < 1.5
+    assert _iou(small.mask, truth.cable_mask) > 0.85
 
 
 def test_inconsistent_params_are_refused_with_the_reason() -> None:

@@ -58,6 +58,12 @@ class AriadneConfig(ComponentConfig):
         description="slic: scikit-image SLIC (masked by the mask if any); mask_slic: SLIC's k-means on the mask's "
         "pixels only (cost proportional to the mask's area); auto: mask_slic with a mask, slic without.",
     )
+    working_width_px: float = Field(
+        default=4.0, ge=0.0, le=100.0,
+        description="The walk runs on a copy of the image scaled so the rope is this many pixels wide (never "
+        "enlarged); the path and the mask are mapped back to the image (the mask clipped to the input mask's "
+        "edges). 0: at the image's own size.",
+    )
     superpixel_px: float = Field(
         default=0.0, ge=0.0, le=200.0,
         description="Superpixel side in pixels; 0: 1.5 x the rope's width measured on the mask (16 px without a mask).",

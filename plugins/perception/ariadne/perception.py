@@ -16,6 +16,7 @@ from typing import Any, ClassVar
 
 import cv2
 import numpy as np
+from numpy.typing import NDArray
 from skimage.morphology import skeletonize
 
 from manipipe.core.interfaces.perception import Perception
@@ -38,6 +39,8 @@ class AriadneTrace:
     percept: Percept
     graph: Superpixels | None
     nodes: list[int]
+    scale: float = 1.0
+    """The graph's pixels per image pixel (the walk runs on a smaller copy of a large image: ``working_width_px``)."""
 
 
 class _NoRopeError(Exception):
@@ -60,7 +63,7 @@ class AriadnePerception(Perception):
         super().__init__(config)
         self._segmenter: Any = None
         self._detector: Any = None
-        self._last: tuple[Superpixels, list[int]] | None = None
+        self._last: tuple[Superpixels, list[int], float] | None = None
         if self.config.mask == "learned":
             from manipipe.plugins.perception.learned.segmentation import DloSegmentationPerception
 
@@ -76,8 +79,8 @@ class AriadnePerception(Perception):
         percept = self.perceive(observation, rng=rng)
         if self._last is None:
             return AriadneTrace(percept=percept, graph=None, nodes=[])
-        graph, nodes = self._last
-        return AriadneTrace(percept=percept, graph=graph, nodes=nodes)
+        graph, nodes, scale = self._last
+        return AriadneTrace(percept=percept, graph=graph, nodes=nodes, scale=scale)
 
     def _perceive(self, observation: Observation, *, rng: np.random.Generator) -> Percept:
         frame = observation.image()
@@ -88,18 +91,23 @@ class AriadnePerception(Perception):
         try:
             mask, skeleton_ends, width_px = self._mask(observation)
             pairs = self._endpoint_pairs(observation, skeleton_ends)
-            side = cfg.superpixel_px or (max(1.5 * width_px, 3.0) if mask is not None else _DEFAULT_SIZE_PX)
+            scale = cfg.working_width_px / width_px if 0 < cfg.working_width_px < width_px else 1.0
+            small_rgb, small_mask = _scaled(rgb, mask, scale)
+            factor = np.array([small_rgb.shape[1] / width, small_rgb.shape[0] / height])  # (u, v) -> the copy's
+            side = cfg.superpixel_px * scale or (max(1.5 * width_px * scale, 3.0) if mask is not None
+                                                 else _DEFAULT_SIZE_PX)
             method = cfg.superpixels if cfg.superpixels != "auto" else ("mask_slic" if mask is not None else "slic")
-            graph = superpixels(rgb, size_px=side, compactness=cfg.compactness, sigma=cfg.sigma, mask=mask,
-                                method=method, iterations=cfg.iterations)
+            graph = superpixels(small_rgb, size_px=side, compactness=cfg.compactness, sigma=cfg.sigma,
+                                mask=small_mask, method=method, iterations=cfg.iterations)
             if graph.count == 0:
                 raise _NoRopeError("no superpixel to walk on")
             params = WalkParams(walks=cfg.walks, color_sigma=cfg.color_sigma, kappa=cfg.kappa,
                                 max_turn_deg=cfg.max_turn_deg,
-                                gap_px=3.0 * graph.size_px if cfg.gap_px < 0 else cfg.gap_px,
-                                end_radius_px=cfg.end_radius_px, max_nodes=cfg.max_nodes,
+                                gap_px=3.0 * graph.size_px if cfg.gap_px < 0 else cfg.gap_px * scale,
+                                end_radius_px=cfg.end_radius_px * scale, max_nodes=cfg.max_nodes,
                                 min_likelihood=cfg.min_likelihood, bands=cfg.bands,
                                 new_band_likelihood=cfg.new_band_likelihood)
+            pairs = [(a * factor, b * factor) for a, b in pairs]
             tried = [(walk_between(graph, a, b, params, rng=rng), a, b) for a, b in pairs]
             closed = [(r, a, b) for r, a, b in tried if r.best is not None]
             if not closed:
@@ -110,15 +118,27 @@ class AriadnePerception(Perception):
             return Percept(found=False, reason=f"no rope found: {why}", image_size=size)
         assert result.best is not None
         nodes = list(result.best.nodes)
-        self._last = (graph, nodes)
+        self._last = (graph, nodes, scale)
         points = np.vstack([a, graph.centroids[nodes], b])
         if (a[1], a[0]) > (b[1], b[0]):
             points = points[::-1]
-        curve = spline_path(points, smoothing_px=cfg.smoothing_px)
-        path, length = resample_uniform(curve, cfg.n_keypoints)
-        walked: BoolArray = np.isin(graph.labels, _crossed(graph, curve, nodes))
+        curve = spline_path(points, smoothing_px=cfg.smoothing_px * scale)
+        full = curve / factor
+        if mask is not None:  # the centroids of superpixels split across the rope lie off its axis
+            full = _recentred(full, mask, width_px, smoothing_px=cfg.smoothing_px)
+        path, length = resample_uniform(full, cfg.n_keypoints)
+        if mask is not None:  # the mask's pixels along the walked curve, as wide as the rope
+            band = np.zeros((height, width), dtype=np.uint8)
+            cv2.polylines(band, [np.round(full * 4.0).astype(np.int32)], False, 1,
+                          thickness=max(1, round(width_px + 2.0)), lineType=cv2.LINE_8, shift=2)
+            walked: BoolArray = mask & (band > 0)
+        else:  # the walked superpixels and those the curve crosses, at the image's size
+            walked = np.isin(graph.labels, _crossed(graph, curve, nodes))
+            if scale != 1.0:
+                walked = cv2.resize(walked.astype(np.uint8), size, interpolation=cv2.INTER_NEAREST) > 0
         features: dict[str, float | int | str] = {
-            "superpixels": graph.count, "superpixel_px": round(graph.size_px, 2), "walk_superpixels": len(nodes),
+            "superpixels": graph.count, "superpixel_px": round(graph.size_px / scale, 2), "scale": round(scale, 4),
+            "walk_superpixels": len(nodes),
             "walk_score": round(result.best.score, 4), "walks_closed": sum(w.closed for w in result.walks),
             "walks": len(result.walks), "length_px": length, "area_px": int(walked.sum()),
         }
@@ -167,6 +187,43 @@ class AriadnePerception(Perception):
         return ends[0].astype(np.float64), ends[1].astype(np.float64)
 
 
+def _recentred(curve: FloatArray, mask: BoolArray, width_px: float, *, smoothing_px: float) -> FloatArray:
+    """``curve`` moved onto the mask's axis, then smoothed by a B-spline again.
+
+    Each point (every 2 px) moves to the ridge of the mask's distance transform along the curve's
+    normal, within half the rope's width either side.
+    """
+    _, length = resample_uniform(curve, 2)
+    dense, _ = resample_uniform(curve, max(4, int(length / 2.0)))
+    tangent = np.gradient(dense, axis=0)
+    tangent /= np.maximum(np.linalg.norm(tangent, axis=1, keepdims=True), 1e-9)
+    normal = np.column_stack([-tangent[:, 1], tangent[:, 0]])
+    reach = max(1.0, 0.5 * width_px)
+    offsets = np.linspace(-reach, reach, 2 * int(np.ceil(2.0 * reach)) + 1)
+    distance = cv2.distanceTransform(mask.astype(np.uint8), cv2.DIST_L2, 5)
+    probes = dense[:, None, :] + offsets[None, :, None] * normal[:, None, :]  # (n, k, 2) as (u, v)
+    values = cv2.remap(distance, (probes[..., 0] - 0.5).astype(np.float32), (probes[..., 1] - 0.5).astype(np.float32),
+                       interpolation=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0.0)
+    best = np.argmax(values, axis=1)
+    moved = dense + offsets[best][:, None] * normal
+    moved[values.max(axis=1) <= 0] = dense[values.max(axis=1) <= 0]  # off the mask (a gap): left as walked
+    return spline_path(moved, smoothing_px=max(smoothing_px, 0.5))
+
+
+def _scaled(rgb: NDArray[np.uint8], mask: BoolArray | None,
+            scale: float) -> tuple[NDArray[np.uint8], BoolArray | None]:
+    """The image (area-averaged) and the mask (a pixel kept where a quarter of it was) at ``scale``."""
+    if scale == 1.0:
+        return rgb, mask
+    height, width = rgb.shape[:2]
+    size = (max(1, round(width * scale)), max(1, round(height * scale)))
+    small = np.ascontiguousarray(cv2.resize(rgb, size, interpolation=cv2.INTER_AREA), dtype=np.uint8)
+    if mask is None:
+        return small, None
+    cover = cv2.resize(mask.astype(np.float32), size, interpolation=cv2.INTER_AREA)
+    return small, np.asarray(cover >= 0.25)
+
+
 def _true_cables_mask(observation: Observation) -> BoolArray:
     """The simulator's mask of every cable in view: the rope's and the other cables' (``mask: ground_truth``)."""
     truth = observation.ground_truth
@@ -181,8 +238,16 @@ def _true_cables_mask(observation: Observation) -> BoolArray:
     return mask
 
 
-def _width_px(mask: BoolArray) -> float:
-    """A cable mask's width (px): twice the median distance from its skeleton to the background."""
+def _width_px(mask: BoolArray, *, preview_px: int = 320) -> float:
+    """A cable mask's width (px): twice the median distance from its skeleton to the background.
+
+    Measured on a copy at most ``preview_px`` wide (an integer fraction of the mask) and scaled back.
+    """
+    step = max(1, int(np.ceil(mask.shape[1] / preview_px)))
+    if step > 1:
+        size = (max(1, mask.shape[1] // step), max(1, mask.shape[0] // step))
+        small = cv2.resize(mask.astype(np.float32), size, interpolation=cv2.INTER_AREA) >= 0.25
+        return step * _width_px(np.asarray(small), preview_px=size[0])
     skeleton = np.asarray(skeletonize(mask), dtype=np.bool_)  # type: ignore[no-untyped-call]
     distance = cv2.distanceTransform(mask.astype(np.uint8), cv2.DIST_L2, 5)
     return 2.0 * max(float(np.median(distance[skeleton])) - 0.5, 0.5) if skeleton.any() else 1.0
