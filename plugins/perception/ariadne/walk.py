@@ -432,7 +432,7 @@ class _Palette:
             nearest = np.einsum("ij,ij->i", difference, difference)
         else:
             nearest = self._distances(colours).min(axis=1)
-        likelihood = np.exp(-nearest / two_sigma2)
+        likelihood: FloatArray = np.exp(-np.asarray(nearest, dtype=np.float64) / two_sigma2)
         return np.maximum(likelihood, self.floor) if len(self.means) < self.bands else likelihood
 
     def add(self, colour: FloatArray, weight: float) -> None:
