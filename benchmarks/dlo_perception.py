@@ -159,14 +159,16 @@ def figure(frame: Any, component: Any, path: Path) -> None:
     if isinstance(component, AriadnePerception):
         trace = component.trace(seen, rng=np.random.default_rng(0))
         percept, walk = trace.percept, frame.rgb.copy()
-        if trace.graph is not None:
-            labels = trace.graph.labels
+        if trace.graph is not None:  # the graph of the walk's copy, scaled to the frame (working_width_px)
+            small = trace.graph.labels
+            factor = np.array([width / small.shape[1], height / small.shape[0]])
+            labels = cv2.resize(small.astype(np.int32), (width, height), interpolation=cv2.INTER_NEAREST)
             borders = np.zeros(labels.shape, dtype=bool)
             borders[:, 1:] |= labels[:, 1:] != labels[:, :-1]
             borders[1:, :] |= labels[1:, :] != labels[:-1, :]
             walk[borders] = (255, 220, 0)
             if len(trace.nodes) >= 2:
-                centres = np.round(trace.graph.centroids[trace.nodes] * 4).astype(np.int32)
+                centres = np.round(trace.graph.centroids[trace.nodes] * factor * 4).astype(np.int32)
                 cv2.polylines(walk, [centres], False, (255, 0, 0), 2, cv2.LINE_AA, shift=2)
         panels.append(walk)
     else:
