@@ -37,6 +37,7 @@ COMPONENTS: dict[str, tuple[str, dict[str, Any]]] = {
     "ariadne_threshold": ("ariadne", {"mask": "threshold", "endpoints": "mask_skeleton"}),
     "ariadne_learned": ("ariadne", {"mask": "learned", "endpoints": "detector"}),
     "ariadne_true_ends": ("ariadne", {"mask": "learned", "endpoints": "ground_truth"}),
+    "ariadne_given_mask": ("ariadne", {"mask": "ground_truth", "endpoints": "ground_truth", "bands": 3}),
 }
 """Row name -> (registered perception, its params)."""
 
@@ -57,7 +58,8 @@ def observation(frame: Any) -> Any:
     world = np.column_stack([(frame.path[:, 0] - camera.cx) / camera.fx, (frame.path[:, 1] - camera.cy) / camera.fy,
                              np.ones(len(frame.path))])
     return Observation(images={"top": CameraImage(rgb=frame.rgb, camera=camera)},
-                       ground_truth=GroundTruth(cable_vertices=world, cable_mask=frame.rope))
+                       ground_truth=GroundTruth(cable_vertices=world, cable_mask=frame.rope,
+                                                object_masks={"cable": frame.cables & ~frame.rope}))
 
 
 def _dense(path: np.ndarray, step: float = 0.5) -> np.ndarray:
