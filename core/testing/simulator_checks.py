@@ -325,6 +325,23 @@ def _pick_and_drop(component: Component, scene: Scene, vertex: np.ndarray) -> np
     return _vertices(component, scene.observe())
 
 
+def _refuses_while_holding(component: Component, scene: Scene, vertex: np.ndarray, k: int, method: str) -> None:
+    """Grasp the cable at ``vertex``: ``scene.<method>()`` must then raise ManipipeError; the gripper opens after."""
+    config = _config(component, scene)
+    held = np.array([vertex[0], vertex[1], config.surface.height + config.gripper.grasp_height])
+    _move(component, scene.robot, held, linear=False, what="move_to(a vertex)")
+    grip = scene.robot.close_gripper()
+    if grip.attached is None:
+        _fail(component, f"closing the gripper on cable vertex {k} caught nothing ({grip.message})")
+    try:
+        getattr(scene, method)()
+    except ManipipeError:
+        pass
+    else:
+        _fail(component, f"{method}() while the gripper holds the cable must raise ManipipeError")
+    scene.robot.open_gripper()
+
+
 def _plain(value: object) -> bool:
     """Whether ``value`` is plain data: numpy arrays, numbers, strings, None, and lists / dicts of them."""
     if isinstance(value, dict):
@@ -360,18 +377,7 @@ def check_simulator_state_export(component: Component) -> None:
         if not np.allclose(again, first, rtol=0.0, atol=_REPEAT_TOLERANCE):
             _fail(component, f"a pick and drop after import_state() must repeat the exporting scene's (within "
                   f"{_REPEAT_TOLERANCE:g} m); it differs by {float(np.abs(again - first).max()):.3g} m")
-        config = _config(component, other)
-        _move(component, other.robot, np.array([again[k, 0], again[k, 1], config.surface.height
-                                                + config.gripper.grasp_height]), linear=False, what="move_to(a vertex)")
-        if other.robot.close_gripper().attached is None:
-            _fail(component, f"closing the gripper on cable vertex {k} caught nothing")
-        try:
-            other.export_state()
-        except ManipipeError:
-            pass
-        else:
-            _fail(component, "export_state() while the gripper holds the cable must raise ManipipeError")
-        other.robot.open_gripper()
+        _refuses_while_holding(component, other, again[k], k, "export_state")
 
 
 def check_simulator_snapshot_round_trip(component: Component) -> None:
@@ -385,8 +391,6 @@ def check_simulator_snapshot_round_trip(component: Component) -> None:
         vertices = _vertices(component, scene.reset(seed=8))
         if not scene.supports_snapshots:
             raise SkipCheck(f"{type(scene).__name__} does not support snapshots (supports_snapshots is False)")
-        config = _config(component, scene)
-        z = config.surface.height
         k = len(vertices) // 3
         snapshot = scene.save_state()
 
@@ -406,18 +410,7 @@ def check_simulator_snapshot_round_trip(component: Component) -> None:
             if not np.allclose(again, first, rtol=0.0, atol=_REPEAT_TOLERANCE):
                 _fail(component, f"a pick and drop {when} must repeat the first (within {_REPEAT_TOLERANCE:g} m); "
                       f"it differs by {float(np.abs(again - first).max()):.3g} m")
-            held = np.array([again[k, 0], again[k, 1], z + config.gripper.grasp_height])
-            _move(component, scene.robot, held, linear=False, what="move_to(a vertex)")
-            grip = scene.robot.close_gripper()
-            if grip.attached is None:
-                _fail(component, f"closing the gripper on cable vertex {k} caught nothing ({grip.message})")
-            try:
-                scene.save_state()
-            except ManipipeError:
-                pass
-            else:
-                _fail(component, "save_state() while the gripper holds the cable must raise ManipipeError")
-            scene.robot.open_gripper()
+            _refuses_while_holding(component, scene, again[k], k, "save_state")
             scene.reset(seed=9)
             scene.restore_state(snapshot)  # a snapshot stays valid after a reset
         scene.discard_state(snapshot)

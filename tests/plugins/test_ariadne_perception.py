@@ -195,21 +195,26 @@ def test_on_a_mujoco_render_the_path_follows_the_projected_rope() -> None:
     assert (percept.mask & shown).sum() >= 0.95 * shown.sum()
 
 
-def test_a_banded_rope_is_walked_when_the_walk_knows_ropes_show_several_colours() -> None:
-    """A red-white-black rope in MuJoCo under the simulator's cable mask: one colour (Ariadne's) stops at the first
-    band; ``bands: 3`` walks it end to end."""
+def _mujoco_render(params: dict[str, Any], *, scene_seed: int, reset_seed: int) -> Observation:
+    """A MuJoCo observation of the rope scene ``params`` (1 s settles), reset with ``reset_seed``."""
     pytest.importorskip("mujoco")
     from manipipe.plugins.simulators.mujoco.simulator import MujocoSimulator
 
-    scene = RopeOnTableConfig.model_validate({
-        "rope": {"segments": 20, "pattern": [[0.9, 0.1, 0.1], [0.95, 0.95, 0.95]], "pattern_length": 0.04},
-        "camera": {"width": 160, "height": 100}, "appearance": {"table": "textured", "texture_size": 32},
-        "settle": {"max_time": 1.0}})
+    scene = RopeOnTableConfig.model_validate({**params, "settle": {"max_time": 1.0}})
     simulator = MujocoSimulator({})
     try:
-        observation = simulator.create_scene(describe(scene, seed=0), seed=0).reset(seed=3)
+        return simulator.create_scene(describe(scene, seed=scene_seed), seed=scene_seed).reset(seed=reset_seed)
     finally:
         simulator.close()
+
+
+def test_a_banded_rope_is_walked_when_the_walk_knows_ropes_show_several_colours() -> None:
+    """A red-white-black rope in MuJoCo under the simulator's cable mask: one colour (Ariadne's) stops at the first
+    band; ``bands: 3`` walks it end to end."""
+    observation = _mujoco_render({
+        "rope": {"segments": 20, "pattern": [[0.9, 0.1, 0.1], [0.95, 0.95, 0.95]], "pattern_length": 0.04},
+        "camera": {"width": 160, "height": 100}, "appearance": {"table": "textured", "texture_size": 32}},
+        scene_seed=0, reset_seed=3)
     truth = observation.ground_truth
     assert truth is not None and truth.cable_vertices is not None and truth.cable_mask is not None
     one_colour = _perceive(observation, endpoints="ground_truth", mask="ground_truth")
@@ -223,17 +228,9 @@ def test_a_banded_rope_is_walked_when_the_walk_knows_ropes_show_several_colours(
 
 def test_a_large_image_is_walked_on_a_smaller_copy_and_mapped_back() -> None:
     """A 480x300 render: the walk runs where the rope is 4 px wide, the path and mask come back at full size."""
-    pytest.importorskip("mujoco")
-    from manipipe.plugins.simulators.mujoco.simulator import MujocoSimulator
-
-    scene = RopeOnTableConfig.model_validate({"rope": {"segments": 10}, "camera": {"width": 480, "height": 300},
-                                              "appearance": {"table": "hard", "texture_size": 64, "cables": 2},
-                                              "settle": {"max_time": 1.0}})
-    simulator = MujocoSimulator({})
-    try:
-        observation = simulator.create_scene(describe(scene, seed=1), seed=1).reset(seed=1)
-    finally:
-        simulator.close()
+    observation = _mujoco_render({"rope": {"segments": 10}, "camera": {"width": 480, "height": 300},
+                                  "appearance": {"table": "hard", "texture_size": 64, "cables": 2}},
+                                 scene_seed=1, reset_seed=1)
     truth = observation.ground_truth
     assert truth is not None and truth.cable_vertices is not None and truth.cable_mask is not None
     projected = observation.image().camera.project(truth.cable_vertices)
