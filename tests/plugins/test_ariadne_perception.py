@@ -167,6 +167,23 @@ def test_walk_between_the_ends_of_a_chain_of_superpixels_visits_them_in_order() 
     assert len(result.best.nodes) >= graph.count - 2
 
 
+def test_the_sampled_walks_run_only_while_the_greedy_walks_disagree() -> None:
+    rgb = np.full((20, 64, 3), 200, np.uint8)
+    rgb[8:12, 2:62] = ROPE
+    mask = np.zeros((20, 64), bool)
+    mask[8:12, 2:62] = True
+    graph = superpixels(rgb, size_px=6.0, compactness=10.0, sigma=0.0, mask=mask, method="mask_slic")
+    ends = (np.array([2.5, 10.0]), np.array([61.5, 10.0]))
+    settled = walk_between(graph, *ends, WalkParams(walks=8), rng=np.random.default_rng(0))
+    assert len(settled.walks) == 2 and settled.best is not None  # both greedy walks closed along the one chain
+    always = walk_between(graph, *ends, WalkParams(walks=8, greedy_agreement=1.01), rng=np.random.default_rng(0))
+    assert len(always.walks) == 8 and always.best is not None
+    assert set(always.best.nodes) == set(settled.best.nodes)
+    blocked = walk_between(graph, ends[0], np.array([61.5, 1.0]), WalkParams(walks=8, max_nodes=3),
+                           rng=np.random.default_rng(0))
+    assert len(blocked.walks) == 8 and blocked.best is None  # no greedy walk closed: every sampled walk is tried
+
+
 def test_on_a_mujoco_render_the_path_follows_the_projected_rope() -> None:
     pytest.importorskip("mujoco")
     from manipipe.plugins.simulators.mujoco.simulator import MujocoSimulator

@@ -75,6 +75,12 @@ class AriadneConfig(ComponentConfig):
         default=8, ge=1, le=256,
         description="Walks tried, half from each end point: the first of each end greedy, the rest sampled.",
     )
+    greedy_agreement: float = Field(
+        default=0.8, gt=0.0, le=1.01,
+        description="The sampled walks are skipped when both greedy walks (one from each end) close and share at "
+        "least this fraction of their superpixels (intersection over union): the path is settled. 1.01: always "
+        "sample.",
+    )
     color_sigma: float = Field(
         default=12.0, gt=0.0, le=200.0,
         description="CIELAB distance scale of the visual likelihood (to the mean colour walked so far).",

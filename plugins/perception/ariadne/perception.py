@@ -101,8 +101,8 @@ class AriadnePerception(Perception):
                                 mask=small_mask, method=method, iterations=cfg.iterations)
             if graph.count == 0:
                 raise _NoRopeError("no superpixel to walk on")
-            params = WalkParams(walks=cfg.walks, color_sigma=cfg.color_sigma, kappa=cfg.kappa,
-                                max_turn_deg=cfg.max_turn_deg,
+            params = WalkParams(walks=cfg.walks, greedy_agreement=cfg.greedy_agreement, color_sigma=cfg.color_sigma,
+                                kappa=cfg.kappa, max_turn_deg=cfg.max_turn_deg,
                                 gap_px=3.0 * graph.size_px if cfg.gap_px < 0 else cfg.gap_px * scale,
                                 end_radius_px=cfg.end_radius_px * scale, max_nodes=cfg.max_nodes,
                                 min_likelihood=cfg.min_likelihood, bands=cfg.bands,

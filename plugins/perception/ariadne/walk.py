@@ -17,11 +17,14 @@ superpixel at a time, to the candidate with the best product of three likelihood
   skipping a superpixel or jumping a gap costs likelihood.
 
 A walk is *closed* when it reaches a superpixel within ``end_radius_px`` of the other end point; it
-is abandoned when no candidate scores above zero or it grows past ``max_nodes``. The first walk
-takes the best candidate at every step; the others sample candidates in proportion to their
-likelihood from the given generator (Ariadne's "arbitrary number of walks"); half start from each
-end. The closed walk with the highest mean log-likelihood per step wins. Its superpixel centroids,
-from end point to end point, are smoothed by a B-spline (scipy ``splprep``) into the key-point path.
+is abandoned when no candidate scores above ``min_likelihood`` or it grows past ``max_nodes``. The
+first walk from each end takes the best candidate at every step; the others sample candidates in
+proportion to their likelihood from the given generator (Ariadne's "arbitrary number of walks");
+half start from each end. When the two greedy walks both close over nearly the same superpixels
+(intersection over union at least ``greedy_agreement``) the sampled ones are skipped: the path is
+settled, and they could only find it again or a less likely one. The closed walk with the highest
+mean log-likelihood per step wins. Its superpixel centroids, from end point to end point, are
+smoothed by a B-spline (scipy ``splprep``) into the key-point path.
 
 Pixel coordinates are ``(u, v)`` floats, the pixel in column ``c`` and row ``r`` centred at
 ``(c + 0.5, r + 0.5)`` (as in :mod:`manipipe.core.camera`).
@@ -29,6 +32,7 @@ Pixel coordinates are ``(u, v)`` floats, the pixel in column ``c`` and row ``r``
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -184,10 +188,15 @@ def _mask_slic(rows: IntArray, cols: IntArray, colour: FloatArray, shape: tuple[
     safe = np.where(valid, candidates, 0)
     spatial = (compactness / size_px) ** 2
     assignment = seeds_of
-    for _ in range(max(1, iterations)):
-        d_xy = np.sum((xy[:, None, :] - centres_xy[safe]) ** 2, axis=2)
-        d_colour = np.sum((colour[:, None, :] - centres_colour[safe]) ** 2, axis=2)
-        distance = np.where(valid, d_colour + spatial * d_xy, np.inf)
+    pixel_features = [colour[:, i] for i in range(3)] + [xy[:, i] for i in range(2)]
+    weights = (1.0, 1.0, 1.0, spatial, spatial)
+    for _ in range(max(1, iterations)):  # channel by channel: (N, 9) arrays, no reduction over a short axis
+        centres = [centres_colour[:, i] for i in range(3)] + [centres_xy[:, i] for i in range(2)]
+        distance = np.zeros(safe.shape)
+        for pixel, centre, weight in zip(pixel_features, centres, weights, strict=True):
+            difference = pixel[:, None] - centre[safe]
+            distance += weight * (difference * difference) if weight != 1.0 else difference * difference
+        distance[~valid] = np.inf
         assignment = safe[np.arange(len(xy)), np.argmin(distance, axis=1)]
         counts = np.bincount(assignment, minlength=len(used)).astype(np.float64)
         alive = counts > 0
@@ -222,7 +231,9 @@ def _merge_small(labels: NDArray[np.int64], *, min_px: int) -> NDArray[np.int64]
         if len(edges) == 0:
             break
         # per small piece, the neighbour it touches most (ties: the larger neighbour)
-        keys, counts = np.unique(edges, axis=0, return_counts=True)
+        base = np.int64(len(sizes))
+        codes, counts = np.unique(edges[:, 0] * base + edges[:, 1], return_counts=True)
+        keys = np.column_stack([codes // base, codes % base])
         order = np.lexsort((sizes[keys[:, 1]], counts, keys[:, 0]))
         keys = keys[order]
         last = np.concatenate([keys[1:, 0] != keys[:-1, 0], [True]])
@@ -239,8 +250,11 @@ def _adjacency(labels: NDArray[np.int64], n: int) -> tuple[IntArray, ...]:
                  (labels[:-1, :-1], labels[1:, 1:]), (labels[:-1, 1:], labels[1:, :-1])):
         touching = (a != b) & (a > 0) & (b > 0)
         pairs.append(np.column_stack([a[touching], b[touching]]))
-    edges = np.concatenate(pairs) if pairs else np.zeros((0, 2), dtype=np.int64)
-    edges = np.unique(np.sort(edges, axis=1), axis=0) if len(edges) else edges
+    edges = np.concatenate(pairs)
+    if len(edges):  # each pair once, the smaller label first (one 1-D unique of the pairs' codes)
+        base = np.int64(n + 1)
+        codes = np.unique(np.minimum(edges[:, 0], edges[:, 1]) * base + np.maximum(edges[:, 0], edges[:, 1]))
+        edges = np.column_stack([codes // base, codes % base])
     both = np.concatenate([edges, edges[:, ::-1]])
     order = np.lexsort((both[:, 1], both[:, 0]))
     both = both[order]
@@ -253,6 +267,7 @@ class WalkParams:
     """The walk's likelihood terms and limits (see the module docstring)."""
 
     walks: int = 8
+    greedy_agreement: float = 0.8
     color_sigma: float = 12.0
     kappa: float = 4.0
     max_turn_deg: float = 90.0
@@ -304,6 +319,8 @@ def walk_between(graph: Superpixels, a: FloatArray, b: FloatArray, params: WalkP
     reach = _candidates(graph, params.gap_px)
     walks: list[Walk] = []
     for index in range(max(1, params.walks)):
+        if index == 2 and _agreement(walks[0], walks[1]) >= params.greedy_agreement:
+            break  # both greedy walks joined the ends over (nearly) the same superpixels: nothing left to sample
         origin = index % 2  # half the walks from each end
         greedy = index < 2
         walk = _one_walk(graph, start[origin], near_end[1 - origin], ends[origin], params, reach,
@@ -320,15 +337,25 @@ def walk_between(graph: Superpixels, a: FloatArray, b: FloatArray, params: WalkP
     return WalkResult(best, tuple(walks))
 
 
+def _agreement(first: Walk, second: Walk) -> float:
+    """The intersection over union of two walks' superpixels if both closed, else 0."""
+    if not (first.closed and second.closed):
+        return 0.0
+    a, b = set(first.nodes), set(second.nodes)
+    return len(a & b) / len(a | b)
+
+
 @dataclass(frozen=True)
 class _Steps:
-    """What never changes during the walks: per superpixel, the candidates, the steps to them and their lengths."""
+    """What never changes during the walks: per superpixel, the candidates and the steps to them."""
 
     options: list[IntArray]
-    steps: list[FloatArray]
-    lengths: list[FloatArray]
+    units: list[FloatArray]
+    """The unit vector of each step."""
     distance: list[FloatArray]
     """The distance likelihood of each step, ``exp(-max(0, d - s) / s)``."""
+    colours: list[FloatArray]
+    """Each candidate's mean CIELAB colour."""
 
 
 def _candidates(graph: Superpixels, gap_px: float) -> _Steps:
@@ -352,16 +379,16 @@ def _candidates(graph: Superpixels, gap_px: float) -> _Steps:
     reach.eliminate_zeros()
     reach.sort_indices()
     size = graph.size_px
-    options, steps, lengths, distance = [], [], [], []
-    for node in range(n + 1):
-        reached = reach.indices[reach.indptr[node]:reach.indptr[node + 1]].astype(np.int64)
-        step = graph.centroids[reached] - graph.centroids[node]
-        length = np.maximum(np.sqrt(np.einsum("ij,ij->i", step, step)), 1e-9)
-        options.append(reached)
-        steps.append(step)
-        lengths.append(length)
-        distance.append(np.exp(-np.maximum(0.0, length - size) / size))
-    return _Steps(options, steps, lengths, distance)
+    reached = reach.indices.astype(np.int64)
+    sources = np.repeat(np.arange(n + 1), np.diff(reach.indptr))
+    step = graph.centroids[reached] - graph.centroids[sources]
+    length = np.maximum(np.hypot(step[:, 0], step[:, 1]), 1e-9)
+    unit = step / length[:, None]
+    likelihood = np.exp(-np.maximum(0.0, length - size) / size)
+    colours = graph.colors[reached]
+    bounds = list(itertools.pairwise(reach.indptr.tolist()))
+    return _Steps([reached[i:j] for i, j in bounds], [unit[i:j] for i, j in bounds],
+                  [likelihood[i:j] for i, j in bounds], [colours[i:j] for i, j in bounds])
 
 
 def _one_walk(graph: Superpixels, first: int, goal: set[int], origin: FloatArray, params: WalkParams,
@@ -370,6 +397,7 @@ def _one_walk(graph: Superpixels, first: int, goal: set[int], origin: FloatArray
     size = graph.size_px
     cos_limit = math.cos(math.radians(params.max_turn_deg))
     two_sigma2 = 2.0 * params.color_sigma ** 2
+    kappa, floor = params.kappa, params.min_likelihood
     nodes = [first]
     visited = np.zeros(graph.count + 1, dtype=bool)
     visited[first] = True
@@ -378,34 +406,38 @@ def _one_walk(graph: Superpixels, first: int, goal: set[int], origin: FloatArray
     norm = float(np.linalg.norm(inward))
     direction: FloatArray | None = inward / norm if norm > 0.5 * size else None  # from the end point's side
     log_sum = 0.0
-    colors = graph.colors
+    colors, sizes = graph.colors, graph.sizes
     while len(nodes) < params.max_nodes:
         current = nodes[-1]
         if current in goal and len(nodes) > 1:
             return Walk(tuple(nodes), True, log_sum / (len(nodes) - 1))
-        free = ~visited[reach.options[current]]
-        options = reach.options[current][free]
+        options, units = reach.options[current], reach.units[current]
+        distance, colours = reach.distance[current], reach.colours[current]
+        free = ~visited[options]
+        if not free.all():
+            options, units, distance, colours = options[free], units[free], distance[free], colours[free]
         if not len(options):
             break
-        steps, lengths = reach.steps[current][free], reach.lengths[current][free]
-        likelihood = palette.visual(colors[options], two_sigma2) * reach.distance[current][free]  # visual x distance
-        if direction is not None:
-            cosine = (steps @ direction) / lengths
-            likelihood = np.where(cosine >= cos_limit, likelihood * np.exp(params.kappa * (cosine - 1.0)), 0.0)
-        allowed = likelihood >= params.min_likelihood
-        if not allowed.any():
-            break
+        likelihood = palette.visual(colours, two_sigma2) * distance  # visual x distance
+        if direction is not None:  # x curvature, nothing past the largest turn
+            cosine = units @ direction
+            likelihood *= np.exp(kappa * (cosine - 1.0)) * (cosine >= cos_limit)
         if rng is None:
             choice = int(np.argmax(likelihood))
+            if likelihood[choice] < floor:
+                break
         else:
-            p = np.where(allowed, likelihood, 0.0)
-            choice = int(rng.choice(len(options), p=p / p.sum()))
+            cumulative = np.cumsum(likelihood * (likelihood >= floor))
+            if cumulative[-1] <= 0.0:
+                break
+            choice = min(int(np.searchsorted(cumulative, rng.random() * cumulative[-1], side="right")),
+                         len(options) - 1)
         chosen = int(options[choice])
         log_sum += math.log(float(likelihood[choice]))
-        direction = steps[choice] / lengths[choice]
+        direction = units[choice]
         nodes.append(chosen)
         visited[chosen] = True
-        palette.add(colors[chosen], float(graph.sizes[chosen]))
+        palette.add(colors[chosen], float(sizes[chosen]))
     closed = nodes[-1] in goal and len(nodes) > 1
     return Walk(tuple(nodes), closed, log_sum / max(1, len(nodes) - 1))
 
@@ -420,32 +452,31 @@ class _Palette:
         self.join = (2.0 * params.color_sigma) ** 2
         """A colour within 2 sigma of a band's mean belongs to that band."""
 
-    def _distances(self, colours: FloatArray) -> FloatArray:
-        """Squared CIELAB distances ``(n, bands so far)`` of ``colours`` to each band's mean."""
-        difference = colours[:, None, :] - self.means[None, :, :]
-        return np.asarray(np.einsum("ijk,ijk->ij", difference, difference), dtype=np.float64)
-
     def visual(self, colours: FloatArray, two_sigma2: float) -> FloatArray:
         """The visual likelihood of candidates of ``colours`` ``(n, 3)``: to the nearest band's mean colour."""
         if len(self.means) == 1:
             difference = colours - self.means[0]
             nearest = np.einsum("ij,ij->i", difference, difference)
-        else:
-            nearest = self._distances(colours).min(axis=1)
-        likelihood: FloatArray = np.exp(-np.asarray(nearest, dtype=np.float64) / two_sigma2)
+        else:  # |c - m|^2 = |c|^2 - 2 c.m + |m|^2, the nearest m
+            squares = np.einsum("ij,ij->i", self.means, self.means)
+            nearest = np.einsum("ij,ij->i", colours, colours) + (squares - 2.0 * (colours @ self.means.T)).min(axis=1)
+        likelihood: FloatArray = np.exp(-np.maximum(nearest, 0.0) / two_sigma2)
         return np.maximum(likelihood, self.floor) if len(self.means) < self.bands else likelihood
 
     def add(self, colour: FloatArray, weight: float) -> None:
         """Walk a superpixel of ``colour`` and ``weight`` pixels: into the nearest band, or a new one."""
-        distances = self._distances(colour[None, :])[0]
-        nearest = int(np.argmin(distances))
-        if distances[nearest] > self.join and len(self.means) < self.bands:
-            self.means = np.vstack([self.means, colour])
-            self.weights.append(weight)
-        else:
-            total = self.weights[nearest] + weight
-            self.means[nearest] = (self.means[nearest] * self.weights[nearest] + colour * weight) / total
-            self.weights[nearest] = total
+        nearest = 0
+        if self.bands > 1:  # one band: every colour joins it
+            difference = self.means - colour
+            distances = (difference * difference).sum(axis=1)
+            nearest = int(np.argmin(distances))
+            if distances[nearest] > self.join and len(self.means) < self.bands:
+                self.means = np.vstack([self.means, colour])
+                self.weights.append(weight)
+                return
+        total = self.weights[nearest] + weight
+        self.means[nearest] = (self.means[nearest] * self.weights[nearest] + colour * weight) / total
+        self.weights[nearest] = total
 
 
 def spline_path(points: FloatArray, *, smoothing_px: float, samples: int = 400) -> FloatArray:
