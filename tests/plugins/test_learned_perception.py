@@ -17,7 +17,14 @@ from manipipe.core.types import CameraImage, Observation
 from manipipe.plugins.perception.learned.dataset import DloDataset, Frame, frame_indices, write_frame, write_header
 from manipipe.plugins.perception.learned.detection import decode_peaks, endpoint_targets
 from manipipe.plugins.perception.learned.endpoints import DloEndpointsPerception
-from manipipe.plugins.perception.learned.networks import UNet, endpoint_net, segmentation_net
+from manipipe.plugins.perception.learned.networks import (
+    RopeNet,
+    UNet,
+    endpoint_net,
+    endpoint_stride,
+    heads,
+    segmentation_net,
+)
 from manipipe.plugins.perception.learned.segmentation import DloSegmentationPerception
 from manipipe.plugins.perception.learned.training import (
     Augment,
@@ -60,8 +67,8 @@ def dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def _recipe(kind: str, **overrides: object) -> TrainingRecipe:
-    size = (48, 32) if kind == "endpoints" else (48, 30)
-    widths = [8, 16, 24, 32] if kind == "endpoints" else [8, 16]
+    size = (48, 30) if kind == "segmentation" else (48, 32)
+    widths = {"segmentation": [8, 16], "endpoints": [8, 16, 24, 32], "rope": [8, 16, 24]}[kind]
     return TrainingRecipe.model_validate({"kind": kind, "dataset": "frames", "input_size": size, "widths": widths,
                                           "steps": 20, "batch_size": 4, "learning_rate": 1e-2, "log_every": 1,
                                           "checkpoint_every": 5, "threads": 1, **overrides})
@@ -100,6 +107,11 @@ def test_the_networks_give_their_outputs_at_their_strides() -> None:
     assert endpoint_net([8, 16, 24, 32]).eval()(images).shape == (2, 3, 8, 12)
     with pytest.raises(ValueError, match="out_stride"):
         UNet([8, 16], out_stride=4)
+    rope = RopeNet([8, 16, 24]).eval()
+    mask, ends = rope(images)
+    assert mask.shape == (2, 1, 32, 48) and ends.shape == (2, 3, 8, 12)
+    assert set(heads(rope, images)) == {"segmentation", "endpoints"} and endpoint_stride(rope) == 4
+    assert set(heads(segmentation_net([8, 16]), images)) == {"segmentation"}
 
 
 def test_decoding_the_targets_finds_the_end_points_to_a_fraction_of_a_pixel() -> None:
@@ -148,7 +160,7 @@ def test_a_training_crop_is_a_window_of_the_fitted_image_with_its_labels() -> No
     np.testing.assert_allclose(crop.endpoints, whole.endpoints - [left, top])
 
 
-@pytest.mark.parametrize("kind", ["segmentation", "endpoints"])
+@pytest.mark.parametrize("kind", ["segmentation", "endpoints", "rope"])
 def test_twenty_steps_reduce_the_loss(dataset: Path, tmp_path: Path, kind: str) -> None:
     summary = train(_recipe(kind), base=dataset.parent, out=tmp_path / "run", progress=False)
     losses = [row["loss"] for row in map(json.loads, (tmp_path / "run" / "metrics.jsonl").read_text().splitlines())]
@@ -157,6 +169,9 @@ def test_twenty_steps_reduce_the_loss(dataset: Path, tmp_path: Path, kind: str) 
     assert summary["finished"] and summary["held_out_frames"] == 2
     loaded = load_weights(tmp_path / "run" / "weights.ckpt", kind=kind)
     assert loaded.input_size == _recipe(kind).input_size and loaded.training["steps"] == 20
+    scored = {"segmentation": {"mask_iou"}, "endpoints": {"endpoint_error_px"},
+              "rope": {"mask_iou", "endpoint_error_px"}}[kind]
+    assert {key for key in summary["held_out"] if not key.endswith("_median")} == scored
 
 
 def test_a_run_stopped_midway_and_resumed_ends_with_the_same_weights(dataset: Path, tmp_path: Path) -> None:
@@ -221,14 +236,14 @@ def test_the_train_command_runs_a_recipe_and_refuses_a_bad_one(dataset: Path, cl
 
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
-    """Both networks trained for 120 steps on 40 drawn 96x60 frames (a few seconds each on one core)."""
+    """The three networks trained for 120 steps on 40 drawn 96x60 frames (a few seconds each on one core)."""
     directory = tmp_path_factory.mktemp("trained") / "frames"
     write_header(directory, {})
     rng = np.random.default_rng(0)
     for index in range(40):
         write_frame(directory, index, _frame(rng, size=(96, 60)))
     weights = {}
-    for kind, widths in (("segmentation", [8, 16, 32]), ("endpoints", [8, 16, 24, 32])):
+    for kind, widths in (("segmentation", [8, 16, 32]), ("endpoints", [8, 16, 24, 32]), ("rope", [8, 16, 32])):
         recipe = TrainingRecipe.model_validate({"kind": kind, "dataset": "frames", "input_size": (96, 64),
                                                 "widths": widths, "steps": 120, "batch_size": 4,
                                                 "learning_rate": 3e-3, "threads": 1})
@@ -291,3 +306,32 @@ def test_ariadne_walks_the_learned_mask_between_the_detected_end_points(trained:
     assert percept.path is not None
     dense = np.vstack([np.linspace(a, b, 10, endpoint=False) for a, b in itertools.pairwise(frame.path)])
     assert float(cKDTree(dense).query(percept.path)[0].mean()) < 2.0
+
+
+def test_one_rope_network_serves_the_segmenter_and_the_detector_in_one_pass(trained: dict[str, Path]) -> None:
+    from manipipe.plugins.perception.ariadne.perception import AriadnePerception
+
+    frame = _frame(np.random.default_rng(96), size=(96, 60))
+    weights = str(trained["rope"])
+    segmenter = DloSegmentationPerception({"weights": weights})
+    detector = DloEndpointsPerception({"weights": weights, "min_distance_px": 4.0})
+    assert segmenter.weights is detector.weights and segmenter.weights.kind == "rope"  # read once, shared
+    seen = _observation(frame)
+    mask = segmenter.perceive(seen, rng=np.random.default_rng(0))
+    assert mask.found and mask.mask is not None
+    assert (mask.mask & frame.rope).sum() / (mask.mask | frame.rope).sum() > 0.5
+    calls = []
+    handle = segmenter.weights.network.register_forward_hook(lambda *_: calls.append(1))
+    try:
+        ends = detector.perceive(seen, rng=np.random.default_rng(0))  # the same image: the pass is reused
+        assert calls == []
+        assert ends.found and ends.path is not None
+        truth = np.array(sorted(frame.endpoints.tolist(), key=lambda p: (p[1], p[0])))
+        assert np.abs(ends.path - truth).max() < 4.0
+        ariadne = AriadnePerception({"mask": "learned", "endpoints": "detector", "segmentation": {"weights": weights},
+                                     "detector": {"weights": weights, "min_distance_px": 4.0}})
+        other = _frame(np.random.default_rng(95), size=(96, 60))
+        assert ariadne.perceive(_observation(other), rng=np.random.default_rng(0)).found
+        assert calls == [1]  # a new image: one pass for the mask and the end points
+    finally:
+        handle.remove()

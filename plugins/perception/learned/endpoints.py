@@ -13,9 +13,9 @@ from manipipe.core.types import BoolArray, Observation, Percept
 from .config import DloEndpointsConfig
 from .detection import decode_peaks
 from .inference import network_output, resolve_weights, to_frame
+from .networks import endpoint_stride
 
 __all__ = ["DloEndpointsPerception"]
-
 
 
 class DloEndpointsPerception(Perception):
@@ -40,9 +40,9 @@ class DloEndpointsPerception(Perception):
 
         if self.config.threads:
             torch.set_num_threads(self.config.threads)
-        output, matrix = network_output(self.weights, rgb)
+        output, matrix = network_output(self.weights, rgb, "endpoints")
         scale = float(np.sqrt(abs(np.linalg.det(matrix[:, :2]))))
-        peaks = decode_peaks(torch.from_numpy(output), stride=self.weights.network.out_stride,
+        peaks = decode_peaks(torch.from_numpy(output), stride=endpoint_stride(self.weights.network),
                              threshold=self.config.threshold, top_k=self.config.top_k,
                              min_distance_px=self.config.min_distance_px * scale)
         if not peaks:

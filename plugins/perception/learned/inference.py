@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import hashlib
+from functools import lru_cache
 from pathlib import Path
 
 import cv2
@@ -11,42 +13,65 @@ from numpy.typing import NDArray
 
 from manipipe.core.errors import InputError
 
+from .networks import heads
 from .training import fit_matrix, opencv_matrix
 from .weights import LoadedWeights, load_weights
 
 __all__ = ["SHIPPED", "network_output", "opencv_matrix", "resolve_weights", "to_frame"]
 
 SHIPPED = Path(__file__).resolve().parent / "weights"
-"""Where the package's trained weights and their recipes are."""
+"""Where the package's trained weights and their recipes are: ``rope.ckpt`` (both heads, from ``rope.yaml``)."""
 
 
 def resolve_weights(path: str, kind: str) -> LoadedWeights:
-    """The weights at ``path`` ("" or ``shipped``: the package's ``weights/<kind>.ckpt``), loaded for ``kind``.
+    """The weights at ``path`` for ``kind`` ("" or ``shipped``: the package's ``weights/rope.ckpt``), loaded.
+
+    The same file (same path, size and modification time) is read once and shared, so a segmenter
+    and a detector on one ``rope`` file run its network once per image (:func:`network_output`).
 
     Raises:
         InputError: one line naming the file (missing, unreadable, of another kind, not fitting the network).
     """
-    target = SHIPPED / f"{kind}.ckpt" if path in ("", "shipped") else Path(path).expanduser()
+    target = SHIPPED / "rope.ckpt" if path in ("", "shipped") else Path(path).expanduser()
     if not target.is_file():
         raise InputError(f"{target}: no {kind} weights here (train them with `manipipe perception-train "
-                         f"{SHIPPED / (kind + '.yaml')}`)")
-    return load_weights(target, kind=kind)
+                         f"{SHIPPED / 'rope.yaml'}`)")
+    stat = target.stat()
+    loaded = _load(str(target.resolve()), stat.st_size, stat.st_mtime_ns)
+    if loaded.kind not in (kind, "rope"):
+        raise InputError(f"{target}: holds {loaded.kind} weights, this component needs {kind} weights")
+    return loaded
+
+
+@lru_cache(maxsize=8)
+def _load(path: str, size: int, mtime_ns: int) -> LoadedWeights:
+    return load_weights(Path(path), kind=None)
 
 
 @torch.no_grad()
-def network_output(weights: LoadedWeights, rgb: NDArray[np.uint8]) -> tuple[NDArray[np.float32], NDArray[np.float64]]:
-    """The network's output ``(C, h, w)`` on ``rgb`` fitted to its input size, and the frame-to-input map (2x3)."""
+def network_output(weights: LoadedWeights, rgb: NDArray[np.uint8],
+                   head: str) -> tuple[NDArray[np.float32], NDArray[np.float64]]:
+    """The network's ``head`` output ``(C, h, w)`` on ``rgb`` fitted to its input size, and the frame-to-input map.
+
+    ``head``: ``segmentation`` or ``endpoints``. The last image's outputs are kept (keyed by a digest of
+    its pixels), so asking for the other head of a two-headed network on the same image runs nothing.
+    """
     height, width = rgb.shape[:2]
     matrix = fit_matrix((width, height), weights.input_size, zoom=1.0, flip_u=False, flip_v=False)
-    fitted = cv2.warpAffine(np.ascontiguousarray(rgb), opencv_matrix(matrix), weights.input_size, flags=cv2.INTER_AREA,
-                            borderMode=cv2.BORDER_REFLECT)
-    tensor = torch.from_numpy(np.ascontiguousarray(fitted)).permute(2, 0, 1)[None].float() / 255.0
-    output = weights.network(tensor)[0].numpy().astype(np.float32)
-    return output, matrix
+    key = hashlib.blake2b(np.ascontiguousarray(rgb).data, digest_size=16).hexdigest() + str(rgb.shape)
+    if weights.last is None or weights.last[0] != key:
+        fitted = cv2.warpAffine(np.ascontiguousarray(rgb), opencv_matrix(matrix), weights.input_size,
+                                flags=cv2.INTER_AREA, borderMode=cv2.BORDER_REFLECT)
+        tensor = torch.from_numpy(np.ascontiguousarray(fitted)).permute(2, 0, 1)[None].float() / 255.0
+        outputs = {name: value[0].numpy().astype(np.float32) for name, value in heads(weights.network, tensor).items()}
+        weights.last = (key, outputs)
+    outputs = weights.last[1]
+    if head not in outputs:
+        raise InputError(f"the {weights.kind} network has no {head} output")
+    return outputs[head], matrix
 
 
 def to_frame(matrix: NDArray[np.float64], points: NDArray[np.float64]) -> NDArray[np.float64]:
     """Input-pixel points mapped back to the frame (the inverse of the frame-to-input map)."""
     linear, shift = matrix[:, :2], matrix[:, 2]
     return np.asarray((np.asarray(points, dtype=np.float64) - shift) @ np.linalg.inv(linear).T, dtype=np.float64)
-

@@ -7,6 +7,11 @@
 - :func:`segmentation_net` (1 channel: the cable-mask logit) and :func:`endpoint_net` (3 channels:
   the end-point heatmap logit and the sub-cell offset ``(du, dv)`` of the end point from the cell's
   centre, in cells).
+- :class:`RopeNet`: both in one network for a CPU budget (the shipped one): a U-Net whose finest
+  scale is half the input's (a stride-2 stem, as LR-ASPP and Fast-SCNN downsample first), the
+  end-point head on its decoder's stride-4 features, the mask head at stride 2, upsampled and
+  refined at full resolution by two small convolutions that also see the image (so a thin cable's
+  edges come from the pixels, not from the coarse logits). One pass gives the mask and the ends.
 
 Inputs are RGB in ``[0, 1]``, ``(N, 3, H, W)`` with ``H`` and ``W`` divisible by ``2 ** (len(widths) - 1)``.
 """
@@ -19,7 +24,7 @@ import torch
 from torch import nn
 from torch.nn import functional
 
-__all__ = ["UNet", "endpoint_net", "segmentation_net"]
+__all__ = ["RopeNet", "RopeNetwork", "UNet", "endpoint_net", "endpoint_stride", "heads", "segmentation_net"]
 
 _MEAN = (0.485, 0.456, 0.406)
 _STD = (0.229, 0.224, 0.225)
@@ -88,3 +93,77 @@ def segmentation_net(widths: Sequence[int] = (16, 32, 64, 96)) -> UNet:
 def endpoint_net(widths: Sequence[int] = (16, 32, 64, 96)) -> UNet:
     """The end-point detector: a heatmap logit and a ``(du, dv)`` offset per cell of a stride-4 grid."""
     return UNet(widths, out_channels=3, out_stride=4)
+
+
+class RopeNet(nn.Module):
+    """The cable mask and the end-point detector in one pass (see the module docstring).
+
+    Args:
+        widths: channels at each scale, finest (half the input's resolution) first.
+        refine: channels of the full-resolution refinement of the mask.
+    """
+
+    endpoint_stride = 4
+
+    def __init__(self, widths: Sequence[int] = (16, 32, 64, 96), refine: int = 8) -> None:
+        super().__init__()
+        if len(widths) < 3:
+            raise ValueError("a RopeNet needs at least three scales (its end-point head works at stride 4)")
+        self.widths = tuple(int(w) for w in widths)
+        self.refine_width = int(refine)
+        levels = len(widths) - 1
+        self.mean: torch.Tensor
+        self.std: torch.Tensor
+        self.register_buffer("mean", torch.tensor(_MEAN).view(1, 3, 1, 1), persistent=False)
+        self.register_buffer("std", torch.tensor(_STD).view(1, 3, 1, 1), persistent=False)
+        self.stem = _block(3, self.widths[0], stride=2)
+        self.down = nn.ModuleList(_block(self.widths[i], self.widths[i + 1], stride=2) for i in range(levels))
+        self.up = nn.ModuleList(_block(self.widths[i + 1] + self.widths[i], self.widths[i])
+                                for i in reversed(range(levels)))
+        self.mask_head = nn.Conv2d(self.widths[0], 1, 1)
+        self.endpoint_head = nn.Conv2d(self.widths[1], 3, 1)
+        self.refine = nn.Sequential(nn.Conv2d(4, self.refine_width, 3, padding=1, bias=False),
+                                    nn.BatchNorm2d(self.refine_width), nn.ReLU(inplace=True),
+                                    nn.Conv2d(self.refine_width, 1, 3, padding=1))
+
+    @property
+    def multiple(self) -> int:
+        """Input sides must be multiples of this."""
+        return int(2 ** len(self.widths))
+
+    def forward(self, rgb: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The mask logits ``(N, 1, H, W)`` and the end-point output ``(N, 3, H / 4, W / 4)`` of ``(N, 3, H, W)``."""
+        image = (rgb - self.mean) / self.std
+        skips = [self.stem(image)]
+        for down in self.down:
+            skips.append(down(skips[-1]))
+        x = skips.pop()
+        endpoints = None
+        for up in self.up:
+            skip = skips.pop()
+            x = functional.interpolate(x, size=skip.shape[-2:], mode="bilinear", align_corners=False)
+            x = up(torch.cat([x, skip], dim=1))
+            if len(skips) == 1:  # the stride-4 scale
+                endpoints = self.endpoint_head(x)
+        assert endpoints is not None
+        coarse = functional.interpolate(self.mask_head(x), size=rgb.shape[-2:], mode="bilinear", align_corners=False)
+        mask = coarse + self.refine(torch.cat([coarse, image], dim=1))
+        return torch.as_tensor(mask), torch.as_tensor(endpoints)
+
+
+RopeNetwork = UNet | RopeNet
+"""Any network of the learned rope perception."""
+
+
+def heads(network: RopeNetwork, rgb: torch.Tensor) -> dict[str, torch.Tensor]:
+    """The outputs of any rope network by what they are: ``segmentation`` and/or ``endpoints``."""
+    if isinstance(network, RopeNet):
+        mask, endpoints = network(rgb)
+        return {"segmentation": mask, "endpoints": endpoints}
+    output = network(rgb)
+    return {"segmentation" if output.shape[1] == 1 else "endpoints": output}
+
+
+def endpoint_stride(network: RopeNetwork) -> int:
+    """Input pixels per cell of the network's end-point grid."""
+    return RopeNet.endpoint_stride if isinstance(network, RopeNet) else network.out_stride

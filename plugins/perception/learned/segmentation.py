@@ -40,7 +40,7 @@ class DloSegmentationPerception(Perception):
 
         if self.config.threads:
             torch.set_num_threads(self.config.threads)
-        output, matrix = network_output(self.weights, rgb)
+        output, matrix = network_output(self.weights, rgb, "segmentation")
         height, width = rgb.shape[:2]
         logits = cv2.warpAffine(output[0], opencv_matrix(matrix), (width, height),
                                 flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_REPLICATE)

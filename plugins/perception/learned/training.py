@@ -1,4 +1,4 @@
-"""Training the rope segmenter and the end-point detector on self-labelled renders, from a recipe.
+"""Training the rope segmenter and the end-point detector (apart, or as one two-headed network) on renders.
 
 A recipe (YAML, :class:`TrainingRecipe`) names the dataset folder, the network and the
 optimisation; ``train`` runs it with a progress bar, checkpoints atomically every
@@ -9,8 +9,10 @@ at any step and resumed gives the same weights as one never stopped. At the end 
 (the loss every ``log_every`` steps) and ``OUT/summary.json`` (the held-out scores).
 
 Every ``held_out_every``-th frame of the dataset is held out of training and scored at the end:
-mask IoU against the cable mask (segmentation) or the end-point error in pixels of the frame
-(endpoints), both at the network's input scale mapped back to the frame.
+mask IoU against the cable mask (segmentation) and/or the end-point error in pixels of the frame
+(endpoints), both at the network's input scale mapped back to the frame. A ``rope`` recipe trains
+:class:`~.networks.RopeNet` on the sum of both losses (the end-point loss weighted by
+``endpoint_weight``) and scores both.
 """
 
 from __future__ import annotations
@@ -34,7 +36,7 @@ from manipipe.core.errors import InputError
 
 from .dataset import DloDataset, Frame
 from .detection import decode_peaks, endpoint_loss, endpoint_targets
-from .networks import UNet
+from .networks import RopeNetwork, endpoint_stride, heads
 from .weights import build_network, save_weights
 
 __all__ = ["Augment", "TrainingRecipe", "background_bank", "camera_effects", "fit_matrix", "opencv_matrix",
@@ -64,7 +66,9 @@ class TrainingRecipe(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    kind: Literal["segmentation", "endpoints"]
+    kind: Literal["segmentation", "endpoints", "rope"] = Field(
+        description="segmentation: the cable-mask U-Net; endpoints: the end-point detector U-Net; rope: both heads "
+        "in one RopeNet (one pass for both, the shipped network).")
     dataset: str = Field(description="The dataset folder (relative to the current directory).")
     input_size: tuple[int, int] = Field(default=(320, 200), description="The network's input (W, H) in pixels.")
     crop_size: tuple[int, int] | None = Field(
@@ -82,18 +86,23 @@ class TrainingRecipe(BaseModel):
     threads: int = Field(default=0, ge=0, le=256, description="torch threads (0: torch's default).")
     sigma_cells: float = Field(default=1.5, gt=0.0, le=10.0, description="End-point heatmap Gaussian (cells).")
     threshold: float = Field(default=0.3, gt=0.0, lt=1.0, description="End-point score threshold when scoring.")
+    endpoint_weight: float = Field(default=1.0, gt=0.0, le=100.0,
+                                   description="rope: the end-point loss's weight beside the mask loss.")
     augment: Augment = Field(default_factory=Augment)
 
     @model_validator(mode="after")
     def _sizes(self) -> TrainingRecipe:
-        multiple = 2 ** (len(self.widths) - 1)
+        if self.kind == "rope" and len(self.widths) < 3:
+            raise ValueError("a rope network needs at least 3 widths (its end-point head works at stride 4)")
+        multiple = 2 ** (len(self.widths) - (0 if self.kind == "rope" else 1))
         for name in ("input_size", "crop_size"):
             size = getattr(self, name)
             if size is None:
                 continue
             width, height = size
             if width % multiple or height % multiple or width < multiple or height < multiple:
-                raise ValueError(f"{name} {width}x{height} must be multiples of {multiple} (2 ** (len(widths) - 1))")
+                raise ValueError(f"{name} {width}x{height} must be multiples of {multiple} (2 ** (len(widths) - 1), "
+                                 "2 ** len(widths) for a rope network)")
         if self.crop_size is not None and (self.crop_size[0] > self.input_size[0]
                                            or self.crop_size[1] > self.input_size[1]):
             raise ValueError(f"crop_size {self.crop_size} must fit inside input_size {self.input_size}")
@@ -228,17 +237,25 @@ def _tensor(images: list[NDArray[np.uint8]]) -> torch.Tensor:
     return torch.from_numpy(np.stack(images)).permute(0, 3, 1, 2).float() / 255.0
 
 
-def _loss(network: UNet, kind: str, samples: list[Sample], recipe: TrainingRecipe) -> torch.Tensor:
-    output = network(_tensor([s.rgb for s in samples]))
-    if kind == "segmentation":
+def _loss(network: RopeNetwork, samples: list[Sample], recipe: TrainingRecipe) -> torch.Tensor:
+    """The mask loss (BCE + Dice) and/or the end-point loss, summed, of whichever heads ``network`` has."""
+    outputs = heads(network, _tensor([s.rgb for s in samples]))
+    total = torch.zeros(())
+    if "segmentation" in outputs:
+        output = outputs["segmentation"]
         target = torch.from_numpy(np.stack([s.cables for s in samples])[:, None].astype(np.float32))
         bce = torch.nn.functional.binary_cross_entropy_with_logits(output, target)
         p = torch.sigmoid(output)
         dice = 1.0 - (2.0 * (p * target).sum() + 1.0) / (p.sum() + target.sum() + 1.0)
-        return bce + dice
-    heat, offset, where = endpoint_targets([s.endpoints for s in samples], cells=tuple(output.shape[-2:]),
-                                           stride=network.out_stride, sigma=recipe.sigma_cells)
-    return endpoint_loss(output, heat, offset, where)
+        total = total + bce + dice
+    if "endpoints" in outputs:
+        output = outputs["endpoints"]
+        cells = (int(output.shape[-2]), int(output.shape[-1]))
+        heat, offset, where = endpoint_targets([s.endpoints for s in samples], cells=cells,
+                                               stride=endpoint_stride(network), sigma=recipe.sigma_cells)
+        weight = recipe.endpoint_weight if "segmentation" in outputs else 1.0
+        total = total + weight * endpoint_loss(output, heat, offset, where)
+    return total
 
 
 def _progress(total: int, initial: int, description: str) -> Any:
@@ -297,7 +314,7 @@ def train(recipe: TrainingRecipe, *, base: Path, out: Path, resume: bool = False
         picks = rng.choice(training, size=recipe.batch_size, replace=len(training) < recipe.batch_size)
         samples = [prepare(dataset[int(i)], recipe.input_size, recipe.augment, rng, recipe.crop_size, backgrounds)
                    for i in picks]
-        loss = _loss(network, recipe.kind, samples, recipe)
+        loss = _loss(network, samples, recipe)
         optimizer.zero_grad(set_to_none=True)
         loss.backward()  # type: ignore[no-untyped-call]
         optimizer.step()
@@ -330,25 +347,30 @@ def train(recipe: TrainingRecipe, *, base: Path, out: Path, resume: bool = False
 
 
 @torch.no_grad()
-def score(network: UNet, recipe: TrainingRecipe, frames: list[Frame]) -> dict[str, float]:
-    """Held-out scores: mean mask IoU (segmentation) or mean end-point error in frame pixels (endpoints)."""
+def score(network: RopeNetwork, recipe: TrainingRecipe, frames: list[Frame]) -> dict[str, float]:
+    """Held-out scores: mean mask IoU (a segmentation head) and/or mean end-point error in frame pixels (endpoints)."""
     if not frames:
         return {}
-    values = []
+    ious: list[float] = []
+    errors: list[float] = []
     for frame in frames:
         sample = prepare(frame, recipe.input_size, None, None)
-        output = network(_tensor([sample.rgb]))[0]
-        if recipe.kind == "segmentation":
-            predicted = output[0].numpy() > 0.0
+        outputs = heads(network, _tensor([sample.rgb]))
+        if "segmentation" in outputs:
+            predicted = outputs["segmentation"][0, 0].numpy() > 0.0
             union = np.logical_or(predicted, sample.cables).sum()
-            values.append(float(np.logical_and(predicted, sample.cables).sum() / union) if union else 1.0)
-            continue
-        height, width = frame.rgb.shape[:2]
-        to_frame = min(recipe.input_size[0] / width, recipe.input_size[1] / height)
-        peaks = decode_peaks(output, stride=network.out_stride, threshold=recipe.threshold, top_k=4,
-                             min_distance_px=2.0)
-        for point in sample.endpoints:
-            distances = [math.hypot(u - point[0], v - point[1]) for u, v, _ in peaks]
-            values.append((min(distances) if distances else float(max(recipe.input_size))) / to_frame)
-    key = "mask_iou" if recipe.kind == "segmentation" else "endpoint_error_px"
-    return {key: round(float(np.mean(values)), 4), f"{key}_median": round(float(np.median(values)), 4)}
+            ious.append(float(np.logical_and(predicted, sample.cables).sum() / union) if union else 1.0)
+        if "endpoints" in outputs:
+            height, width = frame.rgb.shape[:2]
+            to_frame = min(recipe.input_size[0] / width, recipe.input_size[1] / height)
+            peaks = decode_peaks(outputs["endpoints"][0], stride=endpoint_stride(network), threshold=recipe.threshold,
+                                 top_k=4, min_distance_px=2.0)
+            for point in sample.endpoints:
+                distances = [math.hypot(u - point[0], v - point[1]) for u, v, _ in peaks]
+                errors.append((min(distances) if distances else float(max(recipe.input_size))) / to_frame)
+    result: dict[str, float] = {}
+    for key, values in (("mask_iou", ious), ("endpoint_error_px", errors)):
+        if values:
+            result[key] = round(float(np.mean(values)), 4)
+            result[f"{key}_median"] = round(float(np.median(values)), 4)
+    return result

@@ -3,11 +3,13 @@
 A weights file is a :func:`manipipe.core.checkpoints.write_checkpoint` payload (tensors and plain
 values only, read with ``torch.load(weights_only=True)``, written atomically)::
 
-    {"kind": "segmentation" | "endpoints", "widths": [...], "input_size": [W, H],
+    {"kind": "segmentation" | "endpoints" | "rope", "widths": [...], "input_size": [W, H],
      "state": the network's state dict, "recipe": {...}, "training": {"steps": ..., "final_loss": ...}}
 
-Reading anything else (a missing file, another kind, a state that does not fit the architecture)
-raises :class:`~manipipe.core.errors.InputError` with one line naming the file.
+A ``rope`` file holds a :class:`~.networks.RopeNet` (both heads): it serves a component that needs
+``segmentation`` weights and one that needs ``endpoints`` weights. Reading anything else (a missing
+file, another kind, a state that does not fit the architecture) raises
+:class:`~manipipe.core.errors.InputError` with one line naming the file.
 """
 
 from __future__ import annotations
@@ -16,34 +18,41 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+from numpy.typing import NDArray
+
 from manipipe.core.checkpoints import read_checkpoint, write_checkpoint
 from manipipe.core.errors import InputError
 
-from .networks import UNet, endpoint_net, segmentation_net
+from .networks import RopeNet, RopeNetwork, endpoint_net, segmentation_net
 
 __all__ = ["KINDS", "LoadedWeights", "build_network", "load_weights", "save_weights"]
 
-KINDS = ("segmentation", "endpoints")
+KINDS = ("segmentation", "endpoints", "rope")
 
 
-def build_network(kind: str, widths: list[int]) -> UNet:
-    """An untrained network of ``kind`` (``segmentation`` or ``endpoints``)."""
+def build_network(kind: str, widths: list[int]) -> RopeNetwork:
+    """An untrained network of ``kind`` (``segmentation``, ``endpoints`` or ``rope``: both in one)."""
+    if kind == "rope":
+        return RopeNet(widths)
     return segmentation_net(widths) if kind == "segmentation" else endpoint_net(widths)
 
 
 class LoadedWeights:
     """A network read from a weights file, in eval mode, with what the file says about it."""
 
-    def __init__(self, network: UNet, kind: str, input_size: tuple[int, int], recipe: Mapping[str, Any],
+    def __init__(self, network: RopeNetwork, kind: str, input_size: tuple[int, int], recipe: Mapping[str, Any],
                  training: Mapping[str, Any]) -> None:
         self.network = network
         self.kind = kind
         self.input_size = input_size
         self.recipe = dict(recipe)
         self.training = dict(training)
+        self.last: tuple[str, dict[str, NDArray[np.float32]]] | None = None
+        """The last image's digest and the network's outputs on it (see ``inference.network_output``)."""
 
 
-def save_weights(path: Path, network: UNet, *, kind: str, input_size: tuple[int, int], recipe: Mapping[str, Any],
+def save_weights(path: Path, network: RopeNetwork, *, kind: str, input_size: tuple[int, int], recipe: Mapping[str, Any],
                  training: Mapping[str, Any]) -> Path:
     """Write the trained ``network`` to ``path`` atomically."""
     return write_checkpoint(path, {"kind": kind, "widths": list(network.widths), "input_size": list(input_size),
@@ -51,18 +60,22 @@ def save_weights(path: Path, network: UNet, *, kind: str, input_size: tuple[int,
                                    "training": dict(training)})
 
 
-def load_weights(path: Path, *, kind: str) -> LoadedWeights:
-    """Read a weights file of ``kind``; raises InputError (one line naming the file) on anything else."""
+def load_weights(path: Path, *, kind: str | None) -> LoadedWeights:
+    """Read a weights file for ``kind`` (a ``rope`` file serves both; None: any kind).
+
+    Raises:
+        InputError: one line naming the file, on anything but such a file.
+    """
     payload = read_checkpoint(Path(path))
     found = payload.get("kind")
     if found not in KINDS:
         raise InputError(f"{path}: not a rope-perception weights file (no kind {' or '.join(KINDS)})")
-    if found != kind:
+    if kind is not None and found not in (kind, "rope"):
         raise InputError(f"{path}: holds {found} weights, this component needs {kind} weights")
     try:
         widths = [int(w) for w in payload["widths"]]
         width, height = (int(s) for s in payload["input_size"])
-        network = build_network(kind, widths)
+        network = build_network(found, widths)
         network.load_state_dict(payload["state"])
     except (KeyError, TypeError, ValueError, RuntimeError) as error:
         first = (str(error).strip().splitlines() or [type(error).__name__])[0]
@@ -70,4 +83,4 @@ def load_weights(path: Path, *, kind: str) -> LoadedWeights:
     if width % network.multiple or height % network.multiple:
         raise InputError(f"{path}: input size {width}x{height} is not a multiple of {network.multiple}")
     network.eval()
-    return LoadedWeights(network, kind, (width, height), payload.get("recipe", {}), payload.get("training", {}))
+    return LoadedWeights(network, found, (width, height), payload.get("recipe", {}), payload.get("training", {}))

@@ -1,0 +1,22 @@
+# The recipe of the shipped rope network (plugins/perception/learned/weights/rope.ckpt: the cable mask and the
+# end-point detector in one RopeNet), run from the repository root after
+# `manipipe perception-data examples/perception/data.yaml --out data/dlo_frames`:
+#   .venv/bin/manipipe perception-train plugins/perception/learned/weights/rope.yaml --out runs/rope
+#   cp runs/rope/weights.ckpt plugins/perception/learned/weights/rope.ckpt
+kind: rope
+dataset: data/dlo_frames
+input_size: [320, 208]      # 960x600 renders fitted at a third (320x200, 4 px reflected above and below)
+crop_size: [160, 96]        # trained on random windows, run on the whole image
+widths: [16, 32, 64, 96]
+steps: 4000
+batch_size: 8
+learning_rate: 0.002
+weight_decay: 0.0001
+seed: 0
+held_out_every: 10
+checkpoint_every: 200
+log_every: 20
+threads: 1
+sigma_cells: 1.5
+threshold: 0.3
+endpoint_weight: 1.0
