@@ -12,7 +12,8 @@ rope's vertices projected in rope order and its two end points with boxes.
 Frame ``i`` is drawn from ``numpy.random.default_rng([seed, i])`` alone, so the dataset does not
 depend on how often it was interrupted: a run continued with ``--resume`` (or the same command
 again) writes only the frames still missing, identical to an uninterrupted run's. The folder is
-the format of :mod:`manipipe.plugins.perception.learned.dataset`.
+the format of :mod:`manipipe.plugins.perception.learned.dataset`. ``--workers N`` renders frames in
+N processes (each its own engines); the frames are the same whatever N.
 """
 
 from __future__ import annotations
@@ -90,6 +91,18 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("spec", metavar="SPEC", help="the data spec (YAML; see examples/perception/data.yaml)")
     parser.add_argument("--out", type=Path, required=True, help="the dataset folder (continued when it exists)")
     parser.add_argument("-o", dest="overrides", action="append", default=[], metavar="dotted.key=value")
+    parser.add_argument("--workers", type=_workers, default=1, metavar="N",
+                        help="render in N processes (default 1); the frames do not depend on N")
+
+
+def _workers(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if not 1 <= value <= 64:
+        raise argparse.ArgumentTypeError(f"--workers takes a whole number from 1 to 64, got {text!r}")
+    return value
 
 
 def run(args: argparse.Namespace) -> int:
@@ -97,7 +110,7 @@ def run(args: argparse.Namespace) -> int:
     from manipipe.core.spec import load_model_file
 
     spec = load_model_file(args.spec, PerceptionDataSpec, overrides=args.overrides)
-    written = generate(spec, args.out)
+    written = generate(spec, args.out, workers=args.workers)
     print(f"dataset: {args.out} ({spec.frames} frames, {written} written now)")
     return 0
 
@@ -184,15 +197,14 @@ def render_frame(spec: PerceptionDataSpec, index: int, simulators: Mapping[str, 
                  endpoints=path[[0, -1]], meta=meta)
 
 
-def generate(spec: PerceptionDataSpec, out: Path, *, progress: bool = True) -> int:
-    """Write the frames of ``spec`` still missing in ``out``; returns how many were written.
+def generate(spec: PerceptionDataSpec, out: Path, *, progress: bool = True, workers: int = 1) -> int:
+    """Write the frames of ``spec`` still missing in ``out`` (in ``workers`` processes); returns how many were written.
 
     Raises:
         InputError: ``out`` holds a dataset written from another spec.
     """
     from manipipe.core.errors import InputError
-    from manipipe.plugins.perception.learned.dataset import frame_indices, write_frame, write_header
-    from manipipe.registry import get_registry
+    from manipipe.plugins.perception.learned.dataset import frame_indices, write_header
 
     header = out / "dataset.json"
     made = {"made_by": "manipipe perception-data", "spec": spec.model_dump(mode="json")}
@@ -207,9 +219,6 @@ def generate(spec: PerceptionDataSpec, out: Path, *, progress: bool = True) -> i
         write_header(out, made)
     done = set(frame_indices(out))
     todo = [i for i in range(spec.frames) if i not in done]
-    registry = get_registry()
-    engines = dict.fromkeys(spec.simulators)
-    simulators: dict[str, Any] = {name: registry.build("simulator", name, {}) for name in engines}
     bar = None
     if progress:
         from tqdm import tqdm
@@ -217,13 +226,64 @@ def generate(spec: PerceptionDataSpec, out: Path, *, progress: bool = True) -> i
         bar = tqdm(total=spec.frames, initial=spec.frames - len(todo), desc="perception data", unit="frame",
                    file=sys.stderr, dynamic_ncols=True, mininterval=0.5)
     try:
-        for index in todo:
+        if workers <= 1 or len(todo) <= 1:
+            _write_frames(spec, out, todo, bar)
+        else:
+            _write_frames_in_processes(spec, out, todo, workers, bar)
+    finally:
+        if bar is not None:
+            bar.close()
+    return len(todo)
+
+
+def _write_frames(spec: PerceptionDataSpec, out: Path, indices: list[int], bar: Any) -> None:
+    from manipipe.plugins.perception.learned.dataset import write_frame
+
+    simulators = _engines(spec)
+    try:
+        for index in indices:
             write_frame(out, index, render_frame(spec, index, simulators))
             if bar is not None:
                 bar.update(1)
     finally:
-        if bar is not None:
-            bar.close()
         for simulator in simulators.values():
             simulator.close()
-    return len(todo)
+
+
+_WORKER: dict[str, Any] = {}
+"""A worker process's spec, folder and engines (built once per process)."""
+
+
+def _engines(spec: PerceptionDataSpec) -> dict[str, Any]:
+    """One simulator of each engine the spec names."""
+    from manipipe.registry import get_registry
+
+    registry = get_registry()
+    return {name: registry.build("simulator", name, {}) for name in dict.fromkeys(spec.simulators)}
+
+
+def _start_worker(spec_json: dict[str, Any], out: str) -> None:
+    spec = PerceptionDataSpec.model_validate(spec_json)
+    _WORKER.update(spec=spec, out=Path(out), simulators=_engines(spec))
+
+
+def _render_and_write(index: int) -> int:
+    from manipipe.plugins.perception.learned.dataset import write_frame
+
+    write_frame(_WORKER["out"], index, render_frame(_WORKER["spec"], index, _WORKER["simulators"]))
+    return index
+
+
+def _write_frames_in_processes(spec: PerceptionDataSpec, out: Path, indices: list[int], workers: int,
+                               bar: Any) -> None:
+    """Render ``indices`` in ``workers`` spawned processes (fresh interpreters: no engine state is forked)."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_start_worker,
+                             initargs=(spec.model_dump(mode="json"), str(out))) as pool:
+        for future in as_completed([pool.submit(_render_and_write, index) for index in indices]):
+            future.result()
+            if bar is not None:
+                bar.update(1)

@@ -60,6 +60,21 @@ def test_an_interrupted_dataset_is_completed_with_the_same_frames(written: Path,
     assert (copy / "frames" / "000001.png").read_bytes() == before
 
 
+def test_frames_rendered_in_two_processes_are_the_same_frames(written: Path, repo: Path, cli: Cli, tmp_path: Path,
+                                                              capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "parallel"
+    code, stdout, err = cli("perception-data", str(repo / "examples/perception/data.yaml"), "--out", str(out),
+                            *SMALL, "--workers", "2")
+    assert code == 0, err
+    assert "3 written now" in stdout
+    for name in sorted(p.name for p in (written / "frames").iterdir()):
+        assert (out / "frames" / name).read_bytes() == (written / "frames" / name).read_bytes(), name
+    with pytest.raises(SystemExit) as exited:  # argparse's one-line usage error
+        cli("perception-data", str(repo / "examples/perception/data.yaml"), "--out", str(out), "--workers", "0")
+    err = capsys.readouterr().err
+    assert exited.value.code == 2 and err.count("\n") == 1 and "--workers takes a whole number from 1 to 64" in err
+
+
 def test_another_spec_on_the_same_folder_is_refused(written: Path, repo: Path, cli: Cli) -> None:
     code, _, err = cli("perception-data", str(repo / "examples/perception/data.yaml"), "--out", str(written),
                        *SMALL, "-o", "seed=1")
