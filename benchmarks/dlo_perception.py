@@ -34,12 +34,16 @@ ROOT = Path(__file__).resolve().parents[1]
 COMPONENTS: dict[str, tuple[str, dict[str, Any]]] = {
     "threshold": ("threshold", {}),
     "dlo_segmentation": ("dlo_segmentation", {}),
+    "dlo_endpoints": ("dlo_endpoints", {}),
     "ariadne_threshold": ("ariadne", {"mask": "threshold", "endpoints": "mask_skeleton"}),
     "ariadne_learned": ("ariadne", {"mask": "learned", "endpoints": "detector"}),
     "ariadne_true_ends": ("ariadne", {"mask": "learned", "endpoints": "ground_truth"}),
     "ariadne_given_mask": ("ariadne", {"mask": "ground_truth", "endpoints": "ground_truth", "bands": 3}),
 }
 """Row name -> (registered perception, its params)."""
+
+ENDS_ONLY = ("dlo_endpoints",)
+"""Rows scored on their end points only (a detector's percept is two points and their boxes, no rope mask)."""
 
 
 def _camera(width: int, height: int) -> Any:
@@ -70,21 +74,28 @@ def _dense(path: np.ndarray, step: float = 0.5) -> np.ndarray:
     return np.vstack(pieces)
 
 
-def scores(percept: Any, frame: Any) -> dict[str, float | bool]:
-    """IoU, path error and end-point error of one percept against the frame's labels."""
+def scores(percept: Any, frame: Any, *, ends_only: bool = False) -> dict[str, float | bool | None]:
+    """IoU, path error and end-point error of one percept against the frame's labels (the last alone: ``ends_only``)."""
     from scipy.spatial import cKDTree
 
     if not percept.found or percept.mask is None or percept.path is None:
-        return {"found": False, "iou": 0.0}
+        return {"found": False, "iou": None if ends_only else 0.0}
+    if ends_only:
+        return {"found": True, "iou": None, "path_error_px": None, "endpoint_error_px": _end_error(percept.path, frame)}
     union = np.logical_or(percept.mask, frame.rope).sum()
     iou = float(np.logical_and(percept.mask, frame.rope).sum() / union) if union else 0.0
     truth, found = _dense(frame.path), _dense(percept.path)
     path_error = 0.5 * (float(cKDTree(truth).query(percept.path)[0].mean())
                         + float(cKDTree(found).query(frame.path)[0].mean()))
-    ends = np.array([percept.path[0], percept.path[-1]])
-    end_error = min(np.linalg.norm(ends - frame.endpoints, axis=1).mean(),
-                    np.linalg.norm(ends[::-1] - frame.endpoints, axis=1).mean())
-    return {"found": True, "iou": iou, "path_error_px": path_error, "endpoint_error_px": float(end_error)}
+    return {"found": True, "iou": iou, "path_error_px": path_error,
+            "endpoint_error_px": _end_error(percept.path, frame)}
+
+
+def _end_error(path: np.ndarray, frame: Any) -> float:
+    """The mean distance of a path's two ends from the rope's, best pairing."""
+    ends = np.array([path[0], path[-1]])
+    return float(min(np.linalg.norm(ends - frame.endpoints, axis=1).mean(),
+                     np.linalg.norm(ends[::-1] - frame.endpoints, axis=1).mean()))
 
 
 def _build(name: str, params: dict[str, Any]) -> Any:
@@ -117,7 +128,7 @@ def evaluate(data: Path, components: Sequence[str], *, limit: int | None,
             rows.append({"frame": frames.indices[index], "engine": frame.meta.get("engine"),
                          "appearance": frame.meta.get("appearance"), "component": row,
                          "ms": round(1000.0 * elapsed, 2), "size": list(frame.rgb.shape[1::-1]),
-                         **scores(percept, frame)})
+                         **scores(percept, frame, ends_only=row in ENDS_ONLY)})
         if progress is not None:
             progress(index + 1, count)
     return rows
@@ -137,7 +148,8 @@ def table(rows: list[dict[str, Any]]) -> str:
         group = [r for r in rows if (r["engine"], r["appearance"], r["component"]) == (engine, look, component)]
         found = [r for r in group if r["found"]]
 
-        def stat(values: list[float], digits: int = 2) -> str:
+        def stat(given: list[float | None], digits: int = 2) -> str:
+            values = [v for v in given if v is not None]
             if not values:
                 return "-"
             return f"{np.mean(values):.{digits}f} [{np.median(values):.{digits}f}]"
