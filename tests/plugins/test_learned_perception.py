@@ -335,3 +335,20 @@ def test_one_rope_network_serves_the_segmenter_and_the_detector_in_one_pass(trai
         assert calls == [1]  # a new image: one pass for the mask and the end points
     finally:
         handle.remove()
+
+
+def test_the_shipped_recipe_runs_and_the_shipped_weights_load_and_find_a_rope(dataset: Path, tmp_path: Path) -> None:
+    from manipipe.core.spec import load_model_file
+    from manipipe.plugins.perception.learned.inference import SHIPPED
+
+    recipe = load_model_file(SHIPPED / "rope.yaml", TrainingRecipe,
+                             overrides=[f"dataset={dataset}", "steps=3", "batch_size=2", "log_every=1"])
+    summary = train(recipe, base=tmp_path, out=tmp_path / "run", progress=False)
+    assert summary["finished"] and {"mask_iou", "endpoint_error_px"} <= set(summary["held_out"])
+    shipped = load_weights(SHIPPED / "rope.ckpt", kind="rope")
+    assert shipped.recipe == load_model_file(SHIPPED / "rope.yaml", TrainingRecipe).model_dump(mode="json")
+    assert shipped.training["steps"] == shipped.recipe["steps"]  # the recipe run to its end made these weights
+    frame = _frame(np.random.default_rng(94), size=(288, 180))  # a dark 3 px rope: the plainest look there is
+    percept = DloSegmentationPerception({}).perceive(_observation(frame), rng=np.random.default_rng(0))
+    assert percept.found, percept.reason
+    assert percept.mask is not None and (percept.mask & frame.rope).sum() / frame.rope.sum() > 0.5

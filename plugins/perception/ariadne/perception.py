@@ -151,6 +151,12 @@ class AriadnePerception(Perception):
         if self.config.mask == "ground_truth":
             mask = _true_cables_mask(observation)
             return mask, None, _width_px(mask)
+        if self._segmenter is not None and self.config.endpoints != "mask_skeleton":  # the mask alone: no skeleton
+            mask, pieces = self._segmenter.cable_pieces(np.ascontiguousarray(observation.image().rgb))
+            if pieces == 0:
+                raise _NoRopeError(f"no rope mask (no cable piece of at least {self._segmenter.config.min_area_px} "
+                                   "px)")
+            return mask, None, _width_px(mask)
         segmenter = self._segmenter if self._segmenter is not None else ThresholdPerception(self.config.threshold)
         percept = segmenter.perceive(observation, rng=np.random.default_rng(0))
         if not percept.found or percept.mask is None or percept.endpoints is None:

@@ -8,6 +8,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from manipipe.core.interfaces.perception import Perception
+from manipipe.core.testing.examples import ContractExamples
 from manipipe.core.types import BoolArray, Observation, Percept
 
 from .config import DloEndpointsConfig
@@ -29,6 +30,13 @@ class DloEndpointsPerception(Perception):
 
     Config: ClassVar[type[DloEndpointsConfig]] = DloEndpointsConfig
     config: DloEndpointsConfig
+
+    @classmethod
+    def contract_examples(cls, rng: np.random.Generator) -> ContractExamples:
+        """The kit's inputs: a rope at the scale the network was trained for (:mod:`.contract_examples`)."""
+        from .contract_examples import learned_contract_examples
+
+        return learned_contract_examples(rng)
 
     def __init__(self, config: DloEndpointsConfig | Mapping[str, Any] | None = None) -> None:
         super().__init__(config)

@@ -9,6 +9,7 @@ import cv2
 import numpy as np
 
 from manipipe.core.interfaces.perception import Perception
+from manipipe.core.testing.examples import ContractExamples
 from manipipe.core.types import BoolArray, Observation, Percept
 from manipipe.plugins.perception.threshold.segmenter import percept_from_mask
 
@@ -30,6 +31,13 @@ class DloSegmentationPerception(Perception):
     Config: ClassVar[type[DloSegmentationConfig]] = DloSegmentationConfig
     config: DloSegmentationConfig
 
+    @classmethod
+    def contract_examples(cls, rng: np.random.Generator) -> ContractExamples:
+        """The kit's inputs: a rope at the scale the network was trained for (:mod:`.contract_examples`)."""
+        from .contract_examples import learned_contract_examples
+
+        return learned_contract_examples(rng)
+
     def __init__(self, config: DloSegmentationConfig | Mapping[str, Any] | None = None) -> None:
         super().__init__(config)
         self.weights = resolve_weights(self.config.weights, "segmentation")
@@ -47,17 +55,23 @@ class DloSegmentationPerception(Perception):
         level = float(np.log(self.config.threshold / (1.0 - self.config.threshold)))
         return np.asarray(logits > level)
 
-    def _perceive(self, observation: Observation, *, rng: np.random.Generator) -> Percept:
-        rgb = np.ascontiguousarray(observation.image().rgb)
-        height, width = rgb.shape[:2]
+    def cable_pieces(self, rgb: np.ndarray, *, keep: str = "all") -> tuple[BoolArray, int]:
+        """The mask's pieces of at least ``min_area_px`` (``keep``: ``all`` or the ``largest``) and their count."""
         mask = self.cable_mask(rgb)
         n_labels, labels, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
         areas = stats[1:n_labels, cv2.CC_STAT_AREA]
         big = np.flatnonzero(areas >= self.config.min_area_px)
         if big.size == 0:
+            return np.zeros(mask.shape, dtype=bool), 0
+        kept = big[[int(np.argmax(areas[big]))]] if keep == "largest" else big
+        return np.isin(labels, kept + 1), int(kept.size)
+
+    def _perceive(self, observation: Observation, *, rng: np.random.Generator) -> Percept:
+        rgb = np.ascontiguousarray(observation.image().rgb)
+        height, width = rgb.shape[:2]
+        chosen, pieces = self.cable_pieces(rgb, keep=self.config.keep)
+        if pieces == 0:
             return Percept(found=False, reason=f"no rope found: no cable piece of at least min_area_px="
                            f"{self.config.min_area_px} px", image_size=(int(width), int(height)))
-        kept = big[[int(np.argmax(areas[big]))]] if self.config.keep == "largest" else big
-        chosen: BoolArray = np.isin(labels, kept + 1)
-        return percept_from_mask(chosen, features={"area_px": int(chosen.sum()), "components": int(kept.size)},
+        return percept_from_mask(chosen, features={"area_px": int(chosen.sum()), "components": pieces},
                                  n_keypoints=self.config.n_keypoints)

@@ -8,7 +8,7 @@ dataset: data/dlo_frames
 input_size: [320, 208]      # 960x600 renders fitted at a third (320x200, 4 px reflected above and below)
 crop_size: [160, 96]        # trained on random windows, run on the whole image
 widths: [16, 32, 64, 96]
-steps: 4000
+steps: 5000
 batch_size: 8
 learning_rate: 0.002
 weight_decay: 0.0001
