@@ -32,8 +32,9 @@ venv: $(STAMP)
 	@# ~/.cache/manipipe/jaco, its URDF generated once; does nothing when the cache holds them
 	$(BIN)/python -m manipipe.core.scenes.jaco_assets fetch
 
+# Test files are spread over one process per core (pytest-xdist), each file's tests in one process.
 test: venv
-	$(BIN)/pytest -q
+	$(BIN)/pytest -q -n auto --dist loadfile
 
 # mypy checks the installed manipipe.* namespace through the strict editable link tree, so that
 # core/ and manipipe.core are one package to it (see docs/ARCHITECTURE.md).
