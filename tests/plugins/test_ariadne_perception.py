@@ -152,12 +152,17 @@ def test_same_seed_same_walks_and_other_seeds_still_find_the_rope() -> None:
         assert _path_error(_perceive(observation, seed=seed), centre) < 1.5
 
 
-def test_walk_between_the_ends_of_a_chain_of_superpixels_visits_them_in_order() -> None:
+def _chain_graph() -> Any:
+    """The superpixels of a straight 4 px rope across a 64x20 image: a chain from x = 2 to x = 62."""
     rgb = np.full((20, 64, 3), 200, np.uint8)
     rgb[8:12, 2:62] = ROPE
     mask = np.zeros((20, 64), bool)
     mask[8:12, 2:62] = True
-    graph = superpixels(rgb, size_px=6.0, compactness=10.0, sigma=0.0, mask=mask, method="mask_slic")
+    return superpixels(rgb, size_px=6.0, compactness=10.0, sigma=0.0, mask=mask, method="mask_slic")
+
+
+def test_walk_between_the_ends_of_a_chain_of_superpixels_visits_them_in_order() -> None:
+    graph = _chain_graph()
     assert graph.count >= 8
     result = walk_between(graph, np.array([2.5, 10.0]), np.array([61.5, 10.0]), WalkParams(walks=2),
                           rng=np.random.default_rng(0))
@@ -168,11 +173,7 @@ def test_walk_between_the_ends_of_a_chain_of_superpixels_visits_them_in_order() 
 
 
 def test_the_sampled_walks_run_only_while_the_greedy_walks_disagree() -> None:
-    rgb = np.full((20, 64, 3), 200, np.uint8)
-    rgb[8:12, 2:62] = ROPE
-    mask = np.zeros((20, 64), bool)
-    mask[8:12, 2:62] = True
-    graph = superpixels(rgb, size_px=6.0, compactness=10.0, sigma=0.0, mask=mask, method="mask_slic")
+    graph = _chain_graph()
     ends = (np.array([2.5, 10.0]), np.array([61.5, 10.0]))
     settled = walk_between(graph, *ends, WalkParams(walks=8), rng=np.random.default_rng(0))
     assert len(settled.walks) == 2 and settled.best is not None  # both greedy walks closed along the one chain
