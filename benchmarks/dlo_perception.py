@@ -39,6 +39,8 @@ COMPONENTS: dict[str, tuple[str, dict[str, Any]]] = {
     "ariadne_learned": ("ariadne", {"mask": "learned", "endpoints": "detector"}),
     "ariadne_true_ends": ("ariadne", {"mask": "learned", "endpoints": "ground_truth"}),
     "ariadne_given_mask": ("ariadne", {"mask": "ground_truth", "endpoints": "ground_truth", "bands": 3}),
+    "ariadne_every_true_end": ("ariadne", {"mask": "ground_truth", "endpoints": "ground_truth_every_cable",
+                                           "bands": 3}),
 }
 """Row name -> (registered perception, its params)."""
 
@@ -54,16 +56,21 @@ def _camera(width: int, height: int) -> Any:
 
 
 def observation(frame: Any) -> Any:
-    """The frame as an observation whose ground truth holds the rope's vertices (an identity camera, depth 1)."""
+    """The frame as an observation whose ground truth holds the rope's vertices (an identity camera, depth 1).
+
+    Its ``extras['other_cable_ends_px']`` are the other cables' end points (none in a version-1 dataset).
+    """
     from manipipe.core.types import CameraImage, GroundTruth, Observation
 
     height, width = frame.rgb.shape[:2]
     camera = _camera(width, height)
     world = np.column_stack([(frame.path[:, 0] - camera.cx) / camera.fx, (frame.path[:, 1] - camera.cy) / camera.fy,
                              np.ones(len(frame.path))])
+    others = frame.other_ends if frame.other_ends is not None else np.zeros((0, 2))
     return Observation(images={"top": CameraImage(rgb=frame.rgb, camera=camera)},
                        ground_truth=GroundTruth(cable_vertices=world, cable_mask=frame.rope,
-                                                object_masks={"cable": frame.cables & ~frame.rope}))
+                                                object_masks={"cable": frame.cables & ~frame.rope},
+                                                extras={"other_cable_ends_px": others}))
 
 
 def _dense(path: np.ndarray, step: float = 0.5) -> np.ndarray:

@@ -166,11 +166,14 @@ class ShapeGoal(Goal):
         mask: the target as the scene's camera sees it, perceived from an image of the body laid out
             in this shape (a *collected* target, as the paper collected its 30 targets from the real
             body); a representation uses it instead of drawing ``points``. None: drawn.
+        true_mask: the simulator's own mask of the body laid out in this shape (privileged: for a
+            task that scores success on the true state rather than the perceived one). None: unknown.
     """
 
     points: FloatArray
     family: str = ""
     mask: BoolArray | None = None
+    true_mask: BoolArray | None = None
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -1,7 +1,8 @@
 # The rope-reshaping pipeline on the hard look (issue 15): any rope and table colours, a photograph-like
 # table, other cables over and under the rope, moved lights. Perception is the paper's: Ariadne's walk on
 # the learned cable mask between the learned detector's end points (both from the shipped RopeNet).
-# The oracle grasps cells of the perceived grid, so what perception gets wrong, it pays for.
+# The oracle grasps cells of the perceived grid, so what perception gets wrong, it pays for; success is
+# judged on the simulator's rope (success_on: ground_truth), so a wrong percept cannot count as solved.
 #   .venv/bin/manipipe run examples/dlo_reshape_cluttered.yaml --out runs
 # The same scenarios with the simulator's perception and with thresholding (the baseline that falls):
 #   .venv/bin/manipipe run examples/dlo_reshape_cluttered.yaml --out runs -o perception.plugin=ground_truth \
@@ -36,6 +37,7 @@ task:
   params:
     library_size: 30
     success_threshold: 0.9
+    success_on: ground_truth
     max_steps: 18
     scene:
       kind: rope_on_table

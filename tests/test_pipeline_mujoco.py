@@ -324,6 +324,37 @@ def test_a_collected_target_is_what_the_camera_saw_of_the_rope_in_it(pipeline):
         drawn_pipeline.close()
 
 
+def test_success_on_ground_truth_judges_the_true_rope_not_what_perception_saw():
+    """success_on: ground_truth: a perception that sees the target where the rope is not cannot score a success."""
+    from manipipe.core.types import Percept
+
+    spec = small_spec(task={"plugin": "rope_reshape", "params": {"library_size": 4, "max_steps": 3,
+                                                                  "success_on": "ground_truth"}})
+    judged = Pipeline(spec)
+    try:
+        goals = judged.goals("evaluate-1")
+        goal, other = goals[0], goals[1]
+        assert goal.true_mask is not None and goal.true_mask.any()
+        observation, _, in_place = judged.reset(Scenario(name="in-place", goal=goal, initial=goal, seed=77))
+        assert judged.task.is_success(in_place) and judged.task.progress(in_place) > 0.9
+        # the rope lies elsewhere, but a (wrong) percept shows it in the target
+        observation, _, elsewhere = judged.reset(Scenario(name="elsewhere", goal=goal, initial=other, seed=77))
+        fooled = Percept(found=True, mask=goal.mask, path=None, image_size=(160, 100))
+        seen = judged.representation.represent(fooled, goal=goal, observation=observation)
+        from manipipe.plugins.tasks.rope_reshape.dlo.state import overlap_score
+
+        assert overlap_score(seen.values) == 1.0  # what perception saw: a rope in the target
+        assert not judged.task.is_success(seen)  # the truth: it is not
+        assert judged.task.progress(seen) == judged.task.progress(elsewhere) < 0.9
+        perceived = Pipeline(small_spec())
+        try:
+            assert perceived.task.is_success(seen)  # the paper's rule counts what perception saw
+        finally:
+            perceived.close()
+    finally:
+        judged.close()
+
+
 def test_the_oracle_plans_with_the_simulator_and_leaves_the_scene_as_it_was(pipeline):
     from manipipe.core.simulated_model import SimulatedTransitionModel
     from manipipe.plugins.tasks.rope_reshape.baselines.oracle import OraclePolicy

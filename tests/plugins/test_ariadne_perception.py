@@ -15,7 +15,7 @@ from manipipe.core.camera import CameraModel
 from manipipe.core.types import CameraImage, GroundTruth, Observation, Percept
 from manipipe.plugins.perception.ariadne.config import AriadneConfig
 from manipipe.plugins.perception.ariadne.perception import AriadnePerception
-from manipipe.plugins.perception.ariadne.walk import WalkParams, superpixels, walk_between
+from manipipe.plugins.perception.ariadne.walk import WalkParams, partner_ends, superpixels, walk_between
 from manipipe.plugins.perception.threshold.segmenter import ThresholdPerception
 from manipipe.plugins.tasks.rope_reshape.scene import describe
 from manipipe.plugins.tasks.rope_reshape.scene_config import RopeOnTableConfig
@@ -105,6 +105,43 @@ def test_at_a_crossing_the_walk_keeps_to_the_rope_between_its_true_end_points(ba
     on_other = cKDTree(crossing).query(percept.path)[0] < 3.0
     assert on_other.sum() <= 4  # only where the two cross
     assert _iou(percept.mask, rope) > 0.7
+
+
+def _two_cables() -> tuple[Observation, np.ndarray, np.ndarray, np.ndarray]:
+    """The rope (a long sine) crossed by a shorter cable; every end point: the rope's two, then the cable's."""
+    centre = _sine(np.linspace(0.0, 1.0, 200))
+    short = np.column_stack([np.linspace(95.0, 150.0, 60), np.linspace(20.0, 135.0, 60)])
+    observation, rope, _ = _scene([(centre, ROPE), (short, OTHER)], seed=2)
+    ends = np.array([centre[0], centre[-1], short[0], short[-1]])
+    return observation, rope, centre, ends
+
+
+def test_end_points_of_several_cables_are_paired_by_walks_cable_by_cable() -> None:
+    observation, _, _, ends = _two_cables()
+    rgb = observation.image().rgb
+    cables = np.asarray(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY) < 120)
+    graph = superpixels(rgb, size_px=10.0, compactness=10.0, sigma=0.0, mask=cables, method="mask_slic")
+    order = [2, 0, 3, 1]  # shuffled, as a detector's scores would order them
+    pairs = partner_ends(graph, [ends[k] for k in order], WalkParams())
+    found = {(order[i], order[j]) if order[i] < order[j] else (order[j], order[i]) for i, j in pairs}
+    assert {(0, 1), (2, 3)} <= found  # each cable's two ends; a walk that turned at the crossing may add one
+    assert len(found) <= 3
+
+
+@pytest.mark.parametrize(("choose", "rope_wins"), [("longest", True), ("likeliest", None)])
+def test_the_rope_among_the_cables_walked_is_the_longest(choose: str, rope_wins: bool | None,
+                                                         monkeypatch: pytest.MonkeyPatch) -> None:
+    observation, rope, centre, ends = _two_cables()
+    component = AriadnePerception({"mask": "threshold", "endpoints": "ground_truth", "choose": choose})
+    monkeypatch.setattr(component, "_endpoint_candidates", lambda *args: [ends[k] for k in (3, 1, 2, 0)])
+    percept = component.perceive(observation, rng=np.random.default_rng(0))
+    assert percept.found, percept.reason
+    assert percept.mask is not None
+    on_rope = _path_error(percept, centre) < 2.0 and _iou(percept.mask, rope) > 0.7
+    if rope_wins is not None:
+        assert on_rope == rope_wins
+    else:  # the likeliest walk is either cable's; whichever, it is one whole cable
+        assert on_rope or _iou(percept.mask, rope) < 0.2
 
 
 def _broken(gap: tuple[float, float], seed: int) -> Observation:

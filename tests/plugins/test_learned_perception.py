@@ -133,6 +133,25 @@ def test_prepare_maps_the_end_points_with_the_image() -> None:
     np.testing.assert_allclose(sample.endpoints, frame.endpoints / 2.0, atol=1e-9)
 
 
+def test_every_cable_ends_are_taught_only_when_the_recipe_asks_and_the_data_has_them(dataset: Path,
+                                                                                   tmp_path: Path) -> None:
+    import dataclasses
+    import json
+
+    frame = _frame(np.random.default_rng(4), size=(96, 60))
+    other = np.array([[10.0, 50.0], [80.0, 12.0]])
+    labelled = dataclasses.replace(frame, other_ends=other)
+    assert len(prepare(labelled, (48, 30), None, None).endpoints) == 2  # the rope's own ends by default
+    every = prepare(labelled, (48, 30), None, None, ends="every_cable").endpoints
+    np.testing.assert_allclose(every, np.vstack([frame.endpoints, other]) / 2.0, atol=1e-9)
+    old = tmp_path / "frames"
+    write_header(old, {})
+    write_frame(old, 0, frame)
+    (old / "dataset.json").write_text(json.dumps({**json.loads((old / "dataset.json").read_text()), "version": 1}))
+    with pytest.raises(InputError, match=r"version-1 dataset lacks; label them with `manipipe perception-data"):
+        train(_recipe("rope", ends="every_cable"), base=tmp_path, out=tmp_path / "run", progress=False)
+
+
 def test_pasting_keeps_the_cables_and_puts_another_world_around_them() -> None:
     rgb = np.full((60, 96, 3), 120, dtype=np.uint8)
     cables = np.zeros((60, 96), dtype=bool)

@@ -42,17 +42,26 @@ class AriadneConfig(ComponentConfig):
         description="The `threshold` perception's params for the mask (and the skeleton's end points); it keeps "
         "every component by default, the walk picks the rope among them.",
     )
-    endpoints: Literal["detector", "mask_skeleton", "ground_truth"] = Field(
+    endpoints: Literal["detector", "mask_skeleton", "ground_truth", "ground_truth_every_cable"] = Field(
         default="mask_skeleton",
-        description="detector: the `dlo_endpoints` network's candidates (params under `detector`), the walk tried "
-        "between the strongest pairs; mask_skeleton: the ends of the mask's longest skeleton trail (needs a "
-        "mask); ground_truth: the simulator's rope end vertices projected (privileged, for ablations).",
+        description="detector: the `dlo_endpoints` network's candidates (params under `detector`), paired by "
+        "walks, one pair chosen (`choose`); mask_skeleton: the ends of the mask's longest skeleton trail (needs a "
+        "mask); ground_truth: the simulator's rope end vertices projected (privileged, for ablations); "
+        "ground_truth_every_cable: those and every other cable's end points (the observation's ground truth "
+        "`extras['other_cable_ends_px']`, as the benchmark gives them), paired and chosen as the detector's are: "
+        "how well the walk and `choose` tell the rope from other cables.",
     )
     detector: DloEndpointsConfig = Field(default_factory=DloEndpointsConfig,
                                          description="The `dlo_endpoints` params for endpoints: detector.")
-    pairs: int = Field(default=4, ge=2, le=12,
-                       description="endpoints: detector: the walk is tried between every pair of this many strongest "
-                       "candidates; the most likely closed walk wins.")
+    candidates: int = Field(
+        default=10, ge=2, le=32,
+        description="endpoints: detector: the strongest this many end-point candidates are paired by walks "
+        "(a greedy walk from each to the first other one it reaches: one cable per pair), then each pair walked.")
+    choose: Literal["longest", "likeliest"] = Field(
+        default="longest",
+        description="Of the cables walked between detected end points, the rope is the longest (other cables in "
+        "view are shorter: the detector finds every cable's ends) or the likeliest walk (mean log-likelihood per "
+        "step; for a detector of the rope's own ends).")
     superpixels: Literal["auto", "mask_slic", "slic"] = Field(
         default="auto",
         description="slic: scikit-image SLIC (masked by the mask if any); mask_slic: SLIC's k-means on the mask's "

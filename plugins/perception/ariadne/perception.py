@@ -9,7 +9,6 @@ bounds the superpixels and the end points that seed the walk, and turns the walk
 
 from __future__ import annotations
 
-import itertools
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, ClassVar
@@ -24,7 +23,16 @@ from manipipe.core.types import BoolArray, FloatArray, Observation, Percept
 from manipipe.plugins.perception.threshold.segmenter import ThresholdPerception, resample_uniform
 
 from .config import AriadneConfig
-from .walk import Superpixels, WalkParams, spline_path, superpixels, walk_between
+from .walk import (
+    Superpixels,
+    WalkParams,
+    WalkResult,
+    partner_ends,
+    spline_path,
+    superpixels,
+    walk_between,
+    walk_length_px,
+)
 
 __all__ = ["AriadnePerception", "AriadneTrace"]
 
@@ -90,7 +98,7 @@ class AriadnePerception(Perception):
         cfg = self.config
         try:
             mask, skeleton_ends, width_px = self._mask(observation)
-            pairs = self._endpoint_pairs(observation, skeleton_ends)
+            ends = self._endpoint_candidates(observation, skeleton_ends)
             scale = cfg.working_width_px / width_px if 0 < cfg.working_width_px < width_px else 1.0
             small_rgb, small_mask = _scaled(rgb, mask, scale)
             factor = np.array([small_rgb.shape[1] / width, small_rgb.shape[0] / height])  # (u, v) -> the copy's
@@ -107,13 +115,16 @@ class AriadnePerception(Perception):
                                 end_radius_px=cfg.end_radius_px * scale, max_nodes=cfg.max_nodes,
                                 min_likelihood=cfg.min_likelihood, bands=cfg.bands,
                                 new_band_likelihood=cfg.new_band_likelihood)
-            pairs = [(a * factor, b * factor) for a, b in pairs]
-            tried = [(walk_between(graph, a, b, params, rng=rng), a, b) for a, b in pairs]
+            ends = [e * factor for e in ends]
+            pairs = partner_ends(graph, ends, params) if len(ends) > 2 else [(0, 1)]
+            if not pairs:
+                raise _NoRopeError(f"no walk from any of the {len(ends)} detected end points reached another")
+            tried = [(walk_between(graph, ends[i], ends[j], params, rng=rng), ends[i], ends[j]) for i, j in pairs]
             closed = [(r, a, b) for r, a, b in tried if r.best is not None]
             if not closed:
                 raise _NoRopeError(tried[0][0].reason + (f" (tried {len(tried)} pairs of detected end points)"
                                                          if len(tried) > 1 else ""))
-            result, a, b = max(closed, key=lambda t: t[0].best.score if t[0].best is not None else -np.inf)
+            result, a, b = max(closed, key=lambda t: self._preference(graph, *t))
         except _NoRopeError as why:
             return Percept(found=False, reason=f"no rope found: {why}", image_size=size)
         assert result.best is not None
@@ -167,17 +178,32 @@ class AriadnePerception(Perception):
             raise _NoRopeError("the rope mask is empty")
         return mask, percept.endpoints, 2.0 * half_width
 
-    def _endpoint_pairs(self, observation: Observation, skeleton_ends: tuple[FloatArray, FloatArray] | None,
-                        ) -> list[tuple[FloatArray, FloatArray]]:
-        """The end-point pairs ``((u, v), (u, v))`` to walk between, the likeliest first."""
+    def _endpoint_candidates(self, observation: Observation, skeleton_ends: tuple[FloatArray, FloatArray] | None,
+                             ) -> list[FloatArray]:
+        """The end points ``(u, v)`` to walk between: the rope's two, or (detector) the strongest candidates."""
         if self.config.endpoints == "detector":
             found = self._detector.detect(np.ascontiguousarray(observation.image().rgb))
             if len(found) < 2:
                 raise _NoRopeError(f"the detector found {len(found)} end point(s), need 2")
-            best = found[:self.config.pairs]
-            pairs = sorted(itertools.combinations(range(len(best)), 2), key=lambda ij: -best[ij[0]][2] * best[ij[1]][2])
-            return [(np.array(best[i][:2]), np.array(best[j][:2])) for i, j in pairs]
-        return [self._endpoints(observation, skeleton_ends)]
+            return [np.array(point[:2], dtype=np.float64) for point in found[:self.config.candidates]]
+        if self.config.endpoints == "ground_truth_every_cable":
+            truth = observation.ground_truth
+            others = None if truth is None else truth.extras.get("other_cable_ends_px")
+            if others is None:
+                raise _NoRopeError("endpoints: ground_truth_every_cable needs the other cables' end points in the "
+                                   "observation's ground truth (extras['other_cable_ends_px'])")
+            rope = self._endpoints(observation, skeleton_ends)
+            return [*rope, *(np.asarray(p, dtype=np.float64) for p in np.asarray(others).reshape(-1, 2))]
+        return list(self._endpoints(observation, skeleton_ends))
+
+    def _preference(self, graph: Superpixels, result: WalkResult, a: FloatArray, b: FloatArray,
+                    ) -> tuple[float, float]:
+        """How much a closed walk between ``a`` and ``b`` looks like the rope (``choose``), larger is better."""
+        assert result.best is not None
+        score = result.best.score
+        if self.config.choose == "longest":
+            return walk_length_px(graph, result.best, a, b), score
+        return score, 0.0
 
     def _endpoints(self, observation: Observation,
                    skeleton_ends: tuple[FloatArray, FloatArray] | None) -> tuple[FloatArray, FloatArray]:

@@ -26,6 +26,10 @@ settled, and they could only find it again or a less likely one. The closed walk
 mean log-likelihood per step wins. Its superpixel centroids, from end point to end point, are
 smoothed by a B-spline (scipy ``splprep``) into the key-point path.
 
+With more than two end-point candidates (a detector of every cable's ends), :func:`partner_ends`
+first pairs them: a greedy walk from each candidate runs until it reaches any other candidate, and
+each pair so found (from either side) is one cable to walk between.
+
 Pixel coordinates are ``(u, v)`` floats, the pixel in column ``c`` and row ``r`` centred at
 ``(c + 0.5, r + 0.5)`` (as in :mod:`manipipe.core.camera`).
 """
@@ -45,7 +49,8 @@ from scipy.spatial import cKDTree
 from skimage.measure import label as label_regions
 from skimage.segmentation import slic
 
-__all__ = ["Superpixels", "Walk", "WalkParams", "WalkResult", "spline_path", "superpixels", "walk_between"]
+__all__ = ["Superpixels", "Walk", "WalkParams", "WalkResult", "partner_ends", "spline_path", "superpixels",
+           "walk_between", "walk_length_px"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -335,6 +340,50 @@ def walk_between(graph: Superpixels, a: FloatArray, b: FloatArray, params: WalkP
                           f"{longest} superpixels)")
     best = max(closed, key=lambda w: (w.score, -len(w.nodes)))
     return WalkResult(best, tuple(walks))
+
+
+def partner_ends(graph: Superpixels, ends: list[FloatArray], params: WalkParams) -> list[tuple[int, int]]:
+    """The pairs ``(i, j)``, ``i < j``, of ``ends`` that one cable joins, as far as greedy walks tell.
+
+    From each end point a greedy walk runs until it comes within ``end_radius_px`` (at least a
+    superpixel) of any other end point; the nearest of those it reached is its partner. Every pair
+    so found, from either side, is kept: a greedy walk may turn onto another cable at a crossing,
+    and the pair it found is walked in full (:func:`walk_between`) with the others, for the caller
+    to choose from. (Keeping only the pairs whose ends reach each other drops the rope where one of
+    its own walks turned away: 42 of 95 hard held-out frames walked the rope instead of 46.) An end
+    on no superpixel is skipped. The pairs come in the order of their first end.
+    """
+    size = graph.size_px
+    end_radius = max(params.end_radius_px, size)
+    points = [np.asarray(e, dtype=np.float64) for e in ends]
+    start = [graph.label_at(p, search_px=2.0 * size) for p in points]
+    centroids = graph.centroids
+    near = [set(np.flatnonzero(np.linalg.norm(centroids - p, axis=1) <= end_radius).tolist()) - {0} | {s}
+            for p, s in zip(points, start, strict=True)]
+    reach = _candidates(graph, params.gap_px)
+    partner: dict[int, int] = {}
+    for i, first in enumerate(start):
+        others = [j for j in range(len(points)) if j != i and start[j] != 0 and start[j] != first]
+        if first == 0 or not others:
+            continue
+        goal = set().union(*(near[j] for j in others))
+        walk = _one_walk(graph, first, goal - near[i] or goal, points[i], params, reach, rng=None)
+        if walk.closed:
+            last = centroids[walk.nodes[-1]]
+            partner[i] = min((j for j in others if walk.nodes[-1] in near[j]),
+                             key=lambda j: float(np.linalg.norm(points[j] - last)))
+    pairs: list[tuple[int, int]] = []
+    for i, j in sorted(partner.items()):
+        if (min(i, j), max(i, j)) not in pairs:
+            pairs.append((min(i, j), max(i, j)))
+    return pairs
+
+
+def walk_length_px(graph: Superpixels, walk: Walk, a: FloatArray, b: FloatArray) -> float:
+    """The length (px) of the polyline from ``a`` through the walk's centroids to ``b``."""
+    points = np.vstack([np.asarray(a, dtype=np.float64), graph.centroids[list(walk.nodes)],
+                        np.asarray(b, dtype=np.float64)])
+    return float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
 
 
 def _agreement(first: Walk, second: Walk) -> float:

@@ -8,7 +8,9 @@ Layout (written by ``manipipe perception-data``, read by ``manipipe perception-t
       frames/000000_rope.png  the manipulated rope's mask (0 / 255)
       frames/000000_cables.png every cable-like object's mask (the rope and distractor cables)
       frames/000000.json      {"path": [[u, v], ...] the rope's vertices projected, in rope order,
-                               "endpoints": [[u, v], [u, v]], "boxes": [[u0, v0, u1, v1], x2], "meta": {...}}
+                               "endpoints": [[u, v], [u, v]], "boxes": [[u0, v0, u1, v1], x2],
+                               "other_ends": [[u, v], ...] the other cables' end points (version 2),
+                               "meta": {...}}
 
 A frame is complete when its JSON exists: the images are written first, each through a temporary
 name and a rename, then the JSON the same way, so an interrupted writer leaves at most one
@@ -31,11 +33,14 @@ from numpy.typing import NDArray
 
 from manipipe.core.errors import InputError
 
-__all__ = ["DATASET_FORMAT", "DATASET_VERSION", "DloDataset", "Frame", "frame_indices", "write_frame",
-           "write_header"]
+__all__ = ["DATASET_FORMAT", "DATASET_VERSION", "DloDataset", "Frame", "add_other_ends", "frame_indices",
+           "lacks_other_ends", "write_frame", "write_header"]
 
 DATASET_FORMAT = "manipipe.dlo_frames"
-DATASET_VERSION = 1
+DATASET_VERSION = 2
+"""Version 2 adds ``other_ends`` (the other cables' end points); version 1 folders are still read."""
+
+_READABLE_VERSIONS = (1, 2)
 
 
 @dataclass(frozen=True)
@@ -48,6 +53,8 @@ class Frame:
         cables: ``(H, W)`` bool mask of every cable-like object (the rope included).
         path: ``(n, 2)`` the rope's vertices projected, ``(u, v)`` pixels, in rope order.
         endpoints: ``(2, 2)`` the rope's two end points (the path's first and last points).
+        other_ends: ``(2k, 2)`` the two end points of each other cable (``(0, 2)``: none), or None when
+            the frame was written without them (dataset version 1).
         meta: how the frame was made (engine, appearance, seed, ...).
     """
 
@@ -56,6 +63,7 @@ class Frame:
     cables: NDArray[np.bool_]
     path: NDArray[np.float64]
     endpoints: NDArray[np.float64]
+    other_ends: NDArray[np.float64] | None = None
     meta: Mapping[str, Any] = field(default_factory=dict)
 
 
@@ -95,9 +103,24 @@ def write_frame(directory: Path, index: int, frame: Frame) -> None:
     _write_png(stem.with_name(stem.name + "_rope.png"), frame.rope.astype(np.uint8) * 255)
     _write_png(stem.with_name(stem.name + "_cables.png"), frame.cables.astype(np.uint8) * 255)
     boxes = [_box(point, frame.meta.get("rope_width_px", 8.0)) for point in frame.endpoints]
-    _write_json(stem.with_suffix(".json"), {"path": np.round(frame.path, 3).tolist(),
-                                            "endpoints": np.round(frame.endpoints, 3).tolist(),
-                                            "boxes": boxes, "meta": dict(frame.meta)})
+    labels: dict[str, Any] = {"path": np.round(frame.path, 3).tolist(),
+                              "endpoints": np.round(frame.endpoints, 3).tolist(), "boxes": boxes}
+    if frame.other_ends is not None:
+        labels["other_ends"] = np.round(frame.other_ends, 3).reshape(-1, 2).tolist()
+    _write_json(stem.with_suffix(".json"), {**labels, "meta": dict(frame.meta)})
+
+
+def lacks_other_ends(directory: Path, index: int) -> bool:
+    """Whether frame ``index``'s labels were written without the other cables' end points."""
+    return "other_ends" not in json.loads(_stem(directory, index).with_suffix(".json").read_text())
+
+
+def add_other_ends(directory: Path, index: int, other_ends: NDArray[np.float64]) -> None:
+    """Add the other cables' end points to frame ``index``'s labels (atomically; the images are untouched)."""
+    path = _stem(directory, index).with_suffix(".json")
+    labels = json.loads(path.read_text())
+    meta = labels.pop("meta", {})
+    _write_json(path, {**labels, "other_ends": np.round(other_ends, 3).reshape(-1, 2).tolist(), "meta": meta})
 
 
 def _box(point: NDArray[np.float64], width_px: float) -> list[float]:
@@ -131,8 +154,8 @@ class DloDataset:
             self.info: dict[str, Any] = json.loads(header.read_text())
         except (OSError, ValueError) as error:
             raise InputError(f"{header}: not readable JSON ({error})") from None
-        if self.info.get("format") != DATASET_FORMAT or self.info.get("version") != DATASET_VERSION:
-            raise InputError(f"{header}: not a {DATASET_FORMAT} dataset of version {DATASET_VERSION} (format "
+        if self.info.get("format") != DATASET_FORMAT or self.info.get("version") not in _READABLE_VERSIONS:
+            raise InputError(f"{header}: not a {DATASET_FORMAT} dataset of version 1 or 2 (format "
                              f"{self.info.get('format')!r}, version {self.info.get('version')!r})")
         self.indices = frame_indices(self.directory)
         if not self.indices:
@@ -154,12 +177,14 @@ class DloDataset:
             cables = _read_png(stem.with_name(stem.name + "_cables.png"), colour=False) > 127
             path = np.asarray(labels["path"], dtype=np.float64).reshape(-1, 2)
             endpoints = np.asarray(labels["endpoints"], dtype=np.float64).reshape(2, 2)
+            other = labels.get("other_ends")
+            other_ends = None if other is None else np.asarray(other, dtype=np.float64).reshape(-1, 2)
         except (OSError, ValueError, KeyError, TypeError) as error:
             raise InputError(f"{labels_path}: unreadable frame ({type(error).__name__}: {error})") from None
         if rope.shape != rgb.shape[:2] or cables.shape != rgb.shape[:2]:
             raise InputError(f"{labels_path}: the masks {rope.shape}, {cables.shape} do not match the image "
                              f"{rgb.shape[:2]}")
-        return Frame(rgb=rgb, rope=rope, cables=cables, path=path, endpoints=endpoints,
+        return Frame(rgb=rgb, rope=rope, cables=cables, path=path, endpoints=endpoints, other_ends=other_ends,
                      meta=labels.get("meta", {}))
 
 

@@ -88,6 +88,10 @@ class TrainingRecipe(BaseModel):
     threshold: float = Field(default=0.3, gt=0.0, lt=1.0, description="End-point score threshold when scoring.")
     endpoint_weight: float = Field(default=1.0, gt=0.0, le=100.0,
                                    description="rope: the end-point loss's weight beside the mask loss.")
+    ends: Literal["rope", "every_cable"] = Field(
+        default="rope", description="The end points the detector is taught: the manipulated rope's two, or every "
+        "cable's (the rope's and the other cables'; needs a dataset of version 2, whose labels have them; "
+        "`ariadne` then walks between them and picks the rope).")
     augment: Augment = Field(default_factory=Augment)
 
     @model_validator(mode="after")
@@ -165,12 +169,13 @@ def paste_on_background(rgb: NDArray[np.uint8], cables: NDArray[np.bool_], backg
 
 def prepare(frame: Frame, input_size: tuple[int, int], augment: Augment | None,
             rng: np.random.Generator | None, crop: tuple[int, int] | None = None,
-            backgrounds: Sequence[NDArray[np.uint8]] = ()) -> Sample:
+            backgrounds: Sequence[NDArray[np.uint8]] = (), *, ends: str = "rope") -> Sample:
     """``frame`` at the network's input size; augmented (geometry, colour, sensor) when ``augment`` and ``rng``.
 
     With ``crop`` (and ``rng``), a random ``(W, H)`` window of the fitted image instead of all of it. With
     ``backgrounds`` (:func:`background_bank`), ``augment.background`` of the frames have their cables pasted
-    on one of them before the colour and sensor effects.
+    on one of them before the colour and sensor effects. ``ends``: ``rope`` labels the rope's two end
+    points, ``every_cable`` also the other cables' (the frame must have them).
     """
     height, width = frame.rgb.shape[:2]
     if augment is None or rng is None:
@@ -189,7 +194,10 @@ def prepare(frame: Frame, input_size: tuple[int, int], augment: Augment | None,
                      dtype=np.uint8)
     cables = cv2.warpAffine(frame.cables.astype(np.uint8), cv, input_size, flags=cv2.INTER_LINEAR,
                             borderMode=cv2.BORDER_REFLECT) > 0
-    endpoints = warp_points(matrix, frame.endpoints)
+    points = frame.endpoints
+    if ends == "every_cable" and frame.other_ends is not None and len(frame.other_ends):
+        points = np.vstack([frame.endpoints, frame.other_ends])
+    endpoints = warp_points(matrix, points)
     if augment is not None and rng is not None:
         if backgrounds and rng.random() < augment.background:
             rgb = paste_on_background(rgb, cables, backgrounds[int(rng.integers(len(backgrounds)))], rng)
@@ -283,6 +291,10 @@ def train(recipe: TrainingRecipe, *, base: Path, out: Path, resume: bool = False
         InputError: an unreadable dataset or checkpoint, or a checkpoint of another recipe.
     """
     dataset = DloDataset(base / recipe.dataset)
+    if recipe.ends == "every_cable" and dataset.info.get("version", 1) < 2:
+        raise InputError(f"{dataset.directory}: ends: every_cable needs the other cables' end points, which this "
+                         "version-1 dataset lacks; label them with `manipipe perception-data SPEC --out "
+                         f"{dataset.directory}` (no frame is rendered again)")
     held = [i for i in range(len(dataset)) if i % recipe.held_out_every == recipe.held_out_every - 1]
     training = [i for i in range(len(dataset)) if i not in set(held)] or list(range(len(dataset)))
     if recipe.threads:
@@ -312,7 +324,8 @@ def train(recipe: TrainingRecipe, *, base: Path, out: Path, resume: bool = False
     end = recipe.steps if stop_after is None else min(recipe.steps, stop_after)
     while step < end:
         picks = rng.choice(training, size=recipe.batch_size, replace=len(training) < recipe.batch_size)
-        samples = [prepare(dataset[int(i)], recipe.input_size, recipe.augment, rng, recipe.crop_size, backgrounds)
+        samples = [prepare(dataset[int(i)], recipe.input_size, recipe.augment, rng, recipe.crop_size, backgrounds,
+                           ends=recipe.ends)
                    for i in picks]
         loss = _loss(network, samples, recipe)
         optimizer.zero_grad(set_to_none=True)
@@ -354,7 +367,7 @@ def score(network: RopeNetwork, recipe: TrainingRecipe, frames: list[Frame]) -> 
     ious: list[float] = []
     errors: list[float] = []
     for frame in frames:
-        sample = prepare(frame, recipe.input_size, None, None)
+        sample = prepare(frame, recipe.input_size, None, None, ends=recipe.ends)
         outputs = heads(network, _tensor([sample.rgb]))
         if "segmentation" in outputs:
             predicted = outputs["segmentation"][0, 0].numpy() > 0.0
@@ -364,7 +377,7 @@ def score(network: RopeNetwork, recipe: TrainingRecipe, frames: list[Frame]) -> 
             height, width = frame.rgb.shape[:2]
             to_frame = min(recipe.input_size[0] / width, recipe.input_size[1] / height)
             peaks = decode_peaks(outputs["endpoints"][0], stride=endpoint_stride(network), threshold=recipe.threshold,
-                                 top_k=4, min_distance_px=2.0)
+                                 top_k=len(sample.endpoints) + 2, min_distance_px=2.0)
             for point in sample.endpoints:
                 distances = [math.hypot(u - point[0], v - point[1]) for u, v, _ in peaks]
                 errors.append((min(distances) if distances else float(max(recipe.input_size))) / to_frame)

@@ -64,6 +64,13 @@ class RopeReshapeConfig(ComponentConfig):
     n_keypoints: int = Field(64, ge=2, le=2000, description="Key points per target path.")
     reward_gain: float = Field(10.0, gt=0.0, description="k in Eq. 3.")
     success_threshold: float = Field(0.9, gt=0.0, le=1.0, description="Success when rho exceeds this.")
+    success_on: Literal["perceived", "ground_truth"] = Field(
+        "perceived",
+        description="Which rho success, termination and the final score are judged on: 'perceived' (the paper's: "
+        "the grids of what perception sees) or 'ground_truth' (the grids of the simulator's rope mask and of its "
+        "mask in each collected target: a perception that fails or sees a wrong rope cannot count as success; for "
+        "comparing perceptions). The learner's state and reward stay perceived either way.",
+    )
     max_steps: int = Field(18, ge=1, description="Steps before an episode is truncated.")
     workspace_margin: float = Field(0.02, ge=0.0, description="Keep targets this far (m) inside the camera's view.")
     settle_targets: bool = Field(

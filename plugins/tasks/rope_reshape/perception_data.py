@@ -7,7 +7,8 @@ scene on one engine (the spec's simulators in turn) under domain randomisation: 
 the rope's length and thickness, the camera's height, centre and tilt, shadows on or off, a few random pick-and-drops
 (so the rope also lies crossed over itself), then sensor effects on the image (blur, noise,
 JPEG). Its labels: the rope's mask, every cable's mask (the rope and the other cables), the
-rope's vertices projected in rope order and its two end points with boxes.
+rope's vertices projected in rope order, its two end points with boxes, and the other cables'
+end points (an end-point detector of every cable, the walk then picks the rope).
 
 Frame ``i`` is drawn from ``numpy.random.default_rng([seed, i])`` alone, so the dataset does not
 depend on how often it was interrupted: a run continued with ``--resume`` (or the same command
@@ -163,17 +164,37 @@ def _drops(live: Any, config: RopeOnTableConfig, count: int, rng: np.random.Gene
         live.settle(max_time=config.settle.max_time)
 
 
-def render_frame(spec: PerceptionDataSpec, index: int, simulators: Mapping[str, Any]) -> Any:
-    """Frame ``index`` of ``spec``: a fresh scene on its engine, drops, a render, its labels."""
-    from manipipe.plugins.perception.learned.dataset import Frame
-
+def _frame_scene(spec: PerceptionDataSpec, index: int) -> tuple[np.random.Generator, str, RopeOnTableConfig, int, Any]:
+    """Frame ``index``'s generator (after the scene draws), engine, scene params, scene seed and description."""
     from .scene import describe
 
     rng = np.random.default_rng([spec.seed, index])
     engine = spec.simulators[index % len(spec.simulators)]
     config = _frame_config(spec, rng)
     scene_seed = int(rng.integers(2**31 - 1))
-    description = describe(config, seed=scene_seed)
+    return rng, engine, config, scene_seed, describe(config, seed=scene_seed)
+
+
+def other_cable_ends(description: Any) -> np.ndarray:
+    """``(2k, 2)`` pixels ``(u, v)`` of the other cables' end points in the description's camera image.
+
+    The other cables are visual-only and never move, so the description alone gives them (a frame
+    written before they were labelled is labelled again without rendering it: :func:`generate`).
+    """
+    from .scene import distractor_cable_ends
+
+    ends = distractor_cable_ends(description)
+    if len(ends) == 0:
+        return np.zeros((0, 2), dtype=np.float64)
+    camera = description.camera.model(table_height=description.surface.height)
+    return np.asarray(camera.project(ends), dtype=np.float64)
+
+
+def render_frame(spec: PerceptionDataSpec, index: int, simulators: Mapping[str, Any]) -> Any:
+    """Frame ``index`` of ``spec``: a fresh scene on its engine, drops, a render, its labels."""
+    from manipipe.plugins.perception.learned.dataset import Frame
+
+    rng, engine, config, scene_seed, description = _frame_scene(spec, index)
     live = simulators[engine].create_scene(description, seed=scene_seed)
     try:
         live.reset(seed=scene_seed)
@@ -194,7 +215,7 @@ def render_frame(spec: PerceptionDataSpec, index: int, simulators: Mapping[str, 
             "rope_length": config.rope.length, "rope_radius": config.rope.radius, "camera_distance": camera.distance,
             "rope_width_px": round(width_px, 3)}
     return Frame(rgb=_sensor(frame.rgb, spec.sensor, rng), rope=rope, cables=cables, path=path,
-                 endpoints=path[[0, -1]], meta=meta)
+                 endpoints=path[[0, -1]], other_ends=other_cable_ends(description), meta=meta)
 
 
 def generate(spec: PerceptionDataSpec, out: Path, *, progress: bool = True, workers: int = 1) -> int:
@@ -218,6 +239,7 @@ def generate(spec: PerceptionDataSpec, out: Path, *, progress: bool = True, work
     else:
         write_header(out, made)
     done = set(frame_indices(out))
+    _label_other_ends(spec, out, sorted(done), progress=progress)
     todo = [i for i in range(spec.frames) if i not in done]
     bar = None
     if progress:
@@ -234,6 +256,33 @@ def generate(spec: PerceptionDataSpec, out: Path, *, progress: bool = True, work
         if bar is not None:
             bar.close()
     return len(todo)
+
+
+def _label_other_ends(spec: PerceptionDataSpec, out: Path, indices: list[int], *, progress: bool) -> None:
+    """Add the other cables' end points to frames written before they were labelled (no render needed)."""
+    from manipipe.plugins.perception.learned.dataset import add_other_ends, lacks_other_ends, write_header
+
+    missing = [index for index in indices if lacks_other_ends(out, index)]
+    bar = None
+    if progress and missing:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(missing), desc="label other cables' ends", unit="frame", file=sys.stderr,
+                   dynamic_ncols=True, mininterval=0.5)
+    for index in missing:
+        add_other_ends(out, index, other_cable_ends(_frame_scene(spec, index)[4]))
+        if bar is not None:
+            bar.update(1)
+    if bar is not None:
+        bar.close()
+    if missing or json.loads((out / "dataset.json").read_text()).get("version") != _dataset_version():
+        write_header(out, {"made_by": "manipipe perception-data", "spec": spec.model_dump(mode="json")})
+
+
+def _dataset_version() -> int:
+    from manipipe.plugins.perception.learned.dataset import DATASET_VERSION
+
+    return DATASET_VERSION
 
 
 def _write_frames(spec: PerceptionDataSpec, out: Path, indices: list[int], bar: Any) -> None:

@@ -140,6 +140,14 @@ class GridPathRepresentation(ShapeRepresentation):
                 target_px = oriented
                 target_world = target_world[::-1].copy()
         values = combine_state(current_grid, target_grid)
+        truth = observation.ground_truth
+        true_values = None
+        if truth is not None and truth.cable_mask is not None and goal.true_mask is not None \
+                and goal.true_mask.shape == truth.cable_mask.shape:
+            true_values = combine_state(
+                spatial_grid(np.asarray(truth.cable_mask, dtype=bool), rows=rows, cols=cols,
+                             threshold=self.config.grid_threshold),
+                spatial_grid(goal.true_mask, rows=rows, cols=cols, threshold=self.config.grid_threshold))
         features = release_offset_planes(current_grid, current_path, target_px, height=height, width=width)
         return RopeState(
             values=values,
@@ -156,6 +164,7 @@ class GridPathRepresentation(ShapeRepresentation):
             goal=goal,
             ground_truth=observation.ground_truth,
             target_world=target_world,
+            true_values=true_values,
         )
 
     def _grasp_target(self, state: State, action: int) -> GraspTarget:

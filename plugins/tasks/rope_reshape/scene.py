@@ -23,6 +23,7 @@ from pydantic import ValidationError
 from manipipe.core.errors import InputError, InvalidInputError
 from manipipe.core.interfaces.component import format_validation_error
 from manipipe.core.interfaces.simulator import Scene, Simulator
+from manipipe.core.kinematics import quaternion_to_matrix
 from manipipe.core.scenes.appearance import colour_far_from, photo_texture, quat_mul, table_texture, yaw_quat
 from manipipe.core.scenes.cable_layout import chain_along, self_crossing
 from manipipe.core.scenes.description import CableConfig, LightingConfig, RigidObject, SceneDescription
@@ -32,8 +33,8 @@ from .dlo.path import as_path
 from .dlo.targets import SHAPES, target_library
 from .scene_config import RopeOnTableConfig
 
-__all__ = ["CABLE_NAME", "build_scene", "describe", "distractor_cables", "distractors", "initial_shape", "random_rope",
-           "workspace_box"]
+__all__ = ["CABLE_NAME", "build_scene", "describe", "distractor_cable_ends", "distractor_cables", "distractors",
+           "initial_shape", "random_rope", "workspace_box"]
 
 CABLE_NAME = "rope"
 """The rope's name in the scene; its vertex bodies are ``rope_<i>``."""
@@ -167,6 +168,24 @@ def distractor_cables(scene: RopeOnTableConfig, rng: np.random.Generator, *,
                 quaternion=(float(quat[0]), float(quat[1]), float(quat[2]), float(quat[3])),
                 rgba=(float(colour[0]), float(colour[1]), float(colour[2]), 1.0), collides=False, group="cable"))
     return tuple(out)
+
+
+def distractor_cable_ends(description: SceneDescription) -> FloatArray:
+    """``(2k, 3)`` world positions of the two ends of each of the :func:`distractor_cables` in ``description``.
+
+    An end is the end of its chain's first or last capsule's axis (where a rope's end vertex would
+    be; the rounded cap reaches one radius further). Empty ``(0, 3)`` when the scene has none.
+    """
+    chains: dict[int, list[RigidObject]] = {}
+    for item in description.objects:
+        if item.group == "cable" and item.kind == "capsule" and item.name.startswith("cable_"):
+            chains.setdefault(int(item.name.split("_")[1]), []).append(item)
+    ends: list[FloatArray] = []
+    for chain in (sorted(parts, key=lambda o: int(o.name.split("_")[2])) for _, parts in sorted(chains.items())):
+        for part, sign in ((chain[0], -1.0), (chain[-1], 1.0)):
+            axis = quaternion_to_matrix(np.asarray(part.quaternion, dtype=np.float64))[:, 2]  # the capsule's own z
+            ends.append(np.asarray(part.position, dtype=np.float64) + sign * float(part.size[1]) * axis)
+    return np.array(ends, dtype=np.float64).reshape(-1, 3)
 
 
 def distractors(scene: RopeOnTableConfig, rng: np.random.Generator) -> tuple[RigidObject, ...]:

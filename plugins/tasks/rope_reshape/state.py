@@ -31,6 +31,8 @@ class RopeState(State):
         goal: the goal the target came from.
         ground_truth: privileged simulator state (oracle and evaluation only).
         target_world: the target path on the table plane (metres), oriented like ``target_path``.
+        true_values: ``2 M_t + M*`` of the simulator's masks (the rope's now, and in the collected
+            target), privileged, for scoring success on the truth; None without them.
     """
 
     current_grid: NDArray[np.uint8]
@@ -44,6 +46,7 @@ class RopeState(State):
     goal: ShapeGoal | None = None
     ground_truth: GroundTruth | None = None
     target_world: FloatArray | None = None
+    true_values: NDArray[np.uint8] | None = None
 
     @property
     def overlap(self) -> float:

@@ -214,7 +214,8 @@ class RopeReshapeTask(Task):
             percept = perception.perceive(observation, rng=spawn_rng(seed, "target-perception"))
             if percept.found and percept.mask is not None:
                 mask = np.asarray(percept.mask, dtype=bool)
-        return ShapeGoal(name=goal.name, points=points, family=goal.family, mask=mask)
+        true_mask = None if truth.cable_mask is None else np.asarray(truth.cable_mask, dtype=bool)
+        return ShapeGoal(name=goal.name, points=points, family=goal.family, mask=mask, true_mask=true_mask)
 
     def _execute(self, *, state: State, grasp: GraspTarget, release: ReleaseTarget, scene: Scene,
                  primitives: Mapping[str, MotionPrimitive], planner: Planner | None) -> Execution:
@@ -256,12 +257,22 @@ class RopeReshapeTask(Task):
         return {"rho_before": float(overlap_score(state.values)), "rho_after": float(overlap_score(next_state.values))}
 
     def progress(self, state: State) -> float:
-        """The overlap score rho of ``state``."""
-        return float(overlap_score(state.values))
+        """The overlap score rho of ``state`` (of its true grids with ``success_on: ground_truth``)."""
+        return float(overlap_score(self._scored_values(state)))
 
     def is_success(self, state: State) -> bool:
-        """Whether the overlap score exceeds the success threshold."""
-        return overlap_score(state.values) > self.config.success_threshold
+        """Whether the overlap score exceeds the success threshold (``success_on`` says which score)."""
+        return overlap_score(self._scored_values(state)) > self.config.success_threshold
+
+    def _scored_values(self, state: State) -> np.ndarray:
+        """The grid success is scored on: the perceived ``values``, or the simulator's (``success_on``)."""
+        if self.config.success_on == "perceived":
+            return state.values
+        true_values = getattr(state, "true_values", None)
+        if true_values is None:
+            raise InvalidInputError(f"{self.registry_name}: success_on: ground_truth needs the simulator's rope mask "
+                                    "and collected targets (settle_targets: true with a simulator)")
+        return np.asarray(true_values)
 
     def is_truncated(self, *, step: int) -> bool:
         """Whether ``max_steps`` steps have been taken."""

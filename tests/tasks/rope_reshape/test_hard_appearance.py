@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from manipipe.core.scenes.appearance import photo_texture
-from manipipe.plugins.tasks.rope_reshape.scene import describe
+from manipipe.plugins.tasks.rope_reshape.scene import describe, distractor_cable_ends
 from manipipe.plugins.tasks.rope_reshape.scene_config import RopeOnTableConfig
 
 HARD = RopeOnTableConfig.model_validate({"appearance": {"table": "hard", "cables": 3, "distractors": 4,
@@ -44,6 +44,25 @@ def test_other_cables_lie_across_the_view_over_and_under_the_rope() -> None:
         heights += [o.position[2] - o.size[0] - HARD.table.height for o in cables]
     radius = HARD.rope.radius
     assert any(h > radius for h in heights) and any(h < 0.0 for h in heights)  # over the rope, and under it
+
+
+def test_each_other_cable_has_two_end_points_where_its_chain_of_capsules_stops() -> None:
+    for seed in range(6):
+        scene = describe(HARD, seed=seed)
+        chains: dict[str, list[np.ndarray]] = {}
+        for o in scene.objects:
+            if o.name.startswith("cable_"):
+                chains.setdefault(o.name.split("_")[1], []).append(np.array(o.position))
+        ends = distractor_cable_ends(scene)
+        assert ends.shape == (2 * len(chains), 3)
+        for k, centres in enumerate(chains[c] for c in sorted(chains, key=int)):
+            first, last = ends[2 * k], ends[2 * k + 1]
+            assert np.linalg.norm(first - centres[1]) > np.linalg.norm(centres[0] - centres[1]) + 1e-4  # beyond
+            assert np.linalg.norm(last - centres[-2]) > np.linalg.norm(centres[-1] - centres[-2]) + 1e-4
+            step = np.linalg.norm(centres[1] - centres[0])  # an end is half a capsule from its centre
+            assert 0.3 * step < np.linalg.norm(first - centres[0]) < 0.7 * step
+            np.testing.assert_allclose([first[2], last[2]], centres[0][2])  # at the cable's height
+    assert distractor_cable_ends(describe(RopeOnTableConfig(), seed=0)).shape == (0, 3)
 
 
 def test_hard_lights_come_from_many_directions_with_tints() -> None:

@@ -45,6 +45,52 @@ def test_frames_from_both_engines_with_their_labels(written: Path) -> None:
     assert any(f.meta["appearance"] == "hard" and (f.cables & ~f.rope).any() for f in frames)
 
 
+def test_the_other_cables_end_points_are_labelled_at_the_ends_of_their_masks(written: Path) -> None:
+    frames = [f for f in DloDataset(written) if f.meta["appearance"] == "hard"]
+    assert frames and all(f.other_ends is not None for f in frames)
+    labelled = 0
+    for frame in frames:
+        assert frame.other_ends is not None and len(frame.other_ends) % 2 == 0
+        others = frame.cables & ~frame.rope
+        for u, v in frame.other_ends:
+            if 2 <= u < 94 and 2 <= v < 58:
+                labelled += 1  # an end lies on its cable's mask (or beside it, where the rope hides it)
+                window = (frame.cables if (frame.rope[int(v) - 2:int(v) + 3, int(u) - 2:int(u) + 3]).any()
+                          else others)[int(v) - 2:int(v) + 3, int(u) - 2:int(u) + 3]
+                assert window.any(), (u, v)
+    assert labelled >= 2
+
+
+def test_frames_written_before_the_other_ends_were_labelled_get_them_without_a_render(
+        written: Path, repo: Path, cli: Cli, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import json
+    import shutil
+
+    from manipipe.plugins.tasks.rope_reshape import perception_data
+
+    old = tmp_path / "version1"
+    shutil.copytree(written, old)
+    header = json.loads((old / "dataset.json").read_text())
+    (old / "dataset.json").write_text(json.dumps({**header, "version": 1}))
+    expected = {}
+    for labels in (old / "frames").glob("*.json"):
+        data = json.loads(labels.read_text())
+        expected[labels.name] = data.pop("other_ends")
+        labels.write_text(json.dumps(data))
+    assert DloDataset(old)[0].other_ends is None  # a version-1 folder still reads
+
+    def no_render(*args: object, **kwargs: object) -> None:
+        raise AssertionError("a frame was rendered")
+
+    monkeypatch.setattr(perception_data, "render_frame", no_render)
+    code, out, err = cli("perception-data", str(repo / "examples/perception/data.yaml"), "--out", str(old), *SMALL)
+    assert code == 0, err
+    assert "0 written now" in out
+    assert json.loads((old / "dataset.json").read_text())["version"] == 2
+    for name, ends in expected.items():
+        assert json.loads((old / "frames" / name).read_text())["other_ends"] == ends, name
+
+
 def test_an_interrupted_dataset_is_completed_with_the_same_frames(written: Path, repo: Path, cli: Cli,
                                                                  tmp_path: Path) -> None:
     import shutil
