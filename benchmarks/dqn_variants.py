@@ -65,6 +65,8 @@ VARIANTS: dict[str, tuple[str, list[str]]] = {
     "mirror": ("the limit (learning the grid-to-cell function from few states): every transition also stored "
                "mirrored three ways (augment: mirror, the scene's symmetry: 4x the replay)",
                ["policy.params.augment=mirror"]),
+    "reset_scene": ("suspect 2 alone: a target change resets the rope to a new random one (keep_scene: false; its "
+                    "own demonstrations, recorded again)", ["train.keep_scene=false"]),
     "release_wide": ("release-aware input + dilated convolutions + CoordConv + avoid_repeats",
                      [RELEASE, "policy.params.dilations=[1,2,4,8,1]", "policy.params.coord_channels=true",
                       "policy.params.avoid_repeats=true"]),

@@ -20,3 +20,4 @@ threads: 1
 sigma_cells: 1.5
 threshold: 0.3
 endpoint_weight: 1.0
+ends: every_cable           # the detector finds every cable's ends; ariadne walks between them and picks the rope
