@@ -39,6 +39,9 @@ COMPONENTS: dict[str, tuple[str, dict[str, Any]]] = {
     "ariadne_learned": ("ariadne", {"mask": "learned", "endpoints": "detector"}),
     "ariadne_true_ends": ("ariadne", {"mask": "learned", "endpoints": "ground_truth"}),
     "ariadne_given_mask": ("ariadne", {"mask": "ground_truth", "endpoints": "ground_truth", "bands": 3}),
+    "ariadne_learned_matching": ("ariadne", {"mask": "learned", "endpoints": "detector", "choose": "matching"}),
+    "ariadne_every_true_end_matching": ("ariadne", {"mask": "ground_truth", "endpoints": "ground_truth_every_cable",
+                                                    "bands": 3, "choose": "matching"}),
     "ariadne_every_true_end": ("ariadne", {"mask": "ground_truth", "endpoints": "ground_truth_every_cable",
                                            "bands": 3}),
 }

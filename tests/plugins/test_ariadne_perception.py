@@ -15,7 +15,13 @@ from manipipe.core.camera import CameraModel
 from manipipe.core.types import CameraImage, GroundTruth, Observation, Percept
 from manipipe.plugins.perception.ariadne.config import AriadneConfig
 from manipipe.plugins.perception.ariadne.perception import AriadnePerception
-from manipipe.plugins.perception.ariadne.walk import WalkParams, partner_ends, superpixels, walk_between
+from manipipe.plugins.perception.ariadne.walk import (
+    WalkParams,
+    match_cables,
+    partner_ends,
+    superpixels,
+    walk_between,
+)
 from manipipe.plugins.perception.threshold.segmenter import ThresholdPerception
 from manipipe.plugins.tasks.rope_reshape.scene import describe
 from manipipe.plugins.tasks.rope_reshape.scene_config import RopeOnTableConfig
@@ -128,7 +134,19 @@ def test_end_points_of_several_cables_are_paired_by_walks_cable_by_cable() -> No
     assert len(found) <= 3
 
 
-@pytest.mark.parametrize(("choose", "rope_wins"), [("longest", True), ("likeliest", None)])
+def test_end_points_are_matched_one_cable_per_pair() -> None:
+    rope, cable = (0, 1, -0.5), (2, 3, -0.6)
+    # a likelier walk that changed cables at a crossing would leave two ends unpaired: the cables win
+    assert sorted(match_cables([rope, (0, 2, -0.3), cable])) == [0, 2]
+    # two walks that changed cables against the two along them: the likelier pair of walks wins
+    assert sorted(match_cables([rope, cable, (0, 2, -0.9), (1, 3, -0.9)])) == [0, 1]
+    assert sorted(match_cables([rope, cable, (0, 2, -0.2), (1, 3, -0.2)])) == [2, 3]
+    assert match_cables([]) == [] and match_cables([(4, 7, -1.0)]) == [0]
+    with pytest.raises(ValueError, match="at most 16 end points"):
+        match_cables([(2 * k, 2 * k + 1, -1.0) for k in range(9)])
+
+
+@pytest.mark.parametrize(("choose", "rope_wins"), [("longest", True), ("matching", True), ("likeliest", None)])
 def test_the_rope_among_the_cables_walked_is_the_longest(choose: str, rope_wins: bool | None,
                                                          monkeypatch: pytest.MonkeyPatch) -> None:
     observation, rope, centre, ends = _two_cables()
@@ -307,6 +325,8 @@ def test_inconsistent_params_are_refused_with_the_reason() -> None:
         AriadneConfig.model_validate({"mask": "none", "endpoints": "ground_truth", "superpixels": "mask_slic"})
     with pytest.raises(ValidationError, match="walks"):
         AriadneConfig.model_validate({"walks": 0})
+    with pytest.raises(ValidationError, match="choose: matching walks every pair of at most 12 candidates"):
+        AriadneConfig.model_validate({"choose": "matching", "candidates": 20})
 
 
 def test_without_ground_truth_the_true_end_points_are_not_found_with_a_reason() -> None:

@@ -57,11 +57,14 @@ class AriadneConfig(ComponentConfig):
         default=10, ge=2, le=32,
         description="endpoints: detector: the strongest this many end-point candidates are paired by walks "
         "(a greedy walk from each to the first other one it reaches: one cable per pair), then each pair walked.")
-    choose: Literal["longest", "likeliest"] = Field(
+    choose: Literal["longest", "likeliest", "matching"] = Field(
         default="longest",
         description="Of the cables walked between detected end points, the rope is the longest (other cables in "
         "view are shorter: the detector finds every cable's ends) or the likeliest walk (mean log-likelihood per "
-        "step; for a detector of the rope's own ends).")
+        "step; for a detector of the rope's own ends); matching: every pair of the strongest `candidates` (at most "
+        "12) is walked, the ends are matched one cable per pair (as many pairs as close, then the largest summed "
+        "likelihood) and the rope is the longest matched cable (more often right among other cables, several "
+        "times slower).")
     superpixels: Literal["auto", "mask_slic", "slic"] = Field(
         default="auto",
         description="slic: scikit-image SLIC (masked by the mask if any); mask_slic: SLIC's k-means on the mask's "
@@ -127,6 +130,9 @@ class AriadneConfig(ComponentConfig):
 
     @model_validator(mode="after")
     def _consistent(self) -> AriadneConfig:
+        if self.choose == "matching" and self.candidates > 12:
+            raise ValueError(f"choose: matching walks every pair of at most 12 candidates, got candidates: "
+                             f"{self.candidates}")
         if self.endpoints == "mask_skeleton" and self.mask in ("none", "ground_truth"):
             raise ValueError(f"endpoints: mask_skeleton needs a rope mask (mask: threshold or learned; not "
                              f"{self.mask}), or use endpoints: detector or ground_truth")

@@ -9,6 +9,7 @@ bounds the superpixels and the end points that seed the walk, and turns the walk
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, ClassVar
@@ -27,6 +28,7 @@ from .walk import (
     Superpixels,
     WalkParams,
     WalkResult,
+    match_cables,
     partner_ends,
     spline_path,
     superpixels,
@@ -116,15 +118,24 @@ class AriadnePerception(Perception):
                                 min_likelihood=cfg.min_likelihood, bands=cfg.bands,
                                 new_band_likelihood=cfg.new_band_likelihood)
             ends = [e * factor for e in ends]
-            pairs = partner_ends(graph, ends, params) if len(ends) > 2 else [(0, 1)]
+            matching = cfg.choose == "matching" and len(ends) > 2
+            if len(ends) <= 2:
+                pairs = [(0, 1)]
+            elif matching:
+                pairs = list(itertools.combinations(range(len(ends)), 2))
+            else:
+                pairs = partner_ends(graph, ends, params)
             if not pairs:
                 raise _NoRopeError(f"no walk from any of the {len(ends)} detected end points reached another")
-            tried = [(walk_between(graph, ends[i], ends[j], params, rng=rng), ends[i], ends[j]) for i, j in pairs]
-            closed = [(r, a, b) for r, a, b in tried if r.best is not None]
+            tried = [(walk_between(graph, ends[i], ends[j], params, rng=rng), i, j) for i, j in pairs]
+            closed = [(r, ends[i], ends[j], i, j) for r, i, j in tried if r.best is not None]
             if not closed:
                 raise _NoRopeError(tried[0][0].reason + (f" (tried {len(tried)} pairs of detected end points)"
                                                          if len(tried) > 1 else ""))
-            result, a, b = max(closed, key=lambda t: self._preference(graph, *t))
+            if matching:
+                chosen = match_cables([(i, j, r.best.score) for r, _, _, i, j in closed if r.best is not None])
+                closed = [closed[k] for k in chosen]
+            result, a, b, _, _ = max(closed, key=lambda t: self._preference(graph, *t[:3]))
         except _NoRopeError as why:
             return Percept(found=False, reason=f"no rope found: {why}", image_size=size)
         assert result.best is not None
@@ -201,7 +212,7 @@ class AriadnePerception(Perception):
         """How much a closed walk between ``a`` and ``b`` looks like the rope (``choose``), larger is better."""
         assert result.best is not None
         score = result.best.score
-        if self.config.choose == "longest":
+        if self.config.choose in ("longest", "matching"):
             return walk_length_px(graph, result.best, a, b), score
         return score, 0.0
 

@@ -36,6 +36,7 @@ Pixel coordinates are ``(u, v)`` floats, the pixel in column ``c`` and row ``r``
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 from dataclasses import dataclass
@@ -49,8 +50,8 @@ from scipy.spatial import cKDTree
 from skimage.measure import label as label_regions
 from skimage.segmentation import slic
 
-__all__ = ["Superpixels", "Walk", "WalkParams", "WalkResult", "partner_ends", "spline_path", "superpixels",
-           "walk_between", "walk_length_px"]
+__all__ = ["Superpixels", "Walk", "WalkParams", "WalkResult", "match_cables", "partner_ends", "spline_path",
+           "superpixels", "walk_between", "walk_length_px"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -377,6 +378,47 @@ def partner_ends(graph: Superpixels, ends: list[FloatArray], params: WalkParams)
         if (min(i, j), max(i, j)) not in pairs:
             pairs.append((min(i, j), max(i, j)))
     return pairs
+
+
+def match_cables(edges: list[tuple[int, int, float]]) -> list[int]:
+    """A matching of the end points by their walks: each end in one pair at most, as many pairs as can be.
+
+    Of the matchings with the most pairs, the one of the largest summed weight: one cable per pair
+    of ends, so two walks that each changed cables at a crossing lose to the two walks along the
+    cables, which leave no end over.
+
+    Args:
+        edges: ``(i, j, weight)`` per closed walk between end points ``i`` and ``j`` (at most 16 ends).
+
+    Returns:
+        The indices of the chosen edges.
+    """
+    ends = sorted({e for i, j, _ in edges for e in (i, j)})
+    if len(ends) > 16:
+        raise ValueError(f"match_cables takes at most 16 end points, got {len(ends)}")
+    bit = {e: 1 << k for k, e in enumerate(ends)}
+    by_end: dict[int, list[int]] = {e: [] for e in ends}
+    for index, (i, j, _) in enumerate(edges):
+        by_end[i].append(index)
+        by_end[j].append(index)
+
+    @functools.cache
+    def best(used: int) -> tuple[int, float, tuple[int, ...]]:
+        free = next((e for e in ends if not used & bit[e]), None)
+        if free is None:
+            return 0, 0.0, ()
+        choice = best(used | bit[free])  # this end left unpaired
+        for index in by_end[free]:
+            i, j, weight = edges[index]
+            other = j if i == free else i
+            if used & bit[other] or other == free:
+                continue
+            count, total, chosen = best(used | bit[free] | bit[other])
+            if (count + 1, total + weight) > choice[:2]:
+                choice = (count + 1, total + weight, (index, *chosen))
+        return choice
+
+    return list(best(0)[2])
 
 
 def walk_length_px(graph: Superpixels, walk: Walk, a: FloatArray, b: FloatArray) -> float:
