@@ -260,7 +260,12 @@ def generate(spec: PerceptionDataSpec, out: Path, *, progress: bool = True, work
 
 def _label_other_ends(spec: PerceptionDataSpec, out: Path, indices: list[int], *, progress: bool) -> None:
     """Add the other cables' end points to frames written before they were labelled (no render needed)."""
-    from manipipe.plugins.perception.learned.dataset import add_other_ends, lacks_other_ends, write_header
+    from manipipe.plugins.perception.learned.dataset import (
+        DATASET_VERSION,
+        add_other_ends,
+        lacks_other_ends,
+        write_header,
+    )
 
     missing = [index for index in indices if lacks_other_ends(out, index)]
     bar = None
@@ -275,14 +280,8 @@ def _label_other_ends(spec: PerceptionDataSpec, out: Path, indices: list[int], *
             bar.update(1)
     if bar is not None:
         bar.close()
-    if missing or json.loads((out / "dataset.json").read_text()).get("version") != _dataset_version():
+    if missing or json.loads((out / "dataset.json").read_text()).get("version") != DATASET_VERSION:
         write_header(out, {"made_by": "manipipe perception-data", "spec": spec.model_dump(mode="json")})
-
-
-def _dataset_version() -> int:
-    from manipipe.plugins.perception.learned.dataset import DATASET_VERSION
-
-    return DATASET_VERSION
 
 
 def _write_frames(spec: PerceptionDataSpec, out: Path, indices: list[int], bar: Any) -> None:
