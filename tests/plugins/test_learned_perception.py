@@ -327,6 +327,24 @@ def test_ariadne_walks_the_learned_mask_between_the_detected_end_points(trained:
     assert float(cKDTree(dense).query(percept.path)[0].mean()) < 2.0
 
 
+def test_the_inference_copy_computes_what_the_trained_network_computes(trained: dict[str, Path]) -> None:
+    import torch
+
+    from manipipe.plugins.perception.learned.networks import heads
+    from manipipe.plugins.perception.learned.weights import load_weights
+
+    loaded = load_weights(trained["rope"], kind=None)
+    folded = loaded.inference_network
+    assert not any(isinstance(m, torch.nn.BatchNorm2d) for m in folded.modules())  # folded into the convolutions
+    assert any(isinstance(m, torch.nn.BatchNorm2d) for m in loaded.network.modules())  # the original is untouched
+    image = torch.rand(2, 3, loaded.input_size[1], loaded.input_size[0], generator=torch.Generator().manual_seed(3))
+    with torch.no_grad():
+        expected = heads(loaded.network.eval(), image)
+        got = heads(folded, image.contiguous(memory_format=torch.channels_last))
+    for name, value in expected.items():
+        assert torch.allclose(got[name], value, atol=1e-4, rtol=1e-4), name
+
+
 def test_one_rope_network_serves_the_segmenter_and_the_detector_in_one_pass(trained: dict[str, Path]) -> None:
     from manipipe.plugins.perception.ariadne.perception import AriadnePerception
 
@@ -340,7 +358,7 @@ def test_one_rope_network_serves_the_segmenter_and_the_detector_in_one_pass(trai
     assert mask.found and mask.mask is not None
     assert (mask.mask & frame.rope).sum() / (mask.mask | frame.rope).sum() > 0.5
     calls = []
-    handle = segmenter.weights.network.register_forward_hook(lambda *_: calls.append(1))
+    handle = segmenter.weights.inference_network.register_forward_hook(lambda *_: calls.append(1))
     try:
         ends = detector.perceive(seen, rng=np.random.default_rng(0))  # the same image: the pass is reused
         assert calls == []

@@ -72,8 +72,9 @@ class AriadneConfig(ComponentConfig):
     )
     working_width_px: float = Field(
         default=4.0, ge=0.0, le=100.0,
-        description="The walk runs on a copy of the image scaled so the rope is this many pixels wide (never "
-        "enlarged); the path and the mask are mapped back to the image (the mask clipped to the input mask's "
+        description="The walk runs on a copy of the image scaled so the rope is about this many pixels wide (by "
+        "the integer fraction nearest to it, never enlarged); the path and the mask are mapped back to the image "
+        "(the mask clipped to the input mask's "
         "edges). 0: at the image's own size.",
     )
     superpixel_px: float = Field(

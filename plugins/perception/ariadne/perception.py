@@ -101,7 +101,7 @@ class AriadnePerception(Perception):
         try:
             mask, skeleton_ends, width_px = self._mask(observation)
             ends = self._endpoint_candidates(observation, skeleton_ends)
-            scale = cfg.working_width_px / width_px if 0 < cfg.working_width_px < width_px else 1.0
+            scale = _working_scale(width_px, cfg.working_width_px)
             small_rgb, small_mask = _scaled(rgb, mask, scale)
             factor = np.array([small_rgb.shape[1] / width, small_rgb.shape[0] / height])  # (u, v) -> the copy's
             side = cfg.superpixel_px * scale or (max(1.5 * width_px * scale, 3.0) if mask is not None
@@ -251,6 +251,19 @@ def _recentred(curve: FloatArray, mask: BoolArray, width_px: float, *, smoothing
     moved = dense + offsets[best][:, None] * normal
     moved[values.max(axis=1) <= 0] = dense[values.max(axis=1) <= 0]  # off the mask (a gap): left as walked
     return spline_path(moved, smoothing_px=max(smoothing_px, 0.5))
+
+
+def _working_scale(width_px: float, working_width_px: float) -> float:
+    """The scale of the copy the walk runs on: ``1 / k`` for the integer ``k`` nearest ``width_px / working_width_px``.
+
+    An integer fraction makes the area-averaged copy an exact average of ``k x k`` blocks (OpenCV's
+    fast path, 2-3x quicker than an arbitrary factor at 960x600); the rope is then between about
+    0.7 and 1.5 times ``working_width_px`` wide on the copy. Never enlarged; 1 when
+    ``working_width_px`` is 0.
+    """
+    if working_width_px <= 0 or width_px <= working_width_px:
+        return 1.0
+    return 1.0 / max(1, round(width_px / working_width_px))
 
 
 def _scaled(rgb: NDArray[np.uint8], mask: BoolArray | None,

@@ -37,9 +37,8 @@ Pixel coordinates are ``(u, v)`` floats, the pixel in column ``c`` and row ``r``
 from __future__ import annotations
 
 import functools
-import itertools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
@@ -76,6 +75,8 @@ class Superpixels:
     sizes: IntArray
     neighbours: tuple[IntArray, ...]
     size_px: float
+    steps_cache: dict[float, _Steps] = field(default_factory=dict, init=False, repr=False, compare=False)
+    """The walks' step tables per ``gap_px``, made on first use and kept with the graph."""
 
     @property
     def count(self) -> int:
@@ -438,22 +439,30 @@ def _agreement(first: Walk, second: Walk) -> float:
 
 @dataclass(frozen=True)
 class _Steps:
-    """What never changes during the walks: per superpixel, the candidates and the steps to them."""
+    """What never changes during the walks: per superpixel, the candidates and the steps to them (CSR rows).
 
-    options: list[IntArray]
-    units: list[FloatArray]
-    """The unit vector of each step."""
-    distance: list[FloatArray]
+    The candidates of superpixel ``i`` are the entries ``indptr[i]:indptr[i + 1]``.
+    """
+
+    indptr: IntArray
+    options: IntArray
+    units: FloatArray
+    """``(m, 2)``: the unit vector of each step."""
+    distance: FloatArray
     """The distance likelihood of each step, ``exp(-max(0, d - s) / s)``."""
-    colours: list[FloatArray]
-    """Each candidate's mean CIELAB colour."""
+    colours: FloatArray
+    """``(m, 3)``: each candidate's mean CIELAB colour."""
 
 
 def _candidates(graph: Superpixels, gap_px: float) -> _Steps:
     """Per superpixel, every one a step may reach (touching, two touches away past a sliver, within ``gap_px``).
 
     One sparse product gives the two-touch reach of every superpixel at once; each row is sorted.
+    A graph's steps are computed once per ``gap_px`` and kept with it: the pairing walks and the
+    walks between the pairs share them.
     """
+    if gap_px in graph.steps_cache:
+        return graph.steps_cache[gap_px]
     n = graph.count
     rows = np.repeat(np.arange(n + 1), [len(nb) for nb in graph.neighbours])
     cols = np.concatenate(graph.neighbours) if n else np.zeros(0, dtype=np.int64)
@@ -474,100 +483,35 @@ def _candidates(graph: Superpixels, gap_px: float) -> _Steps:
     sources = np.repeat(np.arange(n + 1), np.diff(reach.indptr))
     step = graph.centroids[reached] - graph.centroids[sources]
     length = np.maximum(np.hypot(step[:, 0], step[:, 1]), 1e-9)
-    unit = step / length[:, None]
-    likelihood = np.exp(-np.maximum(0.0, length - size) / size)
-    colours = graph.colors[reached]
-    bounds = list(itertools.pairwise(reach.indptr.tolist()))
-    return _Steps([reached[i:j] for i, j in bounds], [unit[i:j] for i, j in bounds],
-                  [likelihood[i:j] for i, j in bounds], [colours[i:j] for i, j in bounds])
+    steps = _Steps(reach.indptr.astype(np.int64), reached, np.ascontiguousarray(step / length[:, None]),
+                   np.exp(-np.maximum(0.0, length - size) / size), np.ascontiguousarray(graph.colors[reached]))
+    graph.steps_cache[gap_px] = steps
+    return steps
 
 
 def _one_walk(graph: Superpixels, first: int, goal: set[int], origin: FloatArray, params: WalkParams,
               reach: _Steps, *, rng: np.random.Generator | None) -> Walk:
-    """One walk from superpixel ``first`` until it reaches ``goal``; greedy when ``rng`` is None, else sampled."""
-    size = graph.size_px
-    cos_limit = math.cos(math.radians(params.max_turn_deg))
-    two_sigma2 = 2.0 * params.color_sigma ** 2
-    kappa, floor = params.kappa, params.min_likelihood
-    nodes = [first]
-    visited = np.zeros(graph.count + 1, dtype=bool)
-    visited[first] = True
-    palette = _Palette(graph.colors[first], float(graph.sizes[first]), params)
-    inward = graph.centroids[first] - origin
-    norm = float(np.linalg.norm(inward))
-    direction: FloatArray | None = inward / norm if norm > 0.5 * size else None  # from the end point's side
-    log_sum = 0.0
-    colors, sizes = graph.colors, graph.sizes
-    while len(nodes) < params.max_nodes:
-        current = nodes[-1]
-        if current in goal and len(nodes) > 1:
-            return Walk(tuple(nodes), True, log_sum / (len(nodes) - 1))
-        options, units = reach.options[current], reach.units[current]
-        distance, colours = reach.distance[current], reach.colours[current]
-        free = ~visited[options]
-        if not free.all():
-            options, units, distance, colours = options[free], units[free], distance[free], colours[free]
-        if not len(options):
-            break
-        likelihood = palette.visual(colours, two_sigma2) * distance  # visual x distance
-        if direction is not None:  # x curvature, nothing past the largest turn
-            cosine = units @ direction
-            likelihood *= np.exp(kappa * (cosine - 1.0)) * (cosine >= cos_limit)
-        if rng is None:
-            choice = int(np.argmax(likelihood))
-            if likelihood[choice] < floor:
-                break
-        else:
-            cumulative = np.cumsum(likelihood * (likelihood >= floor))
-            if cumulative[-1] <= 0.0:
-                break
-            choice = min(int(np.searchsorted(cumulative, rng.random() * cumulative[-1], side="right")),
-                         len(options) - 1)
-        chosen = int(options[choice])
-        log_sum += math.log(float(likelihood[choice]))
-        direction = units[choice]
-        nodes.append(chosen)
-        visited[chosen] = True
-        palette.add(colors[chosen], float(sizes[chosen]))
-    closed = nodes[-1] in goal and len(nodes) > 1
-    return Walk(tuple(nodes), closed, log_sum / max(1, len(nodes) - 1))
+    """One walk from superpixel ``first`` until it reaches ``goal``; greedy when ``rng`` is None, else sampled.
 
+    Each step takes (greedy) or draws in proportion (sampled) among the superpixels not walked yet
+    the one with the best product of the visual likelihood (to the nearest colour band walked so
+    far), the distance likelihood and the von Mises turn likelihood (nothing past ``max_turn_deg``);
+    the walk stops where no candidate is left at ``min_likelihood`` or more. The loop is compiled
+    (:func:`manipipe.plugins.perception.ariadne.kernel.walk_steps`).
+    """
+    from .kernel import walk_steps
 
-class _Palette:
-    """The colours a walk has walked: one size-weighted mean CIELAB colour per band (one unless ``params.bands``)."""
-
-    def __init__(self, colour: FloatArray, weight: float, params: WalkParams) -> None:
-        self.means = np.asarray(colour, dtype=np.float64)[None, :].copy()
-        self.weights = [weight]
-        self.bands, self.floor = max(1, params.bands), params.new_band_likelihood
-        self.join = (2.0 * params.color_sigma) ** 2
-        """A colour within 2 sigma of a band's mean belongs to that band."""
-
-    def visual(self, colours: FloatArray, two_sigma2: float) -> FloatArray:
-        """The visual likelihood of candidates of ``colours`` ``(n, 3)``: to the nearest band's mean colour."""
-        if len(self.means) == 1:
-            difference = colours - self.means[0]
-            nearest = np.einsum("ij,ij->i", difference, difference)
-        else:  # |c - m|^2 = |c|^2 - 2 c.m + |m|^2, the nearest m
-            squares = np.einsum("ij,ij->i", self.means, self.means)
-            nearest = np.einsum("ij,ij->i", colours, colours) + (squares - 2.0 * (colours @ self.means.T)).min(axis=1)
-        likelihood: FloatArray = np.exp(-np.maximum(nearest, 0.0) / two_sigma2)
-        return np.maximum(likelihood, self.floor) if len(self.means) < self.bands else likelihood
-
-    def add(self, colour: FloatArray, weight: float) -> None:
-        """Walk a superpixel of ``colour`` and ``weight`` pixels: into the nearest band, or a new one."""
-        nearest = 0
-        if self.bands > 1:  # one band: every colour joins it
-            difference = self.means - colour
-            distances = (difference * difference).sum(axis=1)
-            nearest = int(np.argmin(distances))
-            if distances[nearest] > self.join and len(self.means) < self.bands:
-                self.means = np.vstack([self.means, colour])
-                self.weights.append(weight)
-                return
-        total = self.weights[nearest] + weight
-        self.means[nearest] = (self.means[nearest] * self.weights[nearest] + colour * weight) / total
-        self.weights[nearest] = total
+    targets = np.zeros(graph.count + 1, dtype=bool)
+    targets[list(goal)] = True
+    uniforms = rng.random(params.max_nodes) if rng is not None else np.zeros(0)
+    nodes, closed, score = walk_steps(
+        int(first), targets, np.asarray(origin, dtype=np.float64), reach.indptr, reach.options, reach.units,
+        reach.distance, reach.colours, np.ascontiguousarray(graph.colors, dtype=np.float64),
+        graph.sizes.astype(np.float64), np.ascontiguousarray(graph.centroids, dtype=np.float64),
+        float(graph.size_px), math.cos(math.radians(params.max_turn_deg)), 2.0 * params.color_sigma ** 2,
+        float(params.kappa), float(params.min_likelihood), int(params.max_nodes), max(1, int(params.bands)),
+        float(params.new_band_likelihood), (2.0 * params.color_sigma) ** 2, uniforms)
+    return Walk(tuple(int(node) for node in nodes), bool(closed), float(score))
 
 
 def spline_path(points: FloatArray, *, smoothing_px: float, samples: int = 400) -> FloatArray:

@@ -63,7 +63,8 @@ def network_output(weights: LoadedWeights, rgb: NDArray[np.uint8],
         fitted = cv2.warpAffine(np.ascontiguousarray(rgb), opencv_matrix(matrix), weights.input_size,
                                 flags=cv2.INTER_AREA, borderMode=cv2.BORDER_REFLECT)
         tensor = torch.from_numpy(np.ascontiguousarray(fitted)).permute(2, 0, 1)[None].float() / 255.0
-        outputs = {name: value[0].numpy().astype(np.float32) for name, value in heads(weights.network, tensor).items()}
+        outputs = {name: np.ascontiguousarray(value[0].numpy(), dtype=np.float32)
+                   for name, value in heads(weights.inference_network, tensor).items()}
         weights.last = (key, outputs)
     outputs = weights.last[1]
     if head not in outputs:

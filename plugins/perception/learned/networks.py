@@ -18,6 +18,7 @@ Inputs are RGB in ``[0, 1]``, ``(N, 3, H, W)`` with ``H`` and ``W`` divisible by
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Sequence
 
 import torch
@@ -162,6 +163,28 @@ def heads(network: RopeNetwork, rgb: torch.Tensor) -> dict[str, torch.Tensor]:
         return {"segmentation": mask, "endpoints": endpoints}
     output = network(rgb)
     return {"segmentation" if output.shape[1] == 1 else "endpoints": output}
+
+
+def for_inference(network: RopeNetwork) -> RopeNetwork:
+    """A copy of ``network`` for evaluation on a CPU: each batch norm folded into the convolution before it, NHWC.
+
+    Folding (``torch.nn.utils.fusion.fuse_conv_bn_eval``) computes the same function as the network
+    in eval mode (to float rounding, about 1e-5 of the logits) with one layer fewer per pair, and
+    the channels-last memory format takes oneDNN's faster convolutions (about 10-15 % here).
+    """
+    from torch.nn.utils.fusion import fuse_conv_bn_eval
+
+    folded = copy.deepcopy(network).eval()
+    for module in folded.modules():
+        if not isinstance(module, nn.Sequential):
+            continue
+        layers = list(module)
+        for index in range(len(layers) - 1):
+            conv, norm = layers[index], layers[index + 1]
+            if isinstance(conv, nn.Conv2d) and isinstance(norm, nn.BatchNorm2d):
+                module[index] = fuse_conv_bn_eval(conv, norm)
+                module[index + 1] = nn.Identity()
+    return folded.to(memory_format=torch.channels_last)  # type: ignore[call-overload, no-any-return]
 
 
 def endpoint_stride(network: RopeNetwork) -> int:

@@ -64,7 +64,9 @@ class DloSegmentationPerception(Perception):
         if big.size == 0:
             return np.zeros(mask.shape, dtype=bool), 0
         kept = big[[int(np.argmax(areas[big]))]] if keep == "largest" else big
-        return np.isin(labels, kept + 1), int(kept.size)
+        wanted = np.zeros(n_labels, dtype=bool)  # a lookup per label: one gather, not a set test per pixel
+        wanted[kept + 1] = True
+        return wanted[labels], int(kept.size)
 
     def _perceive(self, observation: Observation, *, rng: np.random.Generator) -> Percept:
         rgb = np.ascontiguousarray(observation.image().rgb)

@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 from manipipe.core.checkpoints import read_checkpoint, write_checkpoint
 from manipipe.core.errors import InputError
 
-from .networks import RopeNet, RopeNetwork, endpoint_net, segmentation_net
+from .networks import RopeNet, RopeNetwork, endpoint_net, for_inference, segmentation_net
 
 __all__ = ["KINDS", "LoadedWeights", "build_network", "load_weights", "save_weights"]
 
@@ -44,6 +44,8 @@ class LoadedWeights:
     def __init__(self, network: RopeNetwork, kind: str, input_size: tuple[int, int], recipe: Mapping[str, Any],
                  training: Mapping[str, Any]) -> None:
         self.network = network
+        self.inference_network = for_inference(network)
+        """The network as :func:`.networks.for_inference` makes it: what images are run through."""
         self.kind = kind
         self.input_size = input_size
         self.recipe = dict(recipe)

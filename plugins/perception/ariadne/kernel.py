@@ -1,0 +1,160 @@
+"""The walk's inner loop compiled by Numba: one walk on the superpixel graph, step by step.
+
+Each step of an Ariadne walk looks at a dozen candidate superpixels; done with NumPy, the cost of
+a step is the overhead of some twenty array calls on arrays of a dozen entries, and a frame's walks
+(two greedy, up to six sampled, and one pairing walk per detected end point) took about half of
+the whole perception's time. Compiled, a step costs microseconds. The likelihoods are those of
+:mod:`manipipe.plugins.perception.ariadne.walk` (its module docstring), computed in the same order.
+
+The compiled code is cached on disk (``cache=True``): the first walk in a fresh environment
+compiles it once (a few seconds), later processes load it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+from numpy.typing import NDArray
+
+__all__ = ["walk_steps"]
+
+
+@njit(cache=True, nogil=True)
+def walk_steps(first: int, goal: NDArray[np.bool_], origin: NDArray[np.float64],
+               indptr: NDArray[np.int64], options: NDArray[np.int64], units: NDArray[np.float64],
+               distance: NDArray[np.float64], colours: NDArray[np.float64], node_colours: NDArray[np.float64],
+               node_sizes: NDArray[np.float64], centroids: NDArray[np.float64], size_px: float,
+               cos_limit: float, two_sigma2: float, kappa: float, floor: float, max_nodes: int, bands: int,
+               new_band_likelihood: float, join: float, uniforms: NDArray[np.float64],
+               ) -> tuple[NDArray[np.int64], bool, float]:
+    """One walk from superpixel ``first`` until it reaches a superpixel where ``goal`` is true.
+
+    Args:
+        first: the superpixel the walk starts on.
+        goal: ``(n + 1,)`` where the walk may end.
+        origin: the end point ``(u, v)`` the walk starts from (the first step's direction is away from it).
+        indptr: the candidates of superpixel ``i`` are the entries ``indptr[i]:indptr[i + 1]`` (CSR rows).
+        options: per candidate entry, the candidate superpixel.
+        units: ``(m, 2)`` per entry, the step's unit vector.
+        distance: per entry, the step's distance likelihood.
+        colours: ``(m, 3)`` per entry, the candidate's mean CIELAB colour.
+        node_colours: ``(n + 1, 3)`` per superpixel, its mean CIELAB colour.
+        node_sizes: per superpixel, its pixel count.
+        centroids: ``(n + 1, 2)`` per superpixel, its centroid ``(u, v)``.
+        size_px: the nominal superpixel side.
+        cos_limit: the cosine of the largest turn a step may make.
+        two_sigma2: twice the colour variance of the visual likelihood.
+        kappa: the von Mises concentration of the turn likelihood.
+        floor: the least likelihood a step may have.
+        max_nodes: a walk this long is abandoned.
+        bands: the colour bands a walk may discover.
+        new_band_likelihood: the least visual likelihood of a colour while a band is still free.
+        join: the squared colour distance within which a colour joins a band.
+        uniforms: one uniform draw in [0, 1) per step for a sampled walk; empty for the greedy walk.
+
+    Returns:
+        The walk's superpixels, whether it reached the goal, and its mean log-likelihood per step.
+    """
+    sampled = len(uniforms) > 0
+    nodes = np.empty(max_nodes, dtype=np.int64)
+    visited = np.zeros(len(node_sizes), dtype=np.bool_)
+    nodes[0] = first
+    count = 1
+    visited[first] = True
+    means = np.zeros((max(1, bands), 3))
+    weights = np.zeros(max(1, bands))
+    for c in range(3):
+        means[0, c] = node_colours[first, c]
+    weights[0] = node_sizes[first]
+    used = 1
+    dx, dy = centroids[first, 0] - origin[0], centroids[first, 1] - origin[1]
+    norm = math.sqrt(dx * dx + dy * dy)
+    aimed = norm > 0.5 * size_px  # a first direction only from an end point off the first superpixel
+    dir_x, dir_y = (dx / norm, dy / norm) if aimed else (0.0, 0.0)
+    log_sum = 0.0
+    widest = 0
+    for i in range(len(indptr) - 1):
+        widest = max(widest, indptr[i + 1] - indptr[i])
+    likelihood = np.zeros(max(1, widest))
+    closed = False
+    while count < max_nodes:
+        current = nodes[count - 1]
+        if goal[current] and count > 1:
+            closed = True
+            break
+        start, stop = indptr[current], indptr[current + 1]
+        best, best_likelihood, total = -1, -1.0, 0.0
+        for e in range(start, stop):
+            value = 0.0
+            if not visited[options[e]]:
+                nearest = math.inf
+                for b in range(used):
+                    squared = 0.0
+                    for c in range(3):
+                        d = colours[e, c] - means[b, c]
+                        squared += d * d
+                    nearest = min(nearest, squared)
+                value = math.exp(-max(nearest, 0.0) / two_sigma2)
+                if used < bands:
+                    value = max(value, new_band_likelihood)
+                value *= distance[e]
+                if aimed:
+                    cosine = units[e, 0] * dir_x + units[e, 1] * dir_y
+                    value = value * math.exp(kappa * (cosine - 1.0)) if cosine >= cos_limit else 0.0
+                if value > best_likelihood:
+                    best, best_likelihood = e, value
+                if value >= floor:
+                    total += value
+            likelihood[e - start] = value
+        if best < 0:  # every candidate walked already
+            break
+        if not sampled:
+            if best_likelihood < floor:
+                break
+            chosen = best
+        else:
+            if total <= 0.0:
+                break
+            draw = uniforms[count - 1] * total
+            running, chosen = 0.0, -1
+            for e in range(start, stop):
+                value = likelihood[e - start]
+                if value >= floor and value > 0.0:
+                    running += value
+                    chosen = e
+                    if running > draw:
+                        break
+        node = options[chosen]
+        log_sum += math.log(likelihood[chosen - start])
+        dir_x, dir_y = units[chosen, 0], units[chosen, 1]
+        aimed = True
+        nodes[count] = node
+        count += 1
+        visited[node] = True
+        weight = node_sizes[node]
+        nearest_band = 0
+        if bands > 1:  # the nearest band, or a new one for a colour further than ``join`` from every band
+            least = math.inf
+            for b in range(used):
+                squared = 0.0
+                for c in range(3):
+                    d = means[b, c] - node_colours[node, c]
+                    squared += d * d
+                if squared < least:
+                    least, nearest_band = squared, b
+            if least > join and used < bands:
+                for c in range(3):
+                    means[used, c] = node_colours[node, c]
+                weights[used] = weight
+                used += 1
+                continue
+        merged = weights[nearest_band] + weight
+        for c in range(3):
+            means[nearest_band, c] = (means[nearest_band, c] * weights[nearest_band] + node_colours[node, c] * weight
+                                      ) / merged
+        weights[nearest_band] = merged
+    if not closed:
+        closed = bool(goal[nodes[count - 1]]) and count > 1
+    return nodes[:count].copy(), closed, log_sum / max(1, count - 1)
