@@ -49,6 +49,8 @@ from scipy.spatial import cKDTree
 from skimage.measure import label as label_regions
 from skimage.segmentation import slic
 
+from .kernels import slic_rounds, walk_steps
+
 __all__ = ["Superpixels", "Walk", "WalkParams", "WalkResult", "match_cables", "partner_ends", "spline_path",
            "superpixels", "walk_between", "walk_length_px"]
 
@@ -191,27 +193,11 @@ def _mask_slic(rows: IntArray, cols: IntArray, colour: FloatArray, shape: tuple[
     here = (cell_r + 1) * (n_c + 1) + (cell_c + 1)
     offsets = np.array([dr * (n_c + 1) + dc for dr in (-1, 0, 1) for dc in (-1, 0, 1)])
     candidates = table[np.clip(here[:, None] + offsets[None, :], 0, len(table) - 1)]  # (N, 9), -1: none
-    valid = candidates >= 0
-    safe = np.where(valid, candidates, 0)
     spatial = (compactness / size_px) ** 2
-    assignment = seeds_of
-    pixel_features = [colour[:, i] for i in range(3)] + [xy[:, i] for i in range(2)]
-    weights = (1.0, 1.0, 1.0, spatial, spatial)
-    for _ in range(max(1, iterations)):  # channel by channel: (N, 9) arrays, no reduction over a short axis
-        centres = [centres_colour[:, i] for i in range(3)] + [centres_xy[:, i] for i in range(2)]
-        distance = np.zeros(safe.shape)
-        for pixel, centre, weight in zip(pixel_features, centres, weights, strict=True):
-            difference = pixel[:, None] - centre[safe]
-            distance += weight * (difference * difference) if weight != 1.0 else difference * difference
-        distance[~valid] = np.inf
-        assignment = safe[np.arange(len(xy)), np.argmin(distance, axis=1)]
-        counts = np.bincount(assignment, minlength=len(used)).astype(np.float64)
-        alive = counts > 0
-        for i in range(2):
-            centres_xy[alive, i] = np.bincount(assignment, weights=xy[:, i], minlength=len(used))[alive] / counts[alive]
-        for i in range(3):
-            centres_colour[alive, i] = (np.bincount(assignment, weights=colour[:, i], minlength=len(used))[alive]
-                                        / counts[alive])
+    features = np.ascontiguousarray(np.column_stack([colour, xy]), dtype=np.float64)
+    centres = np.ascontiguousarray(np.column_stack([centres_colour, centres_xy]), dtype=np.float64)
+    assignment = slic_rounds(features, np.array([1.0, 1.0, 1.0, spatial, spatial]),
+                             np.ascontiguousarray(candidates), centres, seeds_of.astype(np.int64), iterations)
     bottom, right = rows.max() + 1, cols.max() + 1
     crop = np.zeros((bottom - top, right - left), dtype=np.int64)
     crop[rows - top, cols - left] = assignment + 1
@@ -497,10 +483,8 @@ def _one_walk(graph: Superpixels, first: int, goal: set[int], origin: FloatArray
     the one with the best product of the visual likelihood (to the nearest colour band walked so
     far), the distance likelihood and the von Mises turn likelihood (nothing past ``max_turn_deg``);
     the walk stops where no candidate is left at ``min_likelihood`` or more. The loop is compiled
-    (:func:`manipipe.plugins.perception.ariadne.kernel.walk_steps`).
+    (:func:`manipipe.plugins.perception.ariadne.kernels.walk_steps`).
     """
-    from .kernel import walk_steps
-
     targets = np.zeros(graph.count + 1, dtype=bool)
     targets[list(goal)] = True
     uniforms = rng.random(params.max_nodes) if rng is not None else np.zeros(0)

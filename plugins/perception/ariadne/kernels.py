@@ -1,10 +1,14 @@
-"""The walk's inner loop compiled by Numba: one walk on the superpixel graph, step by step.
+"""The loops of Ariadne compiled by Numba: one walk on the superpixel graph, and SLIC's k-means on a mask.
 
 Each step of an Ariadne walk looks at a dozen candidate superpixels; done with NumPy, the cost of
 a step is the overhead of some twenty array calls on arrays of a dozen entries, and a frame's walks
 (two greedy, up to six sampled, and one pairing walk per detected end point) took about half of
 the whole perception's time. Compiled, a step costs microseconds. The likelihoods are those of
 :mod:`manipipe.plugins.perception.ariadne.walk` (its module docstring), computed in the same order.
+
+SLIC's local k-means (``mask_slic``) compares every mask pixel with the centres of its own and the
+8 surrounding grid cells for a few rounds: in NumPy, each round makes several ``(N, 9)`` arrays;
+compiled, it is one pass over the pixels per round with the same arithmetic in the same order.
 
 The compiled code is cached on disk (``cache=True``): the first walk in a fresh environment
 compiles it once (a few seconds), later processes load it.
@@ -18,7 +22,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-__all__ = ["walk_steps"]
+__all__ = ["slic_rounds", "walk_steps"]
 
 
 @njit(cache=True, nogil=True)
@@ -158,3 +162,54 @@ def walk_steps(first: int, goal: NDArray[np.bool_], origin: NDArray[np.float64],
     if not closed:
         closed = bool(goal[nodes[count - 1]]) and count > 1
     return nodes[:count].copy(), closed, log_sum / max(1, count - 1)
+
+
+@njit(cache=True, nogil=True)
+def slic_rounds(features: NDArray[np.float64], scales: NDArray[np.float64], candidates: NDArray[np.int64],
+                centres: NDArray[np.float64], assignment: NDArray[np.int64], rounds: int) -> NDArray[np.int64]:
+    """SLIC's k-means rounds: each pixel to the nearest of its candidate centres, then each centre to its pixels' mean.
+
+    Args:
+        features: ``(N, f)`` per pixel, its features (CIELAB colour, then position).
+        scales: ``(f,)`` the weight of each feature's squared difference.
+        candidates: ``(N, 9)`` per pixel, the centres it may join (``-1``: none).
+        centres: ``(K, f)`` the centres' features at the start; updated in place.
+        assignment: ``(N,)`` the centre of each pixel before the first round.
+        rounds: how many rounds.
+
+    Returns:
+        Each pixel's centre after the last round (a centre no pixel joined keeps its features).
+    """
+    n, f = features.shape
+    k = centres.shape[0]
+    out = assignment.copy()
+    sums = np.zeros((k, f))
+    counts = np.zeros(k)
+    for _ in range(max(1, rounds)):
+        for i in range(n):
+            best, best_distance = -1, math.inf
+            first = -1
+            for slot in range(candidates.shape[1]):
+                centre = candidates[i, slot]
+                if centre < 0:
+                    continue
+                if first < 0:
+                    first = centre
+                distance = 0.0
+                for j in range(f):
+                    d = features[i, j] - centres[centre, j]
+                    distance += d * d if scales[j] == 1.0 else scales[j] * (d * d)
+                if distance < best_distance:
+                    best, best_distance = centre, distance
+            out[i] = best if best >= 0 else max(first, 0)
+        sums[:] = 0.0
+        counts[:] = 0.0
+        for i in range(n):
+            counts[out[i]] += 1.0
+            for j in range(f):
+                sums[out[i], j] += features[i, j]
+        for c in range(k):
+            if counts[c] > 0:
+                for j in range(f):
+                    centres[c, j] = sums[c, j] / counts[c]
+    return out
