@@ -299,8 +299,14 @@ def parity_lines(rows: dict[tuple[str, str], dict[str, Any]], other: dict[tuple[
 
 
 def tables(records: list[dict[str, Any]], *, simulator: str, demonstrations: Path, scene: str = "default",
-           compare_with: tuple[str, list[dict[str, Any]]] | None = None) -> tuple[str, dict[str, Any]]:
-    """The Markdown and JSON tables of the finished jobs (and their parity with another engine's, if given)."""
+           compare_with: tuple[str, list[dict[str, Any]]] | None = None,
+           known_demonstrations: Sequence[dict[str, Any]] = ()) -> tuple[str, dict[str, Any]]:
+    """The Markdown and JSON tables of the finished jobs (and their parity with another engine's, if given).
+
+    ``known_demonstrations``: rows of the demonstrations table measured before (the last
+    ``tables.json``'s), kept for logs no longer in ``demonstrations`` (a study continued on another
+    machine with only its new logs); a log on disk is counted again.
+    """
     rows = aggregate(records)
     lines = [f"# The DQN at the paper's budget on {simulator}, scene `{scene}`", "",
              f"Scene `{scene}`: {SCENES[scene][0]}.", "",
@@ -332,6 +338,9 @@ def tables(records: list[dict[str, Any]], *, simulator: str, demonstrations: Pat
                                               other_simulator=compare_with[0])
         lines += parity
     terminals = demonstration_terminals(demonstrations) if demonstrations.is_dir() else []
+    counted = {t["log"] for t in terminals}
+    terminals = sorted([*terminals, *(t for t in known_demonstrations if t["log"] not in counted)],
+                       key=lambda t: t["log"])
     if terminals:
         lines += ["## Recorded demonstrations (suspect 1: transitions that reached the curriculum threshold)", "",
                   "| log | episodes | acted | acted reaching the threshold | planned alternatives "
@@ -459,8 +468,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         other = [r for r in map(json.loads, Path(other_journal).read_text().splitlines())
                  if r.get("scene", "default") == args.scene]
         compare_with = (other_simulator, other)
+    previous = out / "tables.json"
+    known = json.loads(previous.read_text()).get("demonstrations", []) if previous.is_file() else []
     markdown, data = tables(records, simulator=args.simulator, demonstrations=demonstrations, scene=args.scene,
-                            compare_with=compare_with)
+                            compare_with=compare_with, known_demonstrations=known)
     (out / "tables.md").write_text(markdown)
     (out / "tables.json").write_text(json.dumps(data, indent=2) + "\n")
     print(f"tables: {out / 'tables.md'}")

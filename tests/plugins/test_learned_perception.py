@@ -124,6 +124,30 @@ def test_decoding_the_targets_finds_the_end_points_to_a_fraction_of_a_pixel() ->
     np.testing.assert_allclose(found, points, atol=1e-4)
 
 
+def test_an_area_fit_averages_what_a_sampled_fit_aliases() -> None:
+    from manipipe.plugins.perception.learned.training import fit_image, fit_matrix
+
+    stripes = np.zeros((60, 96), dtype=np.uint8)
+    stripes[:, ::3] = 255  # one bright column in three: at a third, a sample sees all or none of them
+    matrix = fit_matrix((96, 60), (32, 20), zoom=1.0, flip_u=False, flip_v=False)
+    sampled = fit_image(stripes, matrix, (32, 20), "sampled")
+    averaged = fit_image(stripes, matrix, (32, 20), "area")
+    assert abs(float(sampled[2:-2, 2:-2].mean()) - 85.0) > 40.0  # aliased: the stripes' phase decides what is seen
+    assert abs(float(averaged[2:-2, 2:-2].mean()) - 85.0) < 3.0 and averaged[2:-2, 2:-2].std() < 3.0
+
+
+def test_coverage_labels_are_the_fraction_of_each_input_pixel_the_cables_cover() -> None:
+    frame = _frame(np.random.default_rng(4), size=(96, 60))
+    binary = prepare(frame, (48, 30), None, None)
+    area = prepare(frame, (48, 30), None, None, fit="area", mask_labels="area")
+    assert binary.cover is None and area.cover is not None
+    assert area.cover.min() >= 0.0 and area.cover.max() <= 1.0
+    assert ((area.cover > 0.05) & (area.cover < 0.95)).any()  # the edges are partly covered
+    np.testing.assert_array_equal(area.cables, area.cover >= 0.5)
+    assert abs(float(area.cover.sum()) * 4.0 - float(frame.cables.sum())) < 0.1 * frame.cables.sum()  # area kept
+    np.testing.assert_allclose(area.endpoints, binary.endpoints)
+
+
 def test_prepare_maps_the_end_points_with_the_image() -> None:
     frame = _frame(np.random.default_rng(4), size=(96, 60))
     sample = prepare(frame, (48, 30), None, None)
@@ -191,6 +215,22 @@ def test_twenty_steps_reduce_the_loss(dataset: Path, tmp_path: Path, kind: str) 
     scored = {"segmentation": {"mask_iou"}, "endpoints": {"endpoint_error_px"},
               "rope": {"mask_iou", "endpoint_error_px"}}[kind]
     assert {key for key in summary["held_out"] if not key.endswith("_median")} == scored
+
+
+def test_a_recipe_with_an_area_fit_and_coverage_labels_trains_and_its_weights_run_with_that_fit(
+        dataset: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from manipipe.plugins.perception.learned import inference
+
+    recipe = _recipe("segmentation", fit="area", mask_labels="area")
+    summary = train(recipe, base=dataset.parent, out=tmp_path / "run", progress=False)
+    losses = [row["loss"] for row in map(json.loads, (tmp_path / "run" / "metrics.jsonl").read_text().splitlines())]
+    assert np.mean(losses[-5:]) < 0.8 * np.mean(losses[:5]) and "mask_iou" in summary["held_out"]
+    seen: list[str] = []
+    original = inference.fit_image
+    monkeypatch.setattr(inference, "fit_image", lambda *a, **k: seen.append(a[3]) or original(*a, **k))
+    segmenter = DloSegmentationPerception({"weights": str(tmp_path / "run" / "weights.ckpt")})
+    segmenter.perceive(_observation(_frame(np.random.default_rng(5))), rng=np.random.default_rng(0))
+    assert seen == ["area"]  # the weights say how their inputs were fitted
 
 
 def test_a_run_stopped_midway_and_resumed_ends_with_the_same_weights(dataset: Path, tmp_path: Path) -> None:

@@ -6,7 +6,6 @@ import hashlib
 from functools import lru_cache
 from pathlib import Path
 
-import cv2
 import numpy as np
 import torch
 from numpy.typing import NDArray
@@ -14,7 +13,7 @@ from numpy.typing import NDArray
 from manipipe.core.errors import InputError
 
 from .networks import heads
-from .training import fit_matrix, opencv_matrix
+from .training import fit_image, fit_matrix, opencv_matrix
 from .weights import LoadedWeights, load_weights
 
 __all__ = ["SHIPPED", "network_output", "opencv_matrix", "resolve_weights", "to_frame"]
@@ -60,8 +59,8 @@ def network_output(weights: LoadedWeights, rgb: NDArray[np.uint8],
     matrix = fit_matrix((width, height), weights.input_size, zoom=1.0, flip_u=False, flip_v=False)
     key = hashlib.blake2b(np.ascontiguousarray(rgb).data, digest_size=16).hexdigest() + str(rgb.shape)
     if weights.last is None or weights.last[0] != key:
-        fitted = cv2.warpAffine(np.ascontiguousarray(rgb), opencv_matrix(matrix), weights.input_size,
-                                flags=cv2.INTER_AREA, borderMode=cv2.BORDER_REFLECT)
+        fitted = fit_image(np.ascontiguousarray(rgb), matrix, weights.input_size,
+                           str(weights.recipe.get("fit", "sampled")))  # as the weights were trained
         tensor = torch.from_numpy(np.ascontiguousarray(fitted)).permute(2, 0, 1)[None].float() / 255.0
         outputs = {name: np.ascontiguousarray(value[0].numpy(), dtype=np.float32)
                    for name, value in heads(weights.inference_network, tensor).items()}

@@ -39,7 +39,7 @@ from .detection import decode_peaks, endpoint_loss, endpoint_targets
 from .networks import RopeNetwork, endpoint_stride, heads
 from .weights import build_network, save_weights
 
-__all__ = ["Augment", "TrainingRecipe", "background_bank", "camera_effects", "fit_matrix", "opencv_matrix",
+__all__ = ["Augment", "TrainingRecipe", "background_bank", "camera_effects", "fit_image", "fit_matrix", "opencv_matrix",
            "paste_on_background", "prepare", "score", "train", "warp_points"]
 
 class Augment(BaseModel):
@@ -88,6 +88,17 @@ class TrainingRecipe(BaseModel):
     threshold: float = Field(default=0.3, gt=0.0, lt=1.0, description="End-point score threshold when scoring.")
     endpoint_weight: float = Field(default=1.0, gt=0.0, le=100.0,
                                    description="rope: the end-point loss's weight beside the mask loss.")
+    fit: Literal["sampled", "area"] = Field(
+        default="sampled", description="How a frame is fitted to the network's input (in training and when the "
+        "weights run): sampled: a bilinear sample at each input pixel (what OpenCV's warpAffine does, whatever its "
+        "interpolation flag: a 960x600 frame at a third is point-sampled, aliased); area: the frame averaged over "
+        "each input pixel's footprint first (a box filter as wide as the scale), anti-aliased.")
+    mask_labels: Literal["binary", "area"] = Field(
+        default="binary", description="The mask head's target at the input's scale: binary: 1 wherever the "
+        "sample touches a cable; area: the fraction of each input pixel the cables cover (soft targets for the "
+        "BCE + Dice loss), so the logits mapped back to the frame and cut at one half can trace a cable's edge "
+        "within the input pixel (at a third of 960x600, a perfect binary label mapped back scores IoU ~0.92, a "
+        "perfect coverage ~0.98: `benchmarks/dlo_perception.py`'s resolution ceiling).")
     ends: Literal["rope", "every_cable"] = Field(
         default="rope", description="The end points the detector is taught: the manipulated rope's two, or every "
         "cable's (the rope's and the other cables'; needs a dataset of version 2, whose labels have them; "
@@ -119,7 +130,10 @@ class Sample:
 
     rgb: NDArray[np.uint8]
     cables: NDArray[np.bool_]
+    """The cable mask at the input's scale (``mask_labels: area``: where the coverage is at least one half)."""
     endpoints: NDArray[np.float64]
+    cover: NDArray[np.float32] | None = None
+    """The mask head's target: the cable coverage per input pixel (``mask_labels: area``); None: ``cables``."""
 
 
 def fit_matrix(frame_size: tuple[int, int], input_size: tuple[int, int], *, zoom: float, flip_u: bool,
@@ -129,6 +143,22 @@ def fit_matrix(frame_size: tuple[int, int], input_size: tuple[int, int], *, zoom
     scale = min(iw / fw, ih / fh) * zoom
     sx, sy = (-scale if flip_u else scale), (-scale if flip_v else scale)
     return np.array([[sx, 0.0, iw / 2 - sx * fw / 2], [0.0, sy, ih / 2 - sy * fh / 2]])
+
+
+def fit_image(image: NDArray[Any], matrix: NDArray[np.float64], size: tuple[int, int], fit: str, *,
+              border: int = cv2.BORDER_REFLECT) -> NDArray[Any]:
+    """``image`` through the 2x3 ``matrix`` (pixel-centre coordinates) onto a ``size`` (W, H) grid.
+
+    ``fit``: ``sampled``, a bilinear sample at each output pixel; ``area``, the image first box-filtered
+    over the output pixel's footprint (the integer nearest the inverse scale, when above 1), so each
+    output pixel is about the average of the frame pixels it covers.
+    """
+    source = image
+    if fit == "area":
+        side = round(1.0 / math.sqrt(abs(float(np.linalg.det(matrix[:, :2])))))
+        if side > 1:
+            source = cv2.blur(image, (side, side), borderType=cv2.BORDER_REFLECT)
+    return np.asarray(cv2.warpAffine(source, opencv_matrix(matrix), size, flags=cv2.INTER_LINEAR, borderMode=border))
 
 
 def warp_points(matrix: NDArray[np.float64], points: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -169,7 +199,8 @@ def paste_on_background(rgb: NDArray[np.uint8], cables: NDArray[np.bool_], backg
 
 def prepare(frame: Frame, input_size: tuple[int, int], augment: Augment | None,
             rng: np.random.Generator | None, crop: tuple[int, int] | None = None,
-            backgrounds: Sequence[NDArray[np.uint8]] = (), *, ends: str = "rope") -> Sample:
+            backgrounds: Sequence[NDArray[np.uint8]] = (), *, ends: str = "rope", fit: str = "sampled",
+            mask_labels: str = "binary") -> Sample:
     """``frame`` at the network's input size; augmented (geometry, colour, sensor) when ``augment`` and ``rng``.
 
     With ``crop`` (and ``rng``), a random ``(W, H)`` window of the fitted image instead of all of it. With
@@ -189,20 +220,24 @@ def prepare(frame: Frame, input_size: tuple[int, int], augment: Augment | None,
         matrix[:, 2] -= (float(rng.integers(0, input_size[0] - crop[0] + 1)),
                          float(rng.integers(0, input_size[1] - crop[1] + 1)))
         input_size = crop
-    cv = opencv_matrix(matrix)
-    rgb = np.asarray(cv2.warpAffine(frame.rgb, cv, input_size, flags=cv2.INTER_AREA, borderMode=cv2.BORDER_REFLECT),
-                     dtype=np.uint8)
-    cables = cv2.warpAffine(frame.cables.astype(np.uint8), cv, input_size, flags=cv2.INTER_LINEAR,
-                            borderMode=cv2.BORDER_REFLECT) > 0
+    rgb = np.asarray(fit_image(frame.rgb, matrix, input_size, fit), dtype=np.uint8)
+    cover = None
+    if mask_labels == "area":
+        cover = np.clip(fit_image(frame.cables.astype(np.float32), matrix, input_size, "area"), 0.0, 1.0)
+        cables = cover >= 0.5
+    else:
+        cables = fit_image(frame.cables.astype(np.uint8), matrix, input_size, "sampled") > 0
     points = frame.endpoints
     if ends == "every_cable" and frame.other_ends is not None and len(frame.other_ends):
         points = np.vstack([frame.endpoints, frame.other_ends])
     endpoints = warp_points(matrix, points)
     if augment is not None and rng is not None:
         if backgrounds and rng.random() < augment.background:
-            rgb = paste_on_background(rgb, cables, backgrounds[int(rng.integers(len(backgrounds)))], rng)
+            touched = cables if cover is None else cover > 0
+            rgb = paste_on_background(rgb, touched, backgrounds[int(rng.integers(len(backgrounds)))], rng)
         rgb = _colour(rgb, augment, rng)
-    return Sample(rgb=np.asarray(rgb, dtype=np.uint8), cables=np.asarray(cables), endpoints=endpoints)
+    return Sample(rgb=np.asarray(rgb, dtype=np.uint8), cables=np.asarray(cables), endpoints=endpoints,
+                  cover=None if cover is None else np.asarray(cover, dtype=np.float32))
 
 
 def _colour(rgb: NDArray[np.uint8], augment: Augment, rng: np.random.Generator) -> NDArray[np.uint8]:
@@ -251,7 +286,8 @@ def _loss(network: RopeNetwork, samples: list[Sample], recipe: TrainingRecipe) -
     total = torch.zeros(())
     if "segmentation" in outputs:
         output = outputs["segmentation"]
-        target = torch.from_numpy(np.stack([s.cables for s in samples])[:, None].astype(np.float32))
+        target = torch.from_numpy(np.stack([s.cables if s.cover is None else s.cover
+                                            for s in samples])[:, None].astype(np.float32))
         bce = torch.nn.functional.binary_cross_entropy_with_logits(output, target)
         p = torch.sigmoid(output)
         dice = 1.0 - (2.0 * (p * target).sum() + 1.0) / (p.sum() + target.sum() + 1.0)
@@ -325,7 +361,7 @@ def train(recipe: TrainingRecipe, *, base: Path, out: Path, resume: bool = False
     while step < end:
         picks = rng.choice(training, size=recipe.batch_size, replace=len(training) < recipe.batch_size)
         samples = [prepare(dataset[int(i)], recipe.input_size, recipe.augment, rng, recipe.crop_size, backgrounds,
-                           ends=recipe.ends)
+                           ends=recipe.ends, fit=recipe.fit, mask_labels=recipe.mask_labels)
                    for i in picks]
         loss = _loss(network, samples, recipe)
         optimizer.zero_grad(set_to_none=True)
@@ -367,7 +403,8 @@ def score(network: RopeNetwork, recipe: TrainingRecipe, frames: list[Frame]) -> 
     ious: list[float] = []
     errors: list[float] = []
     for frame in frames:
-        sample = prepare(frame, recipe.input_size, None, None, ends=recipe.ends)
+        sample = prepare(frame, recipe.input_size, None, None, ends=recipe.ends, fit=recipe.fit,
+                         mask_labels=recipe.mask_labels)
         outputs = heads(network, _tensor([sample.rgb]))
         if "segmentation" in outputs:
             predicted = outputs["segmentation"][0, 0].numpy() > 0.0
