@@ -52,8 +52,13 @@ COMPONENTS: dict[str, tuple[str, dict[str, Any]]] = {
                                                     "bands": 3, "choose": "matching"}),
     "ariadne_every_true_end": ("ariadne", {"mask": "ground_truth", "endpoints": "ground_truth_every_cable",
                                            "bands": 3}),
+    "ariadne_learned_length": ("ariadne", {"mask": "learned", "endpoints": "detector", "choose": "length",
+                                           "rope_length_px": "frame"}),
+    "ariadne_every_true_end_length": ("ariadne", {"mask": "ground_truth", "endpoints": "ground_truth_every_cable",
+                                                  "bands": 3, "choose": "length", "rope_length_px": "frame"}),
 }
-"""Row name -> (registered perception, its params)."""
+"""Row name -> (registered perception, its params); ``rope_length_px: frame`` is each frame's own rope length (the
+length of its projected vertex path: what a rig that knows its rope and camera knows), the component built per frame."""
 
 ENDS_ONLY = ("dlo_endpoints",)
 """Rows scored on their end points only (a detector's percept is two points and their boxes, no rope mask)."""
@@ -122,6 +127,14 @@ def _build(name: str, params: dict[str, Any]) -> Any:
     return get_registry().build("perception", name, params)
 
 
+def _for_frame(row: str, frame: Any) -> Any:
+    """The component of ``row`` for ``frame``: its own rope length put in where the params ask for it."""
+    name, params = COMPONENTS[row]
+    if params.get("rope_length_px") == "frame":
+        params = {**params, "rope_length_px": float(np.linalg.norm(np.diff(frame.path, axis=0), axis=1).sum())}
+    return _build(name, params)
+
+
 def evaluate(data: Path, components: Sequence[str], *, limit: int | None,
              progress: Callable[[int, int], None] | None = None) -> list[dict[str, Any]]:
     """Every frame x component's scores and time."""
@@ -134,12 +147,14 @@ def evaluate(data: Path, components: Sequence[str], *, limit: int | None,
     torch.set_num_threads(1)
     frames = DloDataset(data)
     count = len(frames) if limit is None else min(limit, len(frames))
-    built = {row: _build(*COMPONENTS[row]) for row in components}
+    per_frame = {row for row in components if COMPONENTS[row][1].get("rope_length_px") == "frame"}
+    built = {row: _build(*COMPONENTS[row]) for row in components if row not in per_frame}
     rows = []
     for index in range(count):
         frame = frames[index]
         seen = observation(frame)
-        for row, component in built.items():
+        for row in components:
+            component = built[row] if row in built else _for_frame(row, frame)
             started = time.perf_counter()
             percept = component.perceive(seen, rng=np.random.default_rng(index))
             elapsed = time.perf_counter() - started
@@ -310,7 +325,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 continue
             shown[key] = shown.get(key, 0) + 1
             for row in args.components:
-                figure(frame, _build(*COMPONENTS[row]),
+                figure(frame, _for_frame(row, frame),
                        args.out / "figures" / f"{key[0]}-{key[1]}-{frames.indices[position]:06d}-{row}.png")
     print(f"tables: {args.out / 'perception.md'}")
     return 0

@@ -162,6 +162,39 @@ def test_the_rope_among_the_cables_walked_is_the_longest(choose: str, rope_wins:
         assert on_rope or _iou(percept.mask, rope) < 0.2
 
 
+@pytest.mark.parametrize("known", ["rope", "cable"])
+def test_a_known_rope_length_chooses_the_cable_of_that_length(known: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    observation, rope, centre, ends = _two_cables()
+    short = np.column_stack([np.linspace(95.0, 150.0, 60), np.linspace(20.0, 135.0, 60)])
+    lengths = {name: float(np.linalg.norm(np.diff(line, axis=0), axis=1).sum())
+               for name, line in (("rope", centre), ("cable", short))}
+    assert lengths["cable"] < 0.6 * lengths["rope"]
+    component = AriadnePerception({"mask": "threshold", "endpoints": "ground_truth", "choose": "length",
+                                   "rope_length_px": lengths[known]})
+    monkeypatch.setattr(component, "_endpoint_candidates", lambda *args: [ends[k] for k in (3, 1, 2, 0)])
+    percept = component.perceive(observation, rng=np.random.default_rng(0))
+    assert percept.found and percept.mask is not None, percept.reason
+    assert (_iou(percept.mask, rope) > 0.7) == (known == "rope")
+    assert abs(float(percept.features["length_px"]) - lengths[known]) < 0.15 * lengths[known]
+
+
+def test_a_rope_length_in_metres_is_measured_through_the_camera_on_the_work_plane() -> None:
+    import dataclasses
+
+    observation, _, _, _ = _two_cables()
+    plane = dataclasses.replace(observation, table_height=2.0)  # 2 m in front of the camera: fx / 2 px per metre
+    component = AriadnePerception({"mask": "threshold", "endpoints": "ground_truth", "choose": "length",
+                                   "rope_length_m": 0.5})
+    assert component._rope_length_px(plane) == pytest.approx(0.5 * 100.0 / 2.0, rel=1e-6)
+
+
+def test_choose_length_needs_the_rope_length_once() -> None:
+    with pytest.raises(ValueError, match="choose: length needs the rope's length"):
+        AriadnePerception({"choose": "length"})
+    with pytest.raises(ValueError, match="one of them"):
+        AriadnePerception({"choose": "length", "rope_length_m": 0.5, "rope_length_px": 300.0})
+
+
 def _broken(gap: tuple[float, float], seed: int) -> Observation:
     """The sine rope with the part between ``gap`` (curve parameters) hidden; the ground truth is the whole rope."""
     t = np.linspace(0.0, 1.0, 200)

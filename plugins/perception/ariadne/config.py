@@ -57,14 +57,24 @@ class AriadneConfig(ComponentConfig):
         default=10, ge=2, le=32,
         description="endpoints: detector: the strongest this many end-point candidates are paired by walks "
         "(a greedy walk from each to the first other one it reaches: one cable per pair), then each pair walked.")
-    choose: Literal["longest", "likeliest", "matching"] = Field(
+    choose: Literal["longest", "likeliest", "matching", "length"] = Field(
         default="longest",
         description="Of the cables walked between detected end points, the rope is the longest (other cables in "
         "view are shorter: the detector finds every cable's ends) or the likeliest walk (mean log-likelihood per "
         "step; for a detector of the rope's own ends); matching: every pair of the strongest `candidates` (at most "
         "12) is walked, the ends are matched one cable per pair (as many pairs as close, then the largest summed "
         "likelihood) and the rope is the longest matched cable (more often right among other cables, several "
-        "times slower).")
+        "times slower); length: the walk whose length is nearest the rope's known length (`rope_length_m` or "
+        "`rope_length_px`: a longer cable, or a walk that turned onto another cable at a crossing, is as wrong as "
+        "a shorter one).")
+    rope_length_m: float = Field(
+        default=0.0, ge=0.0, le=100.0,
+        description="choose: length: the rope's length in metres, measured in the image through the observation's "
+        "camera on the work plane (pixels per metre at the image centre); 0: not given.")
+    rope_length_px: float = Field(
+        default=0.0, ge=0.0, le=1e6,
+        description="choose: length: the rope's length in image pixels (a fixed camera, or images without a "
+        "calibrated camera); 0: not given.")
     superpixels: Literal["auto", "mask_slic", "slic"] = Field(
         default="auto",
         description="slic: scikit-image SLIC (masked by the mask if any); mask_slic: SLIC's k-means on the mask's "
@@ -131,6 +141,9 @@ class AriadneConfig(ComponentConfig):
 
     @model_validator(mode="after")
     def _consistent(self) -> AriadneConfig:
+        if self.choose == "length" and (self.rope_length_m > 0) == (self.rope_length_px > 0):
+            raise ValueError("choose: length needs the rope's length: rope_length_m (metres, through the camera) or "
+                             "rope_length_px (image pixels), one of them")
         if self.choose == "matching" and self.candidates > 12:
             raise ValueError(f"choose: matching walks every pair of at most 12 candidates, got candidates: "
                              f"{self.candidates}")

@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 from skimage.morphology import skeletonize
 
+from manipipe.core.errors import InvalidInputError
 from manipipe.core.interfaces.perception import Perception
 from manipipe.core.types import BoolArray, FloatArray, Observation, Percept
 from manipipe.plugins.perception.threshold.segmenter import ThresholdPerception, resample_uniform
@@ -135,7 +136,8 @@ class AriadnePerception(Perception):
             if matching:
                 chosen = match_cables([(i, j, r.best.score) for r, _, _, i, j in closed if r.best is not None])
                 closed = [closed[k] for k in chosen]
-            result, a, b, _, _ = max(closed, key=lambda t: self._preference(graph, *t[:3]))
+            length = self._rope_length_px(observation) * scale if cfg.choose == "length" else 0.0
+            result, a, b, _, _ = max(closed, key=lambda t: self._preference(graph, *t[:3], length_px=length))
         except _NoRopeError as why:
             return Percept(found=False, reason=f"no rope found: {why}", image_size=size)
         assert result.best is not None
@@ -207,14 +209,36 @@ class AriadnePerception(Perception):
             return [*rope, *(np.asarray(p, dtype=np.float64) for p in np.asarray(others).reshape(-1, 2))]
         return list(self._endpoints(observation, skeleton_ends))
 
-    def _preference(self, graph: Superpixels, result: WalkResult, a: FloatArray, b: FloatArray,
-                    ) -> tuple[float, float]:
-        """How much a closed walk between ``a`` and ``b`` looks like the rope (``choose``), larger is better."""
+    def _preference(self, graph: Superpixels, result: WalkResult, a: FloatArray, b: FloatArray, *,
+                    length_px: float = 0.0) -> tuple[float, float]:
+        """How much a closed walk between ``a`` and ``b`` looks like the rope (``choose``), larger is better.
+
+        ``length_px``: the rope's length on the graph's copy (``choose: length``).
+        """
         assert result.best is not None
         score = result.best.score
         if self.config.choose in ("longest", "matching"):
             return walk_length_px(graph, result.best, a, b), score
+        if self.config.choose == "length":
+            return -abs(walk_length_px(graph, result.best, a, b) - length_px) / length_px, score
         return score, 0.0
+
+    def _rope_length_px(self, observation: Observation) -> float:
+        """The rope's known length in image pixels (``rope_length_px``, or ``rope_length_m`` through the camera)."""
+        if self.config.rope_length_px > 0:
+            return self.config.rope_length_px
+        camera = observation.image().camera
+        step = 0.05
+        try:
+            centre = camera.pixel_to_plane(np.array([[camera.cx, camera.cy]]), plane_z=observation.table_height)[0]
+            probes = centre + np.array([[-step, 0.0, 0.0], [step, 0.0, 0.0], [0.0, -step, 0.0], [0.0, step, 0.0]])
+            pixels = camera.project(probes)
+        except InvalidInputError as why:
+            raise _NoRopeError(f"choose: length with rope_length_m: the work plane is not in view ({why})") from why
+        per_metre = 0.5 * (np.linalg.norm(pixels[1] - pixels[0]) + np.linalg.norm(pixels[3] - pixels[2])) / (2 * step)
+        if not np.isfinite(per_metre) or per_metre <= 0:
+            raise _NoRopeError("choose: length with rope_length_m needs a camera that sees the work plane")
+        return float(self.config.rope_length_m * per_metre)
 
     def _endpoints(self, observation: Observation,
                    skeleton_ends: tuple[FloatArray, FloatArray] | None) -> tuple[FloatArray, FloatArray]:
