@@ -404,21 +404,31 @@ def main(argv: Sequence[str] | None = None) -> int:
             records.append(adopted)
             done.add((variant, int(seed)))
 
-    def record_demonstrations(seed: int) -> None:
+    def variant_overrides(variant: str) -> list[str]:
+        return [QUICK_EVALUATE_AT if args.quick and o.startswith("train.evaluate_at=") else o
+                for o in VARIANTS[variant][1]]
+
+    def recording(job: tuple[str, int]) -> tuple[Path, list[str]]:
+        """The demonstration log a job replays (its variant's overrides decide it) and the overrides recording it."""
         from manipipe.core.demonstrations import demonstration_path
         from manipipe.core.spec import load_spec
 
-        overrides = [*_overrides(args.simulator, seed, args.quick, args.scene), "train.autonomous=0",
-                     "evaluate.scenarios=1", "evaluate.max_steps=1", "evaluate.baselines=[]",
+        variant, seed = job
+        overrides = [*_overrides(args.simulator, seed, args.quick, args.scene), *variant_overrides(variant),
+                     "train.autonomous=0", "evaluate.scenarios=1", "evaluate.max_steps=1", "evaluate.baselines=[]",
                      "evaluate.protocol=[held_out]"]
         resolved = load_spec(SPEC, overrides=overrides).spec.model_dump(mode="json")
-        if demonstration_path(demonstrations, resolved).exists():
+        return demonstration_path(demonstrations, resolved), overrides
+
+    def record_demonstrations(path: Path, overrides: list[str]) -> None:
+        if path.exists():
             return
-        log = out / "logs" / f"record-{seed}.log"
+        seed = next(o.split("=", 1)[1] for o in overrides if o.startswith("seed="))
+        log = out / "logs" / f"record-{seed}-{path.stem.rsplit('-', 1)[-1]}.log"
         # a recording stopped midway continues: its checkpoint carries the log so far
         command = _command(overrides, out=out / "runs" / "_record", demonstrations=demonstrations) + _resume_args(log)
         code, _, wall = _run(command, log)
-        print(f"demonstrations of seed {seed}: exit {code}, {wall:.0f} s", flush=True)
+        print(f"demonstrations of seed {seed} ({path.name}): exit {code}, {wall:.0f} s", flush=True)
 
     def variant_job(variant: str, seed: int) -> dict[str, Any] | None:
         # Another study on the same OUT may have done it or be running it: skip it then.
@@ -433,9 +443,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     def _variant_job(variant: str, seed: int) -> dict[str, Any] | None:
         baselines = variant == args.variants[0] and (args.baseline_seeds is None or seed in args.baseline_seeds)
-        chosen = [QUICK_EVALUATE_AT if args.quick and o.startswith("train.evaluate_at=") else o
-                  for o in VARIANTS[variant][1]]
-        overrides = [*_overrides(args.simulator, seed, args.quick, args.scene), *chosen,
+        overrides = [*_overrides(args.simulator, seed, args.quick, args.scene), *variant_overrides(variant),
                      f"evaluate.baselines=[{','.join(BASELINES) if baselines else ''}]"]
         log = out / "logs" / f"{variant}-{seed}.log"
         code, run_dir, wall = _run(_command(overrides, out=out / "runs" / variant, demonstrations=demonstrations)
@@ -453,12 +461,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         return result
 
     if not args.tables_only:
-        pending_seeds = [s for s in args.seeds if any((v, s) not in done for v in args.variants)]
+        order = [(v, s) for v in args.variants for s in args.seeds] if args.variant_major else \
+            [(v, s) for s in args.seeds for v in args.variants]
+        todo = [job for job in order if job not in done]
+        # one recording per demonstration log the pending jobs replay and that is missing (a variant that changes
+        # what the demonstrations are, such as train.keep_scene, has its own)
+        recordings = {path: overrides for path, overrides in map(recording, todo)}
         with ThreadPoolExecutor(max_workers=args.workers) as pool:
-            list(pool.map(record_demonstrations, pending_seeds))  # a recording job per seed whose log is missing
-            order = [(v, s) for v in args.variants for s in args.seeds] if args.variant_major else \
-                [(v, s) for s in args.seeds for v in args.variants]
-            todo = [job for job in order if job not in done]
+            list(pool.map(lambda item: record_demonstrations(*item), recordings.items()))
             for result in pool.map(lambda job: variant_job(*job), todo):
                 if result is not None:
                     records.append(result)
