@@ -423,7 +423,10 @@ def test_the_shipped_recipe_runs_and_the_shipped_weights_load_and_find_a_rope(da
     summary = train(recipe, base=tmp_path, out=tmp_path / "run", progress=False)
     assert summary["finished"] and {"mask_iou", "endpoint_error_px"} <= set(summary["held_out"])
     shipped = load_weights(SHIPPED / "rope.ckpt", kind="rope")
-    assert shipped.recipe == load_model_file(SHIPPED / "rope.yaml", TrainingRecipe).model_dump(mode="json")
+    # the recipe the weights were trained with, read with today's fields (a field added since takes its default,
+    # which keeps the old behaviour), is the shipped YAML's
+    assert (TrainingRecipe.model_validate(shipped.recipe).model_dump(mode="json")
+            == load_model_file(SHIPPED / "rope.yaml", TrainingRecipe).model_dump(mode="json"))
     assert shipped.training["steps"] == shipped.recipe["steps"]  # the recipe run to its end made these weights
     frame = _frame(np.random.default_rng(94), size=(288, 180))  # a dark 3 px rope: the plainest look there is
     percept = DloSegmentationPerception({}).perceive(_observation(frame), rng=np.random.default_rng(0))

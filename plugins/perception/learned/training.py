@@ -347,7 +347,7 @@ def train(recipe: TrainingRecipe, *, base: Path, out: Path, resume: bool = False
     recipe_json = recipe.model_dump(mode="json")
     if resume and checkpoint.is_file():
         state = read_checkpoint(checkpoint)
-        if state.get("recipe") != recipe_json:
+        if _as_recipe(state.get("recipe")) != recipe_json:
             raise InputError(f"{checkpoint}: written by another recipe; resume with the same recipe or a new --out")
         network.load_state_dict(state["network"])
         optimizer.load_state_dict(state["optimizer"])
@@ -393,6 +393,14 @@ def train(recipe: TrainingRecipe, *, base: Path, out: Path, resume: bool = False
                                                    "held_out": summary["held_out"]})
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     return summary
+
+
+def _as_recipe(stored: Any) -> Any:
+    """A checkpoint's recipe read with today's fields (one added since takes its default); as stored if unreadable."""
+    try:
+        return TrainingRecipe.model_validate(stored).model_dump(mode="json")
+    except ValueError:
+        return stored
 
 
 @torch.no_grad()

@@ -21,3 +21,5 @@ sigma_cells: 1.5
 threshold: 0.3
 endpoint_weight: 1.0
 ends: every_cable           # the detector finds every cable's ends; ariadne walks between them and picks the rope
+fit: sampled                # frames fitted by a bilinear sample (the weights were trained so; `area` averages)
+mask_labels: binary         # the mask head taught 1 wherever a sample touches a cable (`area`: its coverage)
