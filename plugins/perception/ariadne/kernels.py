@@ -19,10 +19,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.typed import Dict
 from numpy.typing import NDArray
 
-__all__ = ["slic_rounds", "walk_steps"]
+__all__ = ["merge_targets", "slic_rounds", "walk_steps"]
 
 
 @njit(cache=True, nogil=True)
@@ -213,3 +214,58 @@ def slic_rounds(features: NDArray[np.float64], scales: NDArray[np.float64], cand
                 for j in range(f):
                     centres[c, j] = sums[c, j] / counts[c]
     return out
+
+
+@njit(cache=True, nogil=True)
+def merge_targets(labels: NDArray[np.int64], sizes: NDArray[np.int64], min_px: int) -> NDArray[np.int64]:
+    """One round of SLIC's small-piece merge: per label, the label it becomes (itself unless merged).
+
+    A piece of fewer than ``min_px`` pixels (label > 0) becomes the touching piece (4-connected,
+    label > 0) it shares the most border pixels with; ties go to the larger neighbour, then to the
+    higher label.
+
+    Args:
+        labels: ``(H, W)`` label image, 0 the background.
+        sizes: per label, its pixel count.
+        min_px: pieces under this size are merged.
+
+    Returns:
+        ``(len(sizes),)`` each label's target.
+    """
+    n = len(sizes)
+    target = np.arange(n)
+    small = np.zeros(n, dtype=np.bool_)
+    any_small = False
+    for label in range(1, n):
+        if 0 < sizes[label] < min_px:
+            small[label] = True
+            any_small = True
+    if not any_small:
+        return target
+    counts = Dict.empty(key_type=types.int64, value_type=types.int64)  # small label * n + neighbour -> border
+    height, width = labels.shape
+    for r in range(height):
+        for c in range(width):
+            a = labels[r, c]
+            if a <= 0:
+                continue
+            for dr, dc in ((0, 1), (1, 0)):
+                rr, cc = r + dr, c + dc
+                if rr >= height or cc >= width:
+                    continue
+                b = labels[rr, cc]
+                if b <= 0 or b == a:
+                    continue
+                if small[a]:
+                    key = a * n + b
+                    counts[key] = counts.get(key, 0) + 1
+                if small[b]:
+                    key = b * n + a
+                    counts[key] = counts.get(key, 0) + 1
+    best_count = np.zeros(n, dtype=np.int64)
+    best_size = np.full(n, -1, dtype=np.int64)
+    for key, count in counts.items():
+        a, b = key // n, key % n
+        if (count, sizes[b], b) > (best_count[a], best_size[a], target[a] if best_size[a] >= 0 else -1):
+            best_count[a], best_size[a], target[a] = count, sizes[b], b
+    return target

@@ -49,7 +49,7 @@ from scipy.spatial import cKDTree
 from skimage.measure import label as label_regions
 from skimage.segmentation import slic
 
-from .kernels import slic_rounds, walk_steps
+from .kernels import merge_targets, slic_rounds, walk_steps
 
 __all__ = ["Superpixels", "Walk", "WalkParams", "WalkResult", "match_cables", "partner_ends", "spline_path",
            "superpixels", "walk_between", "walk_length_px"]
@@ -208,30 +208,16 @@ def _mask_slic(rows: IntArray, cols: IntArray, colour: FloatArray, shape: tuple[
 
 
 def _merge_small(labels: NDArray[np.int64], *, min_px: int) -> NDArray[np.int64]:
-    """Merge every piece under ``min_px`` pixels into the touching piece it shares most border with (as SLIC does)."""
+    """Merge every piece under ``min_px`` pixels into the touching piece it shares most border with (as SLIC does).
+
+    Up to four rounds (a merged piece may still be small); each round's border counts are compiled
+    (:func:`manipipe.plugins.perception.ariadne.kernels.merge_targets`).
+    """
     for _ in range(4):
         sizes = np.bincount(labels.ravel())
-        small = np.flatnonzero((sizes < min_px) & (sizes > 0))
-        small = small[small > 0]
-        if small.size == 0:
+        target = merge_targets(np.ascontiguousarray(labels, dtype=np.int64), sizes.astype(np.int64), int(min_px))
+        if np.array_equal(target, np.arange(len(sizes))):
             break
-        pairs = []
-        for a, b in ((labels[:, :-1], labels[:, 1:]), (labels[:-1, :], labels[1:, :])):
-            touching = (a != b) & (a > 0) & (b > 0)
-            pairs.append(np.column_stack([a[touching], b[touching]]))
-        edges = np.concatenate([*pairs, *(p[:, ::-1] for p in pairs)])
-        edges = edges[np.isin(edges[:, 0], small)]
-        if len(edges) == 0:
-            break
-        # per small piece, the neighbour it touches most (ties: the larger neighbour)
-        base = np.int64(len(sizes))
-        codes, counts = np.unique(edges[:, 0] * base + edges[:, 1], return_counts=True)
-        keys = np.column_stack([codes // base, codes % base])
-        order = np.lexsort((sizes[keys[:, 1]], counts, keys[:, 0]))
-        keys = keys[order]
-        last = np.concatenate([keys[1:, 0] != keys[:-1, 0], [True]])
-        target = np.arange(len(sizes))
-        target[keys[last, 0]] = keys[last, 1]
         labels = target[labels]
     return labels
 
