@@ -52,6 +52,7 @@ COMPONENTS: dict[str, tuple[str, dict[str, Any]]] = {
                                                     "bands": 3, "choose": "matching"}),
     "ariadne_every_true_end": ("ariadne", {"mask": "ground_truth", "endpoints": "ground_truth_every_cable",
                                            "bands": 3}),
+    "ariadne_learned_mask_every_true_end": ("ariadne", {"mask": "learned", "endpoints": "ground_truth_every_cable"}),
     "ariadne_learned_length": ("ariadne", {"mask": "learned", "endpoints": "detector", "choose": "length",
                                            "rope_length_px": "frame"}),
     "ariadne_every_true_end_length": ("ariadne", {"mask": "ground_truth", "endpoints": "ground_truth_every_cable",
