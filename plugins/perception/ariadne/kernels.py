@@ -27,6 +27,20 @@ __all__ = ["merge_targets", "slic_rounds", "walk_steps"]
 
 
 @njit(cache=True, nogil=True)
+def _nearest_band(colour: NDArray[np.float64], means: NDArray[np.float64], used: int) -> tuple[float, int]:
+    """The squared distance from ``colour`` to the nearest of the first ``used`` band means, and that band."""
+    least, nearest = math.inf, 0
+    for b in range(used):
+        squared = 0.0
+        for c in range(3):
+            d = colour[c] - means[b, c]
+            squared += d * d
+        if squared < least:
+            least, nearest = squared, b
+    return least, nearest
+
+
+@njit(cache=True, nogil=True)
 def walk_steps(first: int, goal: NDArray[np.bool_], origin: NDArray[np.float64],
                indptr: NDArray[np.int64], options: NDArray[np.int64], units: NDArray[np.float64],
                distance: NDArray[np.float64], colours: NDArray[np.float64], node_colours: NDArray[np.float64],
@@ -94,13 +108,7 @@ def walk_steps(first: int, goal: NDArray[np.bool_], origin: NDArray[np.float64],
         for e in range(start, stop):
             value = 0.0
             if not visited[options[e]]:
-                nearest = math.inf
-                for b in range(used):
-                    squared = 0.0
-                    for c in range(3):
-                        d = colours[e, c] - means[b, c]
-                        squared += d * d
-                    nearest = min(nearest, squared)
+                nearest, _ = _nearest_band(colours[e], means, used)
                 value = math.exp(-max(nearest, 0.0) / two_sigma2)
                 if used < bands:
                     value = max(value, new_band_likelihood)
@@ -141,14 +149,7 @@ def walk_steps(first: int, goal: NDArray[np.bool_], origin: NDArray[np.float64],
         weight = node_sizes[node]
         nearest_band = 0
         if bands > 1:  # the nearest band, or a new one for a colour further than ``join`` from every band
-            least = math.inf
-            for b in range(used):
-                squared = 0.0
-                for c in range(3):
-                    d = means[b, c] - node_colours[node, c]
-                    squared += d * d
-                if squared < least:
-                    least, nearest_band = squared, b
+            least, nearest_band = _nearest_band(node_colours[node], means, used)
             if least > join and used < bands:
                 for c in range(3):
                     means[used, c] = node_colours[node, c]

@@ -424,6 +424,10 @@ class _Steps:
     """The distance likelihood of each step, ``exp(-max(0, d - s) / s)``."""
     colours: FloatArray
     """``(m, 3)``: each candidate's mean CIELAB colour."""
+    node_colours: FloatArray
+    """``(n + 1, 3)``: the graph's colours (then its pixel counts and centroids), as the kernel takes them."""
+    node_sizes: FloatArray
+    centroids: FloatArray
 
 
 def _candidates(graph: Superpixels, gap_px: float) -> _Steps:
@@ -456,7 +460,9 @@ def _candidates(graph: Superpixels, gap_px: float) -> _Steps:
     step = graph.centroids[reached] - graph.centroids[sources]
     length = np.maximum(np.hypot(step[:, 0], step[:, 1]), 1e-9)
     steps = _Steps(reach.indptr.astype(np.int64), reached, np.ascontiguousarray(step / length[:, None]),
-                   np.exp(-np.maximum(0.0, length - size) / size), np.ascontiguousarray(graph.colors[reached]))
+                   np.exp(-np.maximum(0.0, length - size) / size), np.ascontiguousarray(graph.colors[reached]),
+                   np.ascontiguousarray(graph.colors, dtype=np.float64), graph.sizes.astype(np.float64),
+                   np.ascontiguousarray(graph.centroids, dtype=np.float64))
     graph.steps_cache[gap_px] = steps
     return steps
 
@@ -476,8 +482,7 @@ def _one_walk(graph: Superpixels, first: int, goal: set[int], origin: FloatArray
     uniforms = rng.random(params.max_nodes) if rng is not None else np.zeros(0)
     nodes, closed, score = walk_steps(
         int(first), targets, np.asarray(origin, dtype=np.float64), reach.indptr, reach.options, reach.units,
-        reach.distance, reach.colours, np.ascontiguousarray(graph.colors, dtype=np.float64),
-        graph.sizes.astype(np.float64), np.ascontiguousarray(graph.centroids, dtype=np.float64),
+        reach.distance, reach.colours, reach.node_colours, reach.node_sizes, reach.centroids,
         float(graph.size_px), math.cos(math.radians(params.max_turn_deg)), 2.0 * params.color_sigma ** 2,
         float(params.kappa), float(params.min_likelihood), int(params.max_nodes), max(1, int(params.bands)),
         float(params.new_band_likelihood), (2.0 * params.color_sigma) ** 2, uniforms)
