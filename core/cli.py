@@ -57,6 +57,18 @@ def _build_parser() -> argparse.ArgumentParser:
     run.add_argument("--demonstrations", type=Path, metavar="DIR",
                      help="record the demonstration phase into DIR, or replay it from there when DIR already holds "
                      "this spec's (keyed by everything the phase depends on; the learner's params are not part of it)")
+    ablate = commands.add_parser("ablate", help="run every cell x seed of the spec's ablate section, locally or on Ray")
+    ablate.add_argument("spec", metavar="SPEC")
+    ablate.add_argument("-o", dest="overrides", action="append", default=[], metavar="dotted.key=value")
+    ablate.add_argument("--out", type=Path, default=None, help="parent folder of the ablation directory (default: runs)")
+    ablate.add_argument("--workers", type=int, default=None, metavar="N",
+                        help="runs at once (default: the cores here, or the Ray cluster's CPUs)")
+    ablate.add_argument("--executor", choices=["local", "ray"], default="local",
+                        help="local: a process per run; ray: Ray tasks (pip install 'manipipe[ray]')")
+    ablate.add_argument("--address", default=None, metavar="ADDR",
+                        help="with --executor ray: the cluster to join ('auto': the one this machine is in)")
+    ablate.add_argument("--resume", type=Path, metavar="ABLATION_DIR",
+                        help="rerun only the missing and failed runs of ABLATION_DIR (same spec and -o)")
     _add_plugin_commands(commands)
     return parser
 
@@ -142,7 +154,19 @@ def _cmd_validate(args: argparse.Namespace) -> int:
                 print(problem, file=sys.stderr)
             continue
         sections = ", ".join(resolved.configs) or "no components"
-        print(f"{path}: ok ({resolved.spec.name}: {sections})")
+        cells = ""
+        if resolved.spec.ablate is not None:
+            from .ablation import plan_ablation
+
+            try:
+                plan = plan_ablation(path, overrides=args.overrides, block=_block_list(args))
+            except SpecError as error:
+                failed = True
+                for problem in error.problems:
+                    print(problem, file=sys.stderr)
+                continue
+            cells = f"; ablate: {len(plan.cells)} cells x {len(plan.seeds)} seeds"
+        print(f"{path}: ok ({resolved.spec.name}: {sections}{cells})")
     return EXIT_BAD_INPUT if failed else EXIT_OK
 
 
@@ -165,7 +189,18 @@ def _cmd_run(args: argparse.Namespace) -> int:
                     resume=args.resume, demonstrations=args.demonstrations)
 
 
-COMMANDS = {"plugins": _cmd_plugins, "validate": _cmd_validate, "schema": _cmd_schema, "run": _cmd_run}
+def _cmd_ablate(args: argparse.Namespace) -> int:
+    from .ablation import plan_ablation, run_ablation
+
+    if args.resume is not None and args.out is not None:
+        raise InputError("--out and --resume: a resumed ablation stays in its own directory; give one of them")
+    plan = plan_ablation(args.spec, overrides=args.overrides, block=_block_list(args))
+    return run_ablation(plan, out=args.out or Path("runs"), workers=args.workers, executor=args.executor,
+                        address=args.address, resume=args.resume)
+
+
+COMMANDS = {"plugins": _cmd_plugins, "validate": _cmd_validate, "schema": _cmd_schema, "run": _cmd_run,
+            "ablate": _cmd_ablate}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

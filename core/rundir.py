@@ -41,16 +41,26 @@ def atomic_write_text(path: Path, text: str) -> None:
     tmp.replace(path)
 
 
-def create_run_dir(resolved: ResolvedSpec, *, parent: Path) -> Path:
-    """Make ``parent/<name>-<UTC time>-seed<seed>`` holding the resolved spec, versions and seed."""
-    stamp = dt.datetime.now(dt.UTC).strftime("%Y%m%d-%H%M%S")
-    base = parent / f"{resolved.spec.name}-{stamp}-seed{resolved.spec.seed}"
-    run_dir = base
-    counter = 1
-    while run_dir.exists():
-        counter += 1
-        run_dir = base.with_name(f"{base.name}-{counter}")
-    run_dir.mkdir(parents=True)
+def create_run_dir(resolved: ResolvedSpec, *, parent: Path, name: str | None = None) -> Path:
+    """Make ``parent/<name>-<UTC time>-seed<seed>`` holding the resolved spec, versions and seed.
+
+    Args:
+        resolved: the run's spec.
+        parent: the folder the run directory is made in.
+        name: the run directory's own name instead (an ablation's cell runs); it must not exist yet.
+    """
+    if name is not None:
+        run_dir = parent / name
+        run_dir.mkdir(parents=True)
+    else:
+        stamp = dt.datetime.now(dt.UTC).strftime("%Y%m%d-%H%M%S")
+        base = parent / f"{resolved.spec.name}-{stamp}-seed{resolved.spec.seed}"
+        run_dir = base
+        counter = 1
+        while run_dir.exists():
+            counter += 1
+            run_dir = base.with_name(f"{base.name}-{counter}")
+        run_dir.mkdir(parents=True)
     spec_data: dict[str, Any] = resolved.spec.model_dump(mode="json")
     atomic_write_text(run_dir / "spec.yaml", yaml.safe_dump(spec_data, sort_keys=False))
     meta = {

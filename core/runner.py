@@ -26,7 +26,7 @@ from .protocols import (
     evaluate,
     evaluation_scenarios,
 )
-from .report import headline, protocol_headline, report_markdown, write_success_figure
+from .report import headline, protocol_headline, report_markdown, success_rates, write_success_figure
 from .rundir import atomic_write_text, create_run_dir
 from .spec import EvaluateSpec, ResolvedSpec, load_spec
 from .types import Scenario
@@ -83,6 +83,9 @@ def run_spec(spec_path: Path, *, overrides: Sequence[str], out: Path, block: Seq
                          f"(simulators: {known})")
     if spec.train is None and spec.evaluate is None:
         raise InputError(f"{spec_path}: the spec has neither a 'train' nor an 'evaluate' section: nothing to run")
+    if spec.ablate is not None:
+        print(f"{spec_path}: note: its ablate section is run by `manipipe ablate`; `manipipe run` runs the spec as "
+              "written", file=sys.stderr, flush=True)
     if resume is not None:
         run_dir = check_resumable(resume, resolved)
         print(f"run directory: {run_dir} (resumed)", flush=True)
@@ -383,6 +386,8 @@ def run_pipeline(resolved: ResolvedSpec, run_dir: Path, *, resume: bool = False,
                 scenarios=scenarios, reset=lambda scenario: pipeline.reset(scenario)[2], seed=pipeline.seed))
             figures += write_success_figure(run_dir, evaluations, task=pipeline.task,
                                             max_steps=spec.evaluate.max_steps, summary=summary)
+            summary["success_curves"] = {name: success_rates(result, spec.evaluate.max_steps)
+                                         for name, result in evaluations.items()}
         if training is not None and training.budget:
             from .figures import training_budget_curve
 

@@ -155,12 +155,58 @@ class EvaluateSpec(SpecModel):
         return self
 
 
-class AblateSpec(SpecModel):
-    """Variants to run: component swaps and parameter values, crossed with seeds."""
+ABLATION_RESERVED = ("name", "seed", "ablate", "plugins")
+"""Top-level keys an ablation axis may not vary: a cell keeps the sweep's name, ``seeds`` sets the seed."""
 
-    components: dict[str, list[str]] = Field(default_factory=dict, description="section -> plugin names.")
-    params: dict[str, list[Any]] = Field(default_factory=dict, description="dotted.key -> values.")
-    seeds: list[int] = Field(default_factory=list, description="Seeds each variant runs with.")
+
+class AblationAxis(SpecModel):
+    """One axis of an ablation: a dotted spec path and the values it takes."""
+
+    path: str = Field(pattern=r"^[A-Za-z0-9_-]+(\.[A-Za-z0-9_-]+)*$", description="Dotted spec path to vary, as in "
+                      "-o (perception.plugin, policy.params.double_dqn, a whole block such as perception).")
+    values: list[Any] = Field(min_length=1, description="The values the path takes, one per cell along this axis "
+                              "(scalars, lists or whole component blocks).")
+    labels: list[str] | None = Field(None, description="A short name per value for tables and run directories "
+                                     "(default: the value itself, or a block's plugin name).")
+
+    @model_validator(mode="after")
+    def _axis(self) -> AblationAxis:
+        if self.path.split(".")[0] in ABLATION_RESERVED:
+            raise ValueError(f"path {self.path!r} cannot be ablated (the sweep's {self.path.split('.')[0]} is fixed; "
+                             "vary seeds with ablate.seeds)")
+        if self.labels is not None and len(self.labels) != len(self.values):
+            raise ValueError(f"labels must name each of the {len(self.values)} values, got {len(self.labels)}")
+        if self.labels is not None and len(set(self.labels)) != len(self.labels):
+            raise ValueError(f"labels must be distinct, got {self.labels}")
+        return self
+
+
+class AblateSpec(SpecModel):
+    """What ``manipipe ablate`` runs: cells (one value per axis) crossed with seeds, each an ordinary run."""
+
+    axes: list[AblationAxis] = Field(min_length=1, description="The axes, each a dotted path and its values.")
+    mode: Literal["grid", "zip"] = Field("grid", description="grid: every combination of the axes' values "
+                                         "(Cartesian product); zip: the i-th value of every axis together "
+                                         "(the axes must be equally long).")
+    exclude: list[dict[str, Any]] = Field(default_factory=list, description="Combinations left out: each a "
+                                          "mapping of axis path -> value (or label); a cell matching all is "
+                                          "not run.")
+    seeds: list[int] = Field(default_factory=list, description="Seeds each cell runs with (default: the spec's "
+                             "seed).")
+
+    @model_validator(mode="after")
+    def _sweep(self) -> AblateSpec:
+        paths = [axis.path for axis in self.axes]
+        for index, path in enumerate(paths):
+            for other in paths[:index]:
+                if path == other or path.startswith(other + ".") or other.startswith(path + "."):
+                    raise ValueError(f"axes {other!r} and {path!r} overlap: each spec path belongs to one axis")
+        if self.mode == "zip" and len({len(axis.values) for axis in self.axes}) > 1:
+            lengths = ", ".join(f"{axis.path}: {len(axis.values)}" for axis in self.axes)
+            raise ValueError(f"mode zip needs axes of one length, got {lengths}")
+        if len(set(self.seeds)) != len(self.seeds) or any(seed < 0 for seed in self.seeds):
+            raise ValueError(f"seeds must be distinct non-negative integers, got {self.seeds}")
+        return self
 
 
 class PipelineSpec(SpecModel):
@@ -321,13 +367,34 @@ def _choose_locator(
     return locate
 
 
+@dataclass(frozen=True)
+class Assignment:
+    """A value set at a spec path from elsewhere in the same file (an ablation cell's axis value).
+
+    Problems under ``path`` are located where the value is written (``source``, a path in the file),
+    down to the field inside a whole block.
+    """
+
+    path: tuple[str | int, ...]
+    value: Any
+    source: tuple[str | int, ...]
+
+
+def dotted_path(text: str) -> tuple[str | int, ...]:
+    """``"primitives.0.params"`` as a path (all-digit segments are list indices), as ``-o`` reads keys."""
+    return tuple(int(part) if part.isdigit() else part for part in text.split("."))
+
+
 def resolve_spec(
     loaded: LoadedYaml,
     *,
     overrides: Iterable[str] = (),
     block: Iterable[str] = (),
+    assignments: Sequence[Assignment] = (),
 ) -> ResolvedSpec:
     """Validate a loaded spec (and ``-o`` overrides) against the spec model and every plugin's ``Config``.
+
+    ``assignments`` are applied after the overrides (an ablation cell's values).
 
     Raises:
         SpecError: with one line per problem.
@@ -339,7 +406,18 @@ def resolve_spec(
                                      f"(name, seed, simulator, ...), got {type(data).__name__}")])
     override_texts = tuple(overrides)
     override_locations = _apply_overrides(data, override_texts)
-    locate = _choose_locator(loaded, override_locations)
+    for assignment in assignments:
+        message = set_by_path(data, assignment.path, copy.deepcopy(assignment.value))
+        if message:
+            raise SpecError([SpecProblem(loaded.locate(assignment.source), ".".join(map(str, assignment.source)),
+                                         message)])
+    override_locator = _choose_locator(loaded, override_locations)
+
+    def locate(path: tuple[str | int, ...], prefer_key: bool) -> SourceLocation:
+        for assignment in sorted(assignments, key=lambda a: -len(a.path)):
+            if path[: len(assignment.path)] == assignment.path:
+                return loaded.locate(assignment.source + path[len(assignment.path):], prefer_key=prefer_key)
+        return override_locator(path, prefer_key)
 
     try:
         spec = PipelineSpec.model_validate(data)

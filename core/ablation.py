@@ -1,0 +1,475 @@
+"""``manipipe ablate``: the cells of a spec's ``ablate:`` section, each x seed an ordinary run.
+
+A plan (:func:`plan_ablation`) expands the axes (``grid``: every combination; ``zip``: the i-th
+values together), leaves out the excluded combinations and validates every cell as a complete spec
+before anything runs: a bad value in any cell is one line naming the file, line and column where
+the value is written (``ablate.axes.2.values.1``, down to a field inside a whole block).
+
+A sweep (:func:`run_ablation`) runs each cell x seed as ``manipipe run`` would (its own run
+directory under ``ABLATION_DIR/runs/``) on an executor (:mod:`.executors`: a local process pool or
+Ray), keeps one progress bar and prints a line per finished run. ``ablation.json`` is rewritten
+(atomically) after every finished run, so ``--resume`` reruns only the missing and failed ones; a
+run left half-done continues from its own checkpoints. The tables (:mod:`.ablation_report`) are
+made from the runs' summaries alone, in cell order: the same spec and seeds give the same tables
+whatever the executor or the number of workers.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import datetime as dt
+import itertools
+import json
+import os
+import re
+import shutil
+import sys
+import time
+import traceback
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .errors import InputError, SpecError, SpecProblem
+from .rundir import atomic_write_text
+from .spec import AblateSpec, Assignment, ResolvedSpec, dotted_path, resolve_spec
+from .yaml_loader import LoadedYaml, load_yaml_file
+
+ABLATION_FILE = "ablation.json"
+"""The sweep's state and results (its plan, every run's status, reason and metrics)."""
+
+FORMAT_VERSION = 1
+
+
+@dataclass(frozen=True)
+class AblationCell:
+    """One combination of axis values."""
+
+    index: int
+    values: dict[str, Any]
+    """Axis path -> the value this cell gives it."""
+    labels: dict[str, str]
+    """Axis path -> the value's short name."""
+    positions: dict[str, int]
+    """Axis path -> the value's index in the axis."""
+
+    @property
+    def name(self) -> str:
+        """``path=label, ...``: how tables and progress lines name the cell."""
+        return ", ".join(f"{path}={label}" for path, label in self.labels.items())
+
+    @property
+    def slug(self) -> str:
+        """The cell's part of its run directories' names (letters, digits, ``.``, ``_``, ``-``)."""
+        text = "_".join(self.labels.values())
+        text = re.sub(r"[^A-Za-z0-9._-]+", "-", text).strip("-.") or "cell"
+        return f"{self.index:02d}-{text[:48]}"
+
+    def overrides(self) -> list[str]:
+        """``-o`` texts that give the cell's values (JSON values: a block travels whole)."""
+        return [f"{path}={json.dumps(value)}" for path, value in self.values.items()]
+
+
+@dataclass(frozen=True)
+class CellJob:
+    """One cell x seed, as plain data a worker process or a Ray task receives."""
+
+    key: str
+    cell: int
+    seed: int
+    spec_file: str
+    overrides: tuple[str, ...]
+    """The sweep's ``-o`` overrides, then the cell's values, ``ablate=null`` and ``seed=N``."""
+    block: tuple[str, ...]
+    run_dir: str
+    log_file: str
+
+
+@dataclass
+class AblationPlan:
+    """The validated cells and seeds of an ablation, and how to run each."""
+
+    spec_file: str
+    overrides: tuple[str, ...]
+    block: tuple[str, ...]
+    base: ResolvedSpec
+    ablate: AblateSpec
+    cells: list[AblationCell]
+    seeds: list[int]
+    main_policy: dict[int, str] = field(default_factory=dict)
+    """Cell index -> the name of that cell's main policy (an axis may swap it)."""
+
+    def jobs(self, directory: Path) -> list[CellJob]:
+        """Every cell x seed in cell order, its run directory under ``directory/runs``."""
+        jobs = []
+        for cell in self.cells:
+            for seed in self.seeds:
+                key = f"{cell.slug}-seed{seed}"
+                jobs.append(CellJob(
+                    key=key, cell=cell.index, seed=seed, spec_file=self.spec_file,
+                    overrides=(*self.overrides, *cell.overrides(), "ablate=null", f"seed={seed}"),
+                    block=self.block, run_dir=str(directory / "runs" / key),
+                    log_file=str(directory / "logs" / f"{key}.log")))
+        return jobs
+
+    def identity(self) -> dict[str, Any]:
+        """What a resumed sweep must share with the one it continues."""
+        return {"spec": self.base.spec.model_dump(mode="json"), "overrides": list(self.overrides),
+                "block": list(self.block)}
+
+
+def value_label(value: Any) -> str:
+    """A short name for an axis value: a block's plugin name, a scalar as written, else compact JSON."""
+    if isinstance(value, dict) and isinstance(value.get("plugin"), str):
+        return str(value["plugin"])
+    if isinstance(value, bool):
+        return str(value).lower()
+    if isinstance(value, (int, float, str)) or value is None:
+        return str(value).lower() if value is None else str(value)
+    return json.dumps(value, separators=(",", ":"))[:40]
+
+
+def _axis_label(labels: list[str] | None, values: list[Any], index: int) -> str:
+    return labels[index] if labels is not None else value_label(values[index])
+
+
+def _cell_problems(loaded: LoadedYaml, cell: AblationCell, ablate: AblateSpec, problems: list[SpecProblem],
+                   axis_index: dict[str, int]) -> list[SpecProblem]:
+    """``problems`` of one cell named as the user wrote them: a value's own under ``ablate.axes.I.values.J``."""
+    named = []
+    for problem in problems:
+        field_path = problem.field
+        rewritten = None
+        for path in cell.values:
+            if field_path == path or field_path.startswith(path + "."):
+                rest = field_path[len(path):]
+                rewritten = f"ablate.axes.{axis_index[path]}.values.{cell.positions[path]}{rest}"
+                break
+        if rewritten is not None:
+            named.append(SpecProblem(problem.location, rewritten, f"{problem.message} (as {field_path} of cell "
+                                                                  f"{cell.name})"))
+        else:
+            named.append(SpecProblem(problem.location, problem.field, f"{problem.message} (in cell {cell.name})"))
+    return named
+
+
+def _exclusions(loaded: LoadedYaml, ablate: AblateSpec) -> tuple[list[dict[str, int]], list[SpecProblem]]:
+    """Each ``exclude`` entry as axis path -> value index, and a problem per key or value that names nothing."""
+    axes = {axis.path: axis for axis in ablate.axes}
+    entries: list[dict[str, int]] = []
+    problems: list[SpecProblem] = []
+    for number, entry in enumerate(ablate.exclude):
+        chosen: dict[str, int] = {}
+        for path, wanted in entry.items():
+            where = ("ablate", "exclude", number, path)
+            axis = axes.get(path)
+            if axis is None:
+                problems.append(SpecProblem(loaded.locate(where, prefer_key=True), f"ablate.exclude.{number}.{path}",
+                                            f"{path!r} is not an axis; axes: {', '.join(axes)}"))
+                continue
+            labels = [_axis_label(axis.labels, axis.values, i) for i in range(len(axis.values))]
+            matches = [i for i, value in enumerate(axis.values) if value == wanted or labels[i] == str(wanted)]
+            if not matches:
+                problems.append(SpecProblem(loaded.locate(where), f"ablate.exclude.{number}.{path}",
+                                            f"{wanted!r} is not a value of axis {path}; values: {', '.join(labels)}"))
+                continue
+            chosen[path] = matches[0]
+        entries.append(chosen)
+    return entries, problems
+
+
+def expand_cells(loaded: LoadedYaml, ablate: AblateSpec) -> list[AblationCell]:
+    """The cells of ``ablate`` in order (grid: the last axis varies fastest), excluded ones left out.
+
+    Raises:
+        SpecError: an ``exclude`` entry names no axis or value, or every cell is excluded.
+    """
+    exclusions, problems = _exclusions(loaded, ablate)
+    if problems:
+        raise SpecError(problems)
+    sizes = [range(len(axis.values)) for axis in ablate.axes]
+    combos = itertools.product(*sizes) if ablate.mode == "grid" else zip(*sizes, strict=True)
+    cells = []
+    for combo in combos:
+        positions = {axis.path: index for axis, index in zip(ablate.axes, combo, strict=True)}
+        if any(entry and all(positions[path] == index for path, index in entry.items()) for entry in exclusions):
+            continue
+        cells.append(AblationCell(
+            index=len(cells),
+            values={axis.path: axis.values[i] for axis, i in zip(ablate.axes, combo, strict=True)},
+            labels={axis.path: _axis_label(axis.labels, axis.values, i) for axis, i in zip(ablate.axes, combo,
+                                                                                          strict=True)},
+            positions=positions))
+    if not cells:
+        raise SpecError([SpecProblem(loaded.locate(("ablate", "exclude")), "ablate.exclude",
+                                     "every cell is excluded: nothing to run")])
+    return cells
+
+
+def plan_ablation(spec_file: str | os.PathLike[str], *, overrides: Sequence[str] = (),
+                  block: Sequence[str] = ()) -> AblationPlan:
+    """Expand and validate the spec's ablation; every problem of every cell in one :class:`SpecError`.
+
+    Raises:
+        SpecError: the spec, an override or any cell is invalid (one line per problem).
+        InputError: the spec has no ``ablate`` section, or a cell cannot run (no simulator, nothing to run).
+    """
+    loaded = load_yaml_file(spec_file)
+    base = resolve_spec(loaded, overrides=overrides, block=block)
+    ablate = base.spec.ablate
+    if ablate is None:
+        raise InputError(f"{spec_file}: the spec has no 'ablate' section; `manipipe ablate` needs one (axes: a "
+                         "dotted path and its values each; README, 'Ablating components')")
+    cells = expand_cells(loaded, ablate)
+    axis_index = {axis.path: i for i, axis in enumerate(ablate.axes)}
+    problems: list[SpecProblem] = []
+    main_policy: dict[int, str] = {}
+    for cell in cells:
+        assignments = [Assignment(dotted_path(path), value, ("ablate", "axes", axis_index[path], "values",
+                                                             cell.positions[path]))
+                       for path, value in cell.values.items()]
+        assignments.append(Assignment(("ablate",), None, ("ablate",)))
+        try:
+            resolved = resolve_spec(loaded, overrides=overrides, block=block, assignments=assignments)
+        except SpecError as error:
+            problems.extend(_cell_problems(loaded, cell, ablate, error.problems, axis_index))
+            continue
+        spec = resolved.spec
+        where = loaded.locate(("ablate",), prefer_key=True)
+        if spec.simulator is None:
+            problems.append(SpecProblem(where, "ablate", f"cell {cell.name} has no 'simulator' section: a cell is "
+                                        "an ordinary run and needs one"))
+        if spec.train is None and spec.evaluate is None:
+            problems.append(SpecProblem(where, "ablate", f"cell {cell.name} has neither 'train' nor 'evaluate': "
+                                        "nothing to run"))
+        main_policy[cell.index] = spec.policy.plugin if spec.policy else "policy"
+    if problems:
+        unique = list(dict.fromkeys(problems))
+        raise SpecError(sorted(unique, key=lambda p: (p.location.file, p.location.line, p.location.column)))
+    seeds = list(ablate.seeds) or [base.spec.seed]
+    return AblationPlan(spec_file=str(spec_file), overrides=tuple(overrides), block=tuple(block), base=base,
+                        ablate=ablate, cells=cells, seeds=seeds, main_policy=main_policy)
+
+
+# --- in the worker -------------------------------------------------------------------------------------------
+
+
+@contextlib.contextmanager
+def _output_to(path: Path) -> Iterator[None]:
+    """Send this process's stdout and stderr (file descriptors 1 and 2) to ``path`` for the block's duration."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = os.dup(1), os.dup(2)
+    with path.open("a", encoding="utf-8") as log:
+        os.dup2(log.fileno(), 1)
+        os.dup2(log.fileno(), 2)
+        try:
+            yield
+        finally:
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os.dup2(saved[0], 1)
+            os.dup2(saved[1], 2)
+            os.close(saved[0])
+            os.close(saved[1])
+
+
+def run_cell(job: CellJob) -> dict[str, Any]:
+    """Run one cell x seed into its run directory; returns its outcome (status, reason, summary, time).
+
+    A run directory left by an interrupted attempt (its spec written, no summary) is continued from
+    its checkpoints; one without its spec is made again. Output goes to ``job.log_file``. Never
+    raises for a failing run: the outcome says ``failed`` with the reason on one line.
+    """
+    from .runner import check_resumable, run_pipeline
+    from .rundir import create_run_dir
+    from .spec import load_spec
+
+    started = time.perf_counter()
+    log_file = Path(job.log_file)
+    log_file.parent.mkdir(parents=True, exist_ok=True)
+    (log_file.with_suffix(".pid")).write_text(f"{os.getpid()}\n")
+    outcome: dict[str, Any] = {"key": job.key, "status": "failed", "reason": None, "summary": None}
+    with _output_to(log_file):
+        try:
+            resolved = load_spec(job.spec_file, overrides=job.overrides, block=job.block)
+            run_dir = Path(job.run_dir)
+            resume = (run_dir / "spec.yaml").is_file() and not (run_dir / "summary.json").is_file()
+            if resume:
+                check_resumable(run_dir, resolved)
+                print(f"continuing {run_dir}", flush=True)
+            else:
+                if run_dir.exists():
+                    shutil.rmtree(run_dir)
+                create_run_dir(resolved, parent=run_dir.parent, name=run_dir.name)
+            summary = run_pipeline(resolved, run_dir, resume=resume)
+            outcome.update(status="ok", summary=summary)
+        except BaseException as error:  # a cell's failure is a result; the sweep goes on
+            traceback.print_exc()
+            text = str(error).splitlines()[0] if str(error) else ""
+            outcome["reason"] = f"{type(error).__name__}: {text}" if text else type(error).__name__
+            if isinstance(error, KeyboardInterrupt):
+                outcome["reason"] = "interrupted"
+    outcome["wall_time_s"] = round(time.perf_counter() - started, 2)
+    return outcome
+
+
+# --- the sweep -----------------------------------------------------------------------------------------------
+
+
+def _progress(total: int, initial: int) -> Any:
+    from tqdm import tqdm
+
+    return tqdm(total=total, initial=initial, desc="ablation", unit="run", file=sys.stderr, dynamic_ncols=True,
+                mininterval=0.5)
+
+
+def _new_directory(plan: AblationPlan, out: Path) -> Path:
+    stamp = dt.datetime.now(dt.UTC).strftime("%Y%m%d-%H%M%S")
+    base = out / f"{plan.base.spec.name}-ablation-{stamp}"
+    directory, counter = base, 1
+    while directory.exists():
+        counter += 1
+        directory = base.with_name(f"{base.name}-{counter}")
+    directory.mkdir(parents=True)
+    return directory
+
+
+def _load_state(directory: Path, plan: AblationPlan) -> dict[str, dict[str, Any]]:
+    """The runs an earlier sweep in ``directory`` recorded, by key.
+
+    Raises:
+        InputError: ``directory`` is not an ablation directory, or was made from another spec or overrides.
+    """
+    path = directory / ABLATION_FILE
+    if not path.is_file():
+        raise InputError(f"{directory}: not an ablation directory (no {ABLATION_FILE}); --resume takes a directory "
+                         "that `manipipe ablate` printed")
+    try:
+        state = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise InputError(f"{path}: unreadable ({type(error).__name__}); it is not an ablation's state") from None
+    if not isinstance(state, dict) or state.get("identity") != json.loads(json.dumps(plan.identity())):
+        raise InputError(f"{directory}: was made from another spec or other -o overrides; resume it with the same "
+                         "spec file and -o overrides")
+    return {str(row["key"]): row for row in state.get("runs", []) if isinstance(row, dict) and "key" in row}
+
+
+def _row(plan: AblationPlan, job: CellJob, directory: Path, outcome: dict[str, Any] | None) -> dict[str, Any]:
+    """The record of one run for ``ablation.json``: its cell, seed, status and (when it finished) its metrics."""
+    from .ablation_report import run_metrics
+
+    cell = plan.cells[job.cell]
+    row: dict[str, Any] = {"key": job.key, "cell": cell.index, "cell_name": cell.name, "labels": cell.labels,
+                           "seed": job.seed, "run_dir": str(Path(job.run_dir).relative_to(directory)),
+                           "overrides": list(job.overrides), "status": "pending", "reason": None,
+                           "wall_time_s": None, "metrics": {}, "curves": {}}
+    if outcome is not None:
+        row["status"] = outcome["status"]
+        row["reason"] = outcome.get("reason")
+        row["wall_time_s"] = outcome.get("wall_time_s")
+        summary = outcome.get("summary")
+        if summary is not None:
+            metrics, curves = run_metrics(summary, plan.main_policy[cell.index])
+            row["metrics"], row["curves"] = metrics, curves
+    return row
+
+
+def _write_state(directory: Path, plan: AblationPlan, rows: dict[str, dict[str, Any]], jobs: Sequence[CellJob],
+                 *, executor: str, workers: int, wall_time_s: float) -> None:
+    state = {"version": FORMAT_VERSION, "name": plan.base.spec.name, "spec_file": plan.spec_file,
+             "identity": plan.identity(), "mode": plan.ablate.mode,
+             "axes": [{"path": axis.path, "labels": [_axis_label(axis.labels, axis.values, i)
+                                                     for i in range(len(axis.values))]} for axis in plan.ablate.axes],
+             "seeds": plan.seeds, "cells": [{"index": c.index, "name": c.name, "labels": c.labels,
+                                             "main_policy": plan.main_policy[c.index]} for c in plan.cells],
+             "executor": executor, "workers": workers, "wall_time_s": round(wall_time_s, 2),
+             "runs": [rows[job.key] for job in jobs]}
+    atomic_write_text(directory / ABLATION_FILE, json.dumps(state, indent=2, default=str) + "\n")
+
+
+def _finished_line(row: dict[str, Any], done: int, total: int) -> str:
+    head = f"[{done}/{total}] {row['cell_name']} seed {row['seed']}"
+    if row["status"] != "ok":
+        return f"{head}: failed: {row['reason']}"
+    success = [(k, v) for k, v in row["metrics"].items() if ".policy.success_within_" in k and v is not None]
+    rates = ", ".join(f"{v:.0%} within {k.rsplit('_', 1)[1]}" for k, v in success[:2])
+    return f"{head}: ok{' (' + rates + ')' if rates else ''} in {row['wall_time_s']:.0f} s"
+
+
+def run_ablation(plan: AblationPlan, *, out: Path, workers: int | None = None, executor: str = "local",
+                 address: str | None = None, resume: Path | None = None) -> int:
+    """Run every cell x seed of ``plan`` not yet done; write ``ablation.json``/``.csv``, ``report.md``, figures.
+
+    Returns:
+        The exit code: 0 when every run finished, 1 when some failed (each with its reason; ``--resume``
+        reruns them).
+
+    Raises:
+        InputError: ``resume`` is not an ablation directory of this spec; Ray is not installed.
+    """
+    from .ablation_report import write_results
+    from .executors import make_executor
+
+    if resume is not None:
+        directory = resume
+        known = _load_state(directory, plan)
+        print(f"ablation directory: {directory} (resumed)", flush=True)
+    else:
+        directory = _new_directory(plan, out)
+        known = {}
+        print(f"ablation directory: {directory}", flush=True)
+    jobs = plan.jobs(directory)
+    rows = {job.key: _row(plan, job, directory, None) for job in jobs}
+    for key, row in known.items():
+        if key in rows and row.get("status") == "ok":
+            rows[key] = row
+    todo = [job for job in jobs if rows[job.key]["status"] != "ok"]
+    started = time.perf_counter()
+    pool = make_executor(executor, workers=workers, address=address)
+    _write_state(directory, plan, rows, jobs, executor=executor, workers=pool.slots, wall_time_s=0.0)
+    print(f"{len(plan.cells)} cells x {len(plan.seeds)} seeds = {len(jobs)} runs; {len(todo)} to run on "
+          f"{pool.slots} {executor} worker{'s' if pool.slots != 1 else ''}", flush=True)
+    bar = _progress(len(jobs), len(jobs) - len(todo))
+    done = len(jobs) - len(todo)
+    pending = list(todo)
+    in_flight: dict[Any, CellJob] = {}
+    try:
+        while pending or in_flight:
+            while pending and len(in_flight) < pool.slots:
+                job = pending.pop(0)
+                in_flight[pool.submit(job)] = job
+            for handle, outcome in pool.wait(list(in_flight), timeout=1.0):
+                job = in_flight.pop(handle)
+                rows[job.key] = _row(plan, job, directory, outcome)
+                done += 1
+                bar.update(1)
+                bar.write(_finished_line(rows[job.key], done, len(jobs)), file=sys.stderr)
+                _write_state(directory, plan, rows, jobs, executor=executor, workers=pool.slots,
+                             wall_time_s=time.perf_counter() - started)
+    except KeyboardInterrupt:
+        pool.cancel(list(in_flight))
+        bar.close()
+        _write_state(directory, plan, rows, jobs, executor=executor, workers=pool.slots,
+                     wall_time_s=time.perf_counter() - started)
+        print(f"manipipe: interrupted; finished runs are kept, continue with: manipipe ablate {plan.spec_file} "
+              f"--resume {directory}", file=sys.stderr)
+        raise SystemExit(130) from None
+    finally:
+        pool.close()
+    bar.close()
+    ordered = [rows[job.key] for job in jobs]
+    report = write_results(directory, plan, ordered)
+    failed = [row for row in ordered if row["status"] != "ok"]
+    print(f"report: {report}")
+    if failed:
+        print(f"{len(failed)} of {len(jobs)} runs failed; rerun them with: manipipe ablate {plan.spec_file} "
+              f"--resume {directory}", file=sys.stderr)
+        return 1
+    return 0
+
+
+__all__ = ["AblationCell", "AblationPlan", "CellJob", "expand_cells", "plan_ablation", "run_ablation", "run_cell",
+           "value_label"]
