@@ -22,7 +22,7 @@ $(STAMP): pyproject.toml Makefile
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(PIP) install -q --upgrade pip setuptools wheel
 	$(PIP) install -q $(TORCH_PIN)
-	$(PIP) install -q --config-settings editable_mode=strict -e '.[all,dev]'
+	$(PIP) install -q --config-settings editable_mode=strict -e '.[all,dev,ray]'
 	@touch $(STAMP)
 
 venv: $(STAMP)

@@ -413,13 +413,13 @@ def run_ablation(plan: AblationPlan, *, out: Path, workers: int | None = None, e
     from .ablation_report import write_results
     from .executors import make_executor
 
+    known = _load_state(resume, plan) if resume is not None else {}
+    pool = make_executor(executor, workers=workers, address=address)
     if resume is not None:
         directory = resume
-        known = _load_state(directory, plan)
         print(f"ablation directory: {directory} (resumed)", flush=True)
     else:
         directory = _new_directory(plan, out)
-        known = {}
         print(f"ablation directory: {directory}", flush=True)
     jobs = plan.jobs(directory)
     rows = {job.key: _row(plan, job, directory, None) for job in jobs}
@@ -428,7 +428,6 @@ def run_ablation(plan: AblationPlan, *, out: Path, workers: int | None = None, e
             rows[key] = row
     todo = [job for job in jobs if rows[job.key]["status"] != "ok"]
     started = time.perf_counter()
-    pool = make_executor(executor, workers=workers, address=address)
     _write_state(directory, plan, rows, jobs, executor=executor, workers=pool.slots, wall_time_s=0.0)
     print(f"{len(plan.cells)} cells x {len(plan.seeds)} seeds = {len(jobs)} runs; {len(todo)} to run on "
           f"{pool.slots} {executor} worker{'s' if pool.slots != 1 else ''}", flush=True)

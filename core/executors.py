@@ -8,7 +8,7 @@ only in how a run is submitted and how its end is seen:
   a run's simulator and torch state die with it). A process that dies without an outcome (killed by a
   signal, out of memory) is a failed run naming the signal.
 - :class:`RayExecutor`: each run a Ray task (``num_cpus=1``, no retries) on a local Ray started
-  with ``slots`` CPUs or on the cluster at ``address`` (``auto`` joins the one this machine is part
+  with ``slots`` CPUs (its workers not niced) or on the cluster at ``address`` (``auto`` joins the one this machine is part
   of). A worker that dies is a failed run with Ray's reason. The run directories are written by the
   workers, so on a cluster of several machines the ablation directory must be on a filesystem every
   node mounts.
@@ -142,6 +142,9 @@ class RayExecutor:
             if address is not None:
                 ray.init(address=address, **options)
             else:
+                # Ray nices its workers to 15; a local Ray's runs get the local pool's priority instead, so the
+                # two executors share a busy machine alike (a RAY_worker_niceness the user set is kept).
+                os.environ.setdefault("RAY_worker_niceness", "0")
                 ray.init(num_cpus=slots or os.cpu_count() or 1, **options)
         cpus = int(ray.cluster_resources().get("CPU", 1))
         self.slots = slots or cpus

@@ -1,0 +1,158 @@
+"""``manipipe ablate`` end to end: real MuJoCo conveyor runs (the IK arm, 4 training transitions, 2 scenarios).
+
+The same sweep gives the same table on one local worker, two, and a local Ray with 2 CPUs; a worker
+killed with SIGKILL mid-sweep is a failed run with its reason while the others finish, and
+``--resume`` reruns only it, ending with the table of an uninterrupted sweep; a run that raises is
+failed with its reason.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+MANIPIPE = str(Path(sys.executable).with_name("manipipe"))
+ENV = {**os.environ, "OMP_NUM_THREADS": "1"}
+
+SWEEP = """\
+name: tiny_conveyor
+seed: 11
+simulator: {plugin: mujoco}
+perception: {plugin: proximity}
+representation: {plugin: phase_tuple}
+policy:
+  plugin: q_learning
+  params: {alpha: 0.5, gamma: 0.9, epsilon: {start: 0.5, end: 0.02, steps: 10}, explore_valid_only: true}
+release: {plugin: bin}
+planner: {plugin: ik}
+task:
+  plugin: conveyor_pick_place
+  params: {shapes: [cuboid], speeds: [medium], alignments: [center], reward: paper}
+train: {demonstrations: 0, autonomous: 4, demonstrator: random, change_target_every: 3, threshold_start: 1.0,
+        threshold_end: 1.0, threshold_step: 0.0}
+evaluate: {scenarios: 2, max_steps: 2, milestones: [1, 2], figures: 0, baselines: [random]}
+ablate:
+  axes:
+    - {path: policy.plugin, values: [q_learning, sarsa]}
+  seeds: [1, 2]
+"""
+
+
+def _ablate(spec: Path, *args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([MANIPIPE, "ablate", str(spec), *args], capture_output=True, text=True, env=ENV,
+                          timeout=900, check=False)
+
+
+def _directory(stdout: str) -> Path:
+    first = stdout.splitlines()[0]
+    assert first.startswith("ablation directory: "), stdout
+    return Path(first.removeprefix("ablation directory: ").removesuffix(" (resumed)"))
+
+
+def _state(directory: Path) -> dict[str, object]:
+    return json.loads((directory / "ablation.json").read_text())
+
+
+@pytest.fixture(scope="module")
+def spec(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    path = tmp_path_factory.mktemp("ablation") / "sweep.yaml"
+    path.write_text(SWEEP)
+    return path
+
+
+@pytest.fixture(scope="module")
+def reference(spec: Path) -> Path:
+    """The sweep on two local workers, uninterrupted."""
+    done = _ablate(spec, "--workers", "2", "--out", str(spec.parent / "two"))
+    assert done.returncode == 0, done.stderr
+    return _directory(done.stdout)
+
+
+def test_the_sweep_writes_its_tables_and_runs(reference: Path) -> None:
+    state = _state(reference)
+    runs = state["runs"]
+    assert isinstance(runs, list) and [r["key"] for r in runs] == [
+        "00-q_learning-seed1", "00-q_learning-seed2", "01-sarsa-seed1", "01-sarsa-seed2"]
+    assert all(r["status"] == "ok" for r in runs)
+    for run in runs:
+        summary = json.loads((reference / run["run_dir"] / "summary.json").read_text())
+        assert summary["seed"] == run["seed"]
+        spec = (reference / run["run_dir"] / "spec.yaml").read_text()
+        assert f"plugin: {run['labels']['policy.plugin']}" in spec and "ablate: null" in spec
+        assert run["metrics"]["held_out.policy.success_within_2"] == summary["evaluate"][
+            run["labels"]["policy.plugin"]]["success_within"]["2"]
+    rows = (reference / "ablation.csv").read_text().splitlines()
+    assert len(rows) == 5 and rows[0].startswith("cell,policy.plugin,seed,status,reason,run_dir,")
+    report = (reference / "report.md").read_text()
+    assert "### held_out: success_within_2" in report and "| 1 | sarsa |" in report
+    assert (reference / "figures" / "held_out_success_within_2.png").stat().st_size > 1000
+    assert (reference / "figures" / "success_curves.png").is_file()
+
+
+def test_one_worker_gives_the_same_table(spec: Path, reference: Path) -> None:
+    done = _ablate(spec, "--workers", "1", "--out", str(spec.parent / "one"))
+    assert done.returncode == 0, done.stderr
+    directory = _directory(done.stdout)
+    assert (directory / "ablation.csv").read_text() == (reference / "ablation.csv").read_text()
+    assert (directory / "report.md").read_text().replace(str(directory), "") == \
+        (reference / "report.md").read_text().replace(str(reference), "")
+
+
+def test_ray_gives_the_same_table(spec: Path, reference: Path) -> None:
+    pytest.importorskip("ray", reason="the ray extra (pip install 'manipipe[ray]'); `make test` installs it")
+    done = _ablate(spec, "--executor", "ray", "--workers", "2", "--out", str(spec.parent / "ray"))
+    assert done.returncode == 0, done.stderr
+    directory = _directory(done.stdout)
+    assert "4 to run on 2 ray workers" in done.stdout
+    assert (directory / "ablation.csv").read_text() == (reference / "ablation.csv").read_text()
+
+
+def test_a_killed_worker_fails_its_run_only_and_resume_reruns_it(spec: Path, reference: Path) -> None:
+    process = subprocess.Popen([MANIPIPE, "ablate", str(spec), "--workers", "2", "--out", str(spec.parent / "kill")],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
+    assert process.stdout is not None
+    directory = _directory(process.stdout.readline())
+    victim = "00-q_learning-seed2"
+    pid_file = directory / "logs" / f"{victim}.pid"
+    deadline = time.monotonic() + 300
+    while not (directory / "runs" / victim / "spec.yaml").exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    os.kill(int(pid_file.read_text()), signal.SIGKILL)
+    out, err = process.communicate(timeout=600)
+    assert process.returncode == 1, err
+    assert f"--resume {directory}" in err
+    runs = {r["key"]: r for r in _state(directory)["runs"]}  # type: ignore[union-attr]
+    assert runs[victim]["status"] == "failed" and runs[victim]["reason"] == "worker process killed by SIGKILL"
+    assert all(r["status"] == "ok" for key, r in runs.items() if key != victim)
+    assert f"| policy.plugin=q_learning | 2 | worker process killed by SIGKILL |" in \
+        (directory / "report.md").read_text()
+    kept = {key: (directory / "runs" / key / "summary.json").stat().st_mtime_ns for key in runs if key != victim}
+
+    resumed = _ablate(spec, "--resume", str(directory))
+    assert resumed.returncode == 0, resumed.stderr
+    assert "4 runs; 1 to run" in resumed.stdout
+    assert kept == {key: (directory / "runs" / key / "summary.json").stat().st_mtime_ns for key in kept}
+    assert (directory / "ablation.csv").read_text() == (reference / "ablation.csv").read_text()
+
+
+def test_a_run_that_raises_is_failed_with_its_reason(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from manipipe.core.ablation import plan_ablation, run_ablation
+
+    spec = tmp_path / "one.yaml"
+    spec.write_text(SWEEP.replace("values: [q_learning, sarsa]", "values: [sarsa]").replace("seeds: [1, 2]",
+                                                                                            "seeds: [1]"))
+    plan = plan_ablation(spec)
+    spec.unlink()  # the spec is gone by the time the worker reads it
+    assert run_ablation(plan, out=tmp_path / "out", workers=1) == 1
+    directory = _directory(capsys.readouterr().out)
+    [run] = _state(directory)["runs"]  # type: ignore[misc]
+    assert run["status"] == "failed" and run["reason"].startswith("SpecError: ") and "cannot read spec" in \
+        run["reason"]
+    assert "## Failed runs" in (directory / "report.md").read_text()
