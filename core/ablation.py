@@ -26,7 +26,7 @@ import shutil
 import sys
 import time
 import traceback
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -189,8 +189,9 @@ def expand_cells(loaded: LoadedYaml, ablate: AblateSpec) -> list[AblationCell]:
     if problems:
         raise SpecError(problems)
     sizes = [range(len(axis.values)) for axis in ablate.axes]
-    combos = itertools.product(*sizes) if ablate.mode == "grid" else zip(*sizes, strict=True)
-    cells = []
+    combos: Iterable[tuple[int, ...]] = (itertools.product(*sizes) if ablate.mode == "grid"
+                                         else zip(*sizes, strict=True))
+    cells: list[AblationCell] = []
     for combo in combos:
         positions = {axis.path: index for axis, index in zip(ablate.axes, combo, strict=True)}
         if any(entry and all(positions[path] == index for path, index in entry.items()) for entry in exclusions):
@@ -283,8 +284,8 @@ def run_cell(job: CellJob) -> dict[str, Any]:
     its checkpoints; one without its spec is made again. Output goes to ``job.log_file``. Never
     raises for a failing run: the outcome says ``failed`` with the reason on one line.
     """
-    from .runner import check_resumable, run_pipeline
     from .rundir import create_run_dir
+    from .runner import check_resumable, run_pipeline
     from .spec import load_spec
 
     started = time.perf_counter()

@@ -209,7 +209,7 @@ def write_results(directory: Path, plan: AblationPlan, rows: Sequence[Mapping[st
         if who not in whos:
             whos.append(who)
     for group, whos in groups.items():
-        groups[group] = sorted(whos, key=lambda w, order=list(whos): (w != MAIN, order.index(w)))
+        groups[group] = [w for w in whos if w == MAIN] + [w for w in whos if w != MAIN]
     spec = plan.base.spec
     failed = [row for row in rows if row["status"] != "ok"]
     lines = [f"# Ablation of `{spec.name}`", "",

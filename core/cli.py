@@ -60,7 +60,8 @@ def _build_parser() -> argparse.ArgumentParser:
     ablate = commands.add_parser("ablate", help="run every cell x seed of the spec's ablate section, locally or on Ray")
     ablate.add_argument("spec", metavar="SPEC")
     ablate.add_argument("-o", dest="overrides", action="append", default=[], metavar="dotted.key=value")
-    ablate.add_argument("--out", type=Path, default=None, help="parent folder of the ablation directory (default: runs)")
+    ablate.add_argument("--out", type=Path, default=None,
+                        help="parent folder of the ablation directory (default: runs)")
     ablate.add_argument("--workers", type=int, default=None, metavar="N",
                         help="runs at once (default: the cores here, or the Ray cluster's CPUs)")
     ablate.add_argument("--executor", choices=["local", "ray"], default="local",

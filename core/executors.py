@@ -8,10 +8,10 @@ only in how a run is submitted and how its end is seen:
   a run's simulator and torch state die with it). A process that dies without an outcome (killed by a
   signal, out of memory) is a failed run naming the signal.
 - :class:`RayExecutor`: each run a Ray task (``num_cpus=1``, no retries) on a local Ray started
-  with ``slots`` CPUs (its workers not niced) or on the cluster at ``address`` (``auto`` joins the one this machine is part
-  of). A worker that dies is a failed run with Ray's reason. The run directories are written by the
-  workers, so on a cluster of several machines the ablation directory must be on a filesystem every
-  node mounts.
+  with ``slots`` CPUs (its workers not niced) or on the cluster at ``address`` (``auto`` joins the
+  one this machine is part of). A worker that dies is a failed run with Ray's reason. The run
+  directories are written by the workers, so on a cluster of several machines the ablation
+  directory must be on a filesystem every node mounts.
 """
 
 from __future__ import annotations
@@ -85,7 +85,7 @@ class LocalExecutor:
 
     def wait(self, handles: Sequence[int], timeout: float) -> list[tuple[int, dict[str, Any]]]:
         """Finished runs: an outcome sent back, or the process gone without one (a failed run)."""
-        watched = {self._processes[h][1]: h for h in handles}
+        watched: dict[Any, int] = {self._processes[h][1]: h for h in handles}
         watched.update({self._processes[h][0].sentinel: h for h in handles})
         ready = wait(list(watched), timeout=timeout)
         finished: list[tuple[int, dict[str, Any]]] = []

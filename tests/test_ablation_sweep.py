@@ -125,13 +125,13 @@ def test_a_killed_worker_fails_its_run_only_and_resume_reruns_it(spec: Path, ref
     while not (directory / "runs" / victim / "spec.yaml").exists() and time.monotonic() < deadline:
         time.sleep(0.05)
     os.kill(int(pid_file.read_text()), signal.SIGKILL)
-    out, err = process.communicate(timeout=600)
+    _, err = process.communicate(timeout=600)
     assert process.returncode == 1, err
     assert f"--resume {directory}" in err
     runs = {r["key"]: r for r in _state(directory)["runs"]}  # type: ignore[union-attr]
     assert runs[victim]["status"] == "failed" and runs[victim]["reason"] == "worker process killed by SIGKILL"
     assert all(r["status"] == "ok" for key, r in runs.items() if key != victim)
-    assert f"| policy.plugin=q_learning | 2 | worker process killed by SIGKILL |" in \
+    assert "| policy.plugin=q_learning | 2 | worker process killed by SIGKILL |" in \
         (directory / "report.md").read_text()
     kept = {key: (directory / "runs" / key / "summary.json").stat().st_mtime_ns for key in runs if key != victim}
 

@@ -151,7 +151,8 @@ def test_a_params_mismatch_of_a_swapped_plugin_names_the_cell(tmp_path):
 
 @pytest.mark.parametrize(("ablate", "expected"), [
     ("ablate:\n  axes:\n    - {path: seed, values: [1, 2]}\n", "cannot be ablated"),
-    ("ablate:\n  axes:\n    - {path: policy, values: [{plugin: sarsa}]}\n    - {path: policy.params.alpha, values: [1]}\n",
+    ("ablate:\n  axes:\n    - {path: policy, values: [{plugin: sarsa}]}\n"
+     "    - {path: policy.params.alpha, values: [1]}\n",
      "overlap"),
     ("ablate:\n  mode: zip\n  axes:\n    - {path: policy.plugin, values: [sarsa]}\n"
      "    - {path: policy.params.alpha, values: [0.1, 0.2]}\n", "one length"),
@@ -189,7 +190,7 @@ def test_validate_checks_every_cell(cli, tmp_path):
 def test_a_spec_without_ablate_is_refused_by_ablate(cli, tmp_path):
     path = tmp_path / "plain.yaml"
     path.write_text(BASE)
-    code, out, err = cli("ablate", str(path))
+    code, _, err = cli("ablate", str(path))
     assert code == 2
     assert err.count("\n") == 1 and "no 'ablate' section" in err
 
