@@ -84,6 +84,8 @@ class CellJob:
     block: tuple[str, ...]
     run_dir: str
     log_file: str
+    demonstrations: str | None = None
+    """``manipipe run --demonstrations``: the folder the runs record their demonstration phase in or replay it from."""
 
 
 @dataclass
@@ -100,7 +102,7 @@ class AblationPlan:
     main_policy: dict[int, str] = field(default_factory=dict)
     """Cell index -> the name of that cell's main policy (an axis may swap it)."""
 
-    def jobs(self, directory: Path) -> list[CellJob]:
+    def jobs(self, directory: Path, demonstrations: Path | None = None) -> list[CellJob]:
         """Every cell x seed in cell order, its run directory under ``directory/runs``."""
         jobs = []
         for cell in self.cells:
@@ -110,7 +112,8 @@ class AblationPlan:
                     key=key, cell=cell.index, seed=seed, spec_file=self.spec_file,
                     overrides=(*self.overrides, *cell.overrides(), "ablate=null", f"seed={seed}"),
                     block=self.block, run_dir=str(directory / "runs" / key),
-                    log_file=str(directory / "logs" / f"{key}.log")))
+                    log_file=str(directory / "logs" / f"{key}.log"),
+                    demonstrations=None if demonstrations is None else str(demonstrations)))
         return jobs
 
     def identity(self) -> dict[str, Any]:
@@ -305,7 +308,8 @@ def run_cell(job: CellJob) -> dict[str, Any]:
                 if run_dir.exists():
                     shutil.rmtree(run_dir)
                 create_run_dir(resolved, parent=run_dir.parent, name=run_dir.name)
-            summary = run_pipeline(resolved, run_dir, resume=resume)
+            summary = run_pipeline(resolved, run_dir, resume=resume,
+                                   demonstrations=None if job.demonstrations is None else Path(job.demonstrations))
             outcome.update(status="ok", summary=summary)
         except BaseException as error:  # a cell's failure is a result; the sweep goes on
             traceback.print_exc()
@@ -401,8 +405,12 @@ def _finished_line(row: dict[str, Any], done: int, total: int) -> str:
 
 
 def run_ablation(plan: AblationPlan, *, out: Path, workers: int | None = None, executor: str = "local",
-                 address: str | None = None, resume: Path | None = None) -> int:
+                 address: str | None = None, resume: Path | None = None, demonstrations: Path | None = None) -> int:
     """Run every cell x seed of ``plan`` not yet done; write ``ablation.json``/``.csv``, ``report.md``, figures.
+
+    With ``demonstrations`` (a folder) every run replays its demonstration phase from the log recorded
+    there for its spec, or records it there first (``manipipe run --demonstrations``): cells that
+    differ only in the learner share one recording per seed.
 
     Returns:
         The exit code: 0 when every run finished, 1 when some failed (each with its reason; ``--resume``
@@ -422,7 +430,7 @@ def run_ablation(plan: AblationPlan, *, out: Path, workers: int | None = None, e
     else:
         directory = _new_directory(plan, out)
         print(f"ablation directory: {directory}", flush=True)
-    jobs = plan.jobs(directory)
+    jobs = plan.jobs(directory, demonstrations)
     rows = {job.key: _row(plan, job, directory, None) for job in jobs}
     for key, row in known.items():
         if key in rows and row.get("status") == "ok":

@@ -60,7 +60,7 @@ def write_checkpoint(path: Path, payload: dict[str, Any]) -> Path:
     import torch
 
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")  # one per process: two runs may write one log
     with tmp.open("wb") as handle:
         torch.save({"format": TRAINING_FORMAT, "version": TRAINING_VERSION, **payload}, handle)
         handle.flush()

@@ -70,6 +70,9 @@ def _build_parser() -> argparse.ArgumentParser:
                         help="with --executor ray: the cluster to join ('auto': the one this machine is in)")
     ablate.add_argument("--resume", type=Path, metavar="ABLATION_DIR",
                         help="rerun only the missing and failed runs of ABLATION_DIR (same spec and -o)")
+    ablate.add_argument("--demonstrations", type=Path, metavar="DIR",
+                        help="as for run: record each run's demonstration phase in DIR or replay it from there "
+                        "(cells differing only in the learner share one recording per seed)")
     _add_plugin_commands(commands)
     return parser
 
@@ -197,7 +200,7 @@ def _cmd_ablate(args: argparse.Namespace) -> int:
         raise InputError("--out and --resume: a resumed ablation stays in its own directory; give one of them")
     plan = plan_ablation(args.spec, overrides=args.overrides, block=_block_list(args))
     return run_ablation(plan, out=args.out or Path("runs"), workers=args.workers, executor=args.executor,
-                        address=args.address, resume=args.resume)
+                        address=args.address, resume=args.resume, demonstrations=args.demonstrations)
 
 
 COMMANDS = {"plugins": _cmd_plugins, "validate": _cmd_validate, "schema": _cmd_schema, "run": _cmd_run,

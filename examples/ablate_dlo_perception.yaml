@@ -1,0 +1,61 @@
+# An ablation of the rope pipeline's perception (issue 16): the oracle reshapes the rope as it perceives it,
+# with the simulator's own percept, Otsu thresholding or Ariadne on the shipped RopeNet, on the cluttered and
+# the hard table, 3 seeds each (6 cells x 3 seeds = 18 ordinary runs under one ablation directory).
+# Success is judged on the simulator's rope (success_on: ground_truth): what perception gets wrong, the
+# oracle pays for.
+#   .venv/bin/manipipe ablate examples/ablate_dlo_perception.yaml --out runs             # a process per core
+#   .venv/bin/manipipe ablate examples/ablate_dlo_perception.yaml --out runs --executor ray --address auto
+# A killed sweep continues with --resume ABLATION_DIR (printed first); only missing and failed runs rerun.
+name: ablate_dlo_perception
+seed: 7
+description: >
+  Oracle grasp policy with projection release on MuJoCo; perception (ground truth, thresholding,
+  Ariadne on the learned mask and end points) x table appearance (cluttered, hard) x 3 seeds,
+  evaluated on 6 held-out scenarios each.
+
+simulator:
+  plugin: mujoco
+
+perception:
+  plugin: ground_truth
+
+representation:
+  plugin: grid_path
+  params: {rows: 10, cols: 16, grid_threshold: 0.1}
+
+policy:
+  plugin: oracle
+
+release:
+  plugin: projection
+
+task:
+  plugin: rope_reshape
+  params:
+    library_size: 30
+    success_threshold: 0.9
+    success_on: ground_truth
+    max_steps: 18
+    scene:
+      kind: rope_on_table
+      rope: {segments: 35, length: 0.5, radius: 0.006}
+      camera: {width: 960, height: 600, fovy_deg: 34.7, distance: 0.8}
+      appearance: {table: cluttered, distractors: 6, cables: 3}
+
+evaluate:
+  scenarios: 6
+  seed: 10000
+  max_steps: 18
+  milestones: [12, 18]
+  figures: 0
+
+ablate:
+  axes:
+    - path: perception
+      values:
+        - {plugin: ground_truth}
+        - {plugin: threshold, params: {method: otsu, polarity: dark}}
+        - {plugin: ariadne, params: {mask: learned, endpoints: detector, bands: 3}}
+    - path: task.params.scene.appearance.table
+      values: [cluttered, hard]
+  seeds: [7, 8, 9]
