@@ -22,6 +22,7 @@ import itertools
 import json
 import os
 import re
+import shlex
 import shutil
 import sys
 import time
@@ -404,23 +405,43 @@ def _finished_line(row: dict[str, Any], done: int, total: int) -> str:
     return f"{head}: ok{' (' + rates + ')' if rates else ''} in {row['wall_time_s']:.0f} s"
 
 
+@dataclass(frozen=True)
+class AblationResult:
+    """What a sweep did: its exit code, directory and every run's record (cell order)."""
+
+    code: int
+    """0 when every run finished, 1 when some failed."""
+    directory: Path
+    rows: list[dict[str, Any]]
+
+
 def run_ablation(plan: AblationPlan, *, out: Path, workers: int | None = None, executor: str = "local",
-                 address: str | None = None, resume: Path | None = None, demonstrations: Path | None = None) -> int:
+                 address: str | None = None, resume: Path | None = None,
+                 demonstrations: Path | None = None, resume_command: str | None = None) -> AblationResult:
     """Run every cell x seed of ``plan`` not yet done; write ``ablation.json``/``.csv``, ``report.md``, figures.
 
     With ``demonstrations`` (a folder) every run replays its demonstration phase from the log recorded
     there for its spec, or records it there first (``manipipe run --demonstrations``): cells that
-    differ only in the learner share one recording per seed.
+    differ only in the learner share one recording per seed. ``resume_command`` is the command printed
+    to continue the sweep (``{directory}`` stands for its directory; default: ``manipipe ablate SPEC -o ...
+    --resume DIR``).
 
     Returns:
-        The exit code: 0 when every run finished, 1 when some failed (each with its reason; ``--resume``
-        reruns them).
+        The exit code (0 when every run finished, 1 when some failed, each with its reason; ``--resume``
+        reruns them), the directory and the runs' records.
 
     Raises:
         InputError: ``resume`` is not an ablation directory of this spec; Ray is not installed.
     """
     from .ablation_report import write_results
     from .executors import make_executor
+
+    def again(directory: Path) -> str:
+        if resume_command is not None:
+            return resume_command.format(directory=shlex.quote(str(directory)))
+        words = ["manipipe", "ablate", plan.spec_file, *[w for o in plan.overrides for w in ("-o", o)],
+                 "--resume", str(directory)]
+        return " ".join(shlex.quote(word) for word in words)
 
     known = _load_state(resume, plan) if resume is not None else {}
     pool = make_executor(executor, workers=workers, address=address)
@@ -462,8 +483,7 @@ def run_ablation(plan: AblationPlan, *, out: Path, workers: int | None = None, e
         bar.close()
         _write_state(directory, plan, rows, jobs, executor=executor, workers=pool.slots,
                      wall_time_s=time.perf_counter() - started)
-        print(f"manipipe: interrupted; finished runs are kept, continue with: manipipe ablate {plan.spec_file} "
-              f"--resume {directory}", file=sys.stderr)
+        print(f"manipipe: interrupted; finished runs are kept, continue with: {again(directory)}", file=sys.stderr)
         raise SystemExit(130) from None
     finally:
         pool.close()
@@ -473,11 +493,9 @@ def run_ablation(plan: AblationPlan, *, out: Path, workers: int | None = None, e
     failed = [row for row in ordered if row["status"] != "ok"]
     print(f"report: {report}")
     if failed:
-        print(f"{len(failed)} of {len(jobs)} runs failed; rerun them with: manipipe ablate {plan.spec_file} "
-              f"--resume {directory}", file=sys.stderr)
-        return 1
-    return 0
+        print(f"{len(failed)} of {len(jobs)} runs failed; rerun them with: {again(directory)}", file=sys.stderr)
+    return AblationResult(code=1 if failed else 0, directory=directory, rows=ordered)
 
 
-__all__ = ["AblationCell", "AblationPlan", "CellJob", "expand_cells", "plan_ablation", "run_ablation", "run_cell",
-           "value_label"]
+__all__ = ["AblationCell", "AblationPlan", "AblationResult", "CellJob", "expand_cells", "plan_ablation",
+           "run_ablation", "run_cell", "value_label"]

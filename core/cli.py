@@ -73,8 +73,33 @@ def _build_parser() -> argparse.ArgumentParser:
     ablate.add_argument("--demonstrations", type=Path, metavar="DIR",
                         help="as for run: record each run's demonstration phase in DIR or replay it from there "
                         "(cells differing only in the learner share one recording per seed)")
+    _add_reproductions(commands)
     _add_plugin_commands(commands)
     return parser
+
+
+def _add_reproductions(commands: Any) -> None:
+    """``manipipe reproduce NAME``: one subcommand per reproduction the applications register."""
+    import importlib
+
+    from manipipe.registry import get_registry
+
+    entries = get_registry().reproductions()
+    reproduce = commands.add_parser(
+        "reproduce", help="run a paper's evaluation with one command: "
+        + (", ".join(entry.name for entry in entries) or "none installed"))
+    names = reproduce.add_subparsers(dest="reproduction", metavar="NAME", parser_class=_Parser)
+    for entry in entries:
+        try:
+            module = importlib.import_module(entry.module)
+            sub = names.add_parser(entry.name, help=entry.help)
+            module.configure(sub)
+        except Exception as error:  # a broken application must not break the other commands
+            print(f"manipipe: warning: reproduction {entry.name!r} ({entry.module}) is unavailable: "
+                  f"{type(error).__name__}: {error}", file=sys.stderr)
+            continue
+        sub.set_defaults(plugin_command=module.run)
+    reproduce.set_defaults(reproduce_parser=reproduce)
 
 
 def _add_plugin_commands(commands: Any) -> None:
@@ -84,7 +109,7 @@ def _add_plugin_commands(commands: Any) -> None:
     from manipipe.registry import get_registry
 
     for entry in get_registry().commands():
-        if entry.name in COMMANDS:
+        if entry.name in COMMANDS or entry.name == "reproduce":
             continue
         try:
             module = importlib.import_module(entry.module)
@@ -200,7 +225,7 @@ def _cmd_ablate(args: argparse.Namespace) -> int:
         raise InputError("--out and --resume: a resumed ablation stays in its own directory; give one of them")
     plan = plan_ablation(args.spec, overrides=args.overrides, block=_block_list(args))
     return run_ablation(plan, out=args.out or Path("runs"), workers=args.workers, executor=args.executor,
-                        address=args.address, resume=args.resume, demonstrations=args.demonstrations)
+                        address=args.address, resume=args.resume, demonstrations=args.demonstrations).code
 
 
 COMMANDS = {"plugins": _cmd_plugins, "validate": _cmd_validate, "schema": _cmd_schema, "run": _cmd_run,
@@ -215,6 +240,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return EXIT_BAD_INPUT
     try:
+        if args.command == "reproduce" and getattr(args, "plugin_command", None) is None:
+            args.reproduce_parser.print_help(sys.stderr)
+            return EXIT_BAD_INPUT
         if args.command not in COMMANDS:
             return int(args.plugin_command(args))
         return COMMANDS[args.command](args)

@@ -120,6 +120,7 @@ class ComponentRegistry:
     def __init__(self) -> None:
         self._entries: dict[tuple[str, str], ComponentEntry] = {}
         self._commands: dict[str, CommandEntry] = {}
+        self._reproductions: dict[str, CommandEntry] = {}
         self._current_origin: Origin | None = None
         self.hidden: set[tuple[str, str]] = set()
 
@@ -238,6 +239,22 @@ class ComponentRegistry:
     def commands(self) -> list[CommandEntry]:
         """The registered subcommands, by name."""
         return [self._commands[name] for name in sorted(self._commands)]
+
+    def add_reproduction(self, name: str, *, module: str, help: str) -> None:
+        """Register ``manipipe reproduce NAME``: a paper's evaluation run with one command (an application's).
+
+        ``module`` defines ``configure(parser)`` and ``run(args) -> int`` as for :meth:`add_command`.
+        """
+        if not name.replace("-", "_").isidentifier():
+            raise PluginError(f"reproduction name {name!r} must be letters, digits, '-' and '_'")
+        if name in self._reproductions:
+            raise PluginError(f"name clash: reproduction {name!r} is registered by "
+                              f"{self._reproductions[name].origin} and by {self._current_origin}")
+        self._reproductions[name] = CommandEntry(name=name, module=module, help=help, origin=self._current_origin)
+
+    def reproductions(self) -> list[CommandEntry]:
+        """The registered reproductions (``manipipe reproduce NAME``), by name."""
+        return [self._reproductions[name] for name in sorted(self._reproductions)]
 
     def hide(self, kind: str, name: str) -> None:
         """Hide one component (the block list)."""

@@ -150,7 +150,7 @@ def test_a_run_that_raises_is_failed_with_its_reason(tmp_path: Path, capsys: pyt
                                                                                             "seeds: [1]"))
     plan = plan_ablation(spec)
     spec.unlink()  # the spec is gone by the time the worker reads it
-    assert run_ablation(plan, out=tmp_path / "out", workers=1) == 1
+    assert run_ablation(plan, out=tmp_path / "out", workers=1).code == 1
     directory = _directory(capsys.readouterr().out)
     [run] = _state(directory)["runs"]  # type: ignore[misc]
     assert run["status"] == "failed" and run["reason"].startswith("SpecError: ") and "cannot read spec" in \

@@ -22,7 +22,10 @@ _PACKAGE = "manipipe.plugins.tasks.conveyor"
 
 @hookimpl
 def manipipe_register(registry: ComponentRegistry) -> None:
-    """Add the conveyor application's components."""
+    """Add the conveyor application's components and ``manipipe reproduce conveyor``."""
+    registry.add_reproduction("conveyor", module=f"{_PACKAGE}.protocol",
+                              help="the conveyor paper's Tables I-VII and Fig. 9-10 (Q-learning vs SARSA), ours "
+                              "beside theirs, cell by cell")
     registry.add(
         "perception", "proximity",
         factory=f"{_PACKAGE}.perception:ProximityPerception", config=ProximityConfig,

@@ -14,7 +14,8 @@
 - Every number is a mean over ``seeds`` with its spread (standard deviation, min-max); training wall
   time per object class, simulated seconds per wall second and the planner's time are measured.
 
-Run as ``python -m manipipe.plugins.tasks.conveyor.protocol --simulator mujoco --out DIR`` (``--quick``
+Run as ``manipipe reproduce conveyor --simulator mujoco --out DIR`` (or ``python -m
+manipipe.plugins.tasks.conveyor.protocol`` with the same arguments; ``--quick``
 for a smoke run of a minute, ``--workers N`` processes, one job each). It writes ``tables.json``,
 ``tables.md`` and ``figures/reward_schemes_<learner>.png`` in DIR, the paper's numbers beside ours.
 """
@@ -36,7 +37,8 @@ import numpy as np
 
 from .config import ALIGNMENTS, SHAPES, SPEEDS
 
-__all__ = ["QUICK", "FullSize", "Job", "ProtocolSize", "main", "protocol_spec", "run_job", "run_protocol"]
+__all__ = ["QUICK", "FullSize", "Job", "ProtocolSize", "configure", "main", "protocol_spec", "run", "run_job",
+           "run_protocol"]
 
 LEARNERS = ("q_learning", "sarsa")
 REWARDS = ("paper", "negative_bonus")
@@ -539,10 +541,8 @@ def write_curves(results: Sequence[dict[str, Any]], directory: Path, *, learners
     return written
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m manipipe.plugins.tasks.conveyor.protocol``: run the protocol and print where the tables are."""
-    parser = argparse.ArgumentParser(prog="python -m manipipe.plugins.tasks.conveyor.protocol",
-                                     description="The conveyor paper's Tables I-VII and Fig. 9-10, ours beside theirs.")
+def configure(parser: argparse.ArgumentParser) -> None:
+    """The arguments of ``manipipe reproduce conveyor`` (and of ``python -m ...conveyor.protocol``)."""
     parser.add_argument("--simulator", choices=("mujoco", "pybullet"), default="mujoco")
     parser.add_argument("--out", type=Path, default=Path("runs/conveyor_tables"))
     parser.add_argument("--workers", type=int, default=2)
@@ -555,7 +555,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--test-objects", type=int, default=None)
     parser.add_argument("--test-on", nargs="*", default=None, choices=("mujoco", "pybullet"),
                         help="other engines the Table VII policies are tested on (default: pybullet)")
-    args = parser.parse_args(argv)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the protocol as ``args`` say and print where the tables are; the exit code."""
+    from manipipe.core.errors import InputError
+
+    if args.workers < 1:
+        raise InputError(f"--workers must be at least 1, got {args.workers}")
     size = QUICK if args.quick else FullSize
     changes = {k: v for k, v in (("train_episodes", args.train_episodes), ("test_episodes", args.test_episodes),
                                  ("curve_episodes", args.curve_episodes),
@@ -584,6 +591,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     bar.close()
     print(f"tables: {args.out / 'tables.md'}")
     return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m manipipe.plugins.tasks.conveyor.protocol``: what ``manipipe reproduce conveyor`` runs."""
+    parser = argparse.ArgumentParser(prog="python -m manipipe.plugins.tasks.conveyor.protocol",
+                                     description="The conveyor paper's Tables I-VII and Fig. 9-10, ours beside theirs.")
+    configure(parser)
+    return run(parser.parse_args(argv))
 
 
 if __name__ == "__main__":

@@ -41,6 +41,9 @@ def register_gym_env() -> None:
 @hookimpl
 def manipipe_register(registry: ComponentRegistry) -> None:
     """Add the rope application's components and its ``perception-data`` command."""
+    registry.add_reproduction("dlo", module=f"{_PACKAGE}.reproduce",
+                              help="the DLO reshaping paper: DQN and Q-learning x 3 seeds beside the baselines and "
+                              "the paper's 76.7 and 86.7 percent")
     registry.add_command("perception-data", module=f"{_PACKAGE}.perception_data",
                          help="render self-labelled rope frames (masks, vertex paths, end points) for the learned "
                          "perception")
