@@ -53,7 +53,7 @@ bench: venv
 # The conveyor paper's Tables I-VII on MuJoCo (about an hour on 2 cores; a killed run continues from
 # its journal): benchmarks/results/conveyor_mujoco/tables.md, the targets checked in it.
 conveyor-tables: venv
-	$(BIN)/python -m manipipe.plugins.tasks.conveyor.protocol --simulator mujoco --workers 2 \
+	$(BIN)/manipipe reproduce conveyor --simulator mujoco --workers 2 \
 		--out benchmarks/results/conveyor_mujoco --train-episodes 30 --test-episodes 10 \
 		--curve-episodes 270 --finetune-episodes 54 --test-objects 20
 

@@ -2,9 +2,10 @@
 
 An ablation (:mod:`manipipe.core.ablation`) of ``reproduce_dlo.yaml`` (shipped beside this module):
 the TorchRL DQN and tabular Q-learning, each trained with the paper's protocol (200 demonstrated and
-300 autonomous transitions), x 3 seeds, every run evaluating random, random_free_point, path_order
-and the oracle on the same scenarios, on both protocols (the paper's 30 targets from new initial
-shapes, and held-out poses). The demonstrations are recorded once per seed and replayed into both
+300 autonomous transitions), x 3 seeds, with random, random_free_point, path_order and the oracle
+on the same scenarios, on both protocols (the paper's 30 targets from new initial
+shapes, and held-out poses). The DQN's runs also evaluate the baselines (Q-learning's runs evaluate
+only it: ``mode: zip``, an axis over ``evaluate.baselines``). The demonstrations are recorded once per seed and replayed into both
 learners (``DIR/demonstrations``). Beside the ablation's own report it writes ``reproduction.md``:
 
 - the success table (mean [min, max] over seeds within 12 and 18 steps, per protocol and policy)
@@ -33,16 +34,19 @@ from typing import Any
 from .paper import PAPER_DQN, PAPER_RESULTS, PAPER_TRANSITIONS
 
 SPEC_NAME = "reproduce_dlo.yaml"
-DQN_AXIS = "ablate.axes.0.values.0.params"
+DQN_AXIS = "ablate.axes.1.values.0.params"
 QUICK = ["task.params.scene.rope.segments=10", "task.params.scene.camera.width=128",
          "task.params.scene.camera.height=80", "train.demonstrations=6", "train.autonomous=6",
          "train.change_target_every=4", "train.evaluate_at=[4,8]", "train.checkpoint_every=4",
          f"{DQN_AXIS}.channels=8", f"{DQN_AXIS}.batch_size=8", f"{DQN_AXIS}.learn_starts=4",
          "evaluate.scenarios=2", "evaluate.max_steps=3", "evaluate.milestones=[2,3]", "evaluate.figures=1",
-         "evaluate.baselines=[random,random_free_point]"]
+         "ablate.axes.0.values.0=[random,random_free_point]"]
 """The ``--quick`` overrides: every budget a smoke run's."""
-MINUTES_PER_RUN = {"dqn": 27.0, "q_learning": 20.0}
-"""Measured wall minutes of one full run on one core of the 2-core development machine (MuJoCo)."""
+MINUTES_PER_RUN = {"dqn": 100.0, "q_learning": 25.0}
+"""Wall minutes of one full run on one core of the 2-core development machine (MuJoCo), from measured parts:
+the DQN's paper-budget run 27 min (24 training, most of it the oracle demonstrator's lookahead) plus its
+second protocol, and the oracle baseline's ~70 s per scenario on 2 x 30 scenarios; Q-learning replays the
+recorded demonstrations and evaluates itself alone."""
 
 
 def spec_path() -> Path:
@@ -80,7 +84,7 @@ def run(args: argparse.Namespace) -> int:
     plan = plan_ablation(spec_path(), overrides=_overrides(args))
     workers = args.workers or os.cpu_count() or 1
     if not args.quick:
-        minutes = sum(MINUTES_PER_RUN.get(cell.labels["policy"], 27.0) for cell in plan.cells) * len(plan.seeds)
+        minutes = sum(MINUTES_PER_RUN.get(cell.labels["policy"], 100.0) for cell in plan.cells) * len(plan.seeds)
         print(f"reproduce dlo on {args.simulator}: {len(plan.cells)} learners x {len(plan.seeds)} seeds = "
               f"{len(plan.cells) * len(plan.seeds)} runs, about {math.ceil(minutes / 60 / workers * 10) / 10} h on "
               f"{workers} worker{'s' if workers != 1 else ''} of this project's 2-core development machine "

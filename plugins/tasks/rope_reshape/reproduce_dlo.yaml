@@ -1,6 +1,6 @@
 # `manipipe reproduce dlo`: the DLO reshaping paper's evaluation (Sec. V-E, V-F, VI) as an ablation over the
 # learners trained with its protocol (the TorchRL DQN and tabular Q-learning) x 3 seeds, the fixed
-# baselines evaluated on the same scenarios in every run; both protocols (the paper's 30 targets from new
+# baselines evaluated on the same scenarios in the DQN's runs; both protocols (the paper's 30 targets from new
 # initial shapes, and held-out poses); success after 200 and 350 transitions for the budget curve.
 # `--simulator` sets simulator.plugin and `--quick` shrinks every budget (a smoke run of minutes).
 name: reproduce_dlo
@@ -82,7 +82,11 @@ evaluate:
   baselines: [random, random_free_point, path_order, oracle]
 
 ablate:
+  mode: zip  # the DQN's runs evaluate the fixed baselines too; Q-learning's only itself
   axes:
+    - path: evaluate.baselines
+      labels: [baselines, alone]
+      values: [[random, random_free_point, path_order, oracle], []]
     - path: policy
       labels: [dqn, q_learning]
       values:
