@@ -25,6 +25,10 @@ representation:
 
 policy:
   plugin: oracle
+  # At most 12 candidate grasps simulated per step (the best by the drag model): a percept that fills the
+  # grid (thresholding on the hard table) would otherwise have the oracle simulate every cell, minutes a step;
+  # the rope itself covers about 10 cells, so with the true percept the cap changes little.
+  params: {candidates: 12}
 
 release:
   plugin: projection
