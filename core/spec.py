@@ -10,13 +10,14 @@ from __future__ import annotations
 import copy
 import math
 import os
+import re
 import types
 import typing
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from .config import ComponentConfig
 from .errors import SourceLocation, SpecError, SpecProblem
@@ -35,6 +36,12 @@ COMPONENT_SECTIONS: dict[str, str] = {
 
 LIST_SECTIONS: dict[str, str] = {"primitives": "primitive"}
 """Spec sections holding a list of components, and their kind."""
+
+
+MAX_NAME = 100
+"""The longest spec name: a run directory adds a time stamp and the seed, well inside a file name's 255 bytes."""
+RUN_NAME = re.compile(rf"[^\W_][\w.-]{{0,{MAX_NAME - 1}}}")
+"""A spec name: a word character that is no underscore, then word characters, '.' and '-' (Unicode letters too)."""
 
 
 class SpecModel(BaseModel):
@@ -212,7 +219,9 @@ class AblateSpec(SpecModel):
 class PipelineSpec(SpecModel):
     """A whole pipeline: each stage a component chosen by name, plus the protocols to run."""
 
-    name: str = Field(min_length=1, description="Name of the pipeline (used in run directories).")
+    name: str = Field(min_length=1, description="Name of the pipeline: run directories are named after it, so "
+                      f"letters, digits, '_', '-' and '.', starting with a letter or digit, at most {MAX_NAME} "
+                      "characters (no '/', '..', spaces or control characters).")
     seed: int = Field(0, ge=0, description="Master seed: same spec + same seed -> same numbers.")
     description: str = Field("", description="Free text for reports.")
     simulator: ComponentSpec | None = None
@@ -227,6 +236,16 @@ class PipelineSpec(SpecModel):
     evaluate: EvaluateSpec | None = None
     ablate: AblateSpec | None = None
     plugins: PluginsSpec = Field(default_factory=PluginsSpec)
+
+    @field_validator("name")
+    @classmethod
+    def _directory_name(cls, name: str) -> str:
+        if not RUN_NAME.fullmatch(name) or ".." in name:
+            shown = repr(name if len(name) <= 40 else name[:37] + "...")
+            raise ValueError(f"{shown} cannot name a run directory: use letters, digits, '_', '-' and '.', starting "
+                             f"with a letter or digit, at most {MAX_NAME} characters (no '/', '..', spaces or control "
+                             "characters)")
+        return name
 
 
 @dataclass
