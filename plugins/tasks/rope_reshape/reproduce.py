@@ -2,11 +2,11 @@
 
 An ablation (:mod:`manipipe.core.ablation`) of ``reproduce_dlo.yaml`` (shipped beside this module):
 the TorchRL DQN and tabular Q-learning, each trained with the paper's protocol (200 demonstrated and
-300 autonomous transitions), x 3 seeds, with random, random_free_point, path_order and the oracle
-on the same scenarios, on both protocols (the paper's 30 targets from new initial
-shapes, and held-out poses). The DQN's runs also evaluate the baselines (Q-learning's runs evaluate
-only it: ``mode: zip``, an axis over ``evaluate.baselines``). The demonstrations are recorded once per seed and replayed into both
-learners (``DIR/demonstrations``). Beside the ablation's own report it writes ``reproduction.md``:
+300 autonomous transitions), x 3 seeds, on both protocols (the paper's 30 targets from new initial
+shapes, and held-out poses). The DQN's runs also evaluate random, random_free_point, path_order and
+the oracle on the same scenarios; Q-learning's runs evaluate only it (``mode: zip``, an axis over
+``evaluate.baselines``). The demonstrations are recorded once per seed and replayed into both
+learners (``OUT/demonstrations``). Beside the ablation's own report it writes ``reproduction.md``:
 
 - the success table (mean [min, max] over seeds within 12 and 18 steps, per protocol and policy)
   beside the paper's 76.7 % / 86.7 %;
