@@ -33,7 +33,7 @@ from pathlib import Path
 from typing import Any
 
 from .errors import InputError, SpecError, SpecProblem
-from .rundir import atomic_write_text
+from .rundir import atomic_write_text, make_directory
 from .spec import AblateSpec, Assignment, ResolvedSpec, dotted_path, resolve_spec
 from .yaml_loader import LoadedYaml, load_yaml_file
 
@@ -339,7 +339,7 @@ def _new_directory(plan: AblationPlan, out: Path) -> Path:
     while directory.exists():
         counter += 1
         directory = base.with_name(f"{base.name}-{counter}")
-    directory.mkdir(parents=True)
+    make_directory(directory, what="the ablation directory")
     return directory
 
 

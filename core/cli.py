@@ -51,7 +51,7 @@ def _build_parser() -> argparse.ArgumentParser:
     run = commands.add_parser("run", help="build a pipeline from a spec and run its train/evaluate protocols")
     run.add_argument("spec", metavar="SPEC")
     run.add_argument("-o", dest="overrides", action="append", default=[], metavar="dotted.key=value")
-    run.add_argument("--out", type=Path, default=Path("runs"), help="parent folder of run directories")
+    run.add_argument("--out", type=Path, default=None, help="parent folder of run directories (default: runs)")
     run.add_argument("--resume", type=Path, metavar="RUN_DIR",
                      help="continue the run in RUN_DIR from its last training checkpoint (same spec and -o)")
     run.add_argument("--demonstrations", type=Path, metavar="DIR",
@@ -124,6 +124,23 @@ def _add_plugin_commands(commands: Any) -> None:
 
 def _block_list(args: argparse.Namespace) -> list[str]:
     return [item.removeprefix("no:") for item in args.block]
+
+
+def _check_block_list(items: Sequence[str]) -> None:
+    """Each ``-p`` item is ``no:NAME`` and NAME names something installed.
+
+    Raises:
+        InputError: an item without ``no:`` (``-p`` only leaves things out), or one that names nothing.
+    """
+    from manipipe.registry.manager import unknown_block_item
+
+    for item in items:
+        if not item.startswith("no:"):
+            raise InputError(f"-p {item}: -p only leaves a plugin out, written -p no:NAME (as pytest's); "
+                             f"did you mean -p no:{item}?")
+        problem = unknown_block_item(item)
+        if problem is not None:
+            raise InputError(f"-p {item}: {problem}")
 
 
 def _cmd_plugins(args: argparse.Namespace) -> int:
@@ -204,7 +221,11 @@ def _cmd_schema(args: argparse.Namespace) -> int:
 
     text = json.dumps(spec_json_schema(block=_block_list(args)), indent=2)
     if args.output is not None:
-        args.output.write_text(text + "\n", encoding="utf-8")
+        try:
+            args.output.write_text(text + "\n", encoding="utf-8")
+        except OSError as error:
+            raise InputError(f"--output {args.output}: cannot write the schema there "
+                             f"({error.strerror or type(error).__name__})") from None
         print(f"wrote {args.output}")
     else:
         print(text)
@@ -214,7 +235,9 @@ def _cmd_schema(args: argparse.Namespace) -> int:
 def _cmd_run(args: argparse.Namespace) -> int:
     from .runner import run_spec
 
-    return run_spec(Path(args.spec), overrides=args.overrides, out=args.out, block=_block_list(args),
+    if args.resume is not None and args.out is not None:
+        raise InputError("--out and --resume: a resumed run stays in its own directory; give one of them")
+    return run_spec(Path(args.spec), overrides=args.overrides, out=args.out or Path("runs"), block=_block_list(args),
                     resume=args.resume, demonstrations=args.demonstrations)
 
 
@@ -240,6 +263,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return EXIT_BAD_INPUT
     try:
+        _check_block_list(args.block)
         if args.command == "reproduce" and getattr(args, "plugin_command", None) is None:
             args.reproduce_parser.print_help(sys.stderr)
             return EXIT_BAD_INPUT

@@ -12,6 +12,7 @@ from typing import Any
 
 import yaml
 
+from .errors import InputError
 from .spec import ResolvedSpec
 
 VERSIONED_PACKAGES = (
@@ -41,6 +42,20 @@ def atomic_write_text(path: Path, text: str) -> None:
     tmp.replace(path)
 
 
+def make_directory(path: Path, *, what: str) -> None:
+    """Make ``path`` (and its parents); it must not exist yet.
+
+    Raises:
+        InputError: it cannot be made there (a file in the way, no permission, a read-only or virtual
+            file system such as ``/proc``), naming the folder and why.
+    """
+    try:
+        path.mkdir(parents=True)
+    except OSError as error:
+        reason = error.strerror or type(error).__name__
+        raise InputError(f"--out {path.parent}: cannot make {what} {path.name} there ({reason})") from None
+
+
 def create_run_dir(resolved: ResolvedSpec, *, parent: Path, name: str | None = None) -> Path:
     """Make ``parent/<name>-<UTC time>-seed<seed>`` holding the resolved spec, versions and seed.
 
@@ -51,7 +66,6 @@ def create_run_dir(resolved: ResolvedSpec, *, parent: Path, name: str | None = N
     """
     if name is not None:
         run_dir = parent / name
-        run_dir.mkdir(parents=True)
     else:
         stamp = dt.datetime.now(dt.UTC).strftime("%Y%m%d-%H%M%S")
         base = parent / f"{resolved.spec.name}-{stamp}-seed{resolved.spec.seed}"
@@ -60,7 +74,7 @@ def create_run_dir(resolved: ResolvedSpec, *, parent: Path, name: str | None = N
         while run_dir.exists():
             counter += 1
             run_dir = base.with_name(f"{base.name}-{counter}")
-        run_dir.mkdir(parents=True)
+    make_directory(run_dir, what="the run directory")
     spec_data: dict[str, Any] = resolved.spec.model_dump(mode="json")
     atomic_write_text(run_dir / "spec.yaml", yaml.safe_dump(spec_data, sort_keys=False))
     meta = {

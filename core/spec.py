@@ -207,7 +207,8 @@ class AblateSpec(SpecModel):
         for index, path in enumerate(paths):
             for other in paths[:index]:
                 if path == other or path.startswith(other + ".") or other.startswith(path + "."):
-                    raise ValueError(f"axes {other!r} and {path!r} overlap: each spec path belongs to one axis")
+                    shared = min(other, path, key=len)
+                    raise ValueError(f"axes {other!r} and {path!r} both set {shared!r}: a path belongs to one axis")
         if self.mode == "zip" and len({len(axis.values) for axis in self.axes}) > 1:
             lengths = ", ".join(f"{axis.path}: {len(axis.values)}" for axis in self.axes)
             raise ValueError(f"mode zip needs axes of one length, got {lengths}")
@@ -445,7 +446,12 @@ def resolve_spec(
         raise SpecError(sorted(problems, key=_problem_order)) from None
 
     from manipipe.registry import get_registry
+    from manipipe.registry.manager import unknown_block_item
 
+    for index, item in enumerate(spec.plugins.block):
+        unknown = unknown_block_item(item)
+        if unknown is not None:
+            problems.append(SpecProblem(locate(("plugins", "block", index), False), f"plugins.block.{index}", unknown))
     block_list = tuple(block) + tuple(spec.plugins.block)
     registry = get_registry(block=block_list)
     configs: dict[str, ComponentConfig] = {}

@@ -137,3 +137,33 @@ def get_plugins(*, block: Iterable[str] = ()) -> LoadedPlugins:
 def get_registry(*, block: Iterable[str] = ()) -> ComponentRegistry:
     """The component registry (see :func:`get_plugins`)."""
     return get_plugins(block=block).registry
+
+
+def unknown_block_item(item: str) -> str | None:
+    """Why block-list ``item`` names nothing installed (a message naming the choices), or None when it names something.
+
+    A name is known when it is a plugin's entry-point name (one that failed to load included), a
+    component's name, or ``kind:name`` of a component.
+    """
+    from .components import did_you_mean
+
+    loaded = get_plugins()
+    manager = loaded.manager
+    plugins = {name for name, _ in manager.list_name_plugin()} if manager is not None else set()
+    plugins |= {failure.plugin for failure in loaded.failures}
+    entries = loaded.registry.entries()
+    components = {entry.name.split("@")[0] for entry in entries}
+    name = item.removeprefix("no:").strip()
+    kind, colon, component = name.partition(":")
+    if colon and kind in KINDS:
+        known = sorted({entry.name.split("@")[0] for entry in entries if entry.kind == kind})
+        if component in known:
+            return None
+        return (f"no {kind} named {component!r} to leave out{did_you_mean(component, known)} {kind} components: "
+                f"{', '.join(known)}")
+    if name in plugins or name in components:
+        return None
+    choices = sorted(plugins | components)
+    return (f"{name!r} names no installed plugin or component{did_you_mean(name, choices)}; plugins: "
+            f"{', '.join(sorted(plugins))} (components: `manipipe plugins`; or kind:name)")
+

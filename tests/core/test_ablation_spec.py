@@ -153,7 +153,7 @@ def test_a_params_mismatch_of_a_swapped_plugin_names_the_cell(tmp_path):
     ("ablate:\n  axes:\n    - {path: seed, values: [1, 2]}\n", "cannot be ablated"),
     ("ablate:\n  axes:\n    - {path: policy, values: [{plugin: sarsa}]}\n"
      "    - {path: policy.params.alpha, values: [1]}\n",
-     "overlap"),
+     "both set"),
     ("ablate:\n  mode: zip\n  axes:\n    - {path: policy.plugin, values: [sarsa]}\n"
      "    - {path: policy.params.alpha, values: [0.1, 0.2]}\n", "one length"),
     ("ablate:\n  axes:\n    - {path: policy.plugin, values: []}\n", "at least 1"),
