@@ -69,21 +69,53 @@ def write_checkpoint(path: Path, payload: dict[str, Any]) -> Path:
     return path
 
 
+def load_torch_file(path: Path, *, what: str) -> Any:
+    """``torch.load(path, weights_only=True)`` on the CPU, every failure one line in manipipe's words.
+
+    Torch's own text is never shown: it is cut mid-sentence on one line, and for a pickle it suggests
+    ``weights_only=False``, which would run the file's code.
+
+    Args:
+        path: the file.
+        what: what the file should be (``training checkpoint``, ``dqn checkpoint``): named in messages.
+
+    Raises:
+        InputError: the file is missing, unreadable, truncated or corrupt, or holds Python objects
+            (a foreign or tampered pickle: never unpickled).
+    """
+    import pickle
+    import warnings
+    import zipfile
+
+    import torch
+
+    if not path.is_file():
+        raise InputError(f"{path}: no {what} here (no such file)")
+    try:
+        with warnings.catch_warnings():  # torch warns about foreign pickle protocols on stderr: one line is ours
+            warnings.simplefilter("ignore")
+            return torch.load(path, map_location="cpu", weights_only=True)
+    except (pickle.UnpicklingError, RuntimeError, EOFError, zipfile.BadZipFile, ValueError) as error:
+        text = str(error)
+        if "unsupported global" in text.lower():  # a class or function to import: objects manipipe never writes
+            raise InputError(f"{path}: not a {what}: it holds Python objects that manipipe never writes (a foreign "
+                             "or tampered pickle); it was not unpickled. Use a file manipipe wrote") from None
+        raise InputError(f"{path}: not a {what}: the file is truncated or corrupt (not a complete torch file); "
+                         "write it again or use another") from None
+    except OSError as error:
+        raise InputError(f"{path}: cannot read the {what} ({error.strerror or type(error).__name__})") from None
+    except Exception:  # torch raises many kinds for foreign bytes
+        raise InputError(f"{path}: not a {what}: torch cannot read it as one (truncated, corrupt or of another "
+                         "program); write it again or use another") from None
+
+
 def read_checkpoint(path: Path) -> dict[str, Any]:
     """Read a checkpoint written by :func:`write_checkpoint`.
 
     Raises:
         InputError: the file is missing, corrupt, not a manipipe training checkpoint, or of another version.
     """
-    import torch
-
-    if not path.is_file():
-        raise InputError(f"{path}: no training checkpoint here")
-    try:
-        payload = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as error:  # corrupt zip, foreign pickle, unsafe globals: all one answer
-        first = (str(error).strip().splitlines() or [type(error).__name__])[0]
-        raise InputError(f"{path}: not a readable training checkpoint ({first[:160]})") from None
+    payload = load_torch_file(path, what="training checkpoint")
     if not isinstance(payload, dict) or payload.get("format") != TRAINING_FORMAT:
         raise InputError(f"{path}: not a manipipe training checkpoint (no format {TRAINING_FORMAT!r} header)")
     if payload.get("version") != TRAINING_VERSION:

@@ -136,7 +136,8 @@ def test_resume_refuses_another_spec_and_a_corrupt_checkpoint(runs: dict[str, Pa
     (copy / "checkpoints" / "training.ckpt").write_bytes(b"\x00corrupt" * 10)
     corrupt = _run(repo, "--resume", str(copy))
     assert corrupt.returncode == 2
-    assert "not a readable training checkpoint" in corrupt.stderr and "Traceback" not in corrupt.stderr
+    assert "not a training checkpoint: the file is truncated or corrupt" in corrupt.stderr
+    assert "Traceback" not in corrupt.stderr and len(corrupt.stderr.strip().splitlines()) == 1
 
 
 # A checkpoint inside the demonstration phase: the first goal changes after 4 transitions, 2 before the

@@ -421,11 +421,13 @@ class DQNPolicy(GraspPolicy):
         path.write_bytes(buffer.getvalue())
 
     def _load(self, path: Path) -> None:
+        from manipipe.core.checkpoints import load_torch_file
+        from manipipe.core.errors import InputError
+
         try:
-            payload = torch.load(path, map_location="cpu", weights_only=True)
-        except Exception as error:  # torch raises many kinds for foreign bytes (pickle, zip, unsafe globals)
-            first = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
-            raise InvalidInputError(f"{path}: not a dqn checkpoint ({first[:160]})") from None
+            payload = load_torch_file(Path(path), what="dqn checkpoint")
+        except InputError as error:
+            raise InvalidInputError(str(error)) from None
         if not isinstance(payload, dict) or payload.get("format") != CHECKPOINT_FORMAT:
             raise InvalidInputError(f"{path}: not a dqn checkpoint (no format {CHECKPOINT_FORMAT!r} header)")
         if payload.get("version") != CHECKPOINT_VERSION:
