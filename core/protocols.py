@@ -372,6 +372,9 @@ class TrainingControl(EpisodeControl):
         self.reached = at_threshold or record.terminated
         self.terminal = record.terminated or (at_threshold and trainer.spec.terminal_at_threshold)
         self.last = self.reached or step + 1 >= self.limit or record.fault is not None
+        # The logged flag is the training episode's end, as the learner is told (the task's own step budget
+        # is evaluation's: a training episode runs by change_target_every).
+        record.truncated = self.last and not self.terminal
         return self.last
 
     def needs_next_action(self) -> bool:

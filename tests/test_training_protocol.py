@@ -186,3 +186,19 @@ def test_the_release_offset_planes_point_from_each_rope_cell_to_where_its_grasp_
         assert not state.features["release_distance"][off_rope].any()
     finally:
         pipe.close()
+
+
+def test_the_logged_truncation_is_the_training_episodes_end():
+    # the task's own budget (max_steps 3) is shorter than a training episode (6): the flag must follow the episode
+    spec = small_spec(policy=DQN, train={"demonstrations": 6, "autonomous": 6, "change_target_every": 6,
+                                         "targets": 2, "threshold_start": 0.99, "threshold_end": 0.99})
+    assert spec.spec.task.params["max_steps"] == 3
+    records = []
+    _, _, result, seen = _train(spec, on_step=lambda phase, policy, scenario, record: records.append(record))
+    assert len(records) == len(seen) == 12
+    lengths = [int(episode["steps"]) for episode in result.episodes]
+    assert sum(lengths) == 12 and max(lengths) > 3, lengths  # an episode runs past the task's max_steps
+    ends = set(np.cumsum(lengths) - 1)
+    for index, record in enumerate(records):
+        assert record.truncated == (index in ends and not seen[index].terminated), (index, lengths)
+    assert [r.truncated for r in records] == [t.truncated for t in seen], "the log and the learner agree"
