@@ -66,6 +66,27 @@ ReplayedStepCallback = Callable[[dict[str, Any]], None]
 """Called for every transition replayed from recorded demonstrations with its metrics-log row."""
 
 
+@dataclass
+class StopRequest:
+    """A request to stop training at the next episode boundary where a checkpoint can be written.
+
+    Set from a signal handler (:func:`manipipe.core.runner.stop_on_signals`): the trainer checkpoints
+    there and raises :class:`TrainingStopped`, so that ``--resume`` continues from that transition.
+    """
+
+    requested: bool = False
+    graceful: bool = False
+    """Whether a signal now asks for a stop at the next boundary (training) rather than at once."""
+
+
+class TrainingStopped(KeyboardInterrupt):
+    """Training stopped on request, after writing a checkpoint at ``transitions``."""
+
+    def __init__(self, transitions: int) -> None:
+        super().__init__(f"stopped after {transitions} transitions")
+        self.transitions = transitions
+
+
 class Trainer:
     """The two-phase training protocol as a resumable loop.
 
@@ -85,8 +106,11 @@ class Trainer:
                  evaluate_budget: BudgetEvaluator | None = None,
                  demonstrations: DemonstrationLog | None = None, record: DemonstrationLog | None = None,
                  on_replayed_step: ReplayedStepCallback | None = None,
-                 on_recorded: Callable[[DemonstrationLog], None] | None = None) -> None:
+                 on_recorded: Callable[[DemonstrationLog], None] | None = None,
+                 stop: StopRequest | None = None) -> None:
         self.pipeline = pipeline
+        self.stop = stop if stop is not None else StopRequest()
+        """Set it to stop at the next checkpointable episode boundary (a checkpoint is written there)."""
         self.spec = spec
         self.learner = learner if learner is not None else pipeline.policy
         self.demonstrator = pipeline.build_policy(spec.demonstrator)
@@ -184,9 +208,12 @@ class Trainer:
             self._evaluate_budget()
             due = self.result.transitions - self._checkpointed >= self.spec.checkpoint_every
             exportable = not self._keep_scene or self.pipeline.scene.supports_state_export
-            if self.on_checkpoint is not None and (due or self.finished) and exportable:
+            stopping = self.stop.requested and not self.finished and exportable
+            if self.on_checkpoint is not None and (due or self.finished or stopping) and exportable:
                 self.on_checkpoint(self)
                 self._checkpointed = self.result.transitions
+            if stopping:
+                raise TrainingStopped(self.result.transitions)
         return self.result
 
     @property

@@ -7,10 +7,13 @@ package versions), ``metrics.jsonl`` (one JSON object per transition and per epi
 
 from __future__ import annotations
 
+import contextlib
 import json
+import shlex
+import signal
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
@@ -21,8 +24,10 @@ from .interfaces import GraspPolicy
 from .pipeline import Pipeline
 from .protocols import (
     PolicyEvaluation,
+    StopRequest,
     Trainer,
     TrainingResult,
+    TrainingStopped,
     evaluate,
     evaluation_scenarios,
 )
@@ -92,11 +97,54 @@ def run_spec(spec_path: Path, *, overrides: Sequence[str], out: Path, block: Seq
     else:
         run_dir = create_run_dir(resolved, parent=out)
         print(f"run directory: {run_dir}", flush=True)
-    summary = run_pipeline(resolved, run_dir, resume=resume is not None, demonstrations=demonstrations)
+    try:
+        summary = run_pipeline(resolved, run_dir, resume=resume is not None, demonstrations=demonstrations)
+    except KeyboardInterrupt as stopped:
+        blocked = [b for b in block if b not in resolved.spec.plugins.block]
+        words = ["manipipe", *[w for b in blocked for w in ("-p", f"no:{b}")], "run", str(spec_path),
+                 *[w for o in overrides for w in ("-o", o)], "--resume", str(run_dir),
+                 *(["--demonstrations", str(demonstrations)] if demonstrations is not None else [])]
+        kept = (f"checkpoint written after {stopped.transitions} training transitions"
+                if isinstance(stopped, TrainingStopped) else "the last checkpoint and every finished evaluation "
+                "episode are kept")
+        print(f"manipipe: interrupted; {kept}; continue with: {' '.join(shlex.quote(w) for w in words)}",
+              file=sys.stderr, flush=True)
+        return 130
     print(f"report: {run_dir / 'report.md'}")
     for line in summary.get("headline", []):
         print(line)
     return 0
+
+
+@contextlib.contextmanager
+def stop_on_signals(stop: StopRequest) -> Iterator[None]:
+    """SIGINT and SIGTERM during the block stop a run without losing what it computed.
+
+    While ``stop.graceful`` (training), the first asks the trainer to stop at its next checkpointable
+    episode boundary (it writes a checkpoint there); otherwise, or the second time,
+    :class:`KeyboardInterrupt` at once (an evaluation keeps every finished episode). Outside the main
+    thread (where Python allows no handler) the block runs as it is.
+    """
+
+    def handle(signum: int, frame: Any) -> None:
+        del frame
+        if stop.graceful and not stop.requested:
+            stop.requested = True
+            print(f"manipipe: {signal.Signals(signum).name}: stopping at the end of this episode to write a "
+                  "checkpoint (again to stop at once)", file=sys.stderr, flush=True)
+            return
+        raise KeyboardInterrupt
+
+    try:
+        previous = {sig: signal.signal(sig, handle) for sig in (signal.SIGINT, signal.SIGTERM)}
+    except ValueError:  # not the main thread
+        yield
+        return
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 def check_resumable(run_dir: Path, resolved: ResolvedSpec) -> Path:
@@ -154,7 +202,7 @@ def _read_training_checkpoints(jobs: Sequence[TrainingJob]) -> list[dict[str, An
 
 def _train_jobs(resolved: ResolvedSpec, pipeline: Pipeline, jobs: Sequence[TrainingJob],
                 payloads: Sequence[dict[str, Any] | None], log: MetricsLog, *,
-                demonstrations: Path | None = None) -> None:
+                demonstrations: Path | None = None, stop: StopRequest | None = None) -> None:
     """Train every job in order, checkpointing each; a job with a payload continues from it.
 
     A finished job's payload restores it without running a transition; an unfinished one goes on
@@ -211,7 +259,7 @@ def _train_jobs(resolved: ResolvedSpec, pipeline: Pipeline, jobs: Sequence[Train
                           on_checkpoint=on_checkpoint,
                           evaluate_budget=_budget_evaluator(resolved, pipeline, job, log) if main else None,
                           demonstrations=replay, record=record, on_replayed_step=on_replayed_step,
-                          on_recorded=on_recorded)
+                          on_recorded=on_recorded, stop=stop)
         if payload is not None:
             try:
                 trainer.restore(from_safe(payload["trainer"]))
@@ -343,10 +391,20 @@ def run_pipeline(resolved: ResolvedSpec, run_dir: Path, *, resume: bool = False,
         keep = (int(latest[-1]["metrics_bytes"]) if latest
                 else int(written[-1]["metrics_bytes"]) if written else 0)
         _truncate(log_path, keep)
+        if not written and not latest:
+            print(f"{run_dir}: no checkpoint was written before it stopped: the run starts again from transition 0",
+                  file=sys.stderr, flush=True)
     log = MetricsLog(log_path)
+    stop = StopRequest()
+    signals = stop_on_signals(stop)
+    signals.__enter__()
     try:
         if jobs:
-            _train_jobs(resolved, pipeline, jobs, payloads, log, demonstrations=demonstrations)
+            stop.graceful = True
+            try:
+                _train_jobs(resolved, pipeline, jobs, payloads, log, demonstrations=demonstrations, stop=stop)
+            finally:
+                stop.graceful = False
             training = jobs[0].result
             assert training is not None
             summary["train"] = _training_summary(jobs[0])
@@ -403,6 +461,7 @@ def run_pipeline(resolved: ResolvedSpec, run_dir: Path, *, resume: bool = False,
             figures.append(str(path.relative_to(run_dir)))
         summary["figures"] = figures
     finally:
+        signals.__exit__(None, None, None)
         log.close()
         pipeline.close()
     summary["wall_time_s"] = round(time.perf_counter() - started, 2)

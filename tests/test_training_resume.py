@@ -187,3 +187,27 @@ def test_resuming_an_unrecorded_demonstration_phase_into_a_log_is_refused(repo: 
     lines = refused.stderr.strip().splitlines()
     assert len(lines) == 1 and "without recording them" in lines[0] and "Traceback" not in refused.stderr
     assert not list((tmp_path / "logs").glob("*.ckpt"))
+
+
+def test_ctrl_c_checkpoints_at_the_episode_end_and_says_how_to_resume(runs: dict[str, Path], repo: Path,
+                                                                     tmp_path: Path) -> None:
+    process = subprocess.Popen([MANIPIPE, "run", _spec(repo), *SMALL, "--out", str(tmp_path)],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=repo, env=ENV)
+    assert process.stdout is not None
+    run_dir = _run_dir(process.stdout.readline())
+    log = run_dir / "metrics.jsonl"
+    deadline = time.monotonic() + 300
+    while time.monotonic() < deadline and not (log.exists() and '"phase": "train"' in log.read_text()):
+        time.sleep(0.05)
+    process.send_signal(signal.SIGINT)
+    _, err = process.communicate(timeout=300)
+    assert process.returncode == 130, err
+    assert "SIGINT: stopping at the end of this episode to write a checkpoint" in err
+    assert f"--resume {run_dir}" in err and "continue with: manipipe run" in err and "Traceback" not in err
+    stopped_at = torch.load(run_dir / "checkpoints" / "training.ckpt", weights_only=True)["trainer"]["transitions"]
+    assert f"checkpoint written after {stopped_at} training transitions" in err
+    assert 0 < stopped_at < 14
+    resumed = _run(repo, "--resume", str(run_dir))
+    assert resumed.returncode == 0, resumed.stderr
+    assert f"resuming dqn at transition {stopped_at}" in resumed.stderr
+    assert _transitions(run_dir) == _transitions(runs["straight"])
