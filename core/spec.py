@@ -19,7 +19,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from .config import ComponentConfig
+from .config import ComponentConfig, NoBooleanCounts
 from .errors import SourceLocation, SpecError, SpecProblem
 from .yaml_loader import LoadedYaml, load_yaml_file, load_yaml_text, parse_override, set_by_path
 
@@ -44,8 +44,8 @@ RUN_NAME = re.compile(rf"[^\W_][\w.-]{{0,{MAX_NAME - 1}}}")
 """A spec name: a word character that is no underscore, then word characters, '.' and '-' (Unicode letters too)."""
 
 
-class SpecModel(BaseModel):
-    """Base of the spec's own models: unknown keys and non-finite numbers are refused."""
+class SpecModel(NoBooleanCounts):
+    """Base of the spec's own models: unknown keys, non-finite numbers and booleans for integers are refused."""
 
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 

@@ -241,3 +241,26 @@ def test_schema_includes_plugin_params(cli):
     assert threshold["properties"]["params"]["additionalProperties"] is False
     policy_names = {v["properties"]["plugin"]["const"] for v in schema["properties"]["policy"]["anyOf"][0]["oneOf"]}
     assert {"q_learning", "sarsa", "oracle", "random"} <= policy_names
+
+
+@pytest.mark.parametrize(("override", "field"), [
+    ("train.autonomous=true", "train.autonomous"),
+    ("seed=false", "seed"),
+    ("evaluate.milestones=[true, 2]", "evaluate.milestones"),
+    ("policy.params.alpha=0.5", None),  # a float stays a float
+])
+def test_a_boolean_is_no_count(cli, problem_line, tmp_path, override, field):
+    spec = write(tmp_path, GOOD + "evaluate: {scenarios: 2, max_steps: 3, milestones: [3]}\n")
+    code, out, err = cli("validate", str(spec), "-o", override)
+    if field is None:
+        assert code == 0, err
+        return
+    match = one_problem(cli, problem_line, str(spec), "-o", override)
+    assert match["field"] == field and "expects an integer, got a boolean" in match["message"]
+
+
+def test_a_boolean_is_no_count_in_plugin_params(cli, problem_line, tmp_path):
+    spec = write(tmp_path, GOOD.replace("    alpha: 0.2\n", "    alpha: 0.2\n  ").replace(
+        "policy:\n  plugin: q_learning", "policy:\n  plugin: dqn").replace("    alpha: 0.2\n  ", "    channels: true\n"))
+    match = one_problem(cli, problem_line, str(spec))
+    assert match["field"] == "policy.params.channels" and "expects an integer, got a boolean (true)" in match["message"]
