@@ -10,7 +10,7 @@ from pydantic import BaseModel, ConfigDict, ValidationInfo, field_validator
 
 
 def _wants_integer(annotation: Any) -> bool:
-    """Whether a field of ``annotation`` holds integers (``int``, ``int | None``, ``list[int]``, ...) and no booleans."""
+    """Whether a field of ``annotation`` holds integers (``int``, ``int | None``, ``list[int]``, ...), not booleans."""
     if annotation is bool:
         return False
     if annotation is int:

@@ -251,7 +251,7 @@ def test_schema_includes_plugin_params(cli):
 ])
 def test_a_boolean_is_no_count(cli, problem_line, tmp_path, override, field):
     spec = write(tmp_path, GOOD + "evaluate: {scenarios: 2, max_steps: 3, milestones: [3]}\n")
-    code, out, err = cli("validate", str(spec), "-o", override)
+    code, _, err = cli("validate", str(spec), "-o", override)
     if field is None:
         assert code == 0, err
         return
