@@ -260,7 +260,7 @@ def test_a_boolean_is_no_count(cli, problem_line, tmp_path, override, field):
 
 
 def test_a_boolean_is_no_count_in_plugin_params(cli, problem_line, tmp_path):
-    spec = write(tmp_path, GOOD.replace("    alpha: 0.2\n", "    alpha: 0.2\n  ").replace(
-        "policy:\n  plugin: q_learning", "policy:\n  plugin: dqn").replace("    alpha: 0.2\n  ", "    channels: true\n"))
+    text = GOOD.replace("policy:\n  plugin: q_learning", "policy:\n  plugin: dqn")
+    spec = write(tmp_path, text.replace("    alpha: 0.2\n", "    channels: true\n"))
     match = one_problem(cli, problem_line, str(spec))
     assert match["field"] == "policy.params.channels" and "expects an integer, got a boolean (true)" in match["message"]
