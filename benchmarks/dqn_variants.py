@@ -415,7 +415,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         variant, seed = job
         overrides = [*_overrides(args.simulator, seed, args.quick, args.scene), *variant_overrides(variant),
-                     "train.autonomous=0", "evaluate.scenarios=1", "evaluate.max_steps=1", "evaluate.baselines=[]",
+                     "train.autonomous=0", "evaluate.scenarios=1", "evaluate.max_steps=1", "evaluate.milestones=[1]",
+                     "evaluate.baselines=[]",
                      "evaluate.protocol=[held_out]"]
         resolved = load_spec(SPEC, overrides=overrides).spec.model_dump(mode="json")
         return demonstration_path(demonstrations, resolved), overrides

@@ -17,7 +17,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationInfo, field_validator, model_validator
 
 from .config import ComponentConfig, NoBooleanCounts
 from .errors import SourceLocation, SpecError, SpecProblem
@@ -138,6 +138,10 @@ EvaluationProtocol = Literal["held_out", "paper"]
 """The evaluation protocols ``evaluate.protocol`` can name."""
 
 
+DEFAULT_MILESTONES = (12, 18)
+"""Success is reported within these step counts unless ``evaluate.milestones`` says otherwise."""
+
+
 class EvaluateSpec(SpecModel):
     """The evaluation protocol (section VI): held-out scenarios and success milestones."""
 
@@ -146,7 +150,9 @@ class EvaluateSpec(SpecModel):
     max_steps: int = Field(18, ge=1, description="Steps per scenario before it counts as a failure "
                            "(success is the task's own condition).")
     figures: int = Field(6, ge=0, description="Scenarios of the main policy drawn as step montages.")
-    milestones: list[int] = Field(default_factory=lambda: [12, 18], description="Report success within N steps.")
+    milestones: list[int] = Field(default_factory=lambda: list(DEFAULT_MILESTONES), description="Report success "
+                                  "within N steps (each at most max_steps; default: those of 12 and 18 within "
+                                  "max_steps, else max_steps).")
     baselines: list[str] = Field(default_factory=list, description="Policies evaluated on the same scenarios.")
     protocol: list[EvaluationProtocol] = Field(
         default_factory=lambda: list[EvaluationProtocol](["held_out"]),
@@ -159,6 +165,24 @@ class EvaluateSpec(SpecModel):
     def _protocols_distinct(self) -> EvaluateSpec:
         if not self.protocol or len(set(self.protocol)) != len(self.protocol):
             raise ValueError(f"protocol must name distinct protocols (held_out, paper), got {self.protocol}")
+        return self
+
+    @field_validator("milestones")
+    @classmethod
+    def _milestones_inside(cls, milestones: list[int], info: ValidationInfo) -> list[int]:
+        max_steps = info.data.get("max_steps")
+        if max_steps is None:  # max_steps itself is wrong: reported on its own
+            return milestones
+        beyond = [m for m in milestones if not 1 <= m <= max_steps]
+        if beyond or not milestones or len(set(milestones)) != len(milestones):
+            raise ValueError(f"milestones must be distinct step counts from 1 to max_steps ({max_steps}), got "
+                             f"{milestones}")
+        return milestones
+
+    @model_validator(mode="after")
+    def _default_milestones(self) -> EvaluateSpec:
+        if "milestones" not in self.model_fields_set:
+            self.milestones = [m for m in DEFAULT_MILESTONES if m <= self.max_steps] or [self.max_steps]
         return self
 
 

@@ -28,7 +28,8 @@ SMALL = [
     "-o", "train.demonstrations=6", "-o", "train.autonomous=8", "-o", "train.checkpoint_every=3",
     "-o", "train.change_target_every=4", "-o", "train.updates_per_transition=2", "-o", "train.evaluate_at=[5]",
     "-o", "policy.params.channels=8", "-o", "policy.params.batch_size=8", "-o", "policy.params.learn_starts=4",
-    "-o", "evaluate.scenarios=2", "-o", "evaluate.max_steps=2", "-o", "evaluate.figures=1",
+    "-o", "evaluate.scenarios=2", "-o", "evaluate.max_steps=2", "-o", "evaluate.milestones=[1,2]",
+    "-o", "evaluate.figures=1",
     "-o", "evaluate.baselines=[random]",
 ]
 ENV = {**os.environ, "OMP_NUM_THREADS": "1"}

@@ -264,3 +264,18 @@ def test_a_boolean_is_no_count_in_plugin_params(cli, problem_line, tmp_path):
     spec = write(tmp_path, text.replace("    alpha: 0.2\n", "    channels: true\n"))
     match = one_problem(cli, problem_line, str(spec))
     assert match["field"] == "policy.params.channels" and "expects an integer, got a boolean (true)" in match["message"]
+
+
+def test_milestones_beyond_max_steps_are_refused(cli, problem_line, tmp_path):
+    spec = write(tmp_path, GOOD + "evaluate:\n  max_steps: 10\n  milestones: [5, 12]\n")
+    match = one_problem(cli, problem_line, str(spec))
+    assert (match["line"], match["field"]) == ("22", "evaluate.milestones")
+    assert "from 1 to max_steps (10), got [5, 12]" in match["message"]
+
+
+def test_default_milestones_stay_inside_max_steps():
+    from manipipe.core.spec import EvaluateSpec
+
+    assert EvaluateSpec.model_validate({}).milestones == [12, 18]
+    assert EvaluateSpec.model_validate({"max_steps": 14}).milestones == [12]
+    assert EvaluateSpec.model_validate({"max_steps": 3}).milestones == [3]
