@@ -29,8 +29,16 @@ class _Parser(argparse.ArgumentParser):
 
 
 
+EXIT_CODES = ("exit codes: 0 success; 2 bad input (spec, override, params, file, option), one line per problem, "
+              "nothing started; 1 anything else (MANIPIPE_DEBUG=1 shows a traceback); 130 interrupted (the resume "
+              "command is printed). Leave a plugin out with -p no:NAME before the command.")
+OVERRIDE_HELP = ("set a spec value, as in the spec: -o policy.params.alpha=0.3, -o 'evaluate.milestones=[6,12]' "
+                 "(YAML values; list items by index: primitives.0.plugin); repeatable")
+
+
 def _build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="manipipe", description="Compose, validate and run robot-learning manipulation pipelines.")
+    parser = _Parser(prog="manipipe", description="Compose, validate and run robot-learning manipulation pipelines.",
+                     epilog=EXIT_CODES)
     parser.add_argument("--version", action="version", version=f"manipipe {__version__}")
     parser.add_argument(
         "-p", dest="block", action="append", default=[], metavar="no:NAME",
@@ -38,28 +46,36 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
 
-    plugins = commands.add_parser("plugins", help="list every component the installed plugins provide")
+    plugins = commands.add_parser(
+        "plugins", epilog=EXIT_CODES, help="list every component the installed plugins provide")
     plugins.add_argument("--json", action="store_true", help="print a JSON list of objects")
 
-    validate = commands.add_parser("validate", help="check pipeline specs; prints one line per problem")
+    validate = commands.add_parser(
+        "validate", epilog=EXIT_CODES, help="check pipeline specs; prints one line per problem")
     validate.add_argument("specs", nargs="+", metavar="SPEC")
-    validate.add_argument("-o", dest="overrides", action="append", default=[], metavar="dotted.key=value")
+    validate.add_argument("-o", dest="overrides", action="append", default=[], metavar="dotted.key=value",
+                          help=OVERRIDE_HELP)
 
-    schema = commands.add_parser("schema", help="print the JSON Schema of specs (plugin params included)")
+    schema = commands.add_parser(
+        "schema", epilog=EXIT_CODES, help="print the JSON Schema of specs (plugin params included)")
     schema.add_argument("--output", type=Path, help="write it to a file instead")
 
-    run = commands.add_parser("run", help="build a pipeline from a spec and run its train/evaluate protocols")
+    run = commands.add_parser(
+        "run", epilog=EXIT_CODES, help="build a pipeline from a spec and run its train/evaluate protocols")
     run.add_argument("spec", metavar="SPEC")
-    run.add_argument("-o", dest="overrides", action="append", default=[], metavar="dotted.key=value")
+    run.add_argument("-o", dest="overrides", action="append", default=[], metavar="dotted.key=value",
+                     help=OVERRIDE_HELP)
     run.add_argument("--out", type=Path, default=None, help="parent folder of run directories (default: runs)")
     run.add_argument("--resume", type=Path, metavar="RUN_DIR",
                      help="continue the run in RUN_DIR from its last training checkpoint (same spec and -o)")
     run.add_argument("--demonstrations", type=Path, metavar="DIR",
                      help="record the demonstration phase into DIR, or replay it from there when DIR already holds "
                      "this spec's (keyed by everything the phase depends on; the learner's params are not part of it)")
-    ablate = commands.add_parser("ablate", help="run every cell x seed of the spec's ablate section, locally or on Ray")
+    ablate = commands.add_parser(
+        "ablate", epilog=EXIT_CODES, help="run every cell x seed of the spec's ablate section, locally or on Ray")
     ablate.add_argument("spec", metavar="SPEC")
-    ablate.add_argument("-o", dest="overrides", action="append", default=[], metavar="dotted.key=value")
+    ablate.add_argument("-o", dest="overrides", action="append", default=[], metavar="dotted.key=value",
+                        help=OVERRIDE_HELP)
     ablate.add_argument("--out", type=Path, default=None,
                         help="parent folder of the ablation directory (default: runs)")
     ablate.add_argument("--workers", type=int, default=None, metavar="N",
@@ -86,13 +102,13 @@ def _add_reproductions(commands: Any) -> None:
 
     entries = get_registry().reproductions()
     reproduce = commands.add_parser(
-        "reproduce", help="run a paper's evaluation with one command: "
+        "reproduce", epilog=EXIT_CODES, help="run a paper's evaluation with one command: "
         + (", ".join(entry.name for entry in entries) or "none installed"))
     names = reproduce.add_subparsers(dest="reproduction", metavar="NAME", parser_class=_Parser)
     for entry in entries:
         try:
             module = importlib.import_module(entry.module)
-            sub = names.add_parser(entry.name, help=entry.help)
+            sub = names.add_parser(entry.name, help=entry.help, epilog=EXIT_CODES)
             module.configure(sub)
         except Exception as error:  # a broken application must not break the other commands
             print(f"manipipe: warning: reproduction {entry.name!r} ({entry.module}) is unavailable: "
@@ -113,7 +129,7 @@ def _add_plugin_commands(commands: Any) -> None:
             continue
         try:
             module = importlib.import_module(entry.module)
-            sub = commands.add_parser(entry.name, help=entry.help)
+            sub = commands.add_parser(entry.name, help=entry.help, epilog=EXIT_CODES)
             module.configure(sub)
         except Exception as error:  # a broken plugin command must not break the built-in ones
             print(f"manipipe: warning: command {entry.name!r} ({entry.module}) is unavailable: "
