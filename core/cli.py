@@ -204,7 +204,7 @@ def _cmd_plugins(args: argparse.Namespace) -> int:
 
 def _cmd_validate(args: argparse.Namespace) -> int:
     from .errors import SpecError
-    from .spec import load_spec
+    from .spec import load_spec, unrunnable
 
     failed = False
     for path in args.specs:
@@ -214,6 +214,11 @@ def _cmd_validate(args: argparse.Namespace) -> int:
             failed = True
             for problem in error.problems:
                 print(problem, file=sys.stderr)
+            continue
+        problem = unrunnable(resolved)
+        if problem is not None:
+            failed = True
+            print(f"{path}: {problem}", file=sys.stderr)
             continue
         sections = ", ".join(resolved.configs) or "no components"
         cells = ""

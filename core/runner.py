@@ -33,7 +33,7 @@ from .protocols import (
 )
 from .report import headline, protocol_headline, report_markdown, success_rates, write_success_figure
 from .rundir import atomic_write_text, create_run_dir
-from .spec import EvaluateSpec, ResolvedSpec, load_spec
+from .spec import EvaluateSpec, ResolvedSpec, load_spec, unrunnable
 from .types import Scenario
 
 
@@ -80,14 +80,9 @@ def run_spec(spec_path: Path, *, overrides: Sequence[str], out: Path, block: Seq
     """
     resolved = load_spec(spec_path, overrides=overrides, block=block)
     spec = resolved.spec
-    if spec.simulator is None:
-        from manipipe.registry import get_registry
-
-        known = ", ".join(get_registry(block=resolved.block).names("simulator")) or "none installed"
-        raise InputError(f"{spec_path}: the spec has no 'simulator' section; `manipipe run` needs one "
-                         f"(simulators: {known})")
-    if spec.train is None and spec.evaluate is None:
-        raise InputError(f"{spec_path}: the spec has neither a 'train' nor an 'evaluate' section: nothing to run")
+    problem = unrunnable(resolved)
+    if problem is not None:
+        raise InputError(f"{spec_path}: {problem}")
     if spec.ablate is not None:
         print(f"{spec_path}: note: its ablate section is run by `manipipe ablate`; `manipipe run` runs the spec as "
               "written", file=sys.stderr, flush=True)

@@ -528,6 +528,19 @@ def resolve_spec(
                         overrides=override_texts)
 
 
+def unrunnable(resolved: ResolvedSpec) -> str | None:
+    """Why ``manipipe run`` cannot run this valid spec (``validate`` says the same), or None when it can."""
+    spec = resolved.spec
+    if spec.simulator is None:
+        from manipipe.registry import get_registry
+
+        known = ", ".join(get_registry(block=resolved.block).names("simulator")) or "none installed"
+        return f"the spec has no 'simulator' section; `manipipe run` needs one (simulators: {known})"
+    if spec.train is None and spec.evaluate is None:
+        return "the spec has neither a 'train' nor an 'evaluate' section: nothing to run"
+    return None
+
+
 def load_spec(
     source: str | os.PathLike[str], *, overrides: Iterable[str] = (), block: Iterable[str] = ()
 ) -> ResolvedSpec:

@@ -42,7 +42,8 @@ def test_a_spec_using_it_validates(installed_plugin, manipipe_cmd, tmp_path):
     target, _ = installed_plugin
     spec = tmp_path / "spec.yaml"
     spec.write_text("name: third_party\nrepresentation: {plugin: grid_path}\n"
-                    "policy: {plugin: farthest_cell, params: {explore_probability: 0.2}}\n")
+                    "policy: {plugin: farthest_cell, params: {explore_probability: 0.2}}\n"
+                    "simulator: {plugin: mujoco}\nevaluate: {scenarios: 1}\n")
     ok = manipipe_cmd("validate", str(spec), env={"PYTHONPATH": str(target)})
     assert ok.returncode == 0, ok.stderr
     bad = manipipe_cmd("validate", str(spec), "-o", "policy.params.explore_probability=2",

@@ -51,9 +51,24 @@ def one_problem(cli, problem_line, *args):
 
 
 def test_good_spec_validates(cli, tmp_path):
-    code, out, err = cli("validate", str(write(tmp_path, GOOD)))
+    code, out, err = cli("validate", str(write(tmp_path, GOOD + "simulator: {plugin: mujoco}\n")))
     assert code == 0, err
     assert "ok" in out
+
+
+def test_a_spec_run_cannot_run_is_refused_by_validate_too(cli, tmp_path):
+    only_name = write(tmp_path, "name: lonely\n", "lonely.yaml")
+    no_simulator = write(tmp_path, GOOD, "partial.yaml")
+    nothing = write(tmp_path, "name: idle\nsimulator: {plugin: mujoco}\n", "idle.yaml")
+    for spec, expected in ((only_name, "no 'simulator' section"), (no_simulator, "no 'simulator' section"),
+                           (nothing, "neither a 'train' nor an 'evaluate' section")):
+        answers = []
+        for command in ("validate", "run"):
+            code, _, err = cli(command, str(spec), *(["--out", str(tmp_path / "out")] if command == "run" else []))
+            assert code == 2 and expected in err and err.count("\n") == 1, (command, err)
+            answers.append(err.removeprefix("manipipe: error: "))
+        assert answers[0] == answers[1] and answers[0].startswith(f"{spec}: the spec has")
+    assert not (tmp_path / "out").exists()
 
 
 def test_yaml_syntax_error(cli, problem_line, tmp_path):
@@ -250,7 +265,8 @@ def test_schema_includes_plugin_params(cli):
     ("policy.params.alpha=0.5", None),  # a float stays a float
 ])
 def test_a_boolean_is_no_count(cli, problem_line, tmp_path, override, field):
-    spec = write(tmp_path, GOOD + "evaluate: {scenarios: 2, max_steps: 3, milestones: [3]}\n")
+    spec = write(tmp_path, GOOD + "evaluate: {scenarios: 2, max_steps: 3, milestones: [3]}\n"
+                           "simulator: {plugin: mujoco}\n")
     code, _, err = cli("validate", str(spec), "-o", override)
     if field is None:
         assert code == 0, err
