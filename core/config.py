@@ -4,9 +4,21 @@ from __future__ import annotations
 
 import types
 import typing
+from pathlib import Path
 from typing import Any
 
 from pydantic import BaseModel, ConfigDict, ValidationInfo, field_validator
+
+
+def spec_relative(path: str, info: ValidationInfo) -> Path:
+    """``path`` as a file a spec names: a relative one starts from the spec file's folder.
+
+    The folder comes from the validation context (``spec_dir``, set by :func:`~manipipe.core.spec.resolve_spec`
+    for a spec read from a file); without one (a spec given as text) it starts from the working directory.
+    """
+    given = Path(path).expanduser()
+    base = (info.context or {}).get("spec_dir") if isinstance(info.context, dict) else None
+    return given if given.is_absolute() or base is None else Path(base) / given
 
 
 def _wants_integer(annotation: Any) -> bool:

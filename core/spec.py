@@ -15,6 +15,7 @@ import types
 import typing
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationInfo, field_validator, model_validator
@@ -490,6 +491,8 @@ def resolve_spec(
 
     from .errors import UnknownPluginError
 
+    source = Path(loaded.file)
+    spec_dir = source.resolve().parent if source.is_file() else None  # files a spec names start from its folder
     for path, kind, component in sections:
         dotted = ".".join(str(p) for p in path)
         try:
@@ -502,7 +505,7 @@ def resolve_spec(
                                         f"{kind} {component.plugin!r} is unavailable: {entry.error}"))
             continue
         try:
-            configs[dotted] = entry.config.model_validate(component.params)
+            configs[dotted] = entry.config.model_validate(component.params, context={"spec_dir": spec_dir})
         except ValidationError as error:
             problems.extend(
                 _pydantic_problems(error, model=entry.config, base=(*path, "params"), locate=locate)

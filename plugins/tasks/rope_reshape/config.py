@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import Field
+from pydantic import Field, ValidationInfo, field_validator
 
-from manipipe.core.config import ComponentConfig
+from manipipe.core.config import ComponentConfig, spec_relative
 
 from .scene_config import RopeOnTableConfig
 
@@ -56,12 +56,61 @@ class RopeReshapeConfig(ComponentConfig):
 
     library_size: int = Field(30, ge=0, le=1000, description="Target shapes drawn from the built-in library.")
     target_files: list[str] = Field(
-        default_factory=list, description="Extra targets: JSON or NPY key points in table-plane metres."
+        default_factory=list, description="Extra targets: JSON or NPY key points in table-plane metres (a relative "
+        "path starts from the spec file's folder; checked when the spec is validated)."
     )
     target_images: list[str] = Field(
-        default_factory=list, description="Extra targets: images of the rope in the target shape (perceived)."
+        default_factory=list, description="Extra targets: images of the rope in the target shape (perceived; a "
+        "relative path starts from the spec file's folder; readable and of the camera's size when validated)."
     )
     n_keypoints: int = Field(64, ge=2, le=2000, description="Key points per target path.")
+
+    @field_validator("target_files")
+    @classmethod
+    def _target_files_load(cls, files: list[str], info: ValidationInfo) -> list[str]:
+        from manipipe.core.errors import InvalidInputError
+
+        from .dlo.targets import load_target_file
+
+        if not isinstance(info.context, dict):  # built in code, not from a spec: checked when the goals are made
+            return files
+        scene = info.data.get("scene")
+        resolved = []
+        for file in files:
+            path = spec_relative(file, info)
+            if scene is not None:
+                try:
+                    load_target_file(path, cable_length=scene.rope.length)
+                except InvalidInputError as error:
+                    raise ValueError(str(error)) from None
+            resolved.append(str(path))
+        return resolved
+
+    @field_validator("target_images")
+    @classmethod
+    def _target_images_read(cls, images: list[str], info: ValidationInfo) -> list[str]:
+        if not isinstance(info.context, dict):
+            return images
+        scene = info.data.get("scene")
+        resolved = []
+        for image in images:
+            path = spec_relative(image, info)
+            if not path.is_file():
+                raise ValueError(f"{path}: no such target image (a regular file: PNG, JPEG or another format OpenCV "
+                                 "reads)")
+            if scene is not None:
+                import cv2
+
+                bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
+                if bgr is None:
+                    raise ValueError(f"{path}: cannot read the target image (valid: PNG, JPEG or another format "
+                                     "OpenCV reads)")
+                width, height = scene.camera.width, scene.camera.height
+                if bgr.shape[:2] != (height, width):
+                    raise ValueError(f"{path}: target image is {bgr.shape[1]}x{bgr.shape[0]} but the camera is "
+                                     f"{width}x{height}")
+            resolved.append(str(path))
+        return resolved
     reward_gain: float = Field(10.0, gt=0.0, description="k in Eq. 3.")
     success_threshold: float = Field(0.9, gt=0.0, le=1.0, description="Success when rho exceeds this.")
     success_on: Literal["perceived", "ground_truth"] = Field(
