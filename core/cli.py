@@ -215,10 +215,10 @@ def _cmd_validate(args: argparse.Namespace) -> int:
             for problem in error.problems:
                 print(problem, file=sys.stderr)
             continue
-        problem = unrunnable(resolved)
-        if problem is not None:
+        cannot_run = unrunnable(resolved)
+        if cannot_run is not None:
             failed = True
-            print(f"{path}: {problem}", file=sys.stderr)
+            print(f"{path}: {cannot_run}", file=sys.stderr)
             continue
         sections = ", ".join(resolved.configs) or "no components"
         cells = ""

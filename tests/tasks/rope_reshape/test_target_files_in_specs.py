@@ -39,7 +39,7 @@ def _spec(tmp_path, key: str, value: str):
 def test_a_relative_target_file_starts_from_the_spec_folder(cli, tmp_path, monkeypatch):
     spec = _spec(tmp_path, "target_files", "targets/line.json")
     monkeypatch.chdir(tmp_path)  # not the spec's folder
-    code, out, err = cli("validate", str(spec))
+    code, _, err = cli("validate", str(spec))
     assert code == 0, err
     from manipipe.core.spec import load_spec
 
