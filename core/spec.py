@@ -407,6 +407,10 @@ def _choose_locator(
         for prefix, location in sorted(override_locations.items(), key=lambda kv: -len(kv[0])):
             if path[: len(prefix)] == prefix:
                 return location
+        if path not in loaded.value_locations and path not in loaded.key_locations:
+            for prefix, location in override_locations.items():  # a key only an override wrote (-o foo.bar=1)
+                if prefix[: len(path)] == path:
+                    return location
         return loaded.locate(path, prefer_key=prefer_key)
 
     return locate
@@ -428,6 +432,51 @@ class Assignment:
 def dotted_path(text: str) -> tuple[str | int, ...]:
     """``"primitives.0.params"`` as a path (all-digit segments are list indices), as ``-o`` reads keys."""
     return tuple(int(part) if part.isdigit() else part for part in text.split("."))
+
+
+def _raw_sections(data: Mapping[str, Any]) -> list[tuple[tuple[str | int, ...], str, str, dict[str, Any]]]:
+    """The component sections of unvalidated spec data that are well-formed (a plugin name, params a mapping)."""
+    found: list[tuple[tuple[str | int, ...], str, str, dict[str, Any]]] = []
+
+    def add(path: tuple[str | int, ...], kind: str, value: Any) -> None:
+        if isinstance(value, dict) and isinstance(value.get("plugin"), str) and isinstance(value.get("params", {}),
+                                                                                              dict):
+            found.append((path, kind, value["plugin"], dict(value.get("params") or {})))
+
+    for section, kind in COMPONENT_SECTIONS.items():
+        add((section,), kind, data.get(section))
+    for section, kind in LIST_SECTIONS.items():
+        items = data.get(section)
+        for index, value in enumerate(items if isinstance(items, list) else []):
+            add((section, index), kind, value)
+    return found
+
+
+def _component_problems(
+    sections: Sequence[tuple[tuple[str | int, ...], str, str, dict[str, Any]]], registry: Any,
+    locate: typing.Callable[[tuple[str | int, ...], bool], SourceLocation], spec_dir: Path | None,
+) -> tuple[dict[str, ComponentConfig], list[SpecProblem]]:
+    """Each section's component looked up and its params validated by the plugin's ``Config``."""
+    from .errors import UnknownPluginError
+
+    configs: dict[str, ComponentConfig] = {}
+    problems: list[SpecProblem] = []
+    for path, kind, plugin, params in sections:
+        dotted = ".".join(str(p) for p in path)
+        try:
+            entry = registry.get(kind, plugin)
+        except UnknownPluginError as error:
+            problems.append(SpecProblem(locate((*path, "plugin"), False), f"{dotted}.plugin", str(error)))
+            continue
+        if entry.error is not None:
+            problems.append(SpecProblem(locate((*path, "plugin"), False), f"{dotted}.plugin",
+                                        f"{kind} {plugin!r} is unavailable: {entry.error}"))
+            continue
+        try:
+            configs[dotted] = entry.config.model_validate(params, context={"spec_dir": spec_dir})
+        except ValidationError as error:
+            problems.extend(_pydantic_problems(error, model=entry.config, base=(*path, "params"), locate=locate))
+    return configs, problems
 
 
 def resolve_spec(
@@ -464,10 +513,23 @@ def resolve_spec(
                 return loaded.locate(assignment.source + path[len(assignment.path):], prefer_key=prefer_key)
         return override_locator(path, prefer_key)
 
+    source = Path(loaded.file)
+    spec_dir = source.resolve().parent if source.is_file() else None  # files a spec names start from its folder
     try:
         spec = PipelineSpec.model_validate(data)
     except ValidationError as error:
         problems = _pydantic_problems(error, model=PipelineSpec, base=(), locate=locate)
+        # the components' params too, in the same pass, where their sections are well-formed
+        raw_block = (data.get("plugins") or {}).get("block") if isinstance(data.get("plugins"), dict) else None
+        usable_block = [b for b in raw_block if isinstance(b, str)] if isinstance(raw_block, list) else []
+        try:
+            from manipipe.registry import get_registry
+
+            registry = get_registry(block=tuple(block) + tuple(usable_block))
+            _, more = _component_problems(_raw_sections(data), registry, locate, spec_dir)
+        except Exception:  # the spec's own problems are the answer; the registry's come once they are fixed
+            more = []
+        problems.extend(problem for problem in more if problem not in problems)
         raise SpecError(sorted(problems, key=_problem_order)) from None
 
     from manipipe.registry import get_registry
@@ -479,37 +541,16 @@ def resolve_spec(
             problems.append(SpecProblem(locate(("plugins", "block", index), False), f"plugins.block.{index}", unknown))
     block_list = tuple(block) + tuple(spec.plugins.block)
     registry = get_registry(block=block_list)
-    configs: dict[str, ComponentConfig] = {}
-    sections: list[tuple[tuple[str | int, ...], str, ComponentSpec]] = []
+    sections: list[tuple[tuple[str | int, ...], str, str, dict[str, Any]]] = []
     for section, kind in COMPONENT_SECTIONS.items():
         component = getattr(spec, section)
         if component is not None:
-            sections.append(((section,), kind, component))
+            sections.append(((section,), kind, component.plugin, component.params))
     for section, kind in LIST_SECTIONS.items():
         for index, component in enumerate(getattr(spec, section)):
-            sections.append(((section, index), kind, component))
-
-    from .errors import UnknownPluginError
-
-    source = Path(loaded.file)
-    spec_dir = source.resolve().parent if source.is_file() else None  # files a spec names start from its folder
-    for path, kind, component in sections:
-        dotted = ".".join(str(p) for p in path)
-        try:
-            entry = registry.get(kind, component.plugin)
-        except UnknownPluginError as error:
-            problems.append(SpecProblem(locate((*path, "plugin"), False), f"{dotted}.plugin", str(error)))
-            continue
-        if entry.error is not None:
-            problems.append(SpecProblem(locate((*path, "plugin"), False), f"{dotted}.plugin",
-                                        f"{kind} {component.plugin!r} is unavailable: {entry.error}"))
-            continue
-        try:
-            configs[dotted] = entry.config.model_validate(component.params, context={"spec_dir": spec_dir})
-        except ValidationError as error:
-            problems.extend(
-                _pydantic_problems(error, model=entry.config, base=(*path, "params"), locate=locate)
-            )
+            sections.append(((section, index), kind, component.plugin, component.params))
+    configs, component_problems = _component_problems(sections, registry, locate, spec_dir)
+    problems.extend(component_problems)
 
     policy_names = registry.names("policy")
     named_policies: list[tuple[tuple[str | int, ...], str]] = []

@@ -295,3 +295,18 @@ def test_default_milestones_stay_inside_max_steps():
     assert EvaluateSpec.model_validate({}).milestones == [12, 18]
     assert EvaluateSpec.model_validate({"max_steps": 14}).milestones == [12]
     assert EvaluateSpec.model_validate({"max_steps": 3}).milestones == [3]
+
+
+def test_section_and_plugin_params_problems_come_in_one_pass(cli, problem_line, tmp_path):
+    spec = write(tmp_path, "name: x\nseed: -1\nsimulator: {plugin: mujoco}\n"
+                           "policy: {plugin: dqn, params: {channels: 0}}\nevaluate: {scenarios: 1}\n")
+    code, _, err = cli("validate", str(spec))
+    assert code == 2
+    fields = [re.match(problem_line, line)["field"] for line in err.strip().splitlines()]
+    assert fields == ["seed", "policy.params.channels"]
+
+
+def test_an_override_that_adds_an_unknown_key_is_located_at_the_override(cli, tmp_path):
+    spec = write(tmp_path, GOOD + "simulator: {plugin: mujoco}\n")
+    code, _, err = cli("validate", str(spec), "-o", "foo.bar=1")
+    assert code == 2 and err.startswith("<override -o #1>:1:") and "unknown key 'foo'" in err
