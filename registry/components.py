@@ -123,6 +123,8 @@ class ComponentRegistry:
         self._reproductions: dict[str, CommandEntry] = {}
         self._current_origin: Origin | None = None
         self.hidden: set[tuple[str, str]] = set()
+        self.blocked_plugins: set[str] = set()
+        """Plugins (entry-point names) left out by the block list: their components are not registered."""
 
     def add(
         self,
@@ -188,6 +190,9 @@ class ComponentRegistry:
             known = self.names(kind)
             hint = did_you_mean(name, known)
             blocked = " (it is blocked)" if key in self.hidden else ""
+            if not blocked and self.blocked_plugins:
+                left_out = ", ".join(sorted(self.blocked_plugins))
+                blocked = f" (plugin{'s' if len(self.blocked_plugins) > 1 else ''} left out: {left_out})"
             raise UnknownPluginError(
                 f"no {kind} named {name!r}{blocked}{hint} known: {', '.join(known) or '(none)'}"
             )

@@ -91,6 +91,7 @@ def load_plugins(*, block: Iterable[str] = (), extra_plugins: Iterable[tuple[str
     for name, dist_name, version, given, entry_point in candidates:
         if name in blocked_plugins:
             manager.set_blocked(name)
+            registry.blocked_plugins.add(name)
             continue
         origin = Origin(plugin=name, distribution=dist_name, version=version,
                         builtin=dist_name == BUILTIN_DISTRIBUTION)

@@ -155,3 +155,13 @@ def test_build_passes_only_accepted_context():
     assert policy.registry_name == "random" and policy.action_space is space
     release = registry.build("release", "projection", {}, action_space=space)
     assert release.registry_name == "projection"
+
+
+def test_a_component_of_a_blocked_plugin_says_its_plugin_is_left_out(cli, tmp_path):
+    spec = tmp_path / "s.yaml"
+    spec.write_text("name: blocked\nsimulator: {plugin: mujoco}\npolicy: {plugin: q_learning}\n"
+                    "evaluate: {scenarios: 1}\n")
+    code, _, err = cli("-p", "no:tabular", "validate", str(spec))
+    assert code == 2
+    assert "policy.plugin: no policy named 'q_learning' (plugin left out: tabular)" in err
+
