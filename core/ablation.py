@@ -483,6 +483,8 @@ def run_ablation(plan: AblationPlan, *, out: Path, workers: int | None = None, e
         bar.close()
         _write_state(directory, plan, rows, jobs, executor=executor, workers=pool.slots,
                      wall_time_s=time.perf_counter() - started)
+        report = write_results(directory, plan, [rows[job.key] for job in jobs])
+        print(f"report: {report} (the finished runs)")
         print(f"manipipe: interrupted; finished runs are kept, continue with: {again(directory)}", file=sys.stderr)
         raise SystemExit(130) from None
     finally:

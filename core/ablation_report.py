@@ -212,16 +212,22 @@ def write_results(directory: Path, plan: AblationPlan, rows: Sequence[Mapping[st
         groups[group] = [w for w in whos if w == MAIN] + [w for w in whos if w != MAIN]
     spec = plan.base.spec
     failed = [row for row in rows if row["status"] != "ok"]
+    finished = len(rows) - len(failed)
     lines = [f"# Ablation of `{spec.name}`", "",
              f"Spec `{plan.spec_file}`" + (f" with `-o {' -o '.join(plan.overrides)}`" if plan.overrides else "")
              + f"; mode `{plan.ablate.mode}`; {len(plan.cells)} cells x {len(plan.seeds)} seeds "
-             f"({', '.join(map(str, plan.seeds))}) = {len(rows)} runs, {len(rows) - len(failed)} finished.", "",
+             f"({', '.join(map(str, plan.seeds))}) = {len(rows)} runs, {finished} finished.", "",
              "Axes: " + "; ".join(f"`{axis.path}`" for axis in plan.ablate.axes) + ". Every run's directory is under "
              "`runs/`; `ablation.csv` has a row per cell x seed.", ""]
+    pending = [row for row in failed if row["status"] == "pending"]
+    failed = [row for row in failed if row["status"] != "pending"]
     if failed:
         lines += ["## Failed runs", "", "| cell | seed | reason |", "| --- | --- | --- |"]
         lines += [f"| {row['cell_name']} | {row['seed']} | {row['reason']} |" for row in failed]
         lines.append("")
+    if pending:
+        lines += ["## Not run yet", "", "The sweep was stopped before these runs (`--resume` runs them): "
+                  + "; ".join(f"{row['cell_name']} seed {row['seed']}" for row in pending) + ".", ""]
     figures_dir = directory / "figures"
     lines += ["## Results", ""]
     for (protocol, metric), whos in groups.items():
