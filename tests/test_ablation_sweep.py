@@ -156,3 +156,24 @@ def test_a_run_that_raises_is_failed_with_its_reason(tmp_path: Path, capsys: pyt
     assert run["status"] == "failed" and run["reason"].startswith("SpecError: ") and "cannot read spec" in \
         run["reason"]
     assert "## Failed runs" in (directory / "report.md").read_text()
+
+
+def test_ctrl_c_keeps_the_finished_runs_and_reports_them(spec: Path, reference: Path) -> None:
+    process = subprocess.Popen([MANIPIPE, "ablate", str(spec), "--workers", "1", "--out", str(spec.parent / "int")],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
+    assert process.stdout is not None
+    directory = _directory(process.stdout.readline())
+    deadline = time.monotonic() + 300
+    while time.monotonic() < deadline and not (
+            (directory / "ablation.json").exists()
+            and any(r["status"] == "ok" for r in _state(directory)["runs"])):  # type: ignore[union-attr]
+        time.sleep(0.1)
+    process.send_signal(signal.SIGINT)
+    _, err = process.communicate(timeout=120)
+    assert process.returncode == 130, err
+    assert f"--resume {directory}" in err and "Traceback" not in err
+    report = (directory / "report.md").read_text()
+    assert "## Not run yet" in report and "| 0 | q_learning | " in report
+    resumed = _ablate(spec, "--resume", str(directory))
+    assert resumed.returncode == 0, resumed.stderr
+    assert (directory / "ablation.csv").read_text() == (reference / "ablation.csv").read_text()
