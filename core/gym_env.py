@@ -3,9 +3,14 @@
 Observation: the decision state's ``values`` (the representation's ``state_space``, as the
 smallest unsigned integer type that holds it). Action: ``Discrete(n)`` over the representation's
 action space. Everything else in a decision step (perception, grasp and release targets, the
-task's primitives, reward) is the spec's pipeline. ``info`` reports the task's progress, its
-step metrics, void grasps, perception failures and simulator faults. Tasks register their own ids
-with :class:`PipelineEnv` or a subclass of it as the entry point.
+task's primitives, reward) is the spec's pipeline. ``terminated`` is the task's own end (success);
+``truncated`` its step budget (the task's ``is_truncated``: :func:`make` wraps the environment in
+Gymnasium's ``TimeLimit`` at that budget) or a simulator fault. Every ``reset`` and ``step`` gives
+``info`` the same keys: the task's progress metric, ``step``, ``goal``, ``is_success``,
+``action_mask`` (``int8``, 1 where the state says the action is valid: Gymnasium's masking
+convention), ``void_grasp``, ``perception_failed``, ``fault`` and the task's ``metrics``. A step
+after the episode ended raises :class:`InputError` until ``reset``. Tasks register their own ids
+with :func:`make` (or a subclass of :class:`PipelineEnv`) as the entry point.
 """
 
 from __future__ import annotations
@@ -23,7 +28,15 @@ from .pipeline import Pipeline
 from .spec import ResolvedSpec, load_spec, load_spec_text
 from .types import Goal, Observation, Scenario, State
 
-__all__ = ["PipelineEnv"]
+__all__ = ["PipelineEnv", "make", "step_budget"]
+
+
+def step_budget(task: Any, *, most: int = 100_000) -> int | None:
+    """The first step count after which ``task.is_truncated`` ends an episode (None: no budget up to ``most``)."""
+    for steps in range(1, most + 1):
+        if task.is_truncated(step=steps):
+            return steps
+    return None
 
 
 def _resolve(spec: str | os.PathLike[str] | ResolvedSpec | dict[str, Any], overrides: tuple[str, ...]) -> ResolvedSpec:
@@ -47,8 +60,11 @@ class PipelineEnv(gym.Env[np.ndarray, np.int64]):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 2}
 
-    def __init__(self, spec: str | os.PathLike[str] | ResolvedSpec | dict[str, Any], *,
+    def __init__(self, spec: str | os.PathLike[str] | ResolvedSpec | dict[str, Any] | None = None, *,
                  overrides: tuple[str, ...] = (), render_mode: str | None = None) -> None:
+        if spec is None:
+            raise InputError("a manipipe environment needs spec=...: a spec file, a spec as a dict or a ResolvedSpec, "
+                             "e.g. gym.make(ID, spec='examples/dlo_reshape_mujoco.yaml', overrides=('seed=3',))")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise InputError(f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}")
         self.pipeline = Pipeline(_resolve(spec, tuple(overrides)))
@@ -62,13 +78,24 @@ class PipelineEnv(gym.Env[np.ndarray, np.int64]):
         self._goal: Goal | None = None
         self._observation: Observation | None = None
         self._steps = 0
+        self._ended = False
+        self.max_episode_steps = step_budget(self.pipeline.task)
+        """The task's step budget (where it truncates an episode), or None when it has none."""
 
-    def _info(self, state: State, **extra: Any) -> dict[str, Any]:
+    def _info(self, state: State, record: StepRecord | None) -> dict[str, Any]:
         task = self.pipeline.task
-        return {task.progress_metric: float(task.progress(state)), "step": self._steps, **extra}
+        assert self._goal is not None
+        n = self.pipeline.action_space.n
+        valid = state.valid_actions
+        mask = (np.ones(n, dtype=np.int8) if valid is None
+                else np.asarray(valid, dtype=bool).reshape(-1).astype(np.int8))
+        return {task.progress_metric: float(task.progress(state)), "step": self._steps, "goal": self._goal.name,
+                "is_success": bool(task.is_success(state)), "action_mask": mask, **self._step_info(record)}
 
-    def _step_info(self, record: StepRecord) -> dict[str, Any]:
-        """What ``info`` reports of a step beside the progress (subclasses add their task's names)."""
+    def _step_info(self, record: StepRecord | None) -> dict[str, Any]:
+        """What ``info`` reports of a step (``None``: at ``reset``, the same keys); subclasses add their task's."""
+        if record is None:
+            return {"void_grasp": False, "perception_failed": False, "fault": None, "metrics": {}}
         return {"void_grasp": record.void_grasp, "perception_failed": record.perception_failed, "fault": record.fault,
                 "metrics": dict(record.metrics)}
 
@@ -86,12 +113,15 @@ class PipelineEnv(gym.Env[np.ndarray, np.int64]):
         scenario = Scenario(name=f"gym-{index}", goal=self._goal, seed=int(self.np_random.integers(2**31 - 1)))
         self._observation, _, self._state = self.pipeline.reset(scenario)
         self._steps = 0
-        return self._state.values.astype(self._dtype), self._info(self._state, goal=self._goal.name)
+        self._ended = False
+        return self._state.values.astype(self._dtype), self._info(self._state, None)
 
     def step(self, action: np.int64) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
         """Execute ``action`` through the spec's pipeline; return the new state values and the task's reward."""
         if self._state is None or self._goal is None:
             raise InputError("call reset() before step()")
+        if self._ended:
+            raise InputError("the episode has ended (terminated or truncated): call reset() before step()")
         if not self.action_space.contains(action):
             raise InputError(f"action {action!r} is outside Discrete({self.pipeline.action_space.n})")
         observation, _, next_state, record = self.pipeline.act(self._state, int(action), self._goal, step=self._steps)
@@ -99,8 +129,10 @@ class PipelineEnv(gym.Env[np.ndarray, np.int64]):
         if observation.images:
             self._observation = observation
         self._state = next_state
-        info = self._info(next_state, **self._step_info(record))
-        return next_state.values.astype(self._dtype), record.reward, record.terminated, record.truncated, info
+        self._ended = bool(record.terminated or record.truncated)
+        info = self._info(next_state, record)
+        return (next_state.values.astype(self._dtype), float(record.reward), bool(record.terminated),
+                bool(record.truncated), info)
 
     def render(self) -> np.ndarray | None:
         """The last camera image (``render_mode="rgb_array"``)."""
@@ -111,3 +143,14 @@ class PipelineEnv(gym.Env[np.ndarray, np.int64]):
     def close(self) -> None:
         """Close the pipeline (scene, renderer, components)."""
         self.pipeline.close()
+
+
+def make(env_class: type[PipelineEnv], **kwargs: Any) -> gym.Env[np.ndarray, np.int64]:
+    """``env_class(**kwargs)`` inside Gymnasium's ``TimeLimit`` at the task's step budget (an entry point's body)."""
+    from gymnasium.wrappers import TimeLimit
+
+    env = env_class(**kwargs)
+    if env.max_episode_steps is None:
+        return env
+    return TimeLimit(env, max_episode_steps=env.max_episode_steps)
+

@@ -235,17 +235,36 @@ def test_gymnasium_env_checker_passes():
     from gymnasium.utils.env_checker import check_env
 
     import manipipe.plugins.tasks.rope_reshape  # noqa: F401  (registers the environment)
+    from manipipe.core.errors import InputError
 
     env = gym.make("manipipe/RopeReshape-v0", spec=small_spec())
     try:
         check_env(env.unwrapped, skip_render_check=True)
+        assert env.spec is not None and env.spec.max_episode_steps == 3, "TimeLimit at the task's max_steps"
         obs, info = env.reset(seed=4)
+        keys = set(info)
+        assert {"rho", "step", "goal", "is_success", "action_mask", "void_grasp", "perception_failed", "fault",
+                "metrics", "reward_rho_before"} == keys
         assert env.observation_space.contains(obs) and env.action_space.n == 160
-        obs2, reward, terminated, truncated, info = env.step(env.action_space.sample())
-        assert env.observation_space.contains(obs2) and np.isfinite(reward) and "rho" in info
-        assert isinstance(terminated, bool) and isinstance(truncated, bool)
+        mask = info["action_mask"]
+        assert mask.dtype == np.int8 and mask.shape == (160,) and 0 < mask.sum() < 160
+        assert np.array_equal(mask.reshape(10, 16) == 1, np.isin(obs, (2, 3))), "the cells showing rope"
+        ended, steps = False, 0
+        while not ended:
+            action = int(np.flatnonzero(info["action_mask"])[0])
+            obs, reward, terminated, truncated, info = env.step(action)
+            steps += 1
+            assert set(info) == keys and env.observation_space.contains(obs) and np.isfinite(reward)
+            assert isinstance(terminated, bool) and isinstance(truncated, bool)
+            assert info["is_success"] == terminated or truncated
+            ended = terminated or truncated
+        assert steps <= 3
+        with pytest.raises(InputError, match="the episode has ended"):
+            env.unwrapped.step(0)
     finally:
         env.close()
+    with pytest.raises(InputError, match="needs spec="):
+        gym.make("manipipe/RopeReshape-v0")
 
 
 def test_torchrl_check_env_specs_passes():

@@ -35,7 +35,7 @@ def register_gym_env() -> None:
     import gymnasium
 
     if ENV_ID not in gymnasium.registry:
-        gymnasium.register(id=ENV_ID, entry_point=f"{_PACKAGE}.gym_env:RopeReshapeEnv")
+        gymnasium.register(id=ENV_ID, entry_point=f"{_PACKAGE}.gym_env:make_env")
 
 
 @hookimpl
