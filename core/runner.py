@@ -84,6 +84,9 @@ def run_spec(spec_path: Path, *, overrides: Sequence[str], out: Path, block: Seq
     if problem is not None:
         raise InputError(f"{spec_path}: {problem}")
     if spec.ablate is not None:
+        from .ablation import plan_ablation
+
+        plan_ablation(spec_path, overrides=overrides, block=block)  # its cells are checked as validate checks them
         print(f"{spec_path}: note: its ablate section is run by `manipipe ablate`; `manipipe run` runs the spec as "
               "written", file=sys.stderr, flush=True)
     if resume is not None:

@@ -1,0 +1,110 @@
+"""The bad-input drill: every wrong input found by trying manipipe as a new user, through the real CLI.
+
+Each input gives exit code 2 and one line (no traceback) naming what is wrong, ``validate`` and
+``run`` give the same line, and nothing is left behind: no run directory, nothing outside ``--out``.
+A few run in a subprocess of the installed console script; the rest through the same ``main`` in
+this process (the parser, the error handling and the exit codes are the script's).
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+MANIPIPE = str(Path(sys.executable).with_name("manipipe"))
+
+BASE = """\
+name: {name}
+seed: 1
+simulator: {{plugin: mujoco}}
+perception: {{plugin: proximity}}
+representation: {{plugin: phase_tuple}}
+policy: {{plugin: random}}
+release: {{plugin: bin}}
+planner: {{plugin: ik}}
+task: {{plugin: conveyor_pick_place}}
+evaluate: {{scenarios: 1, max_steps: 2, milestones: [2], figures: 0}}
+"""
+
+SPECS = {
+    "escape_name": BASE.format(name='"../../escape"'),
+    "absolute_name": BASE.format(name='"/abs/path"'),
+    "nul_name": BASE.format(name='"a\\0b"'),
+    "long_name": BASE.format(name="x" * 5000),
+    "only_name": "name: lonely\n",
+    "nothing_to_run": "name: idle\nsimulator: {plugin: mujoco}\n",
+    "bool_count": BASE.format(name="drill").replace("max_steps: 2", "max_steps: true"),
+    "milestone_beyond": BASE.format(name="drill").replace("milestones: [2]", "milestones: [5]"),
+    "ablate_bad_value": BASE.format(name="drill") + "ablate:\n  axes:\n    - {path: policy.plugin, values: [rndom]}\n",
+    "unknown_block": BASE.format(name="drill") + "plugins: {block: [frobnicate]}\n",
+}
+
+DRILL = [  # (spec key or None for BASE, extra arguments, a part of the one line)
+    ("escape_name", (), "cannot name a run directory"),
+    ("absolute_name", (), "cannot name a run directory"),
+    ("nul_name", (), "cannot name a run directory"),
+    ("long_name", (), "cannot name a run directory"),
+    ("only_name", (), "no 'simulator' section"),
+    ("nothing_to_run", (), "neither a 'train' nor an 'evaluate' section"),
+    ("bool_count", (), "expects an integer, got a boolean"),
+    ("milestone_beyond", (), "from 1 to max_steps (2)"),
+    ("ablate_bad_value", (), "ablate.axes.0.values.0"),
+    ("unknown_block", (), "plugins.block.0: 'frobnicate' names no installed plugin"),
+    (None, ("-o", "foo.bar=1"), "<override -o #1>:1:"),
+    (None, ("-o", "evaluate.max_steps=true"), "expects an integer, got a boolean"),
+]
+
+
+def _write(tmp_path: Path, key: str | None) -> Path:
+    path = tmp_path / "spec.yaml"
+    path.write_text(SPECS[key] if key is not None else BASE.format(name="drill"))
+    return path
+
+
+@pytest.mark.parametrize(("key", "extra", "expected"), DRILL, ids=[f"{k or 'base'}{'+' if e else ''}{'_'.join(e)}"
+                                                                  for k, e, _ in DRILL])
+def test_validate_and_run_refuse_alike_and_leave_nothing(cli, tmp_path, monkeypatch, key, extra, expected):
+    monkeypatch.chdir(tmp_path)
+    spec = _write(tmp_path, key)
+    answers = []
+    for command in (("validate", str(spec), *extra), ("run", str(spec), *extra, "--out", str(tmp_path / "out"))):
+        code, _, err = cli(*command)
+        lines = err.strip().splitlines()
+        assert code == 2 and len(lines) == 1 and "Traceback" not in err, (command, err)
+        assert expected in lines[0], lines[0]
+        answers.append(lines[0].removeprefix("manipipe: error: "))
+    assert answers[0] == answers[1]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["spec.yaml"], "nothing is left behind"
+    assert not (tmp_path.parent / "escape").exists() and not Path("/abs/path").exists()
+
+
+@pytest.mark.parametrize(("args", "expected"), [
+    (("-p", "mujoco", "plugins"), "-p only leaves a plugin out, written -p no:NAME"),
+    (("-p", "no:frobnicate", "plugins"), "'frobnicate' names no installed plugin or component"),
+    (("schema", "--output", "/tmp"), "cannot write the schema there"),
+])
+def test_options_in_a_subprocess(args, expected):
+    done = subprocess.run([MANIPIPE, *args], capture_output=True, text=True, timeout=120, check=False)
+    lines = done.stderr.strip().splitlines()
+    assert done.returncode == 2 and len(lines) == 1 and expected in lines[0], done.stderr
+
+
+@pytest.mark.parametrize("out", ["/proc", "a_file", "a_file/below"])
+def test_an_out_that_cannot_hold_a_run_directory(tmp_path, monkeypatch, out):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "a_file").write_text("")
+    spec = _write(tmp_path, None)
+    done = subprocess.run([MANIPIPE, "run", str(spec), "--out", out], capture_output=True, text=True, timeout=120,
+                          check=False)
+    lines = done.stderr.strip().splitlines()
+    assert done.returncode == 2 and len(lines) == 1 and "cannot make the run directory" in lines[0], done.stderr
+
+
+def test_out_with_resume(cli, tmp_path):
+    spec = _write(tmp_path, None)
+    code, _, err = cli("run", str(spec), "--out", str(tmp_path / "o"), "--resume", str(tmp_path))
+    assert code == 2 and err.strip() == "manipipe: error: --out and --resume: a resumed run stays in its own " \
+                                        "directory; give one of them"
