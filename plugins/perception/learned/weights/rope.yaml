@@ -8,13 +8,13 @@ dataset: data/dlo_frames
 input_size: [320, 208]      # 960x600 renders fitted at a third (320x200, 4 px reflected above and below)
 crop_size: [160, 96]        # trained on random windows, run on the whole image
 widths: [16, 32, 64, 96]
-steps: 5000
+steps: 12000
 batch_size: 8
 learning_rate: 0.002
 weight_decay: 0.0001
 seed: 0
 held_out_every: 10
-checkpoint_every: 200
+checkpoint_every: 250
 log_every: 20
 threads: 1
 sigma_cells: 1.5
