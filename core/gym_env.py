@@ -64,7 +64,7 @@ class PipelineEnv(gym.Env[np.ndarray, np.int64]):
                  overrides: tuple[str, ...] = (), render_mode: str | None = None) -> None:
         if spec is None:
             raise InputError("a manipipe environment needs spec=...: a spec file, a spec as a dict or a ResolvedSpec, "
-                             "e.g. gym.make(ID, spec='examples/dlo_reshape_mujoco.yaml', overrides=('seed=3',))")
+                             "e.g. gym.make(ID, spec='examples/SPEC.yaml', overrides=('seed=3',))")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise InputError(f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}")
         self.pipeline = Pipeline(_resolve(spec, tuple(overrides)))
