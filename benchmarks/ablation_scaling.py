@@ -1,7 +1,7 @@
 """How an ablation sweep scales with workers, locally and on Ray, and what Ray adds per run.
 
-Eight short cells (the conveyor application on MuJoCo: Q-learning and SARSA x four learning
-rates, 4 training transitions, 2 evaluation scenarios with a random baseline, the IK arm), one
+Eight short cells (``examples/ablate_conveyor_smoke.yaml`` widened: Q-learning and SARSA x four
+learning rates, 4 training transitions, 2 evaluation scenarios with a random baseline, the IK arm), one
 seed, swept by ``manipipe ablate`` four times: local with 1 and 2 workers, Ray with 1 and 2. Each
 sweep's wall time is measured from the command's start to its end (process start, Ray's start,
 every run, the report); the speed-up is the 1-worker time over the 2-worker time. Ray's
@@ -30,37 +30,19 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 MANIPIPE = str(Path(sys.executable).with_name("manipipe"))
 
-SPEC = """\
-name: ablation_scaling
-seed: 11
-simulator: {plugin: mujoco}
-perception: {plugin: proximity}
-representation: {plugin: phase_tuple}
-policy:
-  plugin: q_learning
-  params: {alpha: 0.5, gamma: 0.9, epsilon: {start: 0.5, end: 0.02, steps: 10}, explore_valid_only: true}
-release: {plugin: bin}
-planner: {plugin: ik}
-task:
-  plugin: conveyor_pick_place
-  params: {shapes: [cuboid], speeds: [medium], alignments: [center], reward: paper}
-train: {demonstrations: 0, autonomous: 4, demonstrator: random, change_target_every: 3, threshold_start: 1.0,
-        threshold_end: 1.0, threshold_step: 0.0}
-evaluate: {scenarios: 2, max_steps: 2, milestones: [2], figures: 0, baselines: [random]}
-ablate:
-  axes:
-    - {path: policy.plugin, values: [q_learning, sarsa]}
-    - {path: policy.params.alpha, values: [0.1, 0.3, 0.5, 0.9]}
-  seeds: [1]
-"""
+SPEC = ROOT / "examples" / "ablate_conveyor_smoke.yaml"
+WIDER = ["ablate.axes=[{path: policy.plugin, values: [q_learning, sarsa]}, "
+         "{path: policy.params.alpha, values: [0.1, 0.3, 0.5, 0.9]}]", "ablate.seeds=[1]", "evaluate.milestones=[2]"]
+"""The smoke example widened to 8 cells of one seed."""
 
 
 def sweep(spec: Path, out: Path, executor: str, workers: int) -> dict[str, object]:
     """One ``manipipe ablate`` sweep; its wall time, runs' own times and table."""
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     started = time.perf_counter()
-    done = subprocess.run([MANIPIPE, "ablate", str(spec), "--executor", executor, "--workers", str(workers),
-                           "--out", str(out)], capture_output=True, text=True, env=env, check=False)
+    overrides = [word for o in WIDER for word in ("-o", o)]
+    done = subprocess.run([MANIPIPE, "ablate", str(spec), *overrides, "--executor", executor, "--workers",
+                           str(workers), "--out", str(out)], capture_output=True, text=True, env=env, check=False)
     wall = time.perf_counter() - started
     if done.returncode != 0:
         raise SystemExit(f"{executor} x {workers} failed: {done.stderr[-2000:]}")
@@ -136,8 +118,7 @@ def main() -> int:
         print(text)
         return 0
     with tempfile.TemporaryDirectory() as scratch:
-        spec = Path(scratch) / "sweep.yaml"
-        spec.write_text(SPEC)
+        spec = SPEC
         results = []
         for executor in ("local", "ray"):
             for workers in (1, 2):

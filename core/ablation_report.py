@@ -80,7 +80,8 @@ def _number(value: float) -> str:
     return f"{value:.3f}"
 
 
-def _stats(values: Sequence[float | None]) -> tuple[float, float, float, int] | None:
+def mean_min_max(values: Sequence[float | None]) -> tuple[float, float, float, int] | None:
+    """Mean, min, max and count of the finite values (None when there is none): a result over seeds."""
     finite = [float(v) for v in values if v is not None and math.isfinite(float(v))]
     if not finite:
         return None
@@ -116,7 +117,7 @@ def write_csv(directory: Path, plan: AblationPlan, rows: Sequence[Mapping[str, A
 def _table(plan: AblationPlan, rows: Sequence[Mapping[str, Any]], protocol: str, metric: str,
            whos: Sequence[str]) -> list[str]:
     axes = [axis.path for axis in plan.ablate.axes]
-    stats = {who: {cell: _stats(values) for cell, values in
+    stats = {who: {cell: mean_min_max(values) for cell, values in
                    cell_values(plan, rows, f"{protocol}.{who}.{metric}").items()} for who in whos}
     main = stats.get(MAIN, {})
     means = {cell: s[0] for cell, s in main.items() if s is not None}
@@ -153,7 +154,7 @@ def _bar_chart(plan: AblationPlan, rows: Sequence[Mapping[str, Any]], protocol: 
     positions = np.arange(len(cells), dtype=float)
     for offset, who in enumerate(whos):
         values = cell_values(plan, rows, f"{protocol}.{who}.{metric}")
-        stats = [_stats(values[c.index]) for c in cells]
+        stats = [mean_min_max(values[c.index]) for c in cells]
         means = np.array([s[0] if s else np.nan for s in stats])
         low = np.array([s[0] - s[1] if s else 0.0 for s in stats])
         high = np.array([s[2] - s[0] if s else 0.0 for s in stats])

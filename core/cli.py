@@ -203,6 +203,7 @@ def _cmd_plugins(args: argparse.Namespace) -> int:
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
+    from .ablation import plan_ablation
     from .errors import SpecError
     from .spec import load_spec, unrunnable
 
@@ -210,6 +211,8 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     for path in args.specs:
         try:
             resolved = load_spec(path, overrides=args.overrides, block=_block_list(args))
+            plan = (plan_ablation(path, overrides=args.overrides, block=_block_list(args))
+                    if resolved.spec.ablate is not None else None)
         except SpecError as error:
             failed = True
             for problem in error.problems:
@@ -221,18 +224,7 @@ def _cmd_validate(args: argparse.Namespace) -> int:
             print(f"{path}: {cannot_run}", file=sys.stderr)
             continue
         sections = ", ".join(resolved.configs) or "no components"
-        cells = ""
-        if resolved.spec.ablate is not None:
-            from .ablation import plan_ablation
-
-            try:
-                plan = plan_ablation(path, overrides=args.overrides, block=_block_list(args))
-            except SpecError as error:
-                failed = True
-                for problem in error.problems:
-                    print(problem, file=sys.stderr)
-                continue
-            cells = f"; ablate: {len(plan.cells)} cells x {len(plan.seeds)} seeds"
+        cells = f"; ablate: {len(plan.cells)} cells x {len(plan.seeds)} seeds" if plan is not None else ""
         print(f"{path}: ok ({resolved.spec.name}: {sections}{cells})")
     return EXIT_BAD_INPUT if failed else EXIT_OK
 

@@ -227,6 +227,15 @@ class ComponentRegistry:
         component.registry_name = name
         return component
 
+    def _add_entry(self, table: dict[str, CommandEntry], what: str, name: str, module: str, help: str) -> None:
+        """Put ``name`` in ``table`` (commands or reproductions), refusing a bad name or a clash."""
+        if not name.replace("-", "_").isidentifier():
+            raise PluginError(f"{what} name {name!r} must be letters, digits, '-' and '_'")
+        if name in table:
+            raise PluginError(f"name clash: {what} {name!r} is registered by {table[name].origin} "
+                              f"and by {self._current_origin}")
+        table[name] = CommandEntry(name=name, module=module, help=help, origin=self._current_origin)
+
     def add_command(self, name: str, *, module: str, help: str) -> None:
         """Register a ``manipipe NAME`` subcommand; called from a plugin's ``manipipe_register`` hook.
 
@@ -234,12 +243,7 @@ class ComponentRegistry:
         ``run``) defines ``configure(parser: argparse.ArgumentParser) -> None`` (its arguments) and
         ``run(args: argparse.Namespace) -> int`` (its exit code; raise ``InputError`` for bad input).
         """
-        if not name.replace("-", "_").isidentifier():
-            raise PluginError(f"command name {name!r} must be letters, digits, '-' and '_'")
-        if name in self._commands:
-            raise PluginError(f"name clash: command {name!r} is registered by {self._commands[name].origin} "
-                              f"and by {self._current_origin}")
-        self._commands[name] = CommandEntry(name=name, module=module, help=help, origin=self._current_origin)
+        self._add_entry(self._commands, "command", name, module, help)
 
     def commands(self) -> list[CommandEntry]:
         """The registered subcommands, by name."""
@@ -250,12 +254,7 @@ class ComponentRegistry:
 
         ``module`` defines ``configure(parser)`` and ``run(args) -> int`` as for :meth:`add_command`.
         """
-        if not name.replace("-", "_").isidentifier():
-            raise PluginError(f"reproduction name {name!r} must be letters, digits, '-' and '_'")
-        if name in self._reproductions:
-            raise PluginError(f"name clash: reproduction {name!r} is registered by "
-                              f"{self._reproductions[name].origin} and by {self._current_origin}")
-        self._reproductions[name] = CommandEntry(name=name, module=module, help=help, origin=self._current_origin)
+        self._add_entry(self._reproductions, "reproduction", name, module, help)
 
     def reproductions(self) -> list[CommandEntry]:
         """The registered reproductions (``manipipe reproduce NAME``), by name."""

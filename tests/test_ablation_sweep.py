@@ -1,4 +1,4 @@
-"""``manipipe ablate`` end to end: real MuJoCo conveyor runs (the IK arm, 4 training transitions, 2 scenarios).
+"""``manipipe ablate`` end to end on ``examples/ablate_conveyor_smoke.yaml``: real MuJoCo conveyor runs.
 
 The same sweep gives the same table on one local worker, two, and a local Ray with 2 CPUs; a worker
 killed with SIGKILL mid-sweep is a failed run with its reason while the others finish, and
@@ -21,28 +21,7 @@ import pytest
 MANIPIPE = str(Path(sys.executable).with_name("manipipe"))
 ENV = {**os.environ, "OMP_NUM_THREADS": "1"}
 
-SWEEP = """\
-name: tiny_conveyor
-seed: 11
-simulator: {plugin: mujoco}
-perception: {plugin: proximity}
-representation: {plugin: phase_tuple}
-policy:
-  plugin: q_learning
-  params: {alpha: 0.5, gamma: 0.9, epsilon: {start: 0.5, end: 0.02, steps: 10}, explore_valid_only: true}
-release: {plugin: bin}
-planner: {plugin: ik}
-task:
-  plugin: conveyor_pick_place
-  params: {shapes: [cuboid], speeds: [medium], alignments: [center], reward: paper}
-train: {demonstrations: 0, autonomous: 4, demonstrator: random, change_target_every: 3, threshold_start: 1.0,
-        threshold_end: 1.0, threshold_step: 0.0}
-evaluate: {scenarios: 2, max_steps: 2, milestones: [1, 2], figures: 0, baselines: [random]}
-ablate:
-  axes:
-    - {path: policy.plugin, values: [q_learning, sarsa]}
-  seeds: [1, 2]
-"""
+SMOKE = Path(__file__).resolve().parents[1] / "examples" / "ablate_conveyor_smoke.yaml"
 
 
 def _ablate(spec: Path, *args: str) -> subprocess.CompletedProcess[str]:
@@ -63,7 +42,7 @@ def _state(directory: Path) -> dict[str, object]:
 @pytest.fixture(scope="module")
 def spec(tmp_path_factory: pytest.TempPathFactory) -> Path:
     path = tmp_path_factory.mktemp("ablation") / "sweep.yaml"
-    path.write_text(SWEEP)
+    path.write_text(SMOKE.read_text())
     return path
 
 
@@ -146,9 +125,8 @@ def test_a_run_that_raises_is_failed_with_its_reason(tmp_path: Path, capsys: pyt
     from manipipe.core.ablation import plan_ablation, run_ablation
 
     spec = tmp_path / "one.yaml"
-    spec.write_text(SWEEP.replace("values: [q_learning, sarsa]", "values: [sarsa]").replace("seeds: [1, 2]",
-                                                                                            "seeds: [1]"))
-    plan = plan_ablation(spec)
+    spec.write_text(SMOKE.read_text())
+    plan = plan_ablation(spec, overrides=["ablate.axes.0.values=[sarsa]", "ablate.seeds=[1]"])
     spec.unlink()  # the spec is gone by the time the worker reads it
     assert run_ablation(plan, out=tmp_path / "out", workers=1).code == 1
     directory = _directory(capsys.readouterr().out)

@@ -30,10 +30,6 @@ evaluate: {{scenarios: 1, max_steps: 2, milestones: [2], figures: 0}}
 """
 
 SPECS = {
-    "escape_name": BASE.format(name='"../../escape"'),
-    "absolute_name": BASE.format(name='"/abs/path"'),
-    "nul_name": BASE.format(name='"a\\0b"'),
-    "long_name": BASE.format(name="x" * 5000),
     "only_name": "name: lonely\n",
     "nothing_to_run": "name: idle\nsimulator: {plugin: mujoco}\n",
     "bool_count": BASE.format(name="drill").replace("max_steps: 2", "max_steps: true"),
@@ -43,10 +39,6 @@ SPECS = {
 }
 
 DRILL = [  # (spec key or None for BASE, extra arguments, a part of the one line)
-    ("escape_name", (), "cannot name a run directory"),
-    ("absolute_name", (), "cannot name a run directory"),
-    ("nul_name", (), "cannot name a run directory"),
-    ("long_name", (), "cannot name a run directory"),
     ("only_name", (), "no 'simulator' section"),
     ("nothing_to_run", (), "neither a 'train' nor an 'evaluate' section"),
     ("bool_count", (), "expects an integer, got a boolean"),
@@ -78,7 +70,44 @@ def test_validate_and_run_refuse_alike_and_leave_nothing(cli, tmp_path, monkeypa
         answers.append(lines[0].removeprefix("manipipe: error: "))
     assert answers[0] == answers[1]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["spec.yaml"], "nothing is left behind"
+
+
+BAD_NAMES = ["../../escape", "/abs/path", "a/b", "..", "x..y", ".hidden", "a b", "tab\\there", "nul\\0byte",
+             "_lead", "a" * 101, "x" * 5000, "back\\\\slash"]
+"""Names that once made a run directory outside ``--out`` (or could not name one), as YAML strings."""
+
+
+@pytest.mark.parametrize("name", BAD_NAMES, ids=range(len(BAD_NAMES)))
+def test_a_name_that_is_no_directory_name_is_refused(cli, problem_line, tmp_path, monkeypatch, name):
+    import re
+
+    monkeypatch.chdir(tmp_path)
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(BASE.format(name=f'"{name}"'))
+    for command in (("validate", str(spec)), ("run", str(spec), "--out", str(tmp_path / "out"))):
+        code, out, err = cli(*command)
+        lines = err.strip().splitlines()
+        assert code == 2 and len(lines) == 1 and "Traceback" not in err, (command, out, err)
+        match = re.match(problem_line, lines[0])
+        assert match and match["field"] == "name" and match["line"] == "1", lines[0]
+        assert "cannot name a run directory" in lines[0]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["spec.yaml"], "nothing may be made"
     assert not (tmp_path.parent / "escape").exists() and not Path("/abs/path").exists()
+
+
+@pytest.mark.parametrize("name", ["dlo_reshape_mujoco", "run-2.v1", "café", "A1"])
+def test_plain_names_validate(cli, tmp_path, name):
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(BASE.format(name=f'"{name}"'))
+    code, out, err = cli("validate", str(spec))
+    assert code == 0, err
+    assert f"ok ({name}:" in out
+
+
+def test_an_override_name_is_checked_too(cli, tmp_path):
+    spec = _write(tmp_path, None)
+    code, _, err = cli("validate", str(spec), "-o", "name=../up")
+    assert code == 2 and err.startswith("<override -o #1>:1:6: name: '../up' cannot name a run directory"), err
 
 
 @pytest.mark.parametrize(("args", "expected"), [

@@ -100,10 +100,10 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _stats(values: Sequence[float]) -> str:
-    if not values:
-        return "-"
-    mean = sum(values) / len(values)
-    return f"{mean:.1%} [{min(values):.1%}, {max(values):.1%}]"
+    from manipipe.core.ablation_report import mean_min_max
+
+    stats = mean_min_max(values)
+    return "-" if stats is None else f"{stats[0]:.1%} [{stats[1]:.1%}, {stats[2]:.1%}]"
 
 
 def _summaries(directory: Path, rows: Sequence[Mapping[str, Any]]) -> list[tuple[Mapping[str, Any], dict[str, Any]]]:
