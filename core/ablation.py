@@ -35,7 +35,7 @@ from typing import Any
 from .errors import InputError, SpecError, SpecProblem
 from .rundir import atomic_write_text, make_directory
 from .spec import AblateSpec, Assignment, ResolvedSpec, dotted_path, resolve_spec
-from .yaml_loader import LoadedYaml, load_yaml_file
+from .yaml_loader import LoadedYaml, format_path, load_yaml_file
 
 ABLATION_FILE = "ablation.json"
 """The sweep's state and results (its plan, every run's status, reason and metrics)."""
@@ -146,9 +146,10 @@ def _cell_problems(loaded: LoadedYaml, cell: AblationCell, ablate: AblateSpec, p
         field_path = problem.field
         rewritten = None
         for path in cell.values:
-            if field_path == path or field_path.startswith(path + "."):
-                rest = field_path[len(path):]
-                rewritten = f"ablate.axes.{axis_index[path]}.values.{cell.positions[path]}{rest}"
+            written = format_path(dotted_path(path))
+            if field_path == written or field_path.startswith((written + ".", written + "[")):
+                rest = field_path[len(written):]
+                rewritten = format_path(("ablate", "axes", axis_index[path], "values", cell.positions[path])) + rest
                 break
         if rewritten is not None:
             named.append(SpecProblem(problem.location, rewritten, f"{problem.message} (as {field_path} of cell "
@@ -169,13 +170,13 @@ def _exclusions(loaded: LoadedYaml, ablate: AblateSpec) -> tuple[list[dict[str, 
             where = ("ablate", "exclude", number, path)
             axis = axes.get(path)
             if axis is None:
-                problems.append(SpecProblem(loaded.locate(where, prefer_key=True), f"ablate.exclude.{number}.{path}",
+                problems.append(SpecProblem(loaded.locate(where, prefer_key=True), f"ablate.exclude[{number}].{path}",
                                             f"{path!r} is not an axis; axes: {', '.join(axes)}"))
                 continue
             labels = [_axis_label(axis.labels, axis.values, i) for i in range(len(axis.values))]
             matches = [i for i, value in enumerate(axis.values) if value == wanted or labels[i] == str(wanted)]
             if not matches:
-                problems.append(SpecProblem(loaded.locate(where), f"ablate.exclude.{number}.{path}",
+                problems.append(SpecProblem(loaded.locate(where), f"ablate.exclude[{number}].{path}",
                                             f"{wanted!r} is not a value of axis {path}; values: {', '.join(labels)}"))
                 continue
             chosen[path] = matches[0]

@@ -69,7 +69,7 @@ class Pipeline:
         self.primitives: dict[str, MotionPrimitive] = {}
         if spec.primitives:
             for index, component in enumerate(spec.primitives):
-                built: MotionPrimitive = build(f"primitives.{index}", "primitive", component.plugin)
+                built: MotionPrimitive = build(f"primitives[{index}]", "primitive", component.plugin)
                 self.primitives[built.action] = built
         else:
             for name in self.task.required_primitives:

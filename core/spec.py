@@ -22,7 +22,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationIn
 
 from .config import ComponentConfig, NoBooleanCounts
 from .errors import SourceLocation, SpecError, SpecProblem
-from .yaml_loader import LoadedYaml, load_yaml_file, load_yaml_text, parse_override, set_by_path
+from .yaml_loader import LoadedYaml, format_path, load_yaml_file, load_yaml_text, parse_override, set_by_path, split_path
 
 COMPONENT_SECTIONS: dict[str, str] = {
     "simulator": "simulator",
@@ -348,7 +348,7 @@ def _pydantic_problems(
     for item in error.errors():
         loc = tuple(item["loc"])
         full = base + loc
-        dotted = ".".join(str(p) for p in full)
+        dotted = format_path(full)
         kind = item["type"]
         if kind == "extra_forbidden":
             fields = _model_fields_at(model, loc[:-1]) or []
@@ -392,7 +392,7 @@ def _apply_overrides(data: dict[str, Any], overrides: Iterable[str]) -> dict[tup
             continue
         message = set_by_path(data, path, value)
         if message:
-            problems.append(SpecProblem(location, ".".join(str(p) for p in path), message))
+            problems.append(SpecProblem(location, format_path(path), message))
             continue
         locations[tuple(path)] = location
     if problems:
@@ -430,8 +430,8 @@ class Assignment:
 
 
 def dotted_path(text: str) -> tuple[str | int, ...]:
-    """``"primitives.0.params"`` as a path (all-digit segments are list indices), as ``-o`` reads keys."""
-    return tuple(int(part) if part.isdigit() else part for part in text.split("."))
+    """``"primitives[0].params"`` (or ``"primitives.0.params"``) as a path, as ``-o`` reads keys."""
+    return split_path(text) or tuple(int(part) if part.isdigit() else part for part in text.split("."))
 
 
 def _raw_sections(data: Mapping[str, Any]) -> list[tuple[tuple[str | int, ...], str, str, dict[str, Any]]]:
@@ -462,7 +462,7 @@ def _component_problems(
     configs: dict[str, ComponentConfig] = {}
     problems: list[SpecProblem] = []
     for path, kind, plugin, params in sections:
-        dotted = ".".join(str(p) for p in path)
+        dotted = format_path(path)
         try:
             entry = registry.get(kind, plugin)
         except UnknownPluginError as error:
@@ -503,7 +503,7 @@ def resolve_spec(
     for assignment in assignments:
         message = set_by_path(data, assignment.path, copy.deepcopy(assignment.value))
         if message:
-            raise SpecError([SpecProblem(loaded.locate(assignment.source), ".".join(map(str, assignment.source)),
+            raise SpecError([SpecProblem(loaded.locate(assignment.source), format_path(assignment.source),
                                          message)])
     override_locator = _choose_locator(loaded, override_locations)
 
@@ -538,7 +538,7 @@ def resolve_spec(
     for index, item in enumerate(spec.plugins.block):
         unknown = unknown_block_item(item)
         if unknown is not None:
-            problems.append(SpecProblem(locate(("plugins", "block", index), False), f"plugins.block.{index}", unknown))
+            problems.append(SpecProblem(locate(("plugins", "block", index), False), f"plugins.block[{index}]", unknown))
     block_list = tuple(block) + tuple(spec.plugins.block)
     registry = get_registry(block=block_list)
     sections: list[tuple[tuple[str | int, ...], str, str, dict[str, Any]]] = []
@@ -563,7 +563,7 @@ def resolve_spec(
     for path, name in named_policies:
         if name not in policy_names:
             problems.append(SpecProblem(
-                locate(path, False), ".".join(str(p) for p in path),
+                locate(path, False), format_path(path),
                 f"no policy named {name!r}{did_you_mean(name, policy_names)} known: {', '.join(policy_names)}",
             ))
     if problems:

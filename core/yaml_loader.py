@@ -86,6 +86,7 @@ _NOT_ALLOWED = (
 )
 _OVERRIDE_FORM = "expected the form dotted.key=value"
 _SEGMENT = re.compile(r"[A-Za-z0-9_-]+")
+_KEY_SEGMENT = re.compile(r"([A-Za-z0-9_-]+)((?:\[\d+\])*)")
 _LINE_BREAK = re.compile("\r\n|[\n\r\x85\u2028\u2029]")
 _CONSTRUCTOR = SafeConstructor()
 
@@ -93,15 +94,42 @@ _Entry = tuple[str, Mark | None, Node]
 
 
 def format_path(path: Sequence[str | int]) -> str:
-    """Dotted form of a path, as used in the ``field`` of problems and in overrides.
+    """Dotted form of a path with list indices in brackets, as used in the ``field`` of problems.
 
     Args:
-        path: Keys and list indices from the root, e.g. ``("train", "transitions", 1)``.
+        path: Keys and list indices from the root, e.g. ``("ablate", "axes", 2, "values", 1)``.
 
     Returns:
-        ``"train.transitions.1"``; ``""`` for the root.
+        ``"ablate.axes[2].values[1]"``; ``""`` for the root. :func:`split_path` reads it back (``-o``
+        also takes the plain dotted form ``ablate.axes.2.values.1``).
     """
-    return ".".join(str(part) for part in path)
+    text = ""
+    for part in path:
+        if isinstance(part, int) and not isinstance(part, bool):
+            text += f"[{part}]"
+        else:
+            text += f".{part}" if text else str(part)
+    return text
+
+
+_PATH_PART = re.compile(r"([^.\[\]]*)((?:\[\d+\])*)")
+
+
+def split_path(text: str) -> tuple[str | int, ...] | None:
+    """The path that ``text`` names (``a.b[0].c`` or ``a.b.0.c``; all-digit segments are list indices).
+
+    Returns:
+        The keys and indices, or None when ``text`` is not such a path (an empty segment, a stray bracket).
+    """
+    path: list[str | int] = []
+    for segment in text.split("."):
+        match = _PATH_PART.fullmatch(segment)
+        if match is None or not match.group(1):
+            return None
+        key, indices = match.group(1), match.group(2)
+        path.append(int(key) if key.isdigit() else key)
+        path.extend(int(index) for index in re.findall(r"\d+", indices))
+    return tuple(path)
 
 
 @dataclass(frozen=True)
@@ -597,13 +625,17 @@ def parse_override(text: str, *, index: int) -> tuple[tuple[str | int, ...], Any
     column = len(key_text) - len(key_text.lstrip()) + 1
     path: list[str | int] = []
     for segment in key_text.strip().split("."):
-        if not _SEGMENT.fullmatch(segment):
+        match = _KEY_SEGMENT.fullmatch(segment)
+        if match is None:
             if segment:
-                message = f"key segment {segment!r} may only contain letters, digits, '_' and '-'"
+                message = (f"key segment {segment!r} may only contain letters, digits, '_' and '-' "
+                           "(and list indices in brackets, e.g. axes[0])")
             else:
                 message = "the key has an empty segment"
             fail(column, format_path(path), message)
-        path.append(int(segment) if segment.isdigit() else segment)
+        name = match.group(1)
+        path.append(int(name) if name.isdigit() else name)
+        path.extend(int(index) for index in re.findall(r"\d+", match.group(2)))
         column += len(segment) + 1
     field = format_path(path)
     value_text = text[equals + 1 :]
@@ -621,7 +653,8 @@ def parse_override(text: str, *, index: int) -> tuple[tuple[str | int, ...], Any
             [
                 replace(
                     problem,
-                    field=".".join(part for part in (field, problem.field) if part),
+                    field=(f"{field}.{problem.field}" if field and problem.field and not problem.field.startswith("[")
+                           else field + problem.field),
                     message=f"override {text!r} has an invalid value: {problem.message}; {_OVERRIDE_FORM}",
                 )
                 for problem in exc.problems

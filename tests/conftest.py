@@ -16,8 +16,8 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 MANIPIPE = Path(sys.executable).with_name("manipipe")
 
-ONE_PROBLEM_LINE = r"^(?P<file>[^:\n]+):(?P<line>\d+):(?P<col>\d+): (?:(?P<field>[\w.\-]+): )?(?P<message>.+)$"
-"""The one-line error format: ``FILE:LINE:COL: dotted.field: message``."""
+ONE_PROBLEM_LINE = r"^(?P<file>[^:\n]+):(?P<line>\d+):(?P<col>\d+): (?:(?P<field>[\w.\-\[\]]+): )?(?P<message>.+)$"
+"""The one-line error format: ``FILE:LINE:COL: dotted.field[0].key: message``."""
 
 
 @pytest.fixture(scope="session")

@@ -43,8 +43,8 @@ DRILL = [  # (spec key or None for BASE, extra arguments, a part of the one line
     ("nothing_to_run", (), "neither a 'train' nor an 'evaluate' section"),
     ("bool_count", (), "expects an integer, got a boolean"),
     ("milestone_beyond", (), "from 1 to max_steps (2)"),
-    ("ablate_bad_value", (), "ablate.axes.0.values.0"),
-    ("unknown_block", (), "plugins.block.0: 'frobnicate' names no installed plugin"),
+    ("ablate_bad_value", (), "ablate.axes[0].values[0]"),
+    ("unknown_block", (), "plugins.block[0]: 'frobnicate' names no installed plugin"),
     (None, ("-o", "foo.bar=1"), "<override -o #1>:1:"),
     (None, ("-o", "evaluate.max_steps=true"), "expects an integer, got a boolean"),
 ]

@@ -117,7 +117,7 @@ ablate:
         match = re.match(problem_line, line)
         assert match, line
         assert (match["line"], match["col"]) == ("23", "21")
-        assert match["field"] == "ablate.axes.1.values.1"
+        assert match["field"] == "ablate.axes[1].values[1]"
         assert "policy.params.alpha" in match["message"]
 
 
@@ -134,13 +134,13 @@ ablate:
     [line] = problems(path)
     match = re.match(problem_line, line)
     assert match and match["line"] == "25", line
-    assert match["field"] == "ablate.axes.0.values.1.params.time_limt"
+    assert match["field"] == "ablate.axes[0].values[1].params.time_limt"
 
 
 def test_unknown_plugin_in_an_axis_names_the_choices(tmp_path):
     path = write(tmp_path, "ablate:\n  axes:\n    - {path: policy.plugin, values: [q_learning, sarsaa]}\n")
     [line] = problems(path)
-    assert "ablate.axes.0.values.1" in line and "sarsa" in line and ":21:" in line
+    assert "ablate.axes[0].values[1]" in line and "sarsa" in line and ":21:" in line
 
 
 def test_a_params_mismatch_of_a_swapped_plugin_names_the_cell(tmp_path):
@@ -184,7 +184,7 @@ def test_validate_checks_every_cell(cli, tmp_path):
     assert "ablate: 2 cells x 3 seeds" in out
     bad = write(tmp_path, "ablate:\n  axes:\n    - {path: policy.params.alpha, values: [0.5, 7]}\n")
     code, out, err = cli("validate", str(bad))
-    assert code == 2 and "ablate.axes.0.values.1" in err, err
+    assert code == 2 and "ablate.axes[0].values[1]" in err, err
 
 
 def test_a_spec_without_ablate_is_refused_by_ablate(cli, tmp_path):

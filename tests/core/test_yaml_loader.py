@@ -18,6 +18,7 @@ from manipipe.core.yaml_loader import (
     load_yaml_text,
     parse_override,
     set_by_path,
+    split_path,
 )
 
 LINE = re.compile(r"^[^\n]+:\d+:\d+: (?:[\w.<>-]+: )?[^\n]+$")
@@ -115,7 +116,21 @@ def test_locate_exact_prefix_and_key() -> None:
 
 def test_format_path() -> None:
     assert format_path(()) == ""
-    assert format_path(("train", "transitions", 1)) == "train.transitions.1"
+    assert format_path(("train", "transitions", 1)) == "train.transitions[1]"
+    assert format_path(("ablate", "axes", 2, "values", 1, "params")) == "ablate.axes[2].values[1].params"
+    assert format_path((0, "a")) == "[0].a"
+
+
+def test_split_path_reads_both_forms() -> None:
+    assert split_path("ablate.axes[2].values[1]") == ("ablate", "axes", 2, "values", 1)
+    assert split_path("ablate.axes.2.values.1") == ("ablate", "axes", 2, "values", 1)
+    assert split_path("m[0][1].k") == ("m", 0, 1, "k")
+    assert split_path("a..b") is None and split_path("a[x]") is None and split_path("[0]") is None
+
+
+def test_overrides_take_bracketed_indices() -> None:
+    path, value, _ = parse_override("ablate.axes[1].values=[a]", index=1)
+    assert path == ("ablate", "axes", 1, "values") and value == ["a"]
 
 
 def test_numbers_including_nan_inf_and_exponent_floats() -> None:
@@ -448,7 +463,7 @@ def test_merge_fan_out_is_bounded() -> None:
 
 def test_recursive_alias() -> None:
     assert only_error("a: &a [1, *a]\n") == (
-        "s.yaml:1:11: a.1: recursive alias '*a': it refers to a list or mapping that contains it"
+        "s.yaml:1:11: a[1]: recursive alias '*a': it refers to a list or mapping that contains it"
     )
     assert "recursive alias '*m'" in only_error("m: &m {self: *m}\n")
 
@@ -567,7 +582,7 @@ def test_set_by_path_lists() -> None:
             "cannot set policy.kind.x: policy.kind is a string ('tabular'), not a mapping",
         ),
         (("lr", "x"), "cannot set lr.x: lr is a float (0.5), not a mapping or a list"),
-        (("envs", 5), "cannot set envs.5: index 5 is out of range for envs (a list of 1)"),
+        (("envs", 5), "cannot set envs[5]: index 5 is out of range for envs (a list of 1)"),
         (("envs", "name"), "cannot set envs.name: envs is a list, so 'name' must be an index instead"),
         ((), "the key is empty"),
     ],
