@@ -22,7 +22,15 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationIn
 
 from .config import ComponentConfig, NoBooleanCounts
 from .errors import SourceLocation, SpecError, SpecProblem
-from .yaml_loader import LoadedYaml, format_path, load_yaml_file, load_yaml_text, parse_override, set_by_path, split_path
+from .yaml_loader import (
+    LoadedYaml,
+    format_path,
+    load_yaml_file,
+    load_yaml_text,
+    parse_override,
+    set_by_path,
+    split_path,
+)
 
 COMPONENT_SECTIONS: dict[str, str] = {
     "simulator": "simulator",
