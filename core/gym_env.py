@@ -54,19 +54,23 @@ class PipelineEnv(gym.Env[np.ndarray, np.int64]):
 
     Args:
         spec: a spec file, a :class:`ResolvedSpec`, or a spec as a dict.
-        overrides: ``dotted.key=value`` overrides applied to the spec.
+        overrides: ``dotted.key=value`` overrides applied to the spec (one string is one override).
         render_mode: ``"rgb_array"`` returns the last camera image from :meth:`render`.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 2}
 
     def __init__(self, spec: str | os.PathLike[str] | ResolvedSpec | dict[str, Any] | None = None, *,
-                 overrides: tuple[str, ...] = (), render_mode: str | None = None) -> None:
+                 overrides: tuple[str, ...] | list[str] | str = (), render_mode: str | None = None) -> None:
         if spec is None:
             raise InputError("a manipipe environment needs spec=...: a spec file, a spec as a dict or a ResolvedSpec, "
                              "e.g. gym.make(ID, spec='examples/SPEC.yaml', overrides=('seed=3',))")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise InputError(f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}")
+        if isinstance(overrides, str):
+            overrides = (overrides,)
+        elif not isinstance(overrides, (list, tuple)) or not all(isinstance(o, str) for o in overrides):
+            raise InputError(f"overrides must be a tuple of 'dotted.key=value' strings, got {overrides!r}")
         self.pipeline = Pipeline(_resolve(spec, tuple(overrides)))
         space = self.pipeline.representation.state_space
         self._dtype = np.min_scalar_type(max(int(space.high), 0)) if int(space.low) >= 0 else np.int64
@@ -105,16 +109,32 @@ class PipelineEnv(gym.Env[np.ndarray, np.int64]):
         super().reset(seed=seed)
         if self._goals is None:
             self._goals = self.pipeline.goals("train")
+        unknown = sorted(str(key) for key in (options or {}) if key != "goal")
+        if unknown:
+            raise InputError(f"reset(options=...): unknown option(s) {', '.join(unknown)}; valid: goal "
+                             f"(an index 0..{len(self._goals) - 1} or a goal name)")
         if options and "goal" in options:
-            index = int(options["goal"])
+            index = self._goal_index(options["goal"])
         else:
             index = int(self.np_random.integers(len(self._goals)))
-        self._goal = self._goals[index % len(self._goals)]
+        self._goal = self._goals[index]
         scenario = Scenario(name=f"gym-{index}", goal=self._goal, seed=int(self.np_random.integers(2**31 - 1)))
         self._observation, _, self._state = self.pipeline.reset(scenario)
         self._steps = 0
         self._ended = False
         return self._state.values.astype(self._dtype), self._info(self._state, None)
+
+    def _goal_index(self, goal: object) -> int:
+        """The index of ``options["goal"]``: an index into the goal set or a goal's name."""
+        assert self._goals is not None
+        names = [g.name for g in self._goals]
+        if isinstance(goal, str) and goal in names:
+            return names.index(goal)
+        if isinstance(goal, (int, np.integer)) and not isinstance(goal, bool) and 0 <= int(goal) < len(names):
+            return int(goal)
+        shown = ", ".join(names[:8]) + (", ..." if len(names) > 8 else "")
+        raise InputError(f"reset(options={{'goal': {goal!r}}}): the goal is an index 0..{len(names) - 1} or a goal "
+                         f"name ({shown})")
 
     def step(self, action: np.int64) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
         """Execute ``action`` through the spec's pipeline; return the new state values and the task's reward."""
@@ -146,7 +166,12 @@ class PipelineEnv(gym.Env[np.ndarray, np.int64]):
 
 
 def make(env_class: type[PipelineEnv], **kwargs: Any) -> gym.Env[np.ndarray, np.int64]:
-    """``env_class(**kwargs)`` inside Gymnasium's ``TimeLimit`` at the task's step budget (an entry point's body)."""
+    """``env_class(**kwargs)`` inside Gymnasium's ``TimeLimit`` at the task's step budget (an entry point's body).
+
+    The budget is the spec's (a task param), so it cannot be in the registered ``EnvSpec``; a
+    ``max_episode_steps`` given to ``gym.make`` adds Gymnasium's own ``TimeLimit`` outside this one
+    and can only end episodes sooner.
+    """
     from gymnasium.wrappers import TimeLimit
 
     env = env_class(**kwargs)

@@ -267,6 +267,40 @@ def test_gymnasium_env_checker_passes():
         gym.make("manipipe/RopeReshape-v0")
 
 
+def test_gymnasium_env_refuses_what_it_cannot_honour():
+    import gymnasium as gym
+
+    import manipipe.plugins.tasks.rope_reshape  # noqa: F401  (registers the environment)
+    from manipipe.core.errors import InputError
+
+    env = gym.make("manipipe/RopeReshape-v0", spec=small_spec(), overrides="seed=3")
+    try:
+        assert env.unwrapped.pipeline.resolved.spec.seed == 3, "one string is one override"
+        names = [goal.name for goal in env.unwrapped.pipeline.goals("train")]
+        for bad in (len(names), -1, "no-such-goal", True, 1.5):
+            with pytest.raises(InputError, match="the goal is an index"):
+                env.reset(seed=1, options={"goal": bad})
+        with pytest.raises(InputError, match="unknown option.*frob"):
+            env.reset(seed=1, options={"frob": 1})
+        _, info = env.reset(seed=1, options={"goal": names[0]})
+        assert info["goal"] == names[0]
+    finally:
+        env.close()
+    shorter = gym.make("manipipe/RopeReshape-v0", spec=small_spec(), max_episode_steps=2)
+    longer = gym.make("manipipe/RopeReshape-v0", spec=small_spec(), max_episode_steps=10)
+    try:
+        for env, budget in ((shorter, 2), (longer, 3)):
+            _, info = env.reset(seed=1)
+            for step in range(1, budget + 1):
+                _, _, terminated, truncated, info = env.step(int(np.flatnonzero(info["action_mask"])[0]))
+                if terminated:
+                    break
+                assert truncated == (step == budget), "the shorter of gym.make's limit and the task's budget ends it"
+    finally:
+        shorter.close()
+        longer.close()
+
+
 def test_torchrl_check_env_specs_passes():
     from torchrl.envs import GymWrapper
     from torchrl.envs.utils import check_env_specs
