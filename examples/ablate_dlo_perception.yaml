@@ -2,7 +2,12 @@
 # with the simulator's own percept, Otsu thresholding or Ariadne on the shipped RopeNet, on the cluttered and
 # the hard table, 3 seeds each (6 cells x 3 seeds = 18 ordinary runs under one ablation directory).
 # Success is judged on the simulator's rope (success_on: ground_truth): what perception gets wrong, the
-# oracle pays for.
+# oracle pays for. Its size fits a session: 2 held-out scenarios of at most 6 steps per run, the oracle
+# without its second-move search (18 runs, about 21 min on one core here); the README's table is this
+# example as shipped. The paper-sized sweep (6 scenarios of 18 steps; hours here, since thresholding on the
+# hard table perceives a grid full of "rope" and every step is a plateau for the oracle):
+#   -o evaluate.scenarios=6 -o task.params.max_steps=18 -o evaluate.max_steps=18 -o 'evaluate.milestones=[12,18]'
+#   -o policy.params.plateau_branches=3
 #   .venv/bin/manipipe ablate examples/ablate_dlo_perception.yaml --out runs             # a process per core
 #   .venv/bin/manipipe ablate examples/ablate_dlo_perception.yaml --out runs --executor ray --address auto
 # A killed sweep continues with --resume ABLATION_DIR (printed first); only missing and failed runs rerun.
@@ -11,7 +16,7 @@ seed: 7
 description: >
   Oracle grasp policy with projection release on MuJoCo; perception (ground truth, thresholding,
   Ariadne on the learned mask and end points) x table appearance (cluttered, hard) x 3 seeds,
-  evaluated on 6 held-out scenarios each.
+  evaluated on 2 held-out scenarios of at most 6 steps each.
 
 simulator:
   plugin: mujoco
@@ -28,7 +33,7 @@ policy:
   # At most 12 candidate grasps simulated per step (the best by the drag model): a percept that fills the
   # grid (thresholding on the hard table) would otherwise have the oracle simulate every cell, minutes a step;
   # the rope itself covers about 10 cells, so with the true percept the cap changes little.
-  params: {candidates: 12}
+  params: {candidates: 12, plateau_branches: 0}
 
 release:
   plugin: projection
@@ -39,7 +44,7 @@ task:
     library_size: 30
     success_threshold: 0.9
     success_on: ground_truth
-    max_steps: 18
+    max_steps: 6
     scene:
       kind: rope_on_table
       rope: {segments: 35, length: 0.5, radius: 0.006}
@@ -47,10 +52,10 @@ task:
       appearance: {table: cluttered, distractors: 6, cables: 3}
 
 evaluate:
-  scenarios: 6
+  scenarios: 2
   seed: 10000
-  max_steps: 18
-  milestones: [12, 18]
+  max_steps: 6
+  milestones: [6]
   figures: 0
 
 ablate:
