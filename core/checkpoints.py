@@ -69,7 +69,7 @@ def write_checkpoint(path: Path, payload: dict[str, Any]) -> Path:
     return path
 
 
-def load_torch_file(path: Path, *, what: str) -> Any:
+def load_torch_file(path: Path, *, what: str, remedy: str = "write it again or use another") -> Any:
     """``torch.load(path, weights_only=True)`` on the CPU, every failure one line in manipipe's words.
 
     Torch's own text is never shown: it is cut mid-sentence on one line, and for a pickle it suggests
@@ -78,6 +78,7 @@ def load_torch_file(path: Path, *, what: str) -> Any:
     Args:
         path: the file.
         what: what the file should be (``training checkpoint``, ``dqn checkpoint``): named in messages.
+        remedy: what to do about a truncated or corrupt file (after a semicolon in the message).
 
     Raises:
         InputError: the file is missing, unreadable, truncated or corrupt, or holds Python objects
@@ -87,38 +88,56 @@ def load_torch_file(path: Path, *, what: str) -> Any:
     import warnings
     import zipfile
 
-    import torch
-
+    if path.is_dir():
+        raise InputError(f"{path}: a directory, not a {what}")
     if not path.is_file():
         raise InputError(f"{path}: no {what} here (no such file)")
+    try:
+        with path.open("rb") as handle:  # what cannot be opened is unreadable; what torch cannot parse, corrupt
+            empty = not handle.read(1)
+    except OSError as error:
+        raise InputError(f"{path}: cannot read the {what} ({error.strerror or type(error).__name__})") from None
+    corrupt = f"{path}: not a {what}: the file is {{}} (not a complete torch file); {remedy}"
+    if empty:
+        raise InputError(corrupt.format("empty"))
+    import torch
+
     try:
         with warnings.catch_warnings():  # torch warns about foreign pickle protocols on stderr: one line is ours
             warnings.simplefilter("ignore")
             return torch.load(path, map_location="cpu", weights_only=True)
-    except (pickle.UnpicklingError, RuntimeError, EOFError, zipfile.BadZipFile, ValueError) as error:
+    except (pickle.UnpicklingError, RuntimeError, EOFError, zipfile.BadZipFile, ValueError, OSError) as error:
         text = str(error)
         if "unsupported global" in text.lower():  # a class or function to import: objects manipipe never writes
             raise InputError(f"{path}: not a {what}: it holds Python objects that manipipe never writes (a foreign "
                              "or tampered pickle); it was not unpickled. Use a file manipipe wrote") from None
-        raise InputError(f"{path}: not a {what}: the file is truncated or corrupt (not a complete torch file); "
-                         "write it again or use another") from None
-    except OSError as error:
-        raise InputError(f"{path}: cannot read the {what} ({error.strerror or type(error).__name__})") from None
+        raise InputError(corrupt.format("truncated or corrupt")) from None
     except Exception:  # torch raises many kinds for foreign bytes
         raise InputError(f"{path}: not a {what}: torch cannot read it as one (truncated, corrupt or of another "
-                         "program); write it again or use another") from None
+                         f"program); {remedy}") from None
 
 
-def read_checkpoint(path: Path) -> dict[str, Any]:
+TRAINING_REMEDY = ("delete it to start the run again from transition 0 (a run writes its checkpoints atomically: "
+                   "this one was damaged afterwards)")
+"""What to do about a damaged training checkpoint."""
+
+
+def read_checkpoint(path: Path, *, what: str = "training checkpoint", remedy: str = TRAINING_REMEDY) -> dict[str, Any]:
     """Read a checkpoint written by :func:`write_checkpoint`.
+
+    Args:
+        path: the file.
+        what: what the file should be, named in messages (a weights file, a demonstrations recording
+            are written as checkpoints too).
+        remedy: what to do about a truncated or corrupt file.
 
     Raises:
         InputError: the file is missing, corrupt, not a manipipe training checkpoint, or of another version.
     """
-    payload = load_torch_file(path, what="training checkpoint")
+    payload = load_torch_file(path, what=what, remedy=remedy)
     if not isinstance(payload, dict) or payload.get("format") != TRAINING_FORMAT:
-        raise InputError(f"{path}: not a manipipe training checkpoint (no format {TRAINING_FORMAT!r} header)")
+        raise InputError(f"{path}: not a manipipe {what} (no format {TRAINING_FORMAT!r} header)")
     if payload.get("version") != TRAINING_VERSION:
-        raise InputError(f"{path}: training checkpoint version {payload.get('version')!r}; this manipipe reads "
+        raise InputError(f"{path}: {what} version {payload.get('version')!r}; this manipipe reads "
                          f"version {TRAINING_VERSION}")
     return payload

@@ -1,6 +1,6 @@
 """The ``manipipe`` command line.
 
-Exit codes: 0 success, 2 bad input (spec, override, params, file), 1 anything else.
+Exit codes: 0 success, 2 bad input (spec, override, params, file, path), 1 anything else, 130 interrupted.
 """
 
 from __future__ import annotations
@@ -36,9 +36,14 @@ OVERRIDE_HELP = ("set a spec value, as in the spec: -o policy.params.alpha=0.3, 
                  "(YAML values; list items by index: primitives.0.plugin); repeatable")
 
 
+TOP_EPILOG = ("Each command that reads a spec or a recipe takes -o dotted.key=value (repeatable) to set one of its "
+              "values, as in the file: -o policy.params.alpha=0.3, -o 'evaluate.milestones=[6,12]'. run and ablate "
+              "write their run directories under runs/ (in the working directory) unless --out DIR. " + EXIT_CODES)
+
+
 def _build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="manipipe", description="Compose, validate and run robot-learning manipulation pipelines.",
-                     epilog=EXIT_CODES)
+                     epilog=TOP_EPILOG)
     parser.add_argument("--version", action="version", version=f"manipipe {__version__}")
     parser.add_argument(
         "-p", dest="block", action="append", default=[], metavar="no:NAME",
@@ -65,7 +70,8 @@ def _build_parser() -> argparse.ArgumentParser:
     run.add_argument("spec", metavar="SPEC")
     run.add_argument("-o", dest="overrides", action="append", default=[], metavar="dotted.key=value",
                      help=OVERRIDE_HELP)
-    run.add_argument("--out", type=Path, default=None, help="parent folder of run directories (default: runs)")
+    run.add_argument("--out", type=Path, default=None,
+                     help="parent folder of run directories (default: runs, in the working directory)")
     run.add_argument("--resume", type=Path, metavar="RUN_DIR",
                      help="continue the run in RUN_DIR from its last training checkpoint (same spec and -o)")
     run.add_argument("--demonstrations", type=Path, metavar="DIR",
@@ -211,17 +217,13 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     for path in args.specs:
         try:
             resolved = load_spec(path, overrides=args.overrides, block=_block_list(args))
+            unrunnable(resolved)
             plan = (plan_ablation(path, overrides=args.overrides, block=_block_list(args))
                     if resolved.spec.ablate is not None else None)
         except SpecError as error:
             failed = True
             for problem in error.problems:
                 print(problem, file=sys.stderr)
-            continue
-        cannot_run = unrunnable(resolved)
-        if cannot_run is not None:
-            failed = True
-            print(f"{path}: {cannot_run}", file=sys.stderr)
             continue
         sections = ", ".join(resolved.configs) or "no components"
         cells = f"; ablate: {len(plan.cells)} cells x {len(plan.seeds)} seeds" if plan is not None else ""
@@ -270,8 +272,12 @@ COMMANDS = {"plugins": _cmd_plugins, "validate": _cmd_validate, "schema": _cmd_s
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``manipipe`` command; returns the exit code."""
-    parser = _build_parser()
-    args = parser.parse_args(argv)
+    try:
+        parser = _build_parser()
+        args = parser.parse_args(argv)
+    except KeyboardInterrupt:  # while the plugins load: nothing has started
+        print("manipipe: interrupted before the command started; nothing was done", file=sys.stderr)
+        return 130
     if args.command is None:
         parser.print_help()
         return EXIT_BAD_INPUT
@@ -290,13 +296,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     except InputError as error:
         print(f"manipipe: error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except ManipipeError as error:
-        print(f"manipipe: error: {error}", file=sys.stderr)
-        return EXIT_FAILURE
     except KeyboardInterrupt:
         print("manipipe: interrupted", file=sys.stderr)
         return 130
     except Exception as error:
+        from .runner import interrupted_by
+
+        if interrupted_by(error) is not None:  # Ctrl-C inside an import that turned it into an ImportError
+            print("manipipe: interrupted", file=sys.stderr)
+            return 130
+        if isinstance(error, ManipipeError):
+            print(f"manipipe: error: {error}", file=sys.stderr)
+            return EXIT_FAILURE
         if os.environ.get("MANIPIPE_DEBUG"):
             raise
         print(f"manipipe: internal error: {type(error).__name__}: {error} (set MANIPIPE_DEBUG=1 for a traceback)",

@@ -165,16 +165,18 @@ class DemonstrationLog:
         """Read a log written by :meth:`save`.
 
         Raises:
-            InputError: the file is not a demonstration log, or one of another spec's demonstrations.
+            InputError: the file is not a demonstrations recording, or one of another spec's demonstrations.
         """
         from .checkpoints import from_safe, read_checkpoint
 
-        payload = read_checkpoint(path)
+        payload = read_checkpoint(path, what="demonstrations recording",
+                                  remedy="delete it to record the demonstrations again")
         if payload.get("log_format") != DEMONSTRATION_FORMAT:
-            raise InputError(f"{path}: not a manipipe demonstration log")
+            raise InputError(f"{path}: not a demonstrations recording (a manipipe file of another kind); delete it "
+                             "to record the demonstrations again")
         if payload.get("log_version") != DEMONSTRATION_VERSION:
-            raise InputError(f"{path}: demonstration log version {payload.get('log_version')!r}, this manipipe reads "
-                             f"version {DEMONSTRATION_VERSION}; delete it to record it again")
+            raise InputError(f"{path}: demonstrations recording version {payload.get('log_version')!r}, this "
+                             f"manipipe reads version {DEMONSTRATION_VERSION}; delete it to record it again")
         if payload.get("key") != key:
             raise InputError(f"{path}: the demonstrations of another spec (key {payload.get('key')!r}, this spec's is "
                              f"{key!r})")

@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import datetime as dt
+import errno
 import importlib.metadata as metadata
 import json
+import os
 import platform
+import tempfile
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
@@ -54,6 +57,27 @@ def make_directory(path: Path, *, what: str) -> None:
     except OSError as error:
         reason = error.strerror or type(error).__name__
         raise InputError(f"--out {path.parent}: cannot make {what} {path.name} there ({reason})") from None
+
+
+def check_output_directory(path: Path, *, option: str, what: str) -> None:
+    """``path`` is a folder that exists or can be made, and files can be written in it; nothing is made.
+
+    Raises:
+        InputError: a file in the way, no permission, a read-only or virtual file system (``/proc``),
+            naming the option and why: before any work starts.
+    """
+    existing = path
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():
+        raise InputError(f"{option} {path}: cannot write {what} there ({existing} is a file, not a folder)")
+    try:
+        handle, probe = tempfile.mkstemp(prefix=".manipipe-probe-", dir=existing)
+        os.close(handle)
+        Path(probe).unlink()
+    except OSError as error:  # a folder that exists yet takes no file (ENOENT) is a virtual file system: /proc
+        reason = "a virtual file system" if error.errno == errno.ENOENT else error.strerror or type(error).__name__
+        raise InputError(f"{option} {path}: cannot write {what} there ({reason})") from None
 
 
 def create_run_dir(resolved: ResolvedSpec, *, parent: Path, name: str | None = None) -> Path:

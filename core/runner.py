@@ -10,6 +10,7 @@ from __future__ import annotations
 import contextlib
 import json
 import shlex
+import shutil
 import signal
 import sys
 import time
@@ -32,7 +33,7 @@ from .protocols import (
     evaluation_scenarios,
 )
 from .report import headline, protocol_headline, report_markdown, success_rates, write_success_figure
-from .rundir import atomic_write_text, create_run_dir
+from .rundir import atomic_write_text, check_output_directory, create_run_dir
 from .spec import EvaluateSpec, ResolvedSpec, load_spec, unrunnable
 from .types import Scenario
 
@@ -67,7 +68,9 @@ def _json_default(value: Any) -> Any:
 def _progress(total: int, description: str, unit: str) -> Any:
     from tqdm import tqdm
 
-    return tqdm(total=total, desc=description, unit=unit, file=sys.stderr, dynamic_ncols=True, mininterval=0.5)
+    # shown after a second: a run refused on bad input before it computed anything prints its one line alone
+    return tqdm(total=total, desc=description, unit=unit, file=sys.stderr, dynamic_ncols=True, mininterval=0.5,
+                delay=1.0)
 
 
 def run_spec(spec_path: Path, *, overrides: Sequence[str], out: Path, block: Sequence[str],
@@ -80,38 +83,129 @@ def run_spec(spec_path: Path, *, overrides: Sequence[str], out: Path, block: Seq
     """
     resolved = load_spec(spec_path, overrides=overrides, block=block)
     spec = resolved.spec
-    problem = unrunnable(resolved)
-    if problem is not None:
-        raise InputError(f"{spec_path}: {problem}")
+    unrunnable(resolved)
     if spec.ablate is not None:
         from .ablation import plan_ablation
 
         plan_ablation(spec_path, overrides=overrides, block=block)  # its cells are checked as validate checks them
         print(f"{spec_path}: note: its ablate section is run by `manipipe ablate`; `manipipe run` runs the spec as "
               "written", file=sys.stderr, flush=True)
+    if demonstrations is not None:
+        from .demonstrations import demonstration_path
+
+        recording = demonstration_path(demonstrations, spec.model_dump(mode="json"))
+        if recording.exists() and not recording.is_file():
+            raise InputError(f"--demonstrations {demonstrations}: {recording.name} there is not a file, not a "
+                             "demonstrations recording")
+        if not recording.exists():  # it will be recorded there: the folder must take it before anything runs
+            check_output_directory(demonstrations, option="--demonstrations", what="the demonstrations recording")
     if resume is not None:
         run_dir = check_resumable(resume, resolved)
         print(f"run directory: {run_dir} (resumed)", flush=True)
     else:
+        made = _first_missing(out)  # the folder this run makes (out or one above it), or None
         run_dir = create_run_dir(resolved, parent=out)
         print(f"run directory: {run_dir}", flush=True)
     try:
-        summary = run_pipeline(resolved, run_dir, resume=resume is not None, demonstrations=demonstrations)
+        try:
+            summary = run_pipeline(resolved, run_dir, resume=resume is not None, demonstrations=demonstrations)
+        except InputError:  # bad input found only now: a new run that computed nothing leaves no directory
+            if resume is None and not computed(run_dir):
+                remove_run_dir(run_dir, made=made)
+            raise
+        except Exception as error:  # Ctrl-C inside an import that turns it into an ImportError (mujoco's)
+            if interrupted_by(error) is None:
+                raise
+            raise KeyboardInterrupt from None
     except KeyboardInterrupt as stopped:
         blocked = [b for b in block if b not in resolved.spec.plugins.block]
         words = ["manipipe", *[w for b in blocked for w in ("-p", f"no:{b}")], "run", str(spec_path),
                  *[w for o in overrides for w in ("-o", o)], "--resume", str(run_dir),
                  *(["--demonstrations", str(demonstrations)] if demonstrations is not None else [])]
-        kept = (f"checkpoint written after {stopped.transitions} training transitions"
-                if isinstance(stopped, TrainingStopped) else "the last checkpoint and every finished evaluation "
-                "episode are kept")
-        print(f"manipipe: interrupted; {kept}; continue with: {' '.join(shlex.quote(w) for w in words)}",
-              file=sys.stderr, flush=True)
+        command = " ".join(shlex.quote(w) for w in words)
+        if isinstance(stopped, TrainingStopped):
+            print(f"manipipe: interrupted; checkpoint written after {stopped.transitions} training transitions; "
+                  f"continue with: {command}", file=sys.stderr, flush=True)
+            return 130
+        kept = kept_after_interrupt(run_dir)
+        if kept is None:
+            print(f"manipipe: interrupted before any checkpoint or finished episode: nothing is kept (a resumed run "
+                  f"starts from transition 0); run it again, or continue with: {command}", file=sys.stderr,
+                  flush=True)
+        else:
+            print(f"manipipe: interrupted; {kept} kept; continue with: {command}", file=sys.stderr, flush=True)
         return 130
     print(f"report: {run_dir / 'report.md'}")
     for line in summary.get("headline", []):
         print(line)
     return 0
+
+
+def interrupted_by(error: BaseException) -> KeyboardInterrupt | None:
+    """The :class:`KeyboardInterrupt` behind ``error`` (its causes and contexts), or None."""
+    seen: set[int] = set()
+    current: BaseException | None = error
+    while current is not None and id(current) not in seen:
+        if isinstance(current, KeyboardInterrupt):
+            return current
+        seen.add(id(current))
+        current = current.__cause__ or current.__context__
+    return None
+
+
+def _first_missing(path: Path) -> Path | None:
+    """The outermost folder of ``path`` that does not exist yet (what making ``path`` makes first), or None."""
+    missing = None
+    for folder in (path, *path.parents):
+        if folder.exists():
+            break
+        missing = folder
+    return missing
+
+
+def remove_run_dir(run_dir: Path, *, made: Path | None) -> None:
+    """Remove ``run_dir`` and the empty folders above it up to ``made`` (those the run made), as if never run."""
+    shutil.rmtree(run_dir, ignore_errors=True)
+    if made is None:
+        return
+    folder = run_dir.parent
+    while True:
+        try:
+            folder.rmdir()  # only an empty folder
+        except OSError:
+            return
+        if folder == made or folder == folder.parent:
+            return
+        folder = folder.parent
+
+
+def computed(run_dir: Path) -> bool:
+    """Whether a run in ``run_dir`` has computed anything: a transition or episode logged, a checkpoint written."""
+    log = run_dir / "metrics.jsonl"
+    if log.is_file() and log.stat().st_size > 0:
+        return True
+    checkpoints = run_dir / "checkpoints"
+    return checkpoints.is_dir() and any(checkpoints.iterdir())
+
+
+def kept_after_interrupt(run_dir: Path) -> str | None:
+    """What an interrupted run in ``run_dir`` keeps for ``--resume`` (in words), or None when nothing is kept."""
+    checkpoints = run_dir / "checkpoints"
+    kept = []
+    training = sorted(checkpoints.glob("training*.ckpt")) if checkpoints.is_dir() else []
+    if training:
+        kept.append("the last training checkpoint" if len(training) == 1 else
+                    f"the last checkpoints of {len(training)} trainings")
+    episodes = 0
+    for path in sorted(checkpoints.glob("evaluation*.json")) if checkpoints.is_dir() else []:
+        try:
+            records = json.loads(path.read_text(encoding="utf-8")).get("records", {})
+            episodes += sum(len(r) for r in records.values())
+        except (OSError, ValueError, AttributeError, TypeError):
+            continue
+    if episodes:
+        kept.append(f"{episodes} finished evaluation episode{'s' if episodes != 1 else ''}")
+    return " and ".join(kept) or None
 
 
 @contextlib.contextmanager

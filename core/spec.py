@@ -16,11 +16,11 @@ import typing
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationInfo, field_validator, model_validator
 
-from .config import ComponentConfig, NoBooleanCounts
+from .config import ComponentConfig, NoBooleanCounts, number_problems
 from .errors import SourceLocation, SpecError, SpecProblem
 from .yaml_loader import (
     LoadedYaml,
@@ -49,6 +49,17 @@ LIST_SECTIONS: dict[str, str] = {"primitives": "primitive"}
 
 MAX_NAME = 100
 """The longest spec name: a run directory adds a time stamp and the seed, well inside a file name's 255 bytes."""
+MAX_SEED = 2**32 - 1
+"""The largest seed (the simulators' and NumPy's 32-bit seeds)."""
+MAX_TRANSITIONS = 1_000_000
+"""The most training transitions of one phase, and the longest interval counted in transitions."""
+MAX_STEPS = 10_000
+"""The most steps of one evaluation scenario."""
+MAX_SCENARIOS = 100_000
+"""The most scenarios of one evaluation protocol."""
+MAX_ITEMS = 1_000
+"""The longest list of counts (milestones, budgets, seeds, axis values) and the most baselines or figures."""
+
 RUN_NAME = re.compile(rf"[^\W_][\w.-]{{0,{MAX_NAME - 1}}}")
 """A spec name: a word character that is no underscore, then word characters, '.' and '-' (Unicode letters too)."""
 
@@ -83,16 +94,20 @@ class TrainSpec(SpecModel):
     progress score (:meth:`~manipipe.core.interfaces.task.Task.progress`).
     """
 
-    demonstrations: int = Field(200, ge=0, description="Phase 1: transitions recorded while the demonstrator acts.")
-    autonomous: int = Field(300, ge=0, description="Phase 2: transitions while the learner acts.")
+    demonstrations: int = Field(200, ge=0, le=MAX_TRANSITIONS,
+                                description="Phase 1: transitions recorded while the demonstrator acts.")
+    autonomous: int = Field(300, ge=0, le=MAX_TRANSITIONS,
+                            description="Phase 2: transitions while the learner acts.")
     demonstrator: str = Field("oracle", description="Policy that acts during phase 1.")
-    targets: int = Field(30, ge=1, description="Number of target shapes drawn from the library.")
-    change_target_every: int = Field(15, ge=1, description="Change target after this many transitions.")
+    targets: int = Field(30, ge=1, le=MAX_SCENARIOS, description="Number of target shapes drawn from the library.")
+    change_target_every: int = Field(15, ge=1, le=MAX_TRANSITIONS,
+                                     description="Change target after this many transitions.")
     threshold_start: float = Field(0.5, gt=0.0, le=1.0, description="Initial progress threshold of the curriculum.")
     threshold_end: float = Field(0.8, gt=0.0, le=1.0, description="Final progress threshold.")
     threshold_step: float = Field(0.1, ge=0.0, le=1.0, description="Threshold increment.")
-    threshold_every: int = Field(50, ge=1, description="Raise the threshold every this many transitions.")
-    updates_per_transition: int = Field(1, ge=0, description="Gradient updates per recorded transition.")
+    threshold_every: int = Field(50, ge=1, le=MAX_TRANSITIONS,
+                                 description="Raise the threshold every this many transitions.")
+    updates_per_transition: int = Field(1, ge=0, le=MAX_ITEMS, description="Gradient updates per recorded transition.")
     learn_from_plans: bool = Field(
         False, description="Also give the learner every step the demonstrator simulated while planning (its "
         "alternatives, with their real simulated outcomes) as transitions, stored without extra gradient updates. "
@@ -111,11 +126,12 @@ class TrainSpec(SpecModel):
         "without a reset. A checkpoint written while the scene is kept carries the scene's state, so a resumed run "
         "goes on from the same world. Off: every goal starts from a freshly reset scene.")
     keep_scene_for: int = Field(
-        100, ge=1, description="keep_scene: the most transitions run on one scene before it is reset at a goal change.")
-    checkpoint_every: int = Field(50, ge=1, description="Checkpoint every this many transitions (at the next "
-                                  "episode boundary).")
+        100, ge=1, le=MAX_TRANSITIONS,
+        description="keep_scene: the most transitions run on one scene before it is reset at a goal change.")
+    checkpoint_every: int = Field(50, ge=1, le=MAX_TRANSITIONS, description="Checkpoint every this many "
+                                  "transitions (at the next episode boundary).")
     evaluate_at: list[int] = Field(
-        default_factory=list,
+        default_factory=list, max_length=MAX_ITEMS,
         description="Training budgets (transition counts, ascending, below demonstrations + autonomous) at which "
         "the learner is also evaluated greedily on the scenarios of the main (first) evaluate.protocol: a learning "
         "curve of success against training budget, in the report. Each runs at the first episode boundary at or after "
@@ -154,15 +170,18 @@ DEFAULT_MILESTONES = (12, 18)
 class EvaluateSpec(SpecModel):
     """The evaluation protocol (section VI): held-out scenarios and success milestones."""
 
-    scenarios: int = Field(30, ge=1, description="Number of held-out (initial shape, target) scenarios.")
-    seed: int = Field(10_000, ge=0, description="Seed of the held-out scenarios (separate from training).")
-    max_steps: int = Field(18, ge=1, description="Steps per scenario before it counts as a failure "
+    scenarios: int = Field(30, ge=1, le=MAX_SCENARIOS,
+                           description="Number of held-out (initial shape, target) scenarios.")
+    seed: int = Field(10_000, ge=0, le=MAX_SEED, description="Seed of the held-out scenarios (separate from training).")
+    max_steps: int = Field(18, ge=1, le=MAX_STEPS, description="Steps per scenario before it counts as a failure "
                            "(success is the task's own condition).")
-    figures: int = Field(6, ge=0, description="Scenarios of the main policy drawn as step montages.")
-    milestones: list[int] = Field(default_factory=lambda: list(DEFAULT_MILESTONES), description="Report success "
+    figures: int = Field(6, ge=0, le=MAX_ITEMS, description="Scenarios of the main policy drawn as step montages.")
+    milestones: list[int] = Field(default_factory=lambda: list(DEFAULT_MILESTONES), max_length=MAX_ITEMS,
+                                  description="Report success "
                                   "within N steps (each at most max_steps; default: those of 12 and 18 within "
                                   "max_steps, else max_steps).")
-    baselines: list[str] = Field(default_factory=list, description="Policies evaluated on the same scenarios.")
+    baselines: list[str] = Field(default_factory=list, max_length=MAX_ITEMS,
+                                 description="Policies evaluated on the same scenarios.")
     protocol: list[EvaluationProtocol] = Field(
         default_factory=lambda: list[EvaluationProtocol](["held_out"]),
         description="Evaluation protocols, each on its own scenarios (the first is the main one: figures, headline). "
@@ -204,7 +223,8 @@ class AblationAxis(SpecModel):
 
     path: str = Field(pattern=r"^[A-Za-z0-9_-]+(\.[A-Za-z0-9_-]+)*$", description="Dotted spec path to vary, as in "
                       "-o (perception.plugin, policy.params.double_dqn, a whole block such as perception).")
-    values: list[Any] = Field(min_length=1, description="The values the path takes, one per cell along this axis "
+    values: list[Any] = Field(min_length=1, max_length=MAX_ITEMS,
+                              description="The values the path takes, one per cell along this axis "
                               "(scalars, lists or whole component blocks).")
     labels: list[str] | None = Field(None, description="A short name per value for tables and run directories "
                                      "(default: the value itself, or a block's plugin name).")
@@ -224,30 +244,73 @@ class AblationAxis(SpecModel):
 class AblateSpec(SpecModel):
     """What ``manipipe ablate`` runs: cells (one value per axis) crossed with seeds, each an ordinary run."""
 
-    axes: list[AblationAxis] = Field(min_length=1, description="The axes, each a dotted path and its values.")
+    axes: list[AblationAxis] = Field(min_length=1, max_length=32,
+                                     description="The axes, each a dotted path and its values.")
     mode: Literal["grid", "zip"] = Field("grid", description="grid: every combination of the axes' values "
                                          "(Cartesian product); zip: the i-th value of every axis together "
                                          "(the axes must be equally long).")
-    exclude: list[dict[str, Any]] = Field(default_factory=list, description="Combinations left out: each a "
+    exclude: list[dict[str, Any]] = Field(default_factory=list, max_length=100_000,
+                                          description="Combinations left out: each a "
                                           "mapping of axis path -> value (or label); a cell matching all is "
                                           "not run.")
-    seeds: list[int] = Field(default_factory=list, description="Seeds each cell runs with (default: the spec's "
-                             "seed).")
+    seeds: list[Annotated[int, Field(ge=0, le=MAX_SEED)]] = Field(
+        default_factory=list, max_length=MAX_ITEMS, description="Seeds each cell runs with, distinct (default: the "
+        "spec's seed).")
 
-    @model_validator(mode="after")
-    def _sweep(self) -> AblateSpec:
-        paths = [axis.path for axis in self.axes]
+    @field_validator("axes")
+    @classmethod
+    def _one_axis_per_path(cls, axes: list[AblationAxis]) -> list[AblationAxis]:
+        paths = [axis.path for axis in axes]
         for index, path in enumerate(paths):
             for other in paths[:index]:
                 if path == other or path.startswith(other + ".") or other.startswith(path + "."):
                     shared = min(other, path, key=len)
                     raise ValueError(f"axes {other!r} and {path!r} both set {shared!r}: a path belongs to one axis")
-        if self.mode == "zip" and len({len(axis.values) for axis in self.axes}) > 1:
-            lengths = ", ".join(f"{axis.path}: {len(axis.values)}" for axis in self.axes)
+        return axes
+
+    @field_validator("mode")
+    @classmethod
+    def _zip_lengths(cls, mode: str, info: ValidationInfo) -> str:
+        axes = info.data.get("axes")
+        if mode == "zip" and axes and len({len(axis.values) for axis in axes}) > 1:
+            lengths = ", ".join(f"{axis.path}: {len(axis.values)}" for axis in axes)
             raise ValueError(f"mode zip needs axes of one length, got {lengths}")
-        if len(set(self.seeds)) != len(self.seeds) or any(seed < 0 for seed in self.seeds):
-            raise ValueError(f"seeds must be distinct non-negative integers, got {self.seeds}")
-        return self
+        return mode
+
+
+def _written(value: Any) -> str:
+    """A canonical text of a YAML value, so that 1, 1.0 and true stay different values."""
+    import json
+
+    return json.dumps(value, sort_keys=True, default=str) + type(value).__name__
+
+
+def _duplicate_problems(data: Mapping[str, Any],
+                        locate: typing.Callable[[tuple[str | int, ...], bool], SourceLocation]) -> list[SpecProblem]:
+    """A problem at each repeated axis value and seed of the (unvalidated) ablate section: the same cell twice."""
+    ablate = data.get("ablate")
+    if not isinstance(ablate, dict):
+        return []
+    lists: list[tuple[tuple[str | int, ...], list[Any], str]] = []
+    axes = ablate.get("axes")
+    for index, axis in enumerate(axes if isinstance(axes, list) else []):
+        if isinstance(axis, dict) and isinstance(axis.get("values"), list):
+            lists.append((("ablate", "axes", index, "values"), axis["values"], "value"))
+    if isinstance(ablate.get("seeds"), list):
+        lists.append((("ablate", "seeds"), ablate["seeds"], "seed"))
+    problems: list[SpecProblem] = []
+    for path, values, what in lists:
+        first: dict[str, int] = {}
+        for position, value in enumerate(values):
+            key = _written(value)
+            if key in first:
+                where = (*path, position)
+                problems.append(SpecProblem(locate(where, False), format_path(where),
+                                            f"{_describe_input(value)} repeats {format_path((path[-1], first[key]))}"
+                                            f": each {what} runs once (the same cell would run twice)"))
+            else:
+                first[key] = position
+    return problems
 
 
 class PipelineSpec(SpecModel):
@@ -256,7 +319,7 @@ class PipelineSpec(SpecModel):
     name: str = Field(min_length=1, description="Name of the pipeline: run directories are named after it, so "
                       f"letters, digits, '_', '-' and '.', starting with a letter or digit, at most {MAX_NAME} "
                       "characters (no '/', '..', spaces or control characters).")
-    seed: int = Field(0, ge=0, description="Master seed: same spec + same seed -> same numbers.")
+    seed: int = Field(0, ge=0, le=MAX_SEED, description="Master seed: same spec + same seed -> same numbers.")
     description: str = Field("", description="Free text for reports.")
     simulator: ComponentSpec | None = None
     perception: ComponentSpec | None = None
@@ -292,6 +355,8 @@ class ResolvedSpec:
     data: dict[str, Any]
     block: tuple[str, ...] = ()
     overrides: tuple[str, ...] = field(default_factory=tuple)
+    run_problems: list[SpecProblem] = field(default_factory=list)
+    """What ``manipipe run`` still needs of this valid spec (a missing section), located; see :func:`unrunnable`."""
 
     def component_config(self, section: str) -> ComponentConfig:
         """The validated config of ``section`` (``primitives.0`` for list entries)."""
@@ -305,6 +370,19 @@ def _problem_order(problem: SpecProblem) -> tuple[str, int, int]:
 def _describe_input(value: Any) -> str:
     text = repr(value)
     return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _kind_of(value: Any) -> str:
+    """``a string ('mujoco')``, ``a list``, ``null``: what a value is, for messages."""
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return f"a boolean ({str(value).lower()})"
+    if isinstance(value, str):
+        return f"a string ({_describe_input(value)})"
+    if isinstance(value, (int, float)):
+        return f"a number ({value})"
+    return "a list" if isinstance(value, list) else f"a {type(value).__name__}"
 
 
 def _model_fields_at(model: type[BaseModel], loc: Sequence[str | int]) -> list[str] | None:
@@ -323,6 +401,27 @@ def _model_fields_at(model: type[BaseModel], loc: Sequence[str | int]) -> list[s
             return None
     if isinstance(current, type) and issubclass(current, BaseModel):
         return list(current.model_fields)
+    return None
+
+
+def _upper_bound(model: type[BaseModel], loc: Sequence[str | int]) -> Any:
+    """The ``le`` (or ``lt``) bound of the field at ``loc`` of ``model``, or None when it has none or is not found."""
+    if not loc:
+        return None
+    current: Any = model
+    for part in loc[:-1]:
+        if isinstance(current, type) and issubclass(current, BaseModel):
+            info = current.model_fields.get(str(part))
+            current = _unwrap_optional(info.annotation) if info is not None else None
+        else:
+            current = _unwrap_optional(_unwrap_container(current, part))
+    if not (isinstance(current, type) and issubclass(current, BaseModel)):
+        return None
+    info = current.model_fields.get(str(loc[-1]))
+    for constraint in info.metadata if info is not None else []:
+        for name in ("le", "lt"):
+            if getattr(constraint, name, None) is not None:
+                return getattr(constraint, name)
     return None
 
 
@@ -350,8 +449,12 @@ def _pydantic_problems(
     model: type[BaseModel],
     base: tuple[str | int, ...],
     locate: typing.Callable[[tuple[str | int, ...], bool], SourceLocation],
+    choices: typing.Callable[[tuple[str | int, ...]], str] | None = None,
 ) -> list[SpecProblem]:
-    """Turn a pydantic error into one SpecProblem per item, with valid choices where known."""
+    """Turn a pydantic error into one SpecProblem per item, with valid choices where known.
+
+    ``choices(path)`` names the components a component section at ``path`` may hold (``"simulators: a, b"``).
+    """
     problems: list[SpecProblem] = []
     for item in error.errors():
         loc = tuple(item["loc"])
@@ -367,6 +470,12 @@ def _pydantic_problems(
             problems.append(SpecProblem(locate(full, True), dotted, message))
             continue
         message = item["msg"]
+        if kind == "model_type" and (item.get("ctx") or {}).get("class_name") == ComponentSpec.__name__:
+            named = choices(full) if choices is not None else ""
+            message = ("expected a component block {plugin: NAME, params: {...}}, got "
+                       f"{_kind_of(item.get('input'))}" + (f"; {named}" if named else ""))
+            problems.append(SpecProblem(locate(full, False), dotted, message))
+            continue
         if kind == "missing":
             known = _model_fields_at(model, loc[:-1])
             message = "required field is missing" + (f" (fields: {', '.join(known)})" if known else "")
@@ -376,6 +485,10 @@ def _pydantic_problems(
             value = item.get("input")
             if not isinstance(value, dict | list) and kind not in ("value_error", "assertion_error"):
                 message = f"{message} (got {_describe_input(value)})"
+        if kind == "int_parsing_size":
+            bound = _upper_bound(model, loc)
+            message = (f"{_describe_input(item.get('input'))} is far too large here"
+                       + (f": at most {bound}" if bound is not None else ""))
         if kind == "value_error":
             message = message.removeprefix("Value error, ")
         if isinstance(item.get("input"), float) and math.isnan(item["input"]):
@@ -460,6 +573,23 @@ def _raw_sections(data: Mapping[str, Any]) -> list[tuple[tuple[str | int, ...], 
     return found
 
 
+def _number_problems(model: type[BaseModel], data: Any, base: tuple[str | int, ...],
+                     locate: typing.Callable[[tuple[str | int, ...], bool], SourceLocation]) -> list[SpecProblem]:
+    """A problem per boolean or string given for a number anywhere in ``data`` (see :func:`config.number_problems`)."""
+    return [SpecProblem(locate((*base, *path), False), format_path((*base, *path)), message)
+            for path, message in number_problems(model, data)]
+
+
+def _merge(first: list[SpecProblem], more: Iterable[SpecProblem]) -> list[SpecProblem]:
+    """``first`` then the problems of ``more`` about other fields (one line per field and message)."""
+    fields = {problem.field for problem in first}
+    merged = list(first)
+    for problem in more:
+        if problem.field not in fields and problem not in merged:
+            merged.append(problem)
+    return merged
+
+
 def _component_problems(
     sections: Sequence[tuple[tuple[str | int, ...], str, str, dict[str, Any]]], registry: Any,
     locate: typing.Callable[[tuple[str | int, ...], bool], SourceLocation], spec_dir: Path | None,
@@ -480,11 +610,107 @@ def _component_problems(
             problems.append(SpecProblem(locate((*path, "plugin"), False), f"{dotted}.plugin",
                                         f"{kind} {plugin!r} is unavailable: {entry.error}"))
             continue
+        strict = _number_problems(entry.config, params, (*path, "params"), locate)
         try:
-            configs[dotted] = entry.config.model_validate(params, context={"spec_dir": spec_dir})
+            config = entry.config.model_validate(params, context={"spec_dir": spec_dir})
         except ValidationError as error:
-            problems.extend(_pydantic_problems(error, model=entry.config, base=(*path, "params"), locate=locate))
+            problems.extend(_merge(strict, _pydantic_problems(error, model=entry.config, base=(*path, "params"),
+                                                              locate=locate)))
+            continue
+        if strict:
+            problems.extend(strict)
+            continue
+        configs[dotted] = config
     return configs, problems
+
+
+PIPELINE_SECTIONS = ("simulator", "perception", "representation", "policy", "release", "task")
+"""The sections every pipeline builds a component of (``planner`` too where the task says so)."""
+
+_PLURAL = {"policy": "policies", "perception": "perceptions"}
+
+
+def _known(registry: Any, kind: str) -> str:
+    """``"simulators: mujoco, pybullet"``: the components of ``kind`` a spec may name."""
+    names = ", ".join(registry.names(kind)) if registry is not None else ""
+    return f"{_PLURAL.get(kind, kind + 's')}: {names or 'none installed'}"
+
+
+def _component_class(registry: Any, kind: str, plugin: Any) -> Any:
+    """The class of component ``plugin`` of ``kind`` (imported), or None when it is unknown or cannot be built."""
+    if registry is None or not isinstance(plugin, str):
+        return None
+    try:
+        entry = registry.get(kind, plugin)
+        return entry.resolve() if entry.error is None else None
+    except Exception:  # an unknown or broken plugin is reported on its own
+        return None
+
+
+def _fit_problems(data: Mapping[str, Any], registry: Any,
+                  locate: typing.Callable[[tuple[str | int, ...], bool], SourceLocation]) -> list[SpecProblem]:
+    """A problem when the perception does not give what the task needs (their ``provides`` and ``needs``)."""
+    perception, task = data.get("perception"), data.get("task")
+    if not (isinstance(perception, dict) and isinstance(task, dict)):
+        return []
+    task_cls = _component_class(registry, "task", task.get("plugin"))
+    needs = frozenset(getattr(task_cls, "needs", frozenset()))
+    if not needs:
+        return []
+    perception_cls = _component_class(registry, "perception", perception.get("plugin"))
+    provides = frozenset(getattr(perception_cls, "provides", frozenset()))
+    if not provides or needs <= provides:
+        return []
+    fits = [entry.name for entry in registry.entries("perception") if "@" not in entry.name and entry.error is None
+            and needs <= frozenset(getattr(_component_class(registry, "perception", entry.name), "provides", ()))]
+    message = (f"perception {perception['plugin']!r} gives {', '.join(sorted(provides))}; task {task['plugin']!r} "
+               f"needs {', '.join(sorted(needs))}; perception plugins that fit: {', '.join(fits) or 'none installed'}")
+    return [SpecProblem(locate(("perception", "plugin"), False), "perception.plugin", message)]
+
+
+def _section_problems(data: Mapping[str, Any], configs: Mapping[str, ComponentConfig], registry: Any,
+                      locate: typing.Callable[[tuple[str | int, ...], bool], SourceLocation]) -> list[SpecProblem]:
+    """What ``manipipe run`` needs beyond a valid spec: each pipeline section, a planner where the task plans.
+
+    And something to run. Each is located where the section is (or would be) written: its ``-o``, else the
+    spec's top.
+    """
+    problems = []
+    for section in PIPELINE_SECTIONS:
+        if data.get(section) is None:
+            problems.append(SpecProblem(locate((section,), False), section, f"the spec has no {section!r} section; "
+                                        f"`manipipe run` needs one ({_known(registry, section)})"))
+    task = data.get("task")
+    if data.get("planner") is None and "task" in configs and isinstance(task, dict):
+        task_cls = _component_class(registry, "task", task.get("plugin"))
+        reason = task_cls.planner_reason(configs["task"]) if hasattr(task_cls, "planner_reason") else None
+        if reason:
+            where = locate(("planner",), False) if "planner" in data else locate(("task", "plugin"), False)
+            problems.append(SpecProblem(where, "planner", f"task {task['plugin']!r} needs a planner section ({reason}):"
+                                        f" add one, e.g. planner: {{plugin: ompl}} ({_known(registry, 'planner')})"))
+    if data.get("train") is None and data.get("evaluate") is None:
+        problems.append(SpecProblem(locate((), False), "", "the spec has neither a 'train' nor an 'evaluate' "
+                                    "section: nothing to run"))
+    return problems
+
+
+def _named_policies(data: Mapping[str, Any], spec: PipelineSpec | None) -> list[tuple[tuple[str | int, ...], str]]:
+    """The policies a spec names outside its policy section (the demonstrator, the baselines), where written."""
+    named: list[tuple[tuple[str | int, ...], str]] = []
+    if spec is not None:
+        if spec.train is not None:
+            named.append((("train", "demonstrator"), spec.train.demonstrator))
+        if spec.evaluate is not None:
+            named.extend((("evaluate", "baselines", i), name) for i, name in enumerate(spec.evaluate.baselines))
+        return named
+    train, evaluate = data.get("train"), data.get("evaluate")
+    if isinstance(train, dict) and isinstance(train.get("demonstrator", "oracle"), str):
+        named.append((("train", "demonstrator"), train.get("demonstrator", "oracle")))
+    baselines = evaluate.get("baselines") if isinstance(evaluate, dict) else None
+    for index, name in enumerate(baselines if isinstance(baselines, list) else []):
+        if isinstance(name, str):
+            named.append((("evaluate", "baselines", index), name))
+    return named
 
 
 def resolve_spec(
@@ -496,12 +722,15 @@ def resolve_spec(
 ) -> ResolvedSpec:
     """Validate a loaded spec (and ``-o`` overrides) against the spec model and every plugin's ``Config``.
 
-    ``assignments`` are applied after the overrides (an ablation cell's values).
+    ``assignments`` are applied after the overrides (an ablation cell's values). Every problem that
+    does not depend on another is found in one pass: the spec's fields, each component's params,
+    the block list, the policies it names, whether the perception feeds the task, and (with any of
+    those) what ``manipipe run`` would still miss. A valid spec that ``run`` cannot run is returned
+    with those in :attr:`ResolvedSpec.run_problems` (:func:`unrunnable` raises them).
 
     Raises:
         SpecError: with one line per problem.
     """
-    problems: list[SpecProblem] = []
     data = copy.deepcopy(loaded.data)
     if not isinstance(data, dict):
         raise SpecError([SpecProblem(loaded.locate(()), "", "a spec must be a mapping of sections "
@@ -523,74 +752,64 @@ def resolve_spec(
 
     source = Path(loaded.file)
     spec_dir = source.resolve().parent if source.is_file() else None  # files a spec names start from its folder
+    from manipipe.registry import get_registry
+    from manipipe.registry.components import did_you_mean
+    from manipipe.registry.manager import unknown_block_item
+
+    raw_block = data.get("plugins", {}).get("block") if isinstance(data.get("plugins"), dict) else None
+    usable_block = [b for b in raw_block if isinstance(b, str)] if isinstance(raw_block, list) else []
+    block_list = tuple(block) + tuple(usable_block)
+    try:
+        registry: Any = get_registry(block=block_list)
+    except Exception:  # pragma: no cover - a registry that cannot load: the spec's own problems still come
+        registry = None
+
+    def choices(path: tuple[str | int, ...]) -> str:
+        kind = COMPONENT_SECTIONS.get(str(path[0])) or LIST_SECTIONS.get(str(path[0])) if path else None
+        return _known(registry, kind) if kind else ""
+
+    problems = _number_problems(PipelineSpec, data, (), locate)
+    spec: PipelineSpec | None
     try:
         spec = PipelineSpec.model_validate(data)
     except ValidationError as error:
-        problems = _pydantic_problems(error, model=PipelineSpec, base=(), locate=locate)
-        # the components' params too, in the same pass, where their sections are well-formed
-        raw_block = (data.get("plugins") or {}).get("block") if isinstance(data.get("plugins"), dict) else None
-        usable_block = [b for b in raw_block if isinstance(b, str)] if isinstance(raw_block, list) else []
-        try:
-            from manipipe.registry import get_registry
-
-            registry = get_registry(block=tuple(block) + tuple(usable_block))
-            _, more = _component_problems(_raw_sections(data), registry, locate, spec_dir)
-        except Exception:  # the spec's own problems are the answer; the registry's come once they are fixed
-            more = []
-        problems.extend(problem for problem in more if problem not in problems)
-        raise SpecError(sorted(problems, key=_problem_order)) from None
-
-    from manipipe.registry import get_registry
-    from manipipe.registry.manager import unknown_block_item
-
-    for index, item in enumerate(spec.plugins.block):
-        unknown = unknown_block_item(item)
+        spec = None
+        problems = _merge(problems, _pydantic_problems(error, model=PipelineSpec, base=(), locate=locate,
+                                                       choices=choices))
+    problems.extend(_duplicate_problems(data, locate))
+    for index, item in enumerate(raw_block if isinstance(raw_block, list) else []):
+        unknown = unknown_block_item(item) if isinstance(item, str) else None
         if unknown is not None:
             problems.append(SpecProblem(locate(("plugins", "block", index), False), f"plugins.block[{index}]", unknown))
-    block_list = tuple(block) + tuple(spec.plugins.block)
-    registry = get_registry(block=block_list)
-    sections: list[tuple[tuple[str | int, ...], str, str, dict[str, Any]]] = []
-    for section, kind in COMPONENT_SECTIONS.items():
-        component = getattr(spec, section)
-        if component is not None:
-            sections.append(((section,), kind, component.plugin, component.params))
-    for section, kind in LIST_SECTIONS.items():
-        for index, component in enumerate(getattr(spec, section)):
-            sections.append(((section, index), kind, component.plugin, component.params))
-    configs, component_problems = _component_problems(sections, registry, locate, spec_dir)
-    problems.extend(component_problems)
-
-    policy_names = registry.names("policy")
-    named_policies: list[tuple[tuple[str | int, ...], str]] = []
-    if spec.train is not None:
-        named_policies.append((("train", "demonstrator"), spec.train.demonstrator))
-    if spec.evaluate is not None:
-        named_policies.extend((("evaluate", "baselines", i), name) for i, name in enumerate(spec.evaluate.baselines))
-    from manipipe.registry.components import did_you_mean
-
-    for path, name in named_policies:
-        if name not in policy_names:
-            problems.append(SpecProblem(
-                locate(path, False), format_path(path),
-                f"no policy named {name!r}{did_you_mean(name, policy_names)} known: {', '.join(policy_names)}",
-            ))
-    if problems:
-        raise SpecError(sorted(problems, key=_problem_order))
+    configs: dict[str, ComponentConfig] = {}
+    if registry is not None:
+        configs, component_problems = _component_problems(_raw_sections(data), registry, locate, spec_dir)
+        problems.extend(component_problems)
+        policy_names = registry.names("policy")
+        for path, name in _named_policies(data, spec):
+            if name not in policy_names:
+                problems.append(SpecProblem(
+                    locate(path, False), format_path(path),
+                    f"no policy named {name!r}{did_you_mean(name, policy_names)} known: {', '.join(policy_names)}",
+                ))
+        problems.extend(_fit_problems(data, registry, locate))
+    run_problems = _section_problems(data, configs, registry, locate)
+    if problems or spec is None:
+        unique = list(dict.fromkeys([*problems, *run_problems]))
+        raise SpecError(sorted(unique, key=_problem_order))
     return ResolvedSpec(spec=spec, configs=configs, file=loaded.file, data=data, block=block_list,
-                        overrides=override_texts)
+                        overrides=override_texts, run_problems=run_problems)
 
 
-def unrunnable(resolved: ResolvedSpec) -> str | None:
-    """Why ``manipipe run`` cannot run this valid spec (``validate`` says the same), or None when it can."""
-    spec = resolved.spec
-    if spec.simulator is None:
-        from manipipe.registry import get_registry
+def unrunnable(resolved: ResolvedSpec) -> None:
+    """Check that ``manipipe run`` can run this valid spec (``validate`` checks the same).
 
-        known = ", ".join(get_registry(block=resolved.block).names("simulator")) or "none installed"
-        return f"the spec has no 'simulator' section; `manipipe run` needs one (simulators: {known})"
-    if spec.train is None and spec.evaluate is None:
-        return "the spec has neither a 'train' nor an 'evaluate' section: nothing to run"
-    return None
+    Raises:
+        SpecError: one located line per missing section (``FILE:LINE:COL: policy: the spec has no
+            'policy' section; ...``), as :func:`resolve_spec` reports them with a spec's other problems.
+    """
+    if resolved.run_problems:
+        raise SpecError(list(resolved.run_problems))
 
 
 def load_spec(
@@ -615,11 +834,16 @@ def load_model_file(source: str | os.PathLike[str], model: type[ModelT], *, over
     if not isinstance(data, dict):
         raise SpecError([SpecProblem(loaded.locate(()), "", "the file must hold a mapping of keys")])
     override_locations = _apply_overrides(data, overrides)
+    locate = _choose_locator(loaded, override_locations)
+    strict = _number_problems(model, data, (), locate)
     try:
-        return model.model_validate(data)
+        validated = model.model_validate(data)
     except ValidationError as error:
-        located = _pydantic_problems(error, model=model, base=(), locate=_choose_locator(loaded, override_locations))
+        located = _merge(strict, _pydantic_problems(error, model=model, base=(), locate=locate))
         raise SpecError(sorted(located, key=_problem_order)) from None
+    if strict:
+        raise SpecError(sorted(strict, key=_problem_order))
+    return validated
 
 
 def load_spec_text(

@@ -25,9 +25,9 @@ from __future__ import annotations
 
 import os
 import re
+import stat
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
-from pathlib import Path
 from typing import Any, NoReturn
 
 import yaml
@@ -585,11 +585,30 @@ def load_yaml_file(path: str | os.PathLike[str]) -> LoadedYaml:
     """
     file = os.fspath(path)
     try:
-        with Path(file).open("rb") as handle:
-            raw = handle.read(MAX_SPEC_BYTES + 1)
+        kind = _not_a_regular_file(os.stat(file).st_mode)  # noqa: PTH116 - no open() before this
+        if kind is None:
+            # O_NONBLOCK: a FIFO put in its place since the stat opens at once instead of waiting for a writer
+            descriptor = os.open(file, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0))
+            with os.fdopen(descriptor, "rb") as handle:
+                kind = _not_a_regular_file(os.fstat(handle.fileno()).st_mode)
+                raw = handle.read(MAX_SPEC_BYTES + 1) if kind is None else b""
     except OSError as exc:
         raise _problem(file, 1, 1, f"cannot read spec: {exc.strerror or exc}") from None
+    if kind is not None:
+        raise _problem(file, 1, 1, f"cannot read spec: it is {kind}, not a regular file")
     return load_yaml_text(raw, file=file)
+
+
+def _not_a_regular_file(mode: int) -> str | None:
+    """What a file of ``mode`` is when it is no regular file ("a directory", "a FIFO", ...); None for a regular one."""
+    if stat.S_ISREG(mode):
+        return None
+    for test, kind in ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a FIFO (named pipe)"),
+                       (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
+                       (stat.S_ISSOCK, "a socket")):
+        if test(mode):
+            return kind
+    return "not a regular file"
 
 
 def parse_override(text: str, *, index: int) -> tuple[tuple[str | int, ...], Any, SourceLocation]:

@@ -12,10 +12,11 @@ from typing import Any
 
 from pydantic import ValidationError
 
-from manipipe.core.config import ComponentConfig
+from manipipe.core.config import ComponentConfig, number_problems
 from manipipe.core.errors import InputError, PluginError, UnknownPluginError
 from manipipe.core.interfaces import ROLES, Component
 from manipipe.core.interfaces.component import format_validation_error
+from manipipe.core.yaml_loader import format_path
 
 KINDS: tuple[str, ...] = tuple(ROLES)
 """Component kinds, one per role: the spec sections name components of these kinds."""
@@ -99,9 +100,13 @@ class ComponentEntry:
 
 
 def did_you_mean(name: str, known: Iterable[str]) -> str:
-    """``"; did you mean 'x'?"`` when a known name is close to ``name``, else ``""``."""
-    matches = difflib.get_close_matches(name, list(known), n=1, cutoff=0.6)
-    return f"; did you mean {matches[0]!r}?" if matches else ""
+    """``"; did you mean 'x'?"`` when a known name is close to ``name`` (ignoring case), else ``""``."""
+    names = list(known)
+    by_lower: dict[str, str] = {}
+    for candidate in names:
+        by_lower.setdefault(candidate.lower(), candidate)
+    matches = difflib.get_close_matches(name.lower(), list(by_lower), n=1, cutoff=0.6)
+    return f"; did you mean {by_lower[matches[0]]!r}?" if matches and by_lower[matches[0]] != name else ""
 
 
 @dataclass(frozen=True)
@@ -216,6 +221,10 @@ class ComponentRegistry:
         if isinstance(params, ComponentConfig):
             config = params
         else:
+            strict = number_problems(entry.config, dict(params or {}))
+            if strict:  # true or "3" for a number, also inside nested plain models
+                path, message = strict[0]
+                raise InputError(f"{kind}.params.{format_path(path)}: {message}")
             try:
                 config = entry.config.model_validate(dict(params or {}))
             except ValidationError as error:

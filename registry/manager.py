@@ -160,8 +160,8 @@ def unknown_block_item(item: str) -> str | None:
         known = sorted({entry.name.split("@")[0] for entry in entries if entry.kind == kind})
         if component in known:
             return None
-        return (f"no {kind} named {component!r} to leave out{did_you_mean(component, known)} {kind} components: "
-                f"{', '.join(known)}")
+        hint = did_you_mean(component, known) or ";"
+        return f"no {kind} named {component!r} to leave out{hint} {kind} components: {', '.join(known) or '(none)'}"
     if name in plugins or name in components:
         return None
     choices = sorted(plugins | components)

@@ -30,8 +30,14 @@ evaluate: {{scenarios: 1, max_steps: 2, milestones: [2], figures: 0}}
 """
 
 SPECS = {
-    "only_name": "name: lonely\n",
-    "nothing_to_run": "name: idle\nsimulator: {plugin: mujoco}\n",
+    "no_simulator": BASE.format(name="drill").replace("simulator: {plugin: mujoco}\n", ""),
+    "nothing_to_run": BASE.format(name="drill").replace("evaluate: {scenarios: 1, max_steps: 2, milestones: [2], "
+                                                        "figures: 0}\n", ""),
+    "no_planner": BASE.format(name="drill").replace("planner: {plugin: ik}\n", ""),
+    "duplicate_axis_value": BASE.format(name="drill") + "ablate:\n  axes:\n    - {path: policy.plugin, values: "
+                                                        "[random, random]}\n",
+    "duplicate_seed": BASE.format(name="drill") + "ablate:\n  axes:\n    - {path: policy.plugin, values: "
+                                                  "[random]}\n  seeds: [1, 1]\n",
     "bool_count": BASE.format(name="drill").replace("max_steps: 2", "max_steps: true"),
     "milestone_beyond": BASE.format(name="drill").replace("milestones: [2]", "milestones: [5]"),
     "ablate_bad_value": BASE.format(name="drill") + "ablate:\n  axes:\n    - {path: policy.plugin, values: [rndom]}\n",
@@ -39,8 +45,27 @@ SPECS = {
 }
 
 DRILL = [  # (spec key or None for BASE, extra arguments, a part of the one line)
-    ("only_name", (), "no 'simulator' section"),
-    ("nothing_to_run", (), "neither a 'train' nor an 'evaluate' section"),
+    ("no_simulator", (), "spec.yaml:1:1: simulator: the spec has no 'simulator' section; `manipipe run` needs one "
+                         "(simulators: mujoco, pybullet)"),
+    ("nothing_to_run", (), "spec.yaml:1:1: the spec has neither a 'train' nor an 'evaluate' section"),
+    (None, ("-o", "policy=null"), "<override -o #1>:1:8: policy: the spec has no 'policy' section"),
+    (None, ("-o", "release=null"), "release: the spec has no 'release' section"),
+    ("no_planner", (), "spec.yaml:8:16: planner: task 'conveyor_pick_place' needs a planner section"),
+    (None, ("-o", "perception={plugin: threshold}"), "perception.plugin: perception 'threshold' gives mask, path; task "
+                                                     "'conveyor_pick_place' needs features:passage; perception plugins "
+                                                     "that fit: proximity"),
+    (None, ("-o", "evaluate.max_steps=99999999999999999999"), "evaluate.max_steps: Input should be less than or equal "
+                                                              "to 10000"),
+    (None, ("-o", "evaluate.scenarios=1e23"), "evaluate.scenarios: 1e+23 is far too large here: at most 100000"),
+    (None, ("-o", "policy={plugin: q_learning, params: {alpha: true}}"),
+     "policy.params.alpha: expects a number, got a boolean (true)"),
+    (None, ("-o", "task.params.lift_height=false"), "task.params.lift_height: expects a number, got a boolean (false)"),
+    (None, ("-o", 'evaluate.scenarios="3"'), "evaluate.scenarios: expects an integer, got a string ('3')"),
+    ("duplicate_axis_value", (), "spec.yaml:13:46: ablate.axes[0].values[1]: 'random' repeats values[0]"),
+    ("duplicate_seed", (), "spec.yaml:14:14: ablate.seeds[1]: 1 repeats seeds[0]"),
+    (None, ("-o", "simulator=mujoco"), "simulator: expected a component block {plugin: NAME, params: {...}}, got a "
+                                       "string ('mujoco'); simulators: mujoco, pybullet"),
+    (None, ("-o", "planner.plugin=Ik"), "planner.plugin: no planner named 'Ik'; did you mean 'ik'?"),
     ("bool_count", (), "expects an integer, got a boolean"),
     ("milestone_beyond", (), "from 1 to max_steps (2)"),
     ("ablate_bad_value", (), "ablate.axes[0].values[0]"),
@@ -113,6 +138,7 @@ def test_an_override_name_is_checked_too(cli, tmp_path):
 @pytest.mark.parametrize(("args", "expected"), [
     (("-p", "mujoco", "plugins"), "-p only leaves a plugin out, written -p no:NAME"),
     (("-p", "no:frobnicate", "plugins"), "'frobnicate' names no installed plugin or component"),
+    (("-p", "no:policy:frobnicate", "plugins"), "no policy named 'frobnicate' to leave out; policy components: "),
     (("schema", "--output", "/tmp"), "cannot write the schema there"),
 ])
 def test_options_in_a_subprocess(args, expected):
@@ -137,3 +163,54 @@ def test_out_with_resume(cli, tmp_path):
     code, _, err = cli("run", str(spec), "--out", str(tmp_path / "o"), "--resume", str(tmp_path))
     assert code == 2 and err.strip() == "manipipe: error: --out and --resume: a resumed run stays in its own " \
                                         "directory; give one of them"
+
+
+MANY = [  # (spec text, extra arguments, the fields of every line, in order)
+    ("name: x\nseed: abc\n", (), ["simulator", "perception", "representation", "policy", "release", "task", None,
+                                   "seed"]),
+    ("name: ../x\n", (), ["simulator", "perception", "representation", "policy", "release", "task", None, "name"]),
+    (BASE.format(name="drill").replace("figures: 0}", "figures: 0, baselines: [nope]}").replace("scenarios: 1",
+                                                                                                 "scenarios: 0"),
+     (), ["evaluate.scenarios", "evaluate.baselines[0]"]),
+    (BASE.format(name="drill") + "plugins: {block: [frobnicate, 3]}\n", (), ["plugins.block[0]", "plugins.block[1]"]),
+    (BASE.format(name="drill") + "ablate:\n  axes:\n    - {path: policy.plugin, values: [random, random]}\n"
+     "    - {path: policy, values: [{plugin: random}]}\n  seeds: [1, 1, -3]\n", (),
+     ["ablate.axes", "ablate.axes[0].values[1]", "ablate.seeds[1]", "ablate.seeds[2]"]),
+]
+
+
+@pytest.mark.parametrize(("text", "extra", "fields"), MANY, ids=range(len(MANY)))
+def test_problems_that_do_not_depend_on_each_other_come_in_one_pass(cli, problem_line, tmp_path, monkeypatch, text,
+                                                                    extra, fields):
+    import re
+
+    monkeypatch.chdir(tmp_path)
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(text)
+    answers = []
+    for command in (("validate", str(spec), *extra), ("run", str(spec), *extra, "--out", str(tmp_path / "out"))):
+        code, _, err = cli(*command)
+        lines = [line.removeprefix("manipipe: error: ") for line in err.strip().splitlines()]
+        matches = [re.match(problem_line, line) for line in lines]
+        assert code == 2 and all(matches) and "Traceback" not in err, (command, err)
+        assert [m["field"] for m in matches if m] == fields, err
+        answers.append(lines)
+    assert answers[0] == answers[1]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["spec.yaml"], "nothing is left behind"
+
+
+@pytest.mark.parametrize("command", ["validate", "run"])
+def test_a_spec_that_is_no_regular_file_is_refused_without_waiting(tmp_path, command):
+    import os
+
+    fifo = tmp_path / "f.yaml"
+    os.mkfifo(fifo)
+    for spec, kind in ((fifo, "a FIFO (named pipe)"), (Path("/dev/zero"), "a character device")):
+        done = subprocess.run([MANIPIPE, command, str(spec), *(["--out", str(tmp_path / "out")] if command == "run"
+                                                               else [])],
+                              capture_output=True, text=True, timeout=120, check=False, cwd=tmp_path)
+        lines = done.stderr.strip().splitlines()
+        assert done.returncode == 2 and len(lines) == 1, done.stderr
+        assert lines[0].removeprefix("manipipe: error: ") == f"{spec}:1:1: cannot read spec: it is {kind}, not a " \
+                                                              "regular file"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["f.yaml"]

@@ -44,7 +44,9 @@ def test_schema_is_json(cli, tmp_path):
 
 def test_run_without_simulator_is_bad_input(cli, tmp_path):
     spec = tmp_path / "no_sim.yaml"
-    spec.write_text("name: no_sim\npolicy: {plugin: oracle}\nevaluate: {scenarios: 1}\n")
+    spec.write_text("name: no_sim\nperception: {plugin: threshold}\nrepresentation: {plugin: grid_path}\n"
+                    "policy: {plugin: oracle}\nrelease: {plugin: projection}\ntask: {plugin: rope_reshape}\n"
+                    "evaluate: {scenarios: 1}\n")
     code, _, err = cli("run", str(spec))
     assert code == 2
     assert len(err.strip().splitlines()) == 1 and "no 'simulator' section" in err

@@ -43,7 +43,8 @@ def test_a_spec_using_it_validates(installed_plugin, manipipe_cmd, tmp_path):
     spec = tmp_path / "spec.yaml"
     spec.write_text("name: third_party\nrepresentation: {plugin: grid_path}\n"
                     "policy: {plugin: farthest_cell, params: {explore_probability: 0.2}}\n"
-                    "simulator: {plugin: mujoco}\nevaluate: {scenarios: 1}\n")
+                    "simulator: {plugin: mujoco}\nperception: {plugin: threshold}\nrelease: {plugin: projection}\n"
+                    "task: {plugin: rope_reshape}\nevaluate: {scenarios: 1}\n")
     ok = manipipe_cmd("validate", str(spec), env={"PYTHONPATH": str(target)})
     assert ok.returncode == 0, ok.stderr
     bad = manipipe_cmd("validate", str(spec), "-o", "policy.params.explore_probability=2",

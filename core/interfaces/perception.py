@@ -26,12 +26,16 @@ class Perception(Component):
     """Turns an :class:`Observation` into a :class:`Percept`.
 
     ``needs_image`` says whether the component reads the camera image (validated before
-    ``_perceive`` is called). A scene in which nothing is found gives ``Percept(found=False,
+    ``_perceive`` is called). ``provides`` names what its percepts carry: ``mask``, ``path``, and
+    ``features:GROUP`` for a named group of features (the keys a task's representation reads); a
+    task's :attr:`~manipipe.core.interfaces.task.Task.needs` must be among them. Empty: not declared
+    (not checked). A scene in which nothing is found gives ``Percept(found=False,
     reason=...)``, never an exception; malformed input raises :class:`InvalidInputError`.
     """
 
     role: ClassVar[str] = "perception"
     needs_image: ClassVar[bool] = True
+    provides: ClassVar[frozenset[str]] = frozenset()
 
     def perceive(self, observation: Observation, *, rng: np.random.Generator) -> Percept:
         """Perceive ``observation``; ``rng`` seeds any randomness (e.g. random walks)."""

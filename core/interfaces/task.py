@@ -24,6 +24,7 @@ from ..types import (
 from .component import Component
 
 if TYPE_CHECKING:
+    from ..config import ComponentConfig
     from ..episode import EpisodeResult
     from ..scenes.description import SceneDescription
     from .planner import Planner
@@ -57,6 +58,13 @@ class Task(Component):
         progress_metric: the name reports give :meth:`progress` (``final_<name>`` per episode).
         progress_label: how figures label it (the name when empty).
         success_description: how reports say what success is.
+        needs: what the task's representation reads from each percept, in the names
+            :attr:`Perception.provides <manipipe.core.interfaces.perception.Perception.provides>` uses
+            (``mask``, ``path``, ``features:GROUP``); a spec whose perception provides less is refused
+            when it is validated. Empty: not declared (not checked).
+        needs_planner: whether :meth:`execute` moves an arm through the spec's planner whatever
+            its params; ``needs_planner_when``: ``(dotted param, value)`` pairs with which it does
+            (see :meth:`planner_reason`).
     """
 
     role: ClassVar[str] = "task"
@@ -64,6 +72,26 @@ class Task(Component):
     progress_metric: ClassVar[str] = "progress"
     progress_label: ClassVar[str] = ""
     success_description: ClassVar[str] = "the task's success condition holds"
+    needs: ClassVar[frozenset[str]] = frozenset()
+    needs_planner: ClassVar[bool] = False
+    needs_planner_when: ClassVar[tuple[tuple[str, object], ...]] = ()
+
+    @classmethod
+    def planner_reason(cls, config: ComponentConfig) -> str | None:
+        """Why this task, with params ``config``, needs a ``planner`` section; None when it runs without one.
+
+        Validation refuses a spec without a planner when this gives a reason: always with
+        :attr:`needs_planner`, else when a dotted param of :attr:`needs_planner_when` has its value.
+        """
+        if cls.needs_planner:
+            return "it moves an arm through the planner"
+        for dotted, value in cls.needs_planner_when:
+            current: object = config
+            for part in dotted.split("."):
+                current = getattr(current, part, None)
+            if current == value:
+                return f"its params.{dotted} is {value}"
+        return None
 
     def scene_description(self, *, seed: int) -> SceneDescription:
         """The scene this task runs in; what is random in it (textures, clutter) is drawn from ``seed``.

@@ -1,4 +1,7 @@
-"""Each class of bad spec input gives one line FILE:LINE:COL: field: message, exit code 2, no traceback."""
+"""Each class of bad spec input gives one line FILE:LINE:COL: field: message, exit code 2, no traceback.
+
+:data:`GOOD` is a whole runnable spec, so that each test's bad input is its only problem.
+"""
 
 from __future__ import annotations
 
@@ -20,8 +23,8 @@ policy:
   plugin: q_learning
   params:
     alpha: 0.2
-release:
-  plugin: projection
+release: {plugin: projection}
+simulator: {plugin: mujoco}
 task:
   plugin: rope_reshape
 train:
@@ -51,24 +54,64 @@ def one_problem(cli, problem_line, *args):
 
 
 def test_good_spec_validates(cli, tmp_path):
-    code, out, err = cli("validate", str(write(tmp_path, GOOD + "simulator: {plugin: mujoco}\n")))
+    code, out, err = cli("validate", str(write(tmp_path, GOOD)))
     assert code == 0, err
     assert "ok" in out
 
 
-def test_a_spec_run_cannot_run_is_refused_by_validate_too(cli, tmp_path):
-    only_name = write(tmp_path, "name: lonely\n", "lonely.yaml")
-    no_simulator = write(tmp_path, GOOD, "partial.yaml")
-    nothing = write(tmp_path, "name: idle\nsimulator: {plugin: mujoco}\n", "idle.yaml")
-    for spec, expected in ((only_name, "no 'simulator' section"), (no_simulator, "no 'simulator' section"),
-                           (nothing, "neither a 'train' nor an 'evaluate' section")):
+def test_a_spec_run_cannot_run_is_refused_by_validate_too(cli, problem_line, tmp_path):
+    no_simulator = write(tmp_path, GOOD.replace("simulator: {plugin: mujoco}\n", ""), "partial.yaml")
+    nothing = write(tmp_path, GOOD.replace("train:\n  demonstrations: 10\n  autonomous: 10\n", ""), "idle.yaml")
+    for spec, field, expected in ((no_simulator, "simulator", "the spec has no 'simulator' section; `manipipe run` "
+                                   "needs one (simulators: mujoco, pybullet)"),
+                                  (nothing, None, "the spec has neither a 'train' nor an 'evaluate' section")):
         answers = []
         for command in ("validate", "run"):
             code, _, err = cli(command, str(spec), *(["--out", str(tmp_path / "out")] if command == "run" else []))
             assert code == 2 and expected in err and err.count("\n") == 1, (command, err)
             answers.append(err.removeprefix("manipipe: error: "))
-        assert answers[0] == answers[1] and answers[0].startswith(f"{spec}: the spec has")
+        assert answers[0] == answers[1]
+        match = re.match(problem_line, answers[0].strip())
+        assert match and match["file"] == str(spec) and match["line"] == "1" and match["field"] == field, answers[0]
     assert not (tmp_path / "out").exists()
+
+
+def test_a_spec_with_only_a_name_names_every_missing_section_at_once(cli, problem_line, tmp_path):
+    spec = write(tmp_path, "name: lonely\n", "lonely.yaml")
+    for command in ("validate", "run"):
+        code, _, err = cli(command, str(spec), *(["--out", str(tmp_path / "out")] if command == "run" else []))
+        lines = [line.removeprefix("manipipe: error: ") for line in err.strip().splitlines()]
+        assert code == 2 and all(re.match(problem_line, line) for line in lines), err
+        assert [re.match(problem_line, line)["field"] for line in lines] == [
+            "simulator", "perception", "representation", "policy", "release", "task", None]
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("section", ["simulator", "perception", "representation", "policy", "release", "task"])
+def test_a_missing_pipeline_section_is_refused_by_validate(cli, problem_line, tmp_path, section):
+    spec = write(tmp_path, GOOD)
+    match = one_problem(cli, problem_line, str(spec), "-o", f"{section}=null")
+    assert match["file"] == "<override -o #1>" and match["field"] == section
+    assert f"the spec has no {section!r} section" in match["message"]
+
+
+def test_a_task_that_plans_needs_a_planner(cli, problem_line, tmp_path):
+    spec = write(tmp_path, GOOD)
+    match = one_problem(cli, problem_line, str(spec), "-o", "task.params.scene.robot=arm")
+    assert (match["field"], match["line"], match["col"]) == ("planner", "16", "11"), match.group(0)
+    assert "task 'rope_reshape' needs a planner section (its params.scene.robot is arm" in match["message"]
+    assert "planners: ik, ompl" in match["message"]
+    code, _, err = cli("validate", str(spec), "-o", "task.params.scene.robot=arm", "-o", "planner.plugin=ik")
+    assert code == 0, err
+
+
+def test_a_perception_that_cannot_feed_the_task_is_refused(cli, problem_line, tmp_path):
+    spec = write(tmp_path, GOOD)
+    match = one_problem(cli, problem_line, str(spec), "-o", "perception={plugin: proximity}")
+    assert match["field"] == "perception.plugin" and match["file"] == "<override -o #1>"
+    assert match["message"] == ("perception 'proximity' gives features:passage; task 'rope_reshape' needs mask, path; "
+                                "perception plugins that fit: ariadne, dlo_endpoints, dlo_segmentation, ground_truth, "
+                                "threshold")
 
 
 def test_yaml_syntax_error(cli, problem_line, tmp_path):
@@ -199,7 +242,8 @@ def test_unavailable_plugin_names_the_install(tmp_path):
         text = "name: x\nsimulator:\n  plugin: needs_engine\n"
         with pytest.raises(SpecError) as info:
             resolve_spec(load_yaml_text(text, file="s.yaml"))
-        (problem,) = info.value.problems
+        # with the sections `manipipe run` would still miss, in the same pass
+        (problem,) = [p for p in info.value.problems if p.field == "simulator.plugin"]
         assert str(problem).startswith("s.yaml:3:11: simulator.plugin: simulator 'needs_engine' is unavailable")
         assert "pip install 'manipipe[mujoco]'" in str(problem)
     finally:
@@ -265,8 +309,7 @@ def test_schema_includes_plugin_params(cli):
     ("policy.params.alpha=0.5", None),  # a float stays a float
 ])
 def test_a_boolean_is_no_count(cli, problem_line, tmp_path, override, field):
-    spec = write(tmp_path, GOOD + "evaluate: {scenarios: 2, max_steps: 3, milestones: [3]}\n"
-                           "simulator: {plugin: mujoco}\n")
+    spec = write(tmp_path, GOOD + "evaluate: {scenarios: 2, max_steps: 3, milestones: [3]}\n")
     code, _, err = cli("validate", str(spec), "-o", override)
     if field is None:
         assert code == 0, err
@@ -303,10 +346,68 @@ def test_section_and_plugin_params_problems_come_in_one_pass(cli, problem_line, 
     code, _, err = cli("validate", str(spec))
     assert code == 2
     fields = [re.match(problem_line, line)["field"] for line in err.strip().splitlines()]
-    assert fields == ["seed", "policy.params.channels"]
+    assert fields == ["perception", "representation", "release", "task", "seed", "policy.params.channels"]
 
 
 def test_an_override_that_adds_an_unknown_key_is_located_at_the_override(cli, tmp_path):
-    spec = write(tmp_path, GOOD + "simulator: {plugin: mujoco}\n")
+    spec = write(tmp_path, GOOD)
     code, _, err = cli("validate", str(spec), "-o", "foo.bar=1")
     assert code == 2 and err.startswith("<override -o #1>:1:") and "unknown key 'foo'" in err
+
+
+@pytest.mark.parametrize(("override", "field", "expected"), [
+    ("policy.params.alpha=true", "policy.params.alpha", "expects a number, got a boolean (true)"),
+    ("policy.params.gamma=false", "policy.params.gamma", "expects a number, got a boolean (false)"),
+    ("task.params.reward_gain=true", "task.params.reward_gain", "expects a number, got a boolean (true)"),
+    ("policy.params.epsilon.start=true", "policy.params.epsilon.start", "expects a number, got a boolean (true)"),
+    ("policy.params.epsilon.steps='5'", "policy.params.epsilon.steps", "expects an integer, got a string ('5')"),
+    ("train.threshold_start='0.5'", "train.threshold_start", "expects a number, got a string ('0.5')"),
+    ("evaluate.scenarios=1e23", "evaluate.scenarios", "1e+23 is far too large here: at most 100000"),
+    ("train.autonomous=99999999999999999999", "train.autonomous", "less than or equal to 1000000"),
+    ("seed=4294967296", "seed", "less than or equal to 4294967295"),
+])
+def test_numbers_are_strict_and_bounded(cli, problem_line, tmp_path, override, field, expected):
+    spec = write(tmp_path, GOOD.replace("policy:\n  plugin: q_learning\n  params:\n    alpha: 0.2\n",
+                                        "policy:\n  plugin: q_learning\n  params:\n    alpha: 0.2\n    epsilon: "
+                                        "{start: 0.5, end: 0.1, steps: 5}\n") + "evaluate: {scenarios: 2}\n")
+    assert cli("validate", str(spec))[0] == 0
+    match = one_problem(cli, problem_line, str(spec), "-o", override)
+    assert match["field"] == field and expected in match["message"], match.group(0)
+
+
+def test_recipe_and_data_files_take_strict_numbers_too(repo, tmp_path):
+    from manipipe.core.errors import SpecError
+    from manipipe.core.spec import load_model_file
+    from manipipe.plugins.perception.learned.training import TrainingRecipe
+    from manipipe.plugins.tasks.rope_reshape.perception_data import PerceptionDataSpec
+
+    for source, model, overrides, fields in [
+        (repo / "examples" / "perception" / "data.yaml", PerceptionDataSpec, ["seed=true"], ["seed"]),
+        (repo / "plugins" / "perception" / "learned" / "weights" / "rope.yaml", TrainingRecipe,
+         ["steps=true", "learning_rate=true"], ["steps", "learning_rate"]),
+    ]:
+        load_model_file(source, model)  # as written, it loads
+        with pytest.raises(SpecError) as info:
+            load_model_file(source, model, overrides=overrides)
+        assert [p.field for p in info.value.problems] == fields
+        assert all("got a boolean (true)" in p.message for p in info.value.problems)
+
+
+def test_a_component_built_in_code_takes_strict_numbers_too():
+    from manipipe.core.errors import InputError
+    from manipipe.registry import get_registry
+
+    with pytest.raises(InputError, match=r"policy.params.epsilon.start: expects a number, got a boolean \(true\)"):
+        get_registry().build("policy", "q_learning", {"epsilon": {"start": True}})
+
+
+def test_a_spec_that_is_a_fifo_is_refused_without_opening_it(tmp_path):
+    import os
+
+    from manipipe.core.errors import SpecError
+    from manipipe.core.yaml_loader import load_yaml_file
+
+    fifo = tmp_path / "f.yaml"
+    os.mkfifo(fifo)
+    with pytest.raises(SpecError, match="it is a FIFO"):
+        load_yaml_file(fifo)  # would wait for a writer forever if it were opened for reading

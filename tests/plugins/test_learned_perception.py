@@ -250,7 +250,7 @@ def test_a_run_stopped_midway_and_resumed_ends_with_the_same_weights(dataset: Pa
 def test_bad_weights_files_are_one_clear_line(tmp_path: Path) -> None:
     garbage = tmp_path / "garbage.ckpt"
     garbage.write_bytes(b"not a checkpoint")
-    with pytest.raises(InputError, match=r"garbage\.ckpt: not a training checkpoint: the file is truncated or corrupt"):
+    with pytest.raises(InputError, match=r"garbage\.ckpt: not a weights file: the file is truncated or corrupt"):
         load_weights(garbage, kind="segmentation")
     network = segmentation_net([8, 16])
     path = save_weights(tmp_path / "seg.ckpt", network, kind="segmentation", input_size=(48, 30), recipe={},

@@ -132,8 +132,8 @@ def test_block_list_from_spec(cli, tmp_path):
     """))
     code, _, err = cli("validate", str(spec))
     assert code == 2
-    assert err.strip() == f"{spec}:3:18: policy.plugin: no policy named 'sarsa' (it is blocked) known: " \
-                          "conveyor_oracle, dqn, oracle, path_order, q_learning, random, random_free_point"
+    assert f"{spec}:3:18: policy.plugin: no policy named 'sarsa' (it is blocked) known: " \
+           "conveyor_oracle, dqn, oracle, path_order, q_learning, random, random_free_point" in err.strip().splitlines()
 
 
 def test_registration_rejects_bad_entries():

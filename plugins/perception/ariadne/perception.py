@@ -68,6 +68,7 @@ class AriadnePerception(Perception):
     """
 
     Config: ClassVar[type[AriadneConfig]] = AriadneConfig
+    provides: ClassVar[frozenset[str]] = frozenset({"mask", "path"})
     config: AriadneConfig
 
     def __init__(self, config: AriadneConfig | Mapping[str, Any] | None = None) -> None:

@@ -24,6 +24,7 @@ class GroundTruthPerception(Perception):
     """
 
     Config: ClassVar[type[GroundTruthConfig]] = GroundTruthConfig
+    provides: ClassVar[frozenset[str]] = frozenset({"mask", "path"})
     config: GroundTruthConfig
 
     def _perceive(self, observation: Observation, *, rng: np.random.Generator) -> Percept:

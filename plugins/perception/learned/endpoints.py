@@ -29,6 +29,7 @@ class DloEndpointsPerception(Perception):
     """
 
     Config: ClassVar[type[DloEndpointsConfig]] = DloEndpointsConfig
+    provides: ClassVar[frozenset[str]] = frozenset({"mask", "path"})
     config: DloEndpointsConfig
 
     @classmethod

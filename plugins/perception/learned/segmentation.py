@@ -29,6 +29,7 @@ class DloSegmentationPerception(Perception):
     """
 
     Config: ClassVar[type[DloSegmentationConfig]] = DloSegmentationConfig
+    provides: ClassVar[frozenset[str]] = frozenset({"mask", "path"})
     config: DloSegmentationConfig
 
     @classmethod

@@ -39,8 +39,21 @@ from .detection import decode_peaks, endpoint_loss, endpoint_targets
 from .networks import RopeNetwork, endpoint_stride, heads
 from .weights import build_network, save_weights
 
-__all__ = ["Augment", "TrainingRecipe", "background_bank", "camera_effects", "fit_image", "fit_matrix", "opencv_matrix",
-           "paste_on_background", "prepare", "score", "train", "warp_points"]
+__all__ = ["CHECKPOINT", "Augment", "TrainingInterrupted", "TrainingRecipe", "background_bank", "camera_effects",
+           "fit_image", "fit_matrix", "opencv_matrix", "paste_on_background", "prepare", "score", "train",
+           "warp_points"]
+
+CHECKPOINT = Path("checkpoints") / "training.ckpt"
+"""Where a training run folder keeps its checkpoint."""
+
+
+class TrainingInterrupted(KeyboardInterrupt):
+    """Training stopped by Ctrl-C; ``step`` is the step of the checkpoint it kept (0: none)."""
+
+    def __init__(self, step: int) -> None:
+        super().__init__(f"interrupted; checkpoint at step {step}")
+        self.step = step
+
 
 class Augment(BaseModel):
     """Training-time augmentation on top of the renders' own randomisation (geometry, then colour, then sensor)."""
@@ -343,7 +356,7 @@ def train(recipe: TrainingRecipe, *, base: Path, out: Path, resume: bool = False
     rng = np.random.default_rng(recipe.seed)
     backgrounds = background_bank(recipe.augment, recipe.crop_size or recipe.input_size, recipe.seed)
     step, log = 0, []
-    checkpoint = out / "checkpoints" / "training.ckpt"
+    checkpoint = out / CHECKPOINT
     recipe_json = recipe.model_dump(mode="json")
     if resume and checkpoint.is_file():
         state = read_checkpoint(checkpoint)
@@ -358,27 +371,34 @@ def train(recipe: TrainingRecipe, *, base: Path, out: Path, resume: bool = False
     bar = _progress(recipe.steps, step, f"train {recipe.kind}") if progress else None
     network.train()
     end = recipe.steps if stop_after is None else min(recipe.steps, stop_after)
-    while step < end:
-        picks = rng.choice(training, size=recipe.batch_size, replace=len(training) < recipe.batch_size)
-        samples = [prepare(dataset[int(i)], recipe.input_size, recipe.augment, rng, recipe.crop_size, backgrounds,
-                           ends=recipe.ends, fit=recipe.fit, mask_labels=recipe.mask_labels)
-                   for i in picks]
-        loss = _loss(network, samples, recipe)
-        optimizer.zero_grad(set_to_none=True)
-        loss.backward()  # type: ignore[no-untyped-call]
-        optimizer.step()
-        schedule.step()
-        step += 1
-        if step % recipe.log_every == 0 or step == recipe.steps:
-            log.append({"step": step, "loss": round(float(loss.detach()), 6)})
+    saved = step if resume and step else 0  # the step of this run's checkpoint there (0: none yet)
+    try:
+        while step < end:
+            picks = rng.choice(training, size=recipe.batch_size, replace=len(training) < recipe.batch_size)
+            samples = [prepare(dataset[int(i)], recipe.input_size, recipe.augment, rng, recipe.crop_size, backgrounds,
+                               ends=recipe.ends, fit=recipe.fit, mask_labels=recipe.mask_labels)
+                       for i in picks]
+            loss = _loss(network, samples, recipe)
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()  # type: ignore[no-untyped-call]
+            optimizer.step()
+            schedule.step()
+            step += 1
+            if step % recipe.log_every == 0 or step == recipe.steps:
+                log.append({"step": step, "loss": round(float(loss.detach()), 6)})
+            if bar is not None:
+                bar.update(1)
+                bar.set_postfix(loss=f"{float(loss.detach()):.4f}")
+            if step % recipe.checkpoint_every == 0 or step == end:
+                write_checkpoint(checkpoint, {"recipe": recipe_json, "network": network.state_dict(),
+                                              "optimizer": optimizer.state_dict(), "schedule": schedule.state_dict(),
+                                              "rng": to_safe(rng.bit_generator.state), "step": step,
+                                              "log": to_safe(log)})
+                saved = step
+    except KeyboardInterrupt:
         if bar is not None:
-            bar.update(1)
-            bar.set_postfix(loss=f"{float(loss.detach()):.4f}")
-        if step % recipe.checkpoint_every == 0 or step == end:
-            write_checkpoint(checkpoint, {"recipe": recipe_json, "network": network.state_dict(),
-                                          "optimizer": optimizer.state_dict(), "schedule": schedule.state_dict(),
-                                          "rng": to_safe(rng.bit_generator.state), "step": step,
-                                          "log": to_safe(log)})
+            bar.close()
+        raise TrainingInterrupted(saved) from None
     if bar is not None:
         bar.close()
     summary: dict[str, Any] = {"kind": recipe.kind, "steps": step, "finished": step >= recipe.steps,

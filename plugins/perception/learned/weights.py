@@ -68,7 +68,8 @@ def load_weights(path: Path, *, kind: str | None) -> LoadedWeights:
     Raises:
         InputError: one line naming the file, on anything but such a file.
     """
-    payload = read_checkpoint(Path(path))
+    payload = read_checkpoint(Path(path), what="weights file", remedy="train them again with `manipipe "
+                              "perception-train RECIPE --out DIR` or use 'shipped'")
     found = payload.get("kind")
     if found not in KINDS:
         raise InputError(f"{path}: not a rope-perception weights file (no kind {' or '.join(KINDS)})")

@@ -51,6 +51,7 @@ class ThresholdPerception(Perception):
     """
 
     Config: ClassVar[type[ThresholdConfig]] = ThresholdConfig
+    provides: ClassVar[frozenset[str]] = frozenset({"mask", "path"})
     config: ThresholdConfig
 
     def _perceive(self, observation: Observation, *, rng: np.random.Generator) -> Percept:

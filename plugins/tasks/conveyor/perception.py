@@ -53,6 +53,7 @@ class ProximityPerception(ConveyorContractExamples, Perception):
 
     Config: ClassVar[type[ComponentConfig]] = ProximityConfig
     needs_image: ClassVar[bool] = False
+    provides: ClassVar[frozenset[str]] = frozenset({"features:passage"})
 
     @property
     def settings(self) -> ProximityConfig:

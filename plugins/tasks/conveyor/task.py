@@ -81,6 +81,8 @@ class ConveyorPickPlaceTask(ConveyorContractExamples, Task):
     progress_metric: ClassVar[str] = "outcome"
     progress_label: ClassVar[str] = "outcome (1 placed, 0.5 grasped)"
     success_description: ClassVar[str] = "the object is picked off the moving belt and placed in the bin"
+    needs: ClassVar[frozenset[str]] = frozenset({"features:passage"})
+    needs_planner: ClassVar[bool] = True
 
     def __init__(self, config: ComponentConfig | Mapping[str, Any] | None = None) -> None:
         super().__init__(config)

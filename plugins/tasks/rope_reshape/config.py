@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import Field, ValidationInfo, field_validator
+from pydantic import AfterValidator, Field, ValidationInfo
 
 from manipipe.core.config import ComponentConfig, spec_relative
 
@@ -46,6 +46,52 @@ class ProjectionReleaseConfig(ComponentConfig):
     )
 
 
+def _target_file_loads(file: str, info: ValidationInfo) -> str:
+    """A spec's target file, resolved from the spec's folder: it loads, has the rope's length, lies on the table top."""
+    from manipipe.core.errors import InvalidInputError
+
+    from .dlo.targets import load_target_file
+
+    if not isinstance(info.context, dict):  # built in code, not from a spec: checked when the goals are made
+        return file
+    path = spec_relative(file, info)
+    scene = info.data.get("scene")
+    if scene is not None:
+        try:
+            shape = load_target_file(path, cable_length=scene.rope.length)
+        except InvalidInputError as error:
+            raise ValueError(str(error)) from None
+        (x, y), table = scene.camera.look_at, scene.table
+        lo, hi = (x - table.size_x / 2, y - table.size_y / 2), (x + table.size_x / 2, y + table.size_y / 2)
+        points = shape.points
+        if (points[:, 0].min() < lo[0] or points[:, 1].min() < lo[1] or points[:, 0].max() > hi[0]
+                or points[:, 1].max() > hi[1]):
+            raise ValueError(f"{path}: the target path leaves the table top x {lo[0]:.3f}..{hi[0]:.3f}, "
+                             f"y {lo[1]:.3f}..{hi[1]:.3f} m (its points span x {points[:, 0].min():.3f}.."
+                             f"{points[:, 0].max():.3f}, y {points[:, 1].min():.3f}..{points[:, 1].max():.3f} m): "
+                             "give table-plane metres inside it (task.params.scene.table, camera.look_at)")
+    elif path.suffix.lower() not in (".json", ".npy") or not path.is_file():  # the scene is invalid: say this too
+        raise ValueError(f"{path}: file not found or not a target file; expected an existing .json or .npy file")
+    return str(path)
+
+
+def _target_image_reads(image: str, info: ValidationInfo) -> str:
+    """A spec's target image, resolved from the spec's folder: readable, of the camera's size, not blank."""
+    from manipipe.core.errors import InvalidInputError
+
+    from .task import read_target_image
+
+    if not isinstance(info.context, dict):
+        return image
+    path = spec_relative(image, info)
+    scene = info.data.get("scene")
+    try:
+        read_target_image(path, size=None if scene is None else (scene.camera.width, scene.camera.height))
+    except InvalidInputError as error:
+        raise ValueError(str(error)) from None
+    return str(path)
+
+
 class RopeReshapeConfig(ComponentConfig):
     """Params of the ``rope_reshape`` task: its scene, target shapes, Eq. 3 reward and termination."""
 
@@ -55,62 +101,17 @@ class RopeReshapeConfig(ComponentConfig):
         "every simulator compiles.")
 
     library_size: int = Field(30, ge=0, le=1000, description="Target shapes drawn from the built-in library.")
-    target_files: list[str] = Field(
+    target_files: list[Annotated[str, AfterValidator(_target_file_loads)]] = Field(
         default_factory=list, description="Extra targets: JSON or NPY key points in table-plane metres (a relative "
-        "path starts from the spec file's folder; checked when the spec is validated)."
+        "path starts from the spec file's folder; checked when the spec is validated: readable, the rope's length, "
+        "on the table top)."
     )
-    target_images: list[str] = Field(
+    target_images: list[Annotated[str, AfterValidator(_target_image_reads)]] = Field(
         default_factory=list, description="Extra targets: images of the rope in the target shape (perceived; a "
-        "relative path starts from the spec file's folder; readable and of the camera's size when validated)."
+        "relative path starts from the spec file's folder; readable, of the camera's size and not blank when "
+        "validated)."
     )
     n_keypoints: int = Field(64, ge=2, le=2000, description="Key points per target path.")
-
-    @field_validator("target_files")
-    @classmethod
-    def _target_files_load(cls, files: list[str], info: ValidationInfo) -> list[str]:
-        from manipipe.core.errors import InvalidInputError
-
-        from .dlo.targets import load_target_file
-
-        if not isinstance(info.context, dict):  # built in code, not from a spec: checked when the goals are made
-            return files
-        scene = info.data.get("scene")
-        resolved = []
-        for file in files:
-            path = spec_relative(file, info)
-            if scene is not None:
-                try:
-                    load_target_file(path, cable_length=scene.rope.length)
-                except InvalidInputError as error:
-                    raise ValueError(str(error)) from None
-            resolved.append(str(path))
-        return resolved
-
-    @field_validator("target_images")
-    @classmethod
-    def _target_images_read(cls, images: list[str], info: ValidationInfo) -> list[str]:
-        if not isinstance(info.context, dict):
-            return images
-        scene = info.data.get("scene")
-        resolved = []
-        for image in images:
-            path = spec_relative(image, info)
-            if not path.is_file():
-                raise ValueError(f"{path}: no such target image (a regular file: PNG, JPEG or another format OpenCV "
-                                 "reads)")
-            if scene is not None:
-                import cv2
-
-                bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
-                if bgr is None:
-                    raise ValueError(f"{path}: cannot read the target image (valid: PNG, JPEG or another format "
-                                     "OpenCV reads)")
-                width, height = scene.camera.width, scene.camera.height
-                if bgr.shape[:2] != (height, width):
-                    raise ValueError(f"{path}: target image is {bgr.shape[1]}x{bgr.shape[0]} but the camera is "
-                                     f"{width}x{height}")
-            resolved.append(str(path))
-        return resolved
     reward_gain: float = Field(10.0, gt=0.0, description="k in Eq. 3.")
     success_threshold: float = Field(0.9, gt=0.0, le=1.0, description="Success when rho exceeds this.")
     success_on: Literal["perceived", "ground_truth"] = Field(

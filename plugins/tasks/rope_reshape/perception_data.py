@@ -91,7 +91,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     """The command's arguments."""
     parser.add_argument("spec", metavar="SPEC", help="the data spec (YAML; see examples/perception/data.yaml)")
     parser.add_argument("--out", type=Path, required=True, help="the dataset folder (continued when it exists)")
-    parser.add_argument("-o", dest="overrides", action="append", default=[], metavar="dotted.key=value")
+    parser.add_argument("-o", dest="overrides", action="append", default=[], metavar="dotted.key=value",
+                        help="set a value of the data spec, as in it: -o frames=50, -o "
+                        "'randomise.appearances=[plain]' (YAML values; nested keys dotted); repeatable")
     parser.add_argument("--workers", type=_workers, default=1, metavar="N",
                         help="render in N processes (default 1); the frames do not depend on N")
 
@@ -107,11 +109,31 @@ def _workers(text: str) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Write the dataset; prints its folder."""
+    """Write the dataset; prints its folder (and, when interrupted, the command that continues it).
+
+    Raises:
+        InputError: a bad data spec, or an ``--out`` that cannot take the dataset (checked before any frame).
+    """
+    import shlex
+
+    from manipipe.core.rundir import check_output_directory
     from manipipe.core.spec import load_model_file
 
     spec = load_model_file(args.spec, PerceptionDataSpec, overrides=args.overrides)
-    written = generate(spec, args.out, workers=args.workers)
+    check_output_directory(args.out, option="--out", what="the dataset")
+    try:
+        written = generate(spec, args.out, workers=args.workers)
+    except KeyboardInterrupt:
+        from manipipe.plugins.perception.learned.dataset import frame_indices
+
+        done = len(frame_indices(args.out)) if (args.out / "dataset.json").is_file() else 0
+        words = ["manipipe", "perception-data", args.spec, "--out", str(args.out),
+                 *[w for o in args.overrides for w in ("-o", o)],
+                 *(["--workers", str(args.workers)] if args.workers != 1 else [])]
+        print(f"manipipe: interrupted; {done} of {spec.frames} frames are kept in {args.out}; continue with (the "
+              f"same command: only the missing frames are rendered): {' '.join(shlex.quote(w) for w in words)}",
+              file=sys.stderr, flush=True)
+        return 130
     print(f"dataset: {args.out} ({spec.frames} frames, {written} written now)")
     return 0
 

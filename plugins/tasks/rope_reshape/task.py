@@ -7,7 +7,10 @@ view) and the rope is let come to rest before the next image.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+import contextlib
+import os
+import sys
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, ClassVar
 
@@ -68,6 +71,72 @@ def camera_workspace(camera: CameraModel, *, plane_z: float) -> tuple[float, flo
     return float(xs[1]), float(xs[2]), float(ys[1]), float(ys[2])
 
 
+MAX_IMAGE_BYTES = 256 << 20
+"""The largest target image file read (256 MiB)."""
+
+_READABLE = "valid: PNG, JPEG or another format OpenCV reads"
+
+
+@contextlib.contextmanager
+def _quiet_stderr() -> Iterator[None]:
+    """File descriptor 2 sent to ``/dev/null`` for the block: image libraries (libjpeg, libpng) print there."""
+    sys.stderr.flush()
+    try:
+        saved = os.dup(2)
+    except OSError:  # no descriptor 2 to silence
+        yield
+        return
+    try:
+        with Path(os.devnull).open("wb") as null:
+            os.dup2(null.fileno(), 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+
+
+def read_target_image(path: str | Path, *, size: tuple[int, int] | None) -> np.ndarray:
+    """The RGB pixels of the target image at ``path``, checked: a regular file, complete, decodable, not blank.
+
+    Nothing is printed while it is decoded (libjpeg's and libpng's warnings about damaged files are
+    silenced; a JPEG without its end marker is refused as truncated).
+
+    Args:
+        path: the image file.
+        size: the camera's ``(width, height)`` the image must have; None: any.
+
+    Raises:
+        InvalidInputError: one line naming the file and what is wrong with it.
+    """
+    import cv2
+
+    file = Path(path)
+    if not file.is_file():
+        raise InvalidInputError(f"{file}: no such target image (a regular file: PNG, JPEG or another format OpenCV "
+                                "reads)")
+    try:
+        if file.stat().st_size > MAX_IMAGE_BYTES:
+            raise InvalidInputError(f"{file}: the target image file is larger than {MAX_IMAGE_BYTES >> 20} MiB")
+        data = file.read_bytes()
+    except OSError as error:
+        raise InvalidInputError(f"{file}: cannot read the target image ({error.strerror or error})") from None
+    if data[:2] == b"\xff\xd8" and b"\xff\xd9" not in data[-64:]:
+        raise InvalidInputError(f"{file}: the target image is a truncated or corrupt JPEG (no end marker); "
+                                f"{_READABLE}")
+    with _quiet_stderr():
+        bgr = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), cv2.IMREAD_COLOR) if data else None
+    if bgr is None:
+        raise InvalidInputError(f"{file}: cannot read the target image ({_READABLE})")
+    rgb = np.ascontiguousarray(bgr[:, :, ::-1]).astype(np.uint8, copy=False)
+    if size is not None and (rgb.shape[1], rgb.shape[0]) != tuple(size):
+        raise InvalidInputError(f"{file}: target image is {rgb.shape[1]}x{rgb.shape[0]} but the camera is "
+                                f"{size[0]}x{size[1]}")
+    if int(rgb.max()) == int(rgb.min()):
+        raise InvalidInputError(f"{file}: the target image is blank (every pixel {tuple(int(c) for c in rgb[0, 0])}): "
+                                "no rope can be seen in it; give an image of the rope in the target shape")
+    return rgb
+
+
 def goal_from_image(
     path: str | Path,
     *,
@@ -88,25 +157,12 @@ def goal_from_image(
     Raises:
         InvalidInputError: unreadable image, wrong size, no rope found, or a length far from the rope's.
     """
-    import cv2
-
     from manipipe.core.interfaces.perception import Perception
 
     if not isinstance(perception, Perception):
         raise InvalidInputError(f"{path}: a target image needs a perception component (spec section 'perception')")
     file = Path(path)
-    if not file.is_file():
-        raise InvalidInputError(f"{file}: no such target image")
-    bgr = cv2.imread(str(file), cv2.IMREAD_COLOR)
-    if bgr is None:
-        raise InvalidInputError(
-            f"{file}: cannot read the target image (valid: PNG, JPEG or another format OpenCV reads)"
-        )
-    rgb = np.ascontiguousarray(bgr[:, :, ::-1]).astype(np.uint8, copy=False)
-    if rgb.shape[:2] != (camera.height, camera.width):
-        raise InvalidInputError(
-            f"{file}: target image is {rgb.shape[1]}x{rgb.shape[0]} but the camera is {camera.width}x{camera.height}"
-        )
+    rgb = read_target_image(file, size=(camera.width, camera.height))
     percept = perception.perceive(
         Observation(images={"target": CameraImage(rgb=rgb, camera=camera)}, table_height=table_height), rng=rng
     )
@@ -138,6 +194,8 @@ class RopeReshapeTask(Task):
     progress_metric: ClassVar[str] = "rho"
     progress_label: ClassVar[str] = "overlap \u03c1"
     success_description: ClassVar[str] = "the overlap score exceeds the task's threshold"
+    needs: ClassVar[frozenset[str]] = frozenset({"mask", "path"})
+    needs_planner_when: ClassVar[tuple[tuple[str, object], ...]] = (("scene.robot", "arm"),)
 
     @classmethod
     def contract_examples(cls, rng: np.random.Generator) -> ContractExamples:

@@ -27,7 +27,7 @@ evaluate: {{scenarios: 1, max_steps: 2}}
 def _spec(tmp_path, key: str, value: str):
     folder = tmp_path / "specs"
     (folder / "targets").mkdir(parents=True, exist_ok=True)
-    line = [[0.0, 0.1 * i / 10 * 5] for i in range(11)]  # 0.5 m, the default rope's length
+    line = [[0.0, -0.25 + 0.05 * i] for i in range(11)]  # 0.5 m, the default rope's length, on the table top
     (folder / "targets" / "line.json").write_text(json.dumps({"points": line}))
     (folder / "targets" / "short.json").write_text(json.dumps([[0.0, 0.0], [0.1, 0.0]]))
     cv2.imwrite(str(folder / "targets" / "small.png"), np.zeros((20, 32, 3), np.uint8))
@@ -66,7 +66,7 @@ def test_a_bad_target_is_one_line_from_validate_and_run_alike(cli, problem_line,
         lines = err.strip().splitlines()
         assert len(lines) == 1 and expected in lines[0], lines
         match = re.match(problem_line, lines[0])
-        assert match and match["field"] == f"task.params.{key}" and match["line"] == "11", lines[0]
+        assert match and match["field"] == f"task.params.{key}[0]" and match["line"] == "11", lines[0]
         answers.append(lines[0])
     assert answers[0] == answers[1]
     assert not (tmp_path / "out").exists(), "a run refused on bad input leaves no directory"
