@@ -54,7 +54,8 @@ bench: venv
 # its journal): benchmarks/results/conveyor_mujoco/tables.md, the targets checked in it.
 conveyor-tables: venv
 	$(BIN)/manipipe reproduce conveyor --simulator mujoco --workers 2 \
-		--out benchmarks/results/conveyor_mujoco --train-episodes 30 --test-episodes 10 \
+		$(if $(wildcard benchmarks/results/conveyor_mujoco/jobs.jsonl),--resume,--out) benchmarks/results/conveyor_mujoco \
+		--train-episodes 30 --test-episodes 10 \
 		--curve-episodes 270 --finetune-episodes 54 --test-objects 20
 
 clean:

@@ -9,7 +9,8 @@ from __future__ import annotations
 
 from manipipe.core.types import PublishedResult
 
-__all__ = ["INDIVIDUAL", "PAPER_AVERAGE", "PAPER_RESULTS", "RANDOM_CASES", "TABLE_OF", "TRAINING_HOURS"]
+__all__ = ["INDIVIDUAL", "PAPER_AVERAGE", "PAPER_RESULTS", "RANDOM_CASES", "REWARD_SCHEMES", "TABLE_OF",
+           "TRAINING_HOURS"]
 
 Row = tuple[float, float, float]
 
@@ -60,3 +61,10 @@ PAPER_RESULTS = [
                     summary="Paper: SARSA 80 % average over the five random test cases (Table VII)"),
 ]
 """The paper's Table VII averages as report rows (success within the episode's two decisions)."""
+
+REWARD_SCHEMES: dict[str, str] = {
+    "q_learning": "the variant trained with negative and bonus rewards performs better (Fig. 9)",
+    "sarsa": "ups and downs of both schemes, neither clearly ahead (Fig. 10)",
+}
+"""Fig. 9-10 as the paper's text states them (Sec. V-C): the figures are images with no numbers and no scale
+given in the text, so only these statements can be set beside our curves."""

@@ -15,9 +15,14 @@
   time per object class, simulated seconds per wall second and the planner's time are measured.
 
 Run as ``manipipe reproduce conveyor --simulator mujoco --out DIR`` (or ``python -m
-manipipe.plugins.tasks.conveyor.protocol`` with the same arguments; ``--quick``
-for a smoke run of a minute, ``--workers N`` processes, one job each). It writes ``tables.json``,
-``tables.md`` and ``figures/reward_schemes_<learner>.png`` in DIR, the paper's numbers beside ours.
+manipipe.plugins.tasks.conveyor.protocol`` with the same arguments; ``--quick`` for a smoke run of
+about a minute with every table and figure, ``--workers N`` processes, one job each, default the
+cores). A full run first times one tiny job here and prints its estimated duration. ``--out`` must be
+new or empty; every finished job is appended to ``DIR/jobs.jsonl`` as it finishes, and an interrupt
+(Ctrl-C, SIGINT) cancels the queued jobs, ends the workers and prints the command that continues
+with ``--resume DIR`` (exit 130). It writes ``tables.json``, ``tables.md`` and
+``figures/reward_schemes_<learner>.png`` in DIR, the paper's numbers beside ours (Fig. 9-10: the
+paper's text, which gives no numbers).
 """
 
 from __future__ import annotations
@@ -37,8 +42,9 @@ import numpy as np
 
 from .config import ALIGNMENTS, SHAPES, SPEEDS
 
-__all__ = ["QUICK", "FullSize", "Job", "ProtocolSize", "configure", "main", "protocol_spec", "run", "run_job",
-           "run_protocol"]
+__all__ = ["QUICK", "QUICK_ALL_TABLES", "Calibration", "FullSize", "Job", "ProtocolSize", "calibrate", "configure",
+           "estimate_line", "estimate_seconds", "job_episodes", "main", "protocol_spec", "read_journal", "run",
+           "run_job", "run_protocol"]
 
 LEARNERS = ("q_learning", "sarsa")
 REWARDS = ("paper", "negative_bonus")
@@ -76,7 +82,9 @@ FullSize = ProtocolSize()
 QUICK = ProtocolSize(train_episodes=3, test_episodes=2, curve_episodes=4, finetune_episodes=2, test_objects=2,
                      seeds=(0,), test_simulators=(),
                      shapes=("cuboid",), speeds=("medium",), alignments=("center",))
-"""A smoke run of about a minute (tests and ``--quick``)."""
+"""A smoke run of under a minute (tests): Tables II, V and VII only."""
+QUICK_ALL_TABLES = replace(QUICK, speeds=SPEEDS, curve_episodes=6)
+"""``--quick``: a smoke run of about a minute with every table (I-VII) and a curve in each figure."""
 
 
 @dataclass(frozen=True)
@@ -258,22 +266,62 @@ def _jobs(simulator: str, size: ProtocolSize, learners: Sequence[str]) -> list[J
     return jobs
 
 
+def _ignore_interrupts() -> None:
+    """A worker's initializer: an interrupt is the main process's to handle (it stops the workers)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _job_key(job: dict[str, Any]) -> str:
+    return json.dumps(job, sort_keys=True)
+
+
+def read_journal(journal: Path) -> dict[str, dict[str, Any]]:
+    """The finished jobs a journal holds, by job (a line cut short by a kill is left out: that job runs again)."""
+    done: dict[str, dict[str, Any]] = {}
+    if journal.is_file():
+        for line in journal.read_text(encoding="utf-8").splitlines():
+            try:
+                with_result = json.loads(line)
+            except json.JSONDecodeError:
+                continue
+            if isinstance(with_result, dict) and isinstance(with_result.get("job"), dict):
+                done[_job_key(with_result["job"])] = with_result
+    return done
+
+
+def _stop_pool(pool: ProcessPoolExecutor) -> None:
+    """Cancel the queued jobs and end the workers now (the running jobs are lost; their results were not in)."""
+    workers = list((pool._processes or {}).values())  # the executor has no public way to end its workers
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in workers:
+        if process.is_alive():
+            process.terminate()
+    for process in workers:
+        process.join(timeout=10)
+        if process.is_alive():
+            process.kill()
+            process.join(timeout=5)
+
+
 def run_protocol(simulator: str, out: Path, *, size: ProtocolSize = FullSize, workers: int = 2,
                  learners: Sequence[str] = LEARNERS, progress: Callable[[int, int], None] | None = None,
                  ) -> dict[str, Any]:
     """Run every job (``workers`` processes), write ``tables.json``, ``tables.md`` and figures under ``out``.
 
-    Jobs already in ``out/jobs.jsonl`` (a previous, interrupted run) are not run again.
+    Each finished job is appended to ``out/jobs.jsonl`` (flushed) as it finishes; jobs already there
+    (a previous, interrupted run) are not run again.
+
+    Raises:
+        KeyboardInterrupt: after an interrupt has cancelled the queued jobs and ended the workers (the
+            finished jobs are in the journal).
     """
     out.mkdir(parents=True, exist_ok=True)
     journal = out / "jobs.jsonl"
-    done: dict[str, dict[str, Any]] = {}
-    if journal.is_file():
-        for line in journal.read_text(encoding="utf-8").splitlines():
-            with_result = json.loads(line)
-            done[json.dumps(with_result["job"], sort_keys=True)] = with_result
+    done = read_journal(journal)
     jobs = _jobs(simulator, size, learners)
-    pending = [job for job in jobs if json.dumps(asdict(job), sort_keys=True) not in done]
+    pending = [job for job in jobs if _job_key(asdict(job)) not in done]
     started = time.perf_counter()
     finished = len(jobs) - len(pending)
     if progress is not None:
@@ -282,25 +330,32 @@ def run_protocol(simulator: str, out: Path, *, size: ProtocolSize = FullSize, wo
         import multiprocessing
 
         context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=max(1, workers), mp_context=context) as pool, \
-                journal.open("a", encoding="utf-8") as log:
-            for stage in (("condition", "curve"), ("cases",)):  # Table VII starts from the condition tables
-                futures = [pool.submit(run_job, job, _initial_table(job, done)) for job in pending
-                           if job.kind in stage]
-                for future in as_completed(futures):
-                    result = json.loads(json.dumps(result_of(future)))  # as the journal holds it (tuples: lists)
-                    log.write(json.dumps(result) + "\n")
-                    log.flush()
-                    done[json.dumps(result["job"], sort_keys=True)] = result
-                    finished += 1
-                    if progress is not None:
-                        progress(finished, len(jobs))
-    results = [done[json.dumps(asdict(job), sort_keys=True)] for job in jobs]
+        pool = ProcessPoolExecutor(max_workers=max(1, workers), mp_context=context, initializer=_ignore_interrupts)
+        try:
+            with journal.open("a", encoding="utf-8") as log:
+                for stage in (("condition", "curve"), ("cases",)):  # Table VII starts from the condition tables
+                    futures = [pool.submit(run_job, job, _initial_table(job, done)) for job in pending
+                               if job.kind in stage]
+                    for future in as_completed(futures):
+                        result = json.loads(json.dumps(result_of(future)))  # as the journal holds it (tuples: lists)
+                        log.write(json.dumps(result) + "\n")
+                        log.flush()
+                        done[_job_key(result["job"])] = result
+                        finished += 1
+                        if progress is not None:
+                            progress(finished, len(jobs))
+        except BaseException:
+            _stop_pool(pool)
+            raise
+        pool.shutdown(wait=True)
+    results = [done[_job_key(asdict(job))] for job in jobs]
     tables = summarise(results, simulator=simulator, size=size, learners=learners,
                        wall_s=time.perf_counter() - started, workers=workers)
-    (out / "tables.json").write_text(json.dumps(tables, indent=2) + "\n", encoding="utf-8")
+    from manipipe.core.rundir import atomic_write_text
+
+    atomic_write_text(out / "tables.json", json.dumps(tables, indent=2) + "\n")
     figures = write_curves(results, out / "figures", learners=learners)
-    (out / "tables.md").write_text(markdown(tables, figures=[p.relative_to(out) for p in figures]), encoding="utf-8")
+    atomic_write_text(out / "tables.md", markdown(tables, figures=[p.relative_to(out) for p in figures]))
     return tables
 
 
@@ -436,6 +491,8 @@ def _cell(entry: dict[str, Any]) -> str:
 
 def markdown(tables: dict[str, Any], *, figures: Sequence[Path] = ()) -> str:
     """The tables as Markdown, every cell ours (mean ± sd over seeds) with the paper's in brackets."""
+    from .paper import REWARD_SCHEMES
+
     size = tables["size"]
     lines = [f"# The conveyor paper's tables on {tables['simulator']}", "",
              f"Seeds {size['seeds']}; per condition {size['train_episodes']} training and {size['test_episodes']} "
@@ -467,6 +524,14 @@ def markdown(tables: dict[str, Any], *, figures: Sequence[Path] = ()) -> str:
         lines.append(f"| {key} | " + " | ".join("-" if e["mean"] is None else
                                                  f"{100 * e['mean']:.0f} ± {100 * (e['std'] or 0):.0f} %"
                                                  for e in (a, b)) + " |")
+    lines += ["", "The paper gives Fig. 9-10 as images only: no numbers, and its text states no scale or episode "
+              "count for them, so no paper values can be set beside ours; its text (Sec. V-C) says:", "",
+              "| learner | the paper (Fig. 9-10, text) | ours: negative_bonus minus paper reward, last third |",
+              "| --- | --- | --- |"]
+    for learner, claim in REWARD_SCHEMES.items():
+        plain, bonus = (tables["curves"].get(f"{learner}/{r}", {}).get("last_third", {}).get("mean") for r in REWARDS)
+        gap = "-" if plain is None or bonus is None else f"{100 * (bonus - plain):+.0f} points"
+        lines.append(f"| {learner} | {claim} | {gap} |")
     lines += ["", "## Targets", "", "| target | measured | met |", "| --- | --- | --- |"]
     for row in tables.get("targets", []):
         value = row["measured"]
@@ -510,12 +575,16 @@ def markdown(tables: dict[str, Any], *, figures: Sequence[Path] = ()) -> str:
         lines.append("")
     if figures:
         lines += ["## Reward schemes (Fig. 9-10)", ""] + [f"![{p.stem}]({p.as_posix()})" for p in figures]
+        lines += ["", "The paper's Fig. 9-10 have no numbers to draw beside these curves (see the reward-scheme "
+                  "table above for what its text says)."]
     return "\n".join(lines) + "\n"
 
 
 def write_curves(results: Sequence[dict[str, Any]], directory: Path, *, learners: Sequence[str]) -> list[Path]:
     """Fig. 9-10: moving success rate over training episodes, paper against negative_bonus reward, per learner."""
     from manipipe.core.figures import pyplot, save_figure
+
+    from .paper import REWARD_SCHEMES
 
     plt = pyplot()
     written = []
@@ -527,26 +596,39 @@ def write_curves(results: Sequence[dict[str, Any]], directory: Path, *, learners
             if not curves:
                 continue
             length = min(len(c) for c in curves)
-            window = max(1, min(27, length))
+            window = max(1, min(27, length // 3))  # a third of the curve at most: a short run still draws a line
             smooth = np.stack([np.convolve(c[:length], np.ones(window) / window, mode="valid") for c in curves])
             x = np.arange(window, length + 1)
             axis.plot(x, 100 * smooth.mean(axis=0), label=f"{reward} reward")
             axis.fill_between(x, 100 * smooth.min(axis=0), 100 * smooth.max(axis=0), alpha=0.2)
         axis.set_xlabel("training episode")
         axis.set_ylabel("success, moving mean (%)")
-        axis.set_title(f"{learner}: reward schemes (mean, min-max over seeds)")
+        axis.set_title(f"{learner}: reward schemes (mean, min-max over seeds)\nthe paper (text only, no numbers): "
+                       f"{REWARD_SCHEMES.get(learner, '-')}", fontsize=8)
         axis.legend()
         figure.tight_layout()
         written.append(save_figure(figure, directory / f"reward_schemes_{learner}.png", dpi=120))
     return written
 
 
+DEFAULT_OUT = Path("runs/conveyor_tables")
+"""Where ``manipipe reproduce conveyor`` writes without ``--out``."""
+STATE_FILE = "reproduction.json"
+"""What marks a reproduction's directory: its simulator, size and learners (a ``--resume`` must match them)."""
+
+
 def configure(parser: argparse.ArgumentParser) -> None:
     """The arguments of ``manipipe reproduce conveyor`` (and of ``python -m ...conveyor.protocol``)."""
     parser.add_argument("--simulator", choices=("mujoco", "pybullet"), default="mujoco")
-    parser.add_argument("--out", type=Path, default=Path("runs/conveyor_tables"))
-    parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--quick", action="store_true", help="a smoke run of about a minute")
+    parser.add_argument("--out", type=Path, default=None, metavar="DIR",
+                        help=f"a new (or empty) directory for the tables (default: {DEFAULT_OUT})")
+    parser.add_argument("--resume", type=Path, default=None, metavar="DIR",
+                        help="continue the interrupted reproduction in DIR (give the same options); its finished "
+                        "jobs are not run again")
+    parser.add_argument("--workers", type=int, default=None, metavar="N",
+                        help="processes, one job each (default: the cores)")
+    parser.add_argument("--quick", action="store_true", help="a smoke run of about a minute (every table and "
+                        "figure, numbers meaning nothing)")
     parser.add_argument("--seeds", type=int, nargs="+", default=None)
     parser.add_argument("--train-episodes", type=int, default=None)
     parser.add_argument("--test-episodes", type=int, default=None)
@@ -557,13 +639,65 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="other engines the Table VII policies are tested on (default: pybullet)")
 
 
-def run(args: argparse.Namespace) -> int:
-    """Run the protocol as ``args`` say and print where the tables are; the exit code."""
-    from manipipe.core.errors import InputError
+@dataclass(frozen=True)
+class Calibration:
+    """What one tiny real job cost on this machine, the basis of a full run's estimate.
 
-    if args.workers < 1:
-        raise InputError(f"--workers must be at least 1, got {args.workers}")
-    size = QUICK if args.quick else FullSize
+    Attributes:
+        episode_s: wall seconds per episode (training, in one process).
+        job_s: wall seconds per job besides its episodes (building the pipeline, the first imports).
+    """
+
+    episode_s: float
+    job_s: float
+
+
+def calibrate(simulator: str) -> Calibration:
+    """Time one real job of two training episodes and one test episode here (a few seconds)."""
+    job = Job(kind="condition", simulator=simulator, learner="q_learning", reward="paper", seed=0, episodes=2,
+              tests=1, condition=("cuboid", "medium", "center"))
+    started = time.perf_counter()
+    result = run_job(job)
+    total = time.perf_counter() - started
+    episode = float(result["train_wall_s"]) / max(1, int(result["train_episodes"]))
+    return Calibration(episode_s=episode, job_s=max(0.0, total - float(result["train_wall_s"]) - episode))
+
+
+def job_episodes(job: Job) -> int:
+    """The episodes a job runs: its training, then its tests (Table VII: five cases on every engine)."""
+    if job.kind == "condition":
+        return job.episodes + job.tests
+    if job.kind == "cases":
+        return job.episodes + 5 * job.tests * (1 + len(job.test_simulators))
+    return job.episodes  # a curve job is training only
+
+
+def estimate_seconds(jobs: Sequence[Job], calibration: Calibration, workers: int) -> float:
+    """Wall seconds of ``jobs`` on ``workers`` processes: the two stages (Table VII's jobs start after the rest)."""
+    total = 0.0
+    for stage in (("condition", "curve"), ("cases",)):
+        costs = [calibration.job_s + calibration.episode_s * job_episodes(job) for job in jobs if job.kind in stage]
+        if costs:
+            total += max(sum(costs) / max(1, min(workers, len(costs))), max(costs))
+    return total
+
+
+def estimate_line(simulator: str, jobs: Sequence[Job], pending: Sequence[Job], calibration: Calibration,
+                  workers: int, out: Path) -> str:
+    """What a full run prints before it starts: its jobs, every kind counted, and its estimated wall time here."""
+    seconds = estimate_seconds(pending, calibration, workers)
+    kinds = ", ".join(f"{sum(j.kind == kind for j in pending)} {name}" for kind, name in (
+        ("condition", "per-condition (Tables I-VI)"), ("curve", "reward-scheme (Fig. 9-10)"), ("cases", "Table VII")))
+    plural = "s" if workers != 1 else ""
+    return (f"conveyor protocol on {simulator}: {len(jobs)} jobs, {len(pending)} to run ({kinds}; "
+            f"{sum(job_episodes(job) for job in pending)} episodes) on {workers} worker{plural}: estimated "
+            f"{max(1, math.ceil(seconds / 60))} min on this machine (an estimate from one 3-episode job timed here: "
+            f"{calibration.episode_s:.2f} s per episode and {calibration.job_s:.1f} s to set a job up, the other "
+            f"engines' Table VII tests counted at the same rate), writing {out}")
+
+
+def _size_of(args: argparse.Namespace) -> ProtocolSize:
+    size = QUICK_ALL_TABLES if args.quick else FullSize
     changes = {k: v for k, v in (("train_episodes", args.train_episodes), ("test_episodes", args.test_episodes),
                                  ("curve_episodes", args.curve_episodes),
                                  ("finetune_episodes", args.finetune_episodes),
@@ -572,24 +706,128 @@ def run(args: argparse.Namespace) -> int:
         changes["seeds"] = tuple(args.seeds)
     if args.test_on is not None:
         changes["test_simulators"] = tuple(e for e in args.test_on if e != args.simulator)
-    size = replace(size, **changes)
-    from tqdm import tqdm
+    return replace(size, **changes)
 
-    bar = tqdm(total=len(_jobs(args.simulator, size, LEARNERS)), desc="conveyor protocol", unit="job",
-               file=sys.stderr, dynamic_ncols=True)
 
-    def progress(done: int, total: int) -> None:
-        bar.total = total
-        bar.n = done
-        bar.refresh()
+def _again(args: argparse.Namespace, out: Path) -> str:
+    """The command that continues this reproduction in ``out``."""
+    import shlex
 
-    per_job = size.train_episodes + size.test_episodes
-    print(f"conveyor protocol on {args.simulator}: {bar.total} jobs, about "
-          f"{math.ceil(per_job * 27 * len(size.seeds) * 2 * 0.8 / 60 / max(1, args.workers))} min of conditions "
-          f"on this machine, writing {args.out}", file=sys.stderr)
-    run_protocol(args.simulator, args.out, size=size, workers=args.workers, progress=progress)
+    words = ["manipipe", "reproduce", "conveyor", "--simulator", args.simulator, *(["--quick"] if args.quick else [])]
+    for flag, value in (("--train-episodes", args.train_episodes), ("--test-episodes", args.test_episodes),
+                        ("--curve-episodes", args.curve_episodes), ("--finetune-episodes", args.finetune_episodes),
+                        ("--test-objects", args.test_objects)):
+        if value is not None:
+            words += [flag, str(value)]
+    if args.seeds:
+        words += ["--seeds", *map(str, args.seeds)]
+    if args.test_on is not None:
+        words += ["--test-on", *args.test_on]
+    if args.workers is not None:
+        words += ["--workers", str(args.workers)]
+    return " ".join(shlex.quote(w) for w in [*words, "--resume", str(out)])
+
+
+def _identity(simulator: str, size: ProtocolSize) -> dict[str, Any]:
+    identity: dict[str, Any] = json.loads(json.dumps({"reproduction": "conveyor", "simulator": simulator,
+                                                      "size": asdict(size), "learners": list(LEARNERS)}))
+    return identity
+
+
+def _open_directory(args: argparse.Namespace, identity: dict[str, Any], expected: set[str]) -> Path:
+    """The reproduction's directory: ``--resume``'s (checked), or a new or empty ``--out`` (made and marked).
+
+    A directory with no state file whose journal holds only jobs of this protocol (``expected``, their
+    keys; one written before there were state files) is taken as this reproduction's and marked.
+
+    Raises:
+        InputError: ``--out`` and ``--resume`` together; ``--out`` not empty, a file or not writable;
+            ``--resume`` not a conveyor reproduction's directory, or one of other options.
+    """
+    from manipipe.core.errors import InputError
+    from manipipe.core.rundir import atomic_write_text, make_directory
+
+    if args.resume is not None:
+        if args.out is not None:
+            raise InputError("--out and --resume: a resumed reproduction stays in its own directory; give one of them")
+        state = args.resume / STATE_FILE
+        journal = read_journal(args.resume / "jobs.jsonl") if args.resume.is_dir() else {}
+        if not state.exists() and journal and set(journal) <= expected:  # one written before the state file
+            atomic_write_text(state, json.dumps(identity, indent=2) + "\n")
+        try:
+            found = json.loads(state.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+            raise InputError(f"--resume {args.resume}: not a conveyor reproduction's directory (no readable "
+                             f"{STATE_FILE}); give the directory an interrupted `manipipe reproduce conveyor` "
+                             "wrote") from None
+        if found != identity:
+            theirs = found.get("simulator") if isinstance(found, dict) else None
+            raise InputError(f"--resume {args.resume}: was made with other options (--simulator {theirs}, its "
+                             f"sizes in {STATE_FILE}); resume it with the options it was started with")
+        return Path(args.resume)
+    out = Path(args.out) if args.out is not None else DEFAULT_OUT
+    if out.is_dir():
+        try:
+            crowded = any(out.iterdir())
+        except OSError as error:
+            raise InputError(f"--out {out}: cannot read it ({error.strerror or type(error).__name__})") from None
+        if crowded:
+            raise InputError(f"--out {out}: not empty; continue the reproduction there with --resume {out}, or "
+                             "give a new --out")
+    else:
+        make_directory(out, what="the reproduction directory")
+    try:
+        atomic_write_text(out / STATE_FILE, json.dumps(identity, indent=2) + "\n")
+    except OSError as error:
+        raise InputError(f"--out {out}: cannot write there ({error.strerror or type(error).__name__})") from None
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the protocol as ``args`` say and print where the tables are; the exit code (130: interrupted)."""
+    import os
+
+    from manipipe.core.errors import InputError
+
+    if args.workers is not None and args.workers < 1:
+        raise InputError(f"--workers must be at least 1, got {args.workers}")
+    workers = args.workers or os.cpu_count() or 1
+    size = _size_of(args)
+    jobs = _jobs(args.simulator, size, LEARNERS)
+    out = _open_directory(args, _identity(args.simulator, size), {_job_key(asdict(job)) for job in jobs})
+    done = read_journal(out / "jobs.jsonl")
+    pending = [job for job in jobs if _job_key(asdict(job)) not in done]
+    bar: Any = None
+    try:
+        if args.quick or not pending:
+            quick = " (--quick)" if args.quick else ""
+            print(f"conveyor protocol on {args.simulator}{quick}: {len(jobs)} jobs, {len(pending)} to run on "
+                  f"{workers} worker{'s' if workers != 1 else ''}, writing {out}", file=sys.stderr, flush=True)
+        else:
+            print(f"conveyor protocol on {args.simulator}: timing one tiny job here to estimate the run ...",
+                  file=sys.stderr, flush=True)
+            calibration = calibrate(args.simulator)
+            print(estimate_line(args.simulator, jobs, pending, calibration, workers, out), file=sys.stderr,
+                  flush=True)
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(jobs), desc="conveyor protocol", unit="job", file=sys.stderr, dynamic_ncols=True)
+
+        def progress(finished: int, total: int) -> None:
+            bar.total = total
+            bar.n = finished
+            bar.refresh()
+
+        run_protocol(args.simulator, out, size=size, workers=workers, progress=progress)
+    except KeyboardInterrupt:
+        if bar is not None:
+            bar.close()
+        kept = len(read_journal(out / "jobs.jsonl"))
+        print(f"kept: {kept} of {len(jobs)} jobs finished, in {out / 'jobs.jsonl'}", flush=True)
+        print(f"manipipe: interrupted; continue with: {_again(args, out)}", file=sys.stderr, flush=True)
+        raise SystemExit(130) from None
     bar.close()
-    print(f"tables: {args.out / 'tables.md'}")
+    print(f"tables: {out / 'tables.md'}")
     return 0
 
 
@@ -598,7 +836,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m manipipe.plugins.tasks.conveyor.protocol",
                                      description="The conveyor paper's Tables I-VII and Fig. 9-10, ours beside theirs.")
     configure(parser)
-    return run(parser.parse_args(argv))
+    from manipipe.core.errors import InputError
+
+    try:
+        return run(parser.parse_args(argv))
+    except InputError as error:  # as ``manipipe`` reports bad input: one line, exit 2
+        print(f"manipipe: error: {error}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":
