@@ -2,12 +2,15 @@
 
 A plan (:func:`plan_ablation`) expands the axes (``grid``: every combination; ``zip``: the i-th
 values together), leaves out the excluded combinations and validates every cell as a complete spec
-before anything runs: a bad value in any cell is one line naming the file, line and column where
-the value is written (``ablate.axes.2.values.1``, down to a field inside a whole block).
+before anything runs: a bad value is one line naming the file, line and column where the value is
+written (``ablate.axes[2].values[1]``, down to a field inside a whole block; the ``-o`` override
+that gave it), once however many cells it is in (naming them compactly); a bad axis path is one
+line at that axis's ``path``; every axis's problems come out in one pass.
 
 A sweep (:func:`run_ablation`) runs each cell x seed as ``manipipe run`` would (its own run
 directory under ``ABLATION_DIR/runs/``) on an executor (:mod:`.executors`: a local process pool or
-Ray), keeps one progress bar and prints a line per finished run. ``ablation.json`` is rewritten
+Ray), keeps one progress bar, prints a line per finished run and one per finished cell (its main
+success metric over the seeds). ``ablation.json`` is rewritten
 (atomically) after every finished run, so ``--resume`` reruns only the missing and failed ones; a
 run left half-done continues from its own checkpoints. The tables (:mod:`.ablation_report`) are
 made from the runs' summaries alone, in cell order: the same spec and seeds give the same tables
@@ -17,7 +20,9 @@ whatever the executor or the number of workers.
 from __future__ import annotations
 
 import contextlib
+import copy
 import datetime as dt
+import gc
 import itertools
 import json
 import os
@@ -27,15 +32,15 @@ import shutil
 import sys
 import time
 import traceback
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .errors import InputError, SpecError, SpecProblem
+from .errors import InputError, SourceLocation, SpecError, SpecProblem
 from .rundir import atomic_write_text, make_directory
-from .spec import AblateSpec, Assignment, ResolvedSpec, dotted_path, resolve_spec
-from .yaml_loader import LoadedYaml, format_path, load_yaml_file
+from .spec import AblateSpec, Assignment, ResolvedSpec, _apply_overrides, _choose_locator, dotted_path, resolve_spec
+from .yaml_loader import LoadedYaml, format_path, load_yaml_file, set_by_path, split_path
 
 ABLATION_FILE = "ablation.json"
 """The sweep's state and results (its plan, every run's status, reason and metrics)."""
@@ -138,28 +143,115 @@ def _axis_label(labels: list[str] | None, values: list[Any], index: int) -> str:
     return labels[index] if labels is not None else value_label(values[index])
 
 
-def _cell_problems(loaded: LoadedYaml, cell: AblationCell, ablate: AblateSpec, problems: list[SpecProblem],
-                   axis_index: dict[str, int]) -> list[SpecProblem]:
-    """``problems`` of one cell named as the user wrote them: a value's own under ``ablate.axes.I.values.J``."""
-    named = []
+def _cells_phrase(cells: Sequence[AblationCell], affected: Sequence[int]) -> str:
+    """The cells ``affected`` (indices into ``cells``) named compactly: one by name, a set by what they share."""
+    chosen = [cells[i] for i in sorted(set(affected))]
+    if len(chosen) == 1:
+        return f"cell {chosen[0].name}"
+    if len(chosen) == len(cells):
+        return f"all {len(cells)} cells"
+    varying = [path for path in chosen[0].positions if len({cell.positions[path] for cell in cells}) > 1]
+    shared = {path: chosen[0].positions[path] for path in varying
+              if all(cell.positions[path] == chosen[0].positions[path] for cell in chosen)}
+    matching = [cell for cell in cells if all(cell.positions[p] == i for p, i in shared.items())]
+    if shared and len(matching) == len(chosen):
+        named = ", ".join(f"{path}={chosen[0].labels[path]}" for path in shared)
+        return f"the {len(chosen)} cells with {named}"
+    return f"{len(chosen)} cells: {chosen[0].name} and {len(chosen) - 1} more"
+
+
+@dataclass
+class _Problems:
+    """Problems of many cells, each distinct one kept once with the cells it occurs in."""
+
+    cells: Sequence[AblationCell]
+    found: dict[tuple[SourceLocation, str, str, str | None], list[int]] = field(default_factory=dict)
+
+    def add(self, location: SourceLocation, field_name: str, message: str, cell: int | None,
+            phrase: str | None = "in") -> None:
+        """One problem; ``phrase`` introduces the cells it occurs in (None: every cell's, said once)."""
+        self.found.setdefault((location, field_name, message, phrase), [])
+        if cell is not None:
+            self.found[(location, field_name, message, phrase)].append(cell)
+
+    def problems(self) -> list[SpecProblem]:
+        """Each distinct problem once, naming its cells unless it is the same in every cell; in file order."""
+        out = []
+        for (location, field_name, message, phrase), affected in self.found.items():
+            if affected and not (phrase is None and len(set(affected)) == len(self.cells)):
+                message = f"{message} ({phrase or 'in'} {_cells_phrase(self.cells, affected)})"
+            out.append(SpecProblem(location, field_name, message))
+        return sorted(out, key=lambda p: (p.location.file, p.location.line, p.location.column))
+
+
+Locate = Callable[..., SourceLocation]
+
+
+def _present(data: Any, path: Sequence[str | int]) -> bool:
+    """Whether ``path`` names something in ``data`` (the spec as written, with its overrides)."""
+    for part in path:
+        if isinstance(data, dict) and str(part) in data:
+            data = data[str(part)]
+        elif isinstance(data, list) and isinstance(part, int) and 0 <= part < len(data):
+            data = data[part]
+        else:
+            return False
+    return True
+
+
+def _cell_problems(collected: _Problems, cell: AblationCell, ablate: AblateSpec, problems: list[SpecProblem],
+                   locate: Locate, *, data: dict[str, Any], broken: set[int]) -> None:
+    """``problems`` of one cell named as the user wrote them, added to ``collected``.
+
+    A value's own problem is located at the value (``ablate.axes[I].values[J]``, down to a field inside a
+    block; at the ``-o`` override when one gave the values); a problem of an axis's path itself (an
+    unknown key on the way to it) at the axis's ``path``; anything else where it is written, naming the cell.
+    """
     for problem in problems:
         field_path = problem.field
-        rewritten = None
-        for path in cell.values:
-            written = format_path(dotted_path(path))
-            if field_path == written or field_path.startswith((written + ".", written + "[")):
-                rest = field_path[len(written):]
-                rewritten = format_path(("ablate", "axes", axis_index[path], "values", cell.positions[path])) + rest
+        unknown_key = problem.message.startswith("unknown key")
+        for index, axis in enumerate(ablate.axes):
+            if index in broken:
+                continue
+            axis_path = dotted_path(axis.path)
+            written = format_path(axis_path)
+            inside = field_path == written or field_path.startswith((written + ".", written + "["))
+            above = written.startswith((field_path + ".", field_path + "["))
+            made = above and not _present(data, split_path(field_path) or ())  # the path made it: a path's own
+            if made or (unknown_key and (above or field_path == written)):
+                collected.add(locate(("ablate", "axes", index, "path")), format_path(("ablate", "axes", index, "path")),
+                              f"{field_path}: {problem.message}", cell.index, None)
                 break
-        if rewritten is not None:
-            named.append(SpecProblem(problem.location, rewritten, f"{problem.message} (as {field_path} of cell "
-                                                                  f"{cell.name})"))
+            if inside:
+                source = ("ablate", "axes", index, "values", cell.positions[axis.path])
+                full = split_path(field_path) or ()
+                rest = tuple(full[len(axis_path):]) if full[:len(axis_path)] == axis_path else None
+                location = problem.location
+                if rest is not None:
+                    where = locate(source + rest, unknown_key)
+                    if where.file != location.file:  # the values came from an -o override
+                        location = where
+                collected.add(location, format_path(source) + field_path[len(written):], problem.message,
+                              cell.index, f"as {field_path} of")
+                break
         else:
-            named.append(SpecProblem(problem.location, problem.field, f"{problem.message} (in cell {cell.name})"))
-    return named
+            collected.add(problem.location, problem.field, problem.message, cell.index, "in")
 
 
-def _exclusions(loaded: LoadedYaml, ablate: AblateSpec) -> tuple[list[dict[str, int]], list[SpecProblem]]:
+def _path_problems(data: dict[str, Any], ablate: AblateSpec, locate: Locate) -> tuple[set[int], list[SpecProblem]]:
+    """The axes whose path cannot be set in the spec (it crosses a value, an index out of range), one problem each."""
+    broken: set[int] = set()
+    problems = []
+    for index, axis in enumerate(ablate.axes):
+        message = set_by_path(copy.deepcopy(data), dotted_path(axis.path), copy.deepcopy(axis.values[0]))
+        if message:
+            broken.add(index)
+            problems.append(SpecProblem(locate(("ablate", "axes", index, "path")),
+                                        format_path(("ablate", "axes", index, "path")), f"{axis.path}: {message}"))
+    return broken, problems
+
+
+def _exclusions(locate: Locate, ablate: AblateSpec) -> tuple[list[dict[str, int]], list[SpecProblem]]:
     """Each ``exclude`` entry as axis path -> value index, and a problem per key or value that names nothing."""
     axes = {axis.path: axis for axis in ablate.axes}
     entries: list[dict[str, int]] = []
@@ -170,13 +262,13 @@ def _exclusions(loaded: LoadedYaml, ablate: AblateSpec) -> tuple[list[dict[str, 
             where = ("ablate", "exclude", number, path)
             axis = axes.get(path)
             if axis is None:
-                problems.append(SpecProblem(loaded.locate(where, prefer_key=True), f"ablate.exclude[{number}].{path}",
+                problems.append(SpecProblem(locate(where, True), f"ablate.exclude[{number}].{path}",
                                             f"{path!r} is not an axis; axes: {', '.join(axes)}"))
                 continue
             labels = [_axis_label(axis.labels, axis.values, i) for i in range(len(axis.values))]
             matches = [i for i, value in enumerate(axis.values) if value == wanted or labels[i] == str(wanted)]
             if not matches:
-                problems.append(SpecProblem(loaded.locate(where), f"ablate.exclude[{number}].{path}",
+                problems.append(SpecProblem(locate(where, False), f"ablate.exclude[{number}].{path}",
                                             f"{wanted!r} is not a value of axis {path}; values: {', '.join(labels)}"))
                 continue
             chosen[path] = matches[0]
@@ -184,13 +276,22 @@ def _exclusions(loaded: LoadedYaml, ablate: AblateSpec) -> tuple[list[dict[str, 
     return entries, problems
 
 
-def expand_cells(loaded: LoadedYaml, ablate: AblateSpec) -> list[AblationCell]:
+def expand_cells(loaded: LoadedYaml, ablate: AblateSpec, *, locate: Locate | None = None) -> list[AblationCell]:
     """The cells of ``ablate`` in order (grid: the last axis varies fastest), excluded ones left out.
+
+    Args:
+        loaded: the spec file.
+        ablate: its validated ``ablate`` section.
+        locate: ``locate(path, prefer_key)``, where a spec path is written (default: in ``loaded``; the
+            ``-o`` overrides' locator when they changed the section).
 
     Raises:
         SpecError: an ``exclude`` entry names no axis or value, or every cell is excluded.
     """
-    exclusions, problems = _exclusions(loaded, ablate)
+    if locate is None:
+        def locate(path: tuple[str | int, ...], prefer_key: bool) -> SourceLocation:
+            return loaded.locate(path, prefer_key=prefer_key)
+    exclusions, problems = _exclusions(locate, ablate)
     if problems:
         raise SpecError(problems)
     sizes = [range(len(axis.values)) for axis in ablate.axes]
@@ -208,7 +309,7 @@ def expand_cells(loaded: LoadedYaml, ablate: AblateSpec) -> list[AblationCell]:
                                                                                           strict=True)},
             positions=positions))
     if not cells:
-        raise SpecError([SpecProblem(loaded.locate(("ablate", "exclude")), "ablate.exclude",
+        raise SpecError([SpecProblem(locate(("ablate", "exclude"), False), "ablate.exclude",
                                      "every cell is excluded: nothing to run")])
     return cells
 
@@ -227,32 +328,38 @@ def plan_ablation(spec_file: str | os.PathLike[str], *, overrides: Sequence[str]
     if ablate is None:
         raise InputError(f"{spec_file}: the spec has no 'ablate' section; `manipipe ablate` needs one (axes: a "
                          "dotted path and its values each; README, 'Ablating components')")
-    cells = expand_cells(loaded, ablate)
-    axis_index = {axis.path: i for i, axis in enumerate(ablate.axes)}
-    problems: list[SpecProblem] = []
+    data = copy.deepcopy(loaded.data)
+    override_locator = _choose_locator(loaded, _apply_overrides(data, overrides))  # valid: the base resolved
+
+    def locate(path: tuple[str | int, ...], prefer_key: bool = False) -> SourceLocation:
+        return override_locator(tuple(path), prefer_key)
+
+    cells = expand_cells(loaded, ablate, locate=locate)
+    broken, path_problems = _path_problems(data, ablate, locate)
+    collected = _Problems(cells)
     main_policy: dict[int, str] = {}
     for cell in cells:
-        assignments = [Assignment(dotted_path(path), value, ("ablate", "axes", axis_index[path], "values",
-                                                             cell.positions[path]))
-                       for path, value in cell.values.items()]
+        assignments = [Assignment(dotted_path(axis.path), cell.values[axis.path],
+                                  ("ablate", "axes", index, "values", cell.positions[axis.path]))
+                       for index, axis in enumerate(ablate.axes) if index not in broken]
         assignments.append(Assignment(("ablate",), None, ("ablate",)))
         try:
             resolved = resolve_spec(loaded, overrides=overrides, block=block, assignments=assignments)
         except SpecError as error:
-            problems.extend(_cell_problems(loaded, cell, ablate, error.problems, axis_index))
+            _cell_problems(collected, cell, ablate, error.problems, locate, data=data, broken=broken)
             continue
         spec = resolved.spec
-        where = loaded.locate(("ablate",), prefer_key=True)
+        where = locate(("ablate",), True)
         if spec.simulator is None:
-            problems.append(SpecProblem(where, "ablate", f"cell {cell.name} has no 'simulator' section: a cell is "
-                                        "an ordinary run and needs one"))
+            collected.add(where, "ablate", "no 'simulator' section: a cell is an ordinary run and needs one",
+                          cell.index)
         if spec.train is None and spec.evaluate is None:
-            problems.append(SpecProblem(where, "ablate", f"cell {cell.name} has neither 'train' nor 'evaluate': "
-                                        "nothing to run"))
+            collected.add(where, "ablate", "neither 'train' nor 'evaluate': nothing to run", cell.index)
         main_policy[cell.index] = spec.policy.plugin if spec.policy else "policy"
+    problems = path_problems + collected.problems()
     if problems:
-        unique = list(dict.fromkeys(problems))
-        raise SpecError(sorted(unique, key=lambda p: (p.location.file, p.location.line, p.location.column)))
+        raise SpecError(sorted(dict.fromkeys(problems), key=lambda p: (p.location.file, p.location.line,
+                                                                       p.location.column)))
     seeds = list(ablate.seeds) or [base.spec.seed]
     return AblationPlan(spec_file=str(spec_file), overrides=tuple(overrides), block=tuple(block), base=base,
                         ablate=ablate, cells=cells, seeds=seeds, main_policy=main_policy)
@@ -289,6 +396,7 @@ def run_cell(job: CellJob) -> dict[str, Any]:
     its checkpoints; one without its spec is made again. Output goes to ``job.log_file``. Never
     raises for a failing run: the outcome says ``failed`` with the reason on one line.
     """
+    from .ablation_report import step_metric_means
     from .rundir import create_run_dir
     from .runner import check_resumable, run_pipeline
     from .spec import load_spec
@@ -312,13 +420,15 @@ def run_cell(job: CellJob) -> dict[str, Any]:
                 create_run_dir(resolved, parent=run_dir.parent, name=run_dir.name)
             summary = run_pipeline(resolved, run_dir, resume=resume,
                                    demonstrations=None if job.demonstrations is None else Path(job.demonstrations))
-            outcome.update(status="ok", summary=summary)
+            outcome.update(status="ok", summary=summary, step_metrics=step_metric_means(
+                run_dir / "metrics.jsonl", str(summary.get("evaluate_protocol", "evaluate"))))
         except BaseException as error:  # a cell's failure is a result; the sweep goes on
             traceback.print_exc()
             text = str(error).splitlines()[0] if str(error) else ""
             outcome["reason"] = f"{type(error).__name__}: {text}" if text else type(error).__name__
             if isinstance(error, KeyboardInterrupt):
                 outcome["reason"] = "interrupted"
+        gc.collect()  # the failed run's progress bars close into its log, not onto the sweep's terminal
     outcome["wall_time_s"] = round(time.perf_counter() - started, 2)
     return outcome
 
@@ -379,7 +489,7 @@ def _row(plan: AblationPlan, job: CellJob, directory: Path, outcome: dict[str, A
         row["wall_time_s"] = outcome.get("wall_time_s")
         summary = outcome.get("summary")
         if summary is not None:
-            metrics, curves = run_metrics(summary, plan.main_policy[cell.index])
+            metrics, curves = run_metrics(summary, plan.main_policy[cell.index], outcome.get("step_metrics"))
             row["metrics"], row["curves"] = metrics, curves
     return row
 
@@ -404,6 +514,39 @@ def _finished_line(row: dict[str, Any], done: int, total: int) -> str:
     success = [(k, v) for k, v in row["metrics"].items() if ".policy.success_within_" in k and v is not None]
     rates = ", ".join(f"{v:.0%} within {k.rsplit('_', 1)[1]}" for k, v in success[:2])
     return f"{head}: ok{' (' + rates + ')' if rates else ''} in {row['wall_time_s']:.0f} s"
+
+
+def _main_success(rows: Sequence[dict[str, Any]]) -> str | None:
+    """The main success metric of a cell's runs (None when they report none).
+
+    The main policy's success within the last milestone of the first protocol.
+    """
+    keys: dict[str, None] = {}
+    for row in rows:
+        keys.update(dict.fromkeys(k for k in row["metrics"] if ".policy.success_within_" in k))
+    if not keys:
+        return None
+    protocol = next(iter(keys)).split(".", 1)[0]
+    ours = [k for k in keys if k.startswith(protocol + ".")]
+    return max(ours, key=lambda k: int(k.rsplit("_", 1)[1]) if k.rsplit("_", 1)[1].isdigit() else -1)
+
+
+def _cell_line(plan: AblationPlan, cell: AblationCell, rows: Sequence[dict[str, Any]]) -> str:
+    """``cell NAME: done: METRIC MEAN [MIN, MAX] over N seeds``: the line printed when a cell's last seed ends."""
+    from .ablation_report import mean_min_max
+
+    finished = [row for row in rows if row["status"] == "ok"]
+    failed = len(rows) - len(finished)
+    head = f"cell {cell.index} ({cell.name}): done"
+    tail = f" ({failed} of {len(rows)} runs failed)" if failed else ""
+    key = _main_success(finished)
+    stats = None if key is None else mean_min_max([row["metrics"].get(key) for row in finished])
+    if key is None or stats is None:
+        return f"{head}, {len(finished)} of {len(rows)} runs finished{tail}"
+    mean, low, high, count = stats
+    name = key.split(".", 2)[2]
+    return (f"{head}: {key.split('.', 1)[0]} {name} {mean:.0%} [{low:.0%}, {high:.0%}] over {count} "
+            f"seed{'s' if count != 1 else ''}{tail}")
 
 
 @dataclass(frozen=True)
@@ -477,6 +620,10 @@ def run_ablation(plan: AblationPlan, *, out: Path, workers: int | None = None, e
                 done += 1
                 bar.update(1)
                 bar.write(_finished_line(rows[job.key], done, len(jobs)), file=sys.stderr)
+                ours = [rows[other.key] for other in jobs if other.cell == job.cell]
+                if all(row["status"] != "pending" for row in ours) and not any(
+                        other.cell == job.cell for other in [*pending, *in_flight.values()]):
+                    bar.write(_cell_line(plan, plan.cells[job.cell], ours), file=sys.stderr)
                 _write_state(directory, plan, rows, jobs, executor=executor, workers=pool.slots,
                              wall_time_s=time.perf_counter() - started)
     except KeyboardInterrupt:

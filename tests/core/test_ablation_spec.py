@@ -76,14 +76,14 @@ def test_zip_pairs_values_and_exclusions_drop_cells(tmp_path):
 ablate:
   mode: zip
   axes:
-    - {path: policy.plugin, values: [q_learning, sarsa, q_learning]}
+    - {path: policy.params.gamma, values: [0.5, 0.7, 0.9]}
     - {path: policy.params.alpha, values: [0.1, 0.5, 0.9], labels: [slow, mid, fast]}
   exclude:
     - {policy.params.alpha: mid}
 """)
     result = plan(path)
-    assert [cell.name for cell in result.cells] == ["policy.plugin=q_learning, policy.params.alpha=slow",
-                                                    "policy.plugin=q_learning, policy.params.alpha=fast"]
+    assert [cell.name for cell in result.cells] == ["policy.params.gamma=0.5, policy.params.alpha=slow",
+                                                    "policy.params.gamma=0.9, policy.params.alpha=fast"]
     assert [cell.index for cell in result.cells] == [0, 1]
     assert result.seeds == [3], "no seeds: the spec's own"
 
@@ -111,14 +111,12 @@ ablate:
     - path: policy.params.alpha
       values: [0.5, -2.0]
 """)
-    found = problems(path)
-    assert len(found) == 2, found  # the bad alpha in both policy cells, each one line
-    for line in found:
-        match = re.match(problem_line, line)
-        assert match, line
-        assert (match["line"], match["col"]) == ("23", "21")
-        assert match["field"] == "ablate.axes[1].values[1]"
-        assert "policy.params.alpha" in match["message"]
+    [line] = problems(path)  # the bad alpha of both policy cells: one line naming both
+    match = re.match(problem_line, line)
+    assert match, line
+    assert (match["line"], match["col"]) == ("23", "21")
+    assert match["field"] == "ablate.axes[1].values[1]"
+    assert match["message"].endswith("(as policy.params.alpha of the 2 cells with policy.params.alpha=-2.0)")
 
 
 def test_bad_field_inside_a_block_value_points_inside_it(tmp_path, problem_line):
@@ -164,7 +162,7 @@ def test_a_params_mismatch_of_a_swapped_plugin_names_the_cell(tmp_path):
      "is not a value of axis"),
     ("ablate:\n  axes:\n    - {path: policy.plugin, values: [sarsa]}\n  exclude:\n    - {policy.plugin: sarsa}\n",
      "every cell is excluded"),
-    ("ablate:\n  axes:\n    - {path: policy.plugin, values: [sarsa]}\n  seeds: [1, 1]\n", "distinct"),
+    ("ablate:\n  axes:\n    - {path: policy.plugin, values: [sarsa]}\n  seeds: [1, 1]\n", "ablate.seeds"),
 ])
 def test_bad_sweeps_are_one_line_each(cli, problem_line, tmp_path, ablate, expected):
     path = write(tmp_path, ablate)
@@ -211,3 +209,66 @@ def test_zero_workers_is_refused(cli, tmp_path):
     path = write(tmp_path, "ablate:\n  axes:\n    - {path: policy.plugin, values: [sarsa]}\n")
     code, _, err = cli("ablate", str(path), "--workers", "0", "--out", str(tmp_path / "out"))
     assert code == 2 and "--workers must be at least 1" in err
+
+
+def test_a_problem_shared_by_many_cells_is_one_line(tmp_path, problem_line):
+    path = write(tmp_path, """\
+ablate:
+  axes:
+    - {path: policy.plugin, values: [q_learning, sarsa]}
+    - {path: policy.params.gamma, values: [0.5, 0.9]}
+    - {path: policy.params.alpha, values: [0.5, -2.0]}
+""")
+    [line] = problems(path)
+    match = re.match(problem_line, line)
+    assert match and match["field"] == "ablate.axes[2].values[1]", line
+    assert "(as policy.params.alpha of the 4 cells with policy.params.alpha=-2.0)" in line
+
+
+def test_a_base_problem_of_some_cells_names_them_once(tmp_path):
+    path = write(tmp_path, """\
+ablate:
+  axes:
+    - {path: policy.plugin, values: [q_learning, random]}
+    - {path: policy.params.gamma, values: [0.5, 0.9]}
+""")
+    found = problems(path)
+    assert [line for line in found if ":11:12: policy.params.alpha:" in line] == [
+        f"{path}:11:12: policy.params.alpha: unknown key 'alpha' valid keys: (none) "
+        "(in the 2 cells with policy.plugin=random)"], found
+
+
+def test_a_bad_axis_path_is_located_at_the_path_and_hides_no_other_axis(tmp_path, problem_line):
+    path = write(tmp_path, """\
+ablate:
+  axes:
+    - {path: nosuchsection.x, values: [1, 2]}
+    - {path: policy.params.foo.bar, values: [1]}
+    - {path: policy.params.alpha.x, values: [1]}
+    - {path: primitives.3.params.x, values: [1]}
+    - {path: policy.params.gamma, values: [0.5, 3]}
+""")
+    found = problems(path)
+    fields = [re.match(problem_line, line)["field"] for line in found]  # type: ignore[index]
+    assert fields == ["ablate.axes[0].path", "ablate.axes[1].path", "ablate.axes[2].path", "ablate.axes[3].path",
+                      "ablate.axes[4].values[1]"], found
+    assert [line.split(": ")[0] for line in found[:4]] == [f"{path}:{n}:14" for n in (21, 22, 23, 24)]
+    assert "nosuchsection: unknown key 'nosuchsection'" in found[0] and "(in" not in found[0]
+    assert "policy.params.foo: unknown key 'foo'" in found[1]
+    assert "policy.params.alpha is a float" in found[2]
+    assert "primitives: " in found[3]
+    assert "less than or equal to 1" in found[4]
+
+
+def test_values_from_an_override_are_located_at_the_override(cli, problem_line, tmp_path):
+    path = write(tmp_path, "ablate:\n  axes:\n    - {path: policy.plugin, values: [q_learning, sarsa]}\n")
+    for command in ("ablate", "validate"):
+        args = [command, str(path), "-o", "ablate.axes.0.values=[random, frob]"]
+        code, out, err = cli(*args, *(["--out", str(tmp_path / "out")] if command == "ablate" else []))
+        assert code == 2, (out, err)
+        lines = err.strip().splitlines()
+        frob = [line for line in lines if "'frob'" in line]
+        assert len(frob) == 1 and frob[0].startswith("<override -o #1>:1:22: ablate.axes[0].values[1]: "), lines
+        assert re.match(problem_line, frob[0])
+        assert all(not line.startswith(f"{path}:2") for line in lines), lines
+    assert not (tmp_path / "out").exists()
