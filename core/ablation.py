@@ -320,7 +320,7 @@ def plan_ablation(spec_file: str | os.PathLike[str], *, overrides: Sequence[str]
 
     Raises:
         SpecError: the spec, an override or any cell is invalid (one line per problem).
-        InputError: the spec has no ``ablate`` section, or a cell cannot run (no simulator, nothing to run).
+        InputError: the spec has no ``ablate`` section.
     """
     loaded = load_yaml_file(spec_file)
     base = resolve_spec(loaded, overrides=overrides, block=block)
@@ -349,12 +349,8 @@ def plan_ablation(spec_file: str | os.PathLike[str], *, overrides: Sequence[str]
             _cell_problems(collected, cell, ablate, error.problems, locate, data=data, broken=broken)
             continue
         spec = resolved.spec
-        where = locate(("ablate",), True)
-        if spec.simulator is None:
-            collected.add(where, "ablate", "no 'simulator' section: a cell is an ordinary run and needs one",
-                          cell.index)
-        if spec.train is None and spec.evaluate is None:
-            collected.add(where, "ablate", "neither 'train' nor 'evaluate': nothing to run", cell.index)
+        if resolved.run_problems:  # what `manipipe run` of this cell would refuse (validate's unrunnable)
+            _cell_problems(collected, cell, ablate, list(resolved.run_problems), locate, data=data, broken=broken)
         main_policy[cell.index] = spec.policy.plugin if spec.policy else "policy"
     problems = path_problems + collected.problems()
     if problems:

@@ -280,7 +280,7 @@ def test_gymnasium_env_refuses_what_it_cannot_honour():
         for bad in (len(names), -1, "no-such-goal", True, 1.5):
             with pytest.raises(InputError, match="the goal is an index"):
                 env.reset(seed=1, options={"goal": bad})
-        with pytest.raises(InputError, match="unknown option.*frob"):
+        with pytest.raises(InputError, match=r"unknown option.*frob"):
             env.reset(seed=1, options={"frob": 1})
         _, info = env.reset(seed=1, options={"goal": names[0]})
         assert info["goal"] == names[0]
