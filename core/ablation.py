@@ -584,6 +584,8 @@ def run_ablation(plan: AblationPlan, *, out: Path, workers: int | None = None, e
         return " ".join(shlex.quote(word) for word in words)
 
     known = _load_state(resume, plan) if resume is not None else {}
+    earlier = (float(json.loads((resume / ABLATION_FILE).read_text(encoding="utf-8")).get("wall_time_s") or 0.0)
+               if resume is not None else 0.0)  # a resumed sweep's wall time adds to the earlier sessions'
     pool = make_executor(executor, workers=workers, address=address)
     if resume is not None:
         directory = resume
@@ -598,7 +600,7 @@ def run_ablation(plan: AblationPlan, *, out: Path, workers: int | None = None, e
             rows[key] = row
     todo = [job for job in jobs if rows[job.key]["status"] != "ok"]
     started = time.perf_counter()
-    _write_state(directory, plan, rows, jobs, executor=executor, workers=pool.slots, wall_time_s=0.0)
+    _write_state(directory, plan, rows, jobs, executor=executor, workers=pool.slots, wall_time_s=earlier)
     print(f"{len(plan.cells)} cells x {len(plan.seeds)} seeds = {len(jobs)} runs; {len(todo)} to run on "
           f"{pool.slots} {executor} worker{'s' if pool.slots != 1 else ''}", flush=True)
     bar = _progress(len(jobs), len(jobs) - len(todo))
@@ -621,12 +623,12 @@ def run_ablation(plan: AblationPlan, *, out: Path, workers: int | None = None, e
                         other.cell == job.cell for other in [*pending, *in_flight.values()]):
                     bar.write(_cell_line(plan, plan.cells[job.cell], ours), file=sys.stderr)
                 _write_state(directory, plan, rows, jobs, executor=executor, workers=pool.slots,
-                             wall_time_s=time.perf_counter() - started)
+                             wall_time_s=earlier + time.perf_counter() - started)
     except KeyboardInterrupt:
         pool.cancel(list(in_flight))
         bar.close()
         _write_state(directory, plan, rows, jobs, executor=executor, workers=pool.slots,
-                     wall_time_s=time.perf_counter() - started)
+                     wall_time_s=earlier + time.perf_counter() - started)
         report = write_results(directory, plan, [rows[job.key] for job in jobs])
         print(f"report: {report} (the finished runs)")
         print(f"manipipe: interrupted; finished runs are kept, continue with: {again(directory)}", file=sys.stderr)
