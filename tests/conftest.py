@@ -6,6 +6,7 @@ Tests import nothing from this folder: with ``--import-mode=importlib`` helpers 
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
 from collections.abc import Callable
@@ -14,6 +15,14 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
+
+# The interrupt tests press Ctrl-C (SIGINT) on a manipipe process as a terminal does on a foreground one. A
+# shell without job control starts a background job (`make test &`) with SIGINT ignored, and an ignored
+# signal stays ignored through exec: the processes under test would never see the Ctrl-C. Give them the
+# default a foreground command has (a handler, unlike SIG_IGN, is reset to the default on exec).
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
 MANIPIPE = Path(sys.executable).with_name("manipipe")
 
 ONE_PROBLEM_LINE = r"^(?P<file>[^:\n]+):(?P<line>\d+):(?P<col>\d+): (?:(?P<field>[\w.\-\[\]]+): )?(?P<message>.+)$"
