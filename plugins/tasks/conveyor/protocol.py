@@ -745,7 +745,7 @@ def _open_directory(args: argparse.Namespace, identity: dict[str, Any], expected
             ``--resume`` not a conveyor reproduction's directory, or one of other options.
     """
     from manipipe.core.errors import InputError
-    from manipipe.core.rundir import atomic_write_text, make_directory
+    from manipipe.core.rundir import atomic_write_text, check_output_directory, make_directory
 
     if args.resume is not None:
         if args.out is not None:
@@ -775,6 +775,7 @@ def _open_directory(args: argparse.Namespace, identity: dict[str, Any], expected
             raise InputError(f"--out {out}: not empty; continue the reproduction there with --resume {out}, or "
                              "give a new --out")
     else:
+        check_output_directory(out, option="--out", what="the reproduction")
         make_directory(out, what="the reproduction directory")
     try:
         atomic_write_text(out / STATE_FILE, json.dumps(identity, indent=2) + "\n")
