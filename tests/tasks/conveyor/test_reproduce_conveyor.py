@@ -53,8 +53,9 @@ def test_bad_out_and_resume_are_one_line(cli, tmp_path: Path) -> None:
     full.mkdir()
     (full / "something").write_text("x")
     cases = [
-        (["--out", str(afile)], "cannot make the reproduction directory afile there"),
-        (["--out", "/proc/x"], "cannot make the reproduction directory x there"),
+        (["--out", str(afile)], f"--out {afile}: cannot write the reproduction there ({afile} is a file, not a "),
+        (["--out", str(afile / "below")], f"cannot write the reproduction there ({afile} is a file, not a folder)"),
+        (["--out", "/proc/x"], "--out /proc/x: cannot write the reproduction there (a virtual file system)"),
         (["--out", str(full)], f"--out {full}: not empty; continue the reproduction there with --resume {full}"),
         (["--resume", str(full)], f"--resume {full}: not a conveyor reproduction's directory"),
         (["--resume", str(tmp_path / "nothing")], "not a conveyor reproduction's directory"),
