@@ -139,7 +139,7 @@ def main() -> int:
                "ray_empty_task_round_trip_ms": round_trip, "tables_identical": len(tables) == 1,
                "goal_speedup": 1.6}
     (args.out / "ablation_scaling.json").write_text(json.dumps(summary, indent=2) + "\n")
-    text = markdown(summary)
+    text = markdown(json.loads(json.dumps(summary)))  # as written: the worker counts are the JSON's string keys
     (args.out / "ablation_scaling.md").write_text(text)
     print(text)
     return 0
