@@ -349,7 +349,7 @@ def plan_ablation(spec_file: str | os.PathLike[str], *, overrides: Sequence[str]
             _cell_problems(collected, cell, ablate, error.problems, locate, data=data, broken=broken)
             continue
         spec = resolved.spec
-        if resolved.run_problems:  # what `manipipe run` of this cell would refuse (validate's unrunnable)
+        if resolved.run_problems:  # what `manipipe run` of this cell would refuse (validate's check_runnable)
             _cell_problems(collected, cell, ablate, list(resolved.run_problems), locate, data=data, broken=broken)
         main_policy[cell.index] = spec.policy.plugin if spec.policy else "policy"
     problems = path_problems + collected.problems()

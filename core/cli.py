@@ -211,13 +211,13 @@ def _cmd_plugins(args: argparse.Namespace) -> int:
 def _cmd_validate(args: argparse.Namespace) -> int:
     from .ablation import plan_ablation
     from .errors import SpecError
-    from .spec import load_spec, unrunnable
+    from .spec import check_runnable, load_spec
 
     failed = False
     for path in args.specs:
         try:
             resolved = load_spec(path, overrides=args.overrides, block=_block_list(args))
-            unrunnable(resolved)
+            check_runnable(resolved)
             plan = (plan_ablation(path, overrides=args.overrides, block=_block_list(args))
                     if resolved.spec.ablate is not None else None)
         except SpecError as error:

@@ -34,7 +34,7 @@ from .protocols import (
 )
 from .report import headline, protocol_headline, report_markdown, success_rates, write_success_figure
 from .rundir import atomic_write_text, check_output_directory, create_run_dir
-from .spec import EvaluateSpec, ResolvedSpec, load_spec, unrunnable
+from .spec import EvaluateSpec, ResolvedSpec, check_runnable, load_spec
 from .types import Scenario
 
 
@@ -83,7 +83,7 @@ def run_spec(spec_path: Path, *, overrides: Sequence[str], out: Path, block: Seq
     """
     resolved = load_spec(spec_path, overrides=overrides, block=block)
     spec = resolved.spec
-    unrunnable(resolved)
+    check_runnable(resolved)
     if spec.ablate is not None:
         from .ablation import plan_ablation
 

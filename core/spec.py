@@ -356,7 +356,7 @@ class ResolvedSpec:
     block: tuple[str, ...] = ()
     overrides: tuple[str, ...] = field(default_factory=tuple)
     run_problems: list[SpecProblem] = field(default_factory=list)
-    """What ``manipipe run`` still needs of this valid spec (a missing section), located; see :func:`unrunnable`."""
+    """What ``manipipe run`` still needs of this valid spec (a missing section), located; see :func:`check_runnable`."""
 
     def component_config(self, section: str) -> ComponentConfig:
         """The validated config of ``section`` (``primitives.0`` for list entries)."""
@@ -726,7 +726,7 @@ def resolve_spec(
     does not depend on another is found in one pass: the spec's fields, each component's params,
     the block list, the policies it names, whether the perception feeds the task, and (with any of
     those) what ``manipipe run`` would still miss. A valid spec that ``run`` cannot run is returned
-    with those in :attr:`ResolvedSpec.run_problems` (:func:`unrunnable` raises them).
+    with those in :attr:`ResolvedSpec.run_problems` (:func:`check_runnable` raises them).
 
     Raises:
         SpecError: with one line per problem.
@@ -801,7 +801,7 @@ def resolve_spec(
                         overrides=override_texts, run_problems=run_problems)
 
 
-def unrunnable(resolved: ResolvedSpec) -> None:
+def check_runnable(resolved: ResolvedSpec) -> None:
     """Check that ``manipipe run`` can run this valid spec (``validate`` checks the same).
 
     Raises:
