@@ -247,6 +247,34 @@ def test_a_run_stopped_midway_and_resumed_ends_with_the_same_weights(dataset: Pa
               resume=True)
 
 
+def test_a_recipe_with_init_starts_from_those_weights_and_refuses_ones_that_do_not_fit(
+        dataset: Path, tmp_path: Path, cli, problem_line: str) -> None:
+    import re
+
+    first = train(_recipe("segmentation", steps=10), base=dataset.parent, out=tmp_path / "first", progress=False)
+    assert first["finished"]
+    start = tmp_path / "first" / "weights.ckpt"
+    recipe = _recipe("segmentation", steps=1, init=str(start), learning_rate=1e-12)
+    summary = train(recipe, base=dataset.parent, out=tmp_path / "second", progress=False)
+    a = load_weights(start, kind="segmentation").network.state_dict()
+    b = load_weights(tmp_path / "second" / "weights.ckpt", kind="segmentation")
+    # one step at a vanishing rate leaves the weights where init put them, not at a random start
+    assert all(torch.allclose(a[k].float(), v.float(), atol=1e-6) for k, v in b.network.state_dict().items()
+               if k.endswith("weight"))
+    assert b.training["init"]["path"] == str(start) and b.training["init"]["training"]["steps"] == 10
+    assert summary["finished"]
+    wider = _recipe("segmentation", steps=1, init=str(start), widths=[16, 32])
+    with pytest.raises(InputError, match=r"^init: .*weights of widths \[8, 16\], the recipe trains widths \[16, 32\]"):
+        train(wider, base=dataset.parent, out=tmp_path / "third", progress=False)
+    recipe_file = dataset.parent / "init_recipe.yaml"
+    recipe_file.write_text(f"kind: segmentation\ndataset: {dataset}\ninit: {dataset / 'dataset.json'}\n")
+    code, _, err = cli("perception-train", str(recipe_file), "--out", str(tmp_path / "fourth"))
+    lines = err.strip().splitlines()
+    assert code == 2 and len(lines) == 1 and re.match(problem_line, lines[0]) and ":3:" in lines[0], err
+    assert "init" in lines[0] and "not a weights file" in lines[0]
+    assert not (tmp_path / "fourth").exists()
+
+
 def test_bad_weights_files_are_one_clear_line(tmp_path: Path) -> None:
     garbage = tmp_path / "garbage.ckpt"
     garbage.write_bytes(b"not a checkpoint")

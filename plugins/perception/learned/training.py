@@ -29,15 +29,16 @@ import cv2
 import numpy as np
 import torch
 from numpy.typing import NDArray
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator, model_validator
 
 from manipipe.core.checkpoints import from_safe, read_checkpoint, to_safe, write_checkpoint
 from manipipe.core.errors import InputError
 
+from .config import weights_file_problem
 from .dataset import DloDataset, Frame
 from .detection import decode_peaks, endpoint_loss, endpoint_targets
 from .networks import RopeNetwork, endpoint_stride, heads
-from .weights import build_network, save_weights
+from .weights import LoadedWeights, build_network, load_weights, save_weights
 
 __all__ = ["CHECKPOINT", "Augment", "TrainingInterrupted", "TrainingRecipe", "background_bank", "camera_effects",
            "fit_image", "fit_matrix", "opencv_matrix", "paste_on_background", "prepare", "score", "train",
@@ -116,7 +117,20 @@ class TrainingRecipe(BaseModel):
         default="rope", description="The end points the detector is taught: the manipulated rope's two, or every "
         "cable's (the rope's and the other cables'; needs a dataset of version 2, whose labels have them; "
         "`ariadne` then walks between them and picks the rope).")
+    init: str | None = Field(
+        default=None, description="A weights file to start from (relative to the current directory, like "
+        "dataset): a second schedule or a fine-tune of a trained network of the same kind, widths and input_size "
+        "(its optimizer starts afresh); None: random initial weights.")
     augment: Augment = Field(default_factory=Augment)
+
+    @field_validator("init")
+    @classmethod
+    def _init_is_weights(cls, init: str | None, info: ValidationInfo) -> str | None:
+        if init is not None:
+            problem = weights_file_problem(Path(init).expanduser(), str(info.data.get("kind", "rope")))
+            if problem is not None:
+                raise ValueError(f"{init}: {problem}")
+        return init
 
     @model_validator(mode="after")
     def _sizes(self) -> TrainingRecipe:
@@ -350,6 +364,9 @@ def train(recipe: TrainingRecipe, *, base: Path, out: Path, resume: bool = False
         torch.set_num_threads(recipe.threads)
     torch.manual_seed(recipe.seed)
     network = build_network(recipe.kind, recipe.widths)
+    start = initial_weights(recipe, base) if recipe.init is not None else None
+    if start is not None:
+        network.load_state_dict(start.network.state_dict())
     optimizer = torch.optim.AdamW(network.parameters(), lr=recipe.learning_rate, weight_decay=recipe.weight_decay)
     schedule = torch.optim.lr_scheduler.LambdaLR(
         optimizer, lambda s: 0.5 * (1.0 + math.cos(math.pi * min(s, recipe.steps) / recipe.steps)))
@@ -410,9 +427,33 @@ def train(recipe: TrainingRecipe, *, base: Path, out: Path, resume: bool = False
         summary["held_out"] = score(network, recipe, [dataset[i] for i in held])
         save_weights(out / "weights.ckpt", network, kind=recipe.kind, input_size=recipe.input_size,
                      recipe=recipe_json, training={"steps": step, "final_loss": log[-1]["loss"] if log else None,
-                                                   "held_out": summary["held_out"]})
+                                                   "held_out": summary["held_out"],
+                                                   **({"init": {"path": recipe.init, "training": start.training}}
+                                                      if start is not None else {})})
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     return summary
+
+
+def initial_weights(recipe: TrainingRecipe, base: Path) -> LoadedWeights:
+    """The weights ``recipe.init`` names (relative to ``base``), checked to fit the recipe's network.
+
+    Raises:
+        InputError: one line naming the file, when it is not such weights or they are of another kind,
+            widths or input size.
+    """
+    assert recipe.init is not None
+    path = base / Path(recipe.init).expanduser()
+    try:
+        start = load_weights(path, kind=None)
+    except InputError as error:
+        raise InputError(f"init: {error}") from None
+    theirs = {"kind": start.kind, "widths": list(start.network.widths), "input_size": tuple(start.input_size)}
+    ours = {"kind": recipe.kind, "widths": list(recipe.widths), "input_size": tuple(recipe.input_size)}
+    for field, value in theirs.items():
+        if value != ours[field]:
+            raise InputError(f"init: {path}: weights of {field} {value}, the recipe trains {field} {ours[field]}; "
+                             f"start from weights of the recipe's {field} or set init: null")
+    return start
 
 
 def _as_recipe(stored: Any) -> Any:
