@@ -73,7 +73,31 @@ def samples(path: Path) -> list[dict[str, Any]]:
                 offsets = np.stack([np.asarray(state["features"][f], dtype=np.float32) for f in FEATURES])
                 out.append({"values": values, "valid": np.asarray(state["valid"], dtype=bool),
                             "features": np.concatenate([offsets, landing_planes(values, offsets)]),
-                            "action": int(item["action"]), "reward": float(item["reward"])})
+                            "action": int(item["action"]), "reward": float(item["reward"]),
+                            "next_values": np.asarray(item["next_state"]["values"])})
+    return out
+
+
+def hindsight(items: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Each outcome relabelled with the shape it reached as its target (HER's "final" goal; ``--hindsight``).
+
+    The paper suggests HER as the next improvement (Sec. VII). Under the projection release the
+    relabelling is consistent: the grasped key point, projected on the path of the rope it moved, is
+    released about where it landed. The relabelled state is ``2 M_t + M_t+1`` and its reward Eq. 3 at
+    rho' = 1 (``reshaping_reward``: 2k). An outcome that left the grid unchanged gives none. Feature
+    planes are not relabelled (they need the paths, which the logs do not keep): zeros.
+    """
+    from manipipe.plugins.tasks.rope_reshape.dlo.state import reshaping_reward
+
+    out = []
+    for item in items:
+        rope, reached = (item["values"] >= 2).astype(np.uint8), (item["next_values"] >= 2).astype(np.uint8)
+        if np.array_equal(rope, reached):
+            continue
+        values = 2 * rope + reached
+        cell = divmod(item["action"], values.shape[1])
+        out.append({**item, "values": values, "features": np.zeros_like(item["features"]),
+                    "reward": reshaping_reward(values, cell, 3 * reached)})
     return out
 
 
@@ -255,13 +279,24 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--target", default="reward", choices=["reward", "advantage"],
                         help="what is regressed: the Eq. 3 reward, or the reward minus its state's mean over the "
                         "recorded cells (the within-state ranking a dueling head would learn)")
+    parser.add_argument("--hindsight", action="store_true",
+                        help="also train on every outcome relabelled with the shape it reached as its target (HER, "
+                        "which the paper suggests): the paper network and others without input features only")
     parser.add_argument("--augment", default="none", choices=["none", "mirror"],
                         help="mirror: train on every state's three mirror images too (the scene's symmetry)")
     args = parser.parse_args(argv)
     if args.diagnose:
         return diagnose(args)
+    if args.hindsight and any(VARIANTS[name].get("input_features") for name in args.variants):
+        parser.error("--hindsight: the relabelled states have no feature planes; choose variants without "
+                     "input_features (paper, dilated+coord, kernel5)")
     torch.set_num_threads(1)
     train_items = [item for path in args.train for item in samples(path)]
+    note = ""
+    if args.hindsight:
+        relabelled = hindsight(train_items)
+        train_items = train_items + relabelled
+        note = f" (of them {len(relabelled)} hindsight relabellings: the target is the shape reached)"
     if args.target == "advantage":
         train_items = advantages(train_items)
     if args.augment == "mirror":
@@ -281,7 +316,8 @@ def main(argv: Sequence[str] | None = None) -> int:
              f"Trained on {len(train_items)} simulated (state, cell, reward) outcomes of "
              f"{', '.join(p.name for p in args.train)}; tested on the {len(test)} states of {args.test.name} with at "
              f"least three simulated cells; regressed on the {args.target}"
-             f"{' with every state mirrored three ways' if args.augment == 'mirror' else ''}; {args.steps} Adam "
+             f"{' with every state mirrored three ways' if args.augment == 'mirror' else ''}"
+             f"{note}; {args.steps} Adam "
              f"steps at {args.lr:g}, "
              f"mean over network seeds "
              f"{args.seeds} [min, max].", "",

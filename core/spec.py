@@ -822,8 +822,16 @@ def load_spec(
 ModelT = typing.TypeVar("ModelT", bound=BaseModel)
 
 
-def load_model_file(source: str | os.PathLike[str], model: type[ModelT], *, overrides: Iterable[str] = ()) -> ModelT:
+def load_model_file(source: str | os.PathLike[str], model: type[ModelT], *, overrides: Iterable[str] = (),
+                    context: dict[str, Any] | None = None) -> ModelT:
     """Load the YAML file ``source`` (with ``-o`` style ``overrides``) as a pydantic ``model``: a recipe, a data spec.
+
+    Args:
+        source: the YAML file.
+        model: the pydantic model its mapping is validated as.
+        overrides: ``-o`` style ``KEY=VALUE`` overrides applied first.
+        context: the validation context handed to the model's validators (e.g. the folder its relative
+            paths start from, for validators that check the files they name); None: none.
 
     Raises:
         SpecError: one problem per bad field, each with the file, line and field (and the valid
@@ -837,7 +845,7 @@ def load_model_file(source: str | os.PathLike[str], model: type[ModelT], *, over
     locate = _choose_locator(loaded, override_locations)
     strict = _number_problems(model, data, (), locate)
     try:
-        validated = model.model_validate(data)
+        validated = model.model_validate(data, context=context)
     except ValidationError as error:
         located = _merge(strict, _pydantic_problems(error, model=model, base=(), locate=locate))
         raise SpecError(sorted(located, key=_problem_order)) from None

@@ -37,7 +37,7 @@ def run(args: argparse.Namespace) -> int:
 
     from .training import CHECKPOINT, TrainingInterrupted, TrainingRecipe, train
 
-    recipe = load_model_file(args.recipe, TrainingRecipe, overrides=args.overrides)
+    recipe = load_model_file(args.recipe, TrainingRecipe, overrides=args.overrides, context={"base": Path.cwd()})
     check_output_directory(args.out, option="--out", what="the training run folder")
     checkpoint = args.out / CHECKPOINT
     if args.resume and not checkpoint.is_file():

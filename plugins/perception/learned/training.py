@@ -126,8 +126,9 @@ class TrainingRecipe(BaseModel):
     @field_validator("init")
     @classmethod
     def _init_is_weights(cls, init: str | None, info: ValidationInfo) -> str | None:
-        if init is not None:
-            problem = weights_file_problem(Path(init).expanduser(), str(info.data.get("kind", "rope")))
+        base = (info.context or {}).get("base") if isinstance(info.context, dict) else None
+        if init is not None and base is not None:  # read from a file for a run: checked here; in code: by train()
+            problem = weights_file_problem(Path(base) / Path(init).expanduser(), str(info.data.get("kind", "rope")))
             if problem is not None:
                 raise ValueError(f"{init}: {problem}")
         return init
