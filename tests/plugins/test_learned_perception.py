@@ -446,16 +446,23 @@ def test_the_shipped_recipe_runs_and_the_shipped_weights_load_and_find_a_rope(da
     from manipipe.core.spec import load_model_file
     from manipipe.plugins.perception.learned.inference import SHIPPED
 
-    recipe = load_model_file(SHIPPED / "rope.yaml", TrainingRecipe,
-                             overrides=[f"dataset={dataset}", "steps=3", "batch_size=2", "log_every=1"])
-    summary = train(recipe, base=tmp_path, out=tmp_path / "run", progress=False)
+    small = [f"dataset={dataset}", "steps=3", "batch_size=2", "log_every=1"]
+    first = train(load_model_file(SHIPPED / "rope_base.yaml", TrainingRecipe, overrides=small), base=tmp_path,
+                  out=tmp_path / "runs" / "rope_base", progress=False)
+    assert first["finished"]
+    # the second stage starts from the first stage's weights where the README's commands put them
+    summary = train(load_model_file(SHIPPED / "rope.yaml", TrainingRecipe, overrides=small), base=tmp_path,
+                    out=tmp_path / "run", progress=False)
     assert summary["finished"] and {"mask_iou", "endpoint_error_px"} <= set(summary["held_out"])
     shipped = load_weights(SHIPPED / "rope.ckpt", kind="rope")
     # the recipe the weights were trained with, read with today's fields (a field added since takes its default,
-    # which keeps the old behaviour), is the shipped YAML's
-    assert (TrainingRecipe.model_validate(shipped.recipe).model_dump(mode="json")
-            == load_model_file(SHIPPED / "rope.yaml", TrainingRecipe).model_dump(mode="json"))
+    # which keeps the old behaviour), is the shipped YAML's, and it started from the first stage run to its end
+    stored = TrainingRecipe.model_validate(shipped.recipe).model_dump(mode="json")
+    assert stored == load_model_file(SHIPPED / "rope.yaml", TrainingRecipe).model_dump(mode="json")
     assert shipped.training["steps"] == shipped.recipe["steps"]  # the recipe run to its end made these weights
+    base = load_model_file(SHIPPED / "rope_base.yaml", TrainingRecipe)
+    assert shipped.training["init"]["path"] == stored["init"] == "runs/rope_base/weights.ckpt"
+    assert shipped.training["init"]["training"]["steps"] == base.steps
     frame = _frame(np.random.default_rng(94), size=(288, 180))  # a dark 3 px rope: the plainest look there is
     percept = DloSegmentationPerception({}).perceive(_observation(frame), rng=np.random.default_rng(0))
     assert percept.found, percept.reason
