@@ -266,6 +266,10 @@ def test_a_recipe_with_init_starts_from_those_weights_and_refuses_ones_that_do_n
     wider = _recipe("segmentation", steps=1, init=str(start), widths=[16, 32])
     with pytest.raises(InputError, match=r"^init: .*weights of widths \[8, 16\], the recipe trains widths \[16, 32\]"):
         train(wider, base=dataset.parent, out=tmp_path / "third", progress=False)
+    shipped = _recipe("rope", steps=1, init="shipped", widths=[8, 16, 24])
+    with pytest.raises(InputError, match=r"^init: .*rope\.ckpt: weights of widths \[16, 32, 64, 96\], the recipe "
+                                         r"trains widths \[8, 16, 24\]"):
+        train(shipped, base=dataset.parent, out=tmp_path / "fifth", progress=False)
     recipe_file = dataset.parent / "init_recipe.yaml"
     recipe_file.write_text(f"kind: segmentation\ndataset: {dataset}\ninit: {dataset / 'dataset.json'}\n")
     code, _, err = cli("perception-train", str(recipe_file), "--out", str(tmp_path / "fourth"))

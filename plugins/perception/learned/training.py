@@ -119,15 +119,15 @@ class TrainingRecipe(BaseModel):
         "`ariadne` then walks between them and picks the rope).")
     init: str | None = Field(
         default=None, description="A weights file to start from (relative to the current directory, like "
-        "dataset): a second schedule or a fine-tune of a trained network of the same kind, widths and input_size "
-        "(its optimizer starts afresh); None: random initial weights.")
+        "dataset; 'shipped': the package's rope network): a second schedule or a fine-tune of a trained network of "
+        "the same kind, widths and input_size (its optimizer starts afresh); None: random initial weights.")
     augment: Augment = Field(default_factory=Augment)
 
     @field_validator("init")
     @classmethod
     def _init_is_weights(cls, init: str | None, info: ValidationInfo) -> str | None:
         base = (info.context or {}).get("base") if isinstance(info.context, dict) else None
-        if init is not None and base is not None:  # read from a file for a run: checked here; in code: by train()
+        if init is not None and init != "shipped" and base is not None:  # from a file for a run; in code: train()
             problem = weights_file_problem(Path(base) / Path(init).expanduser(), str(info.data.get("kind", "rope")))
             if problem is not None:
                 raise ValueError(f"{init}: {problem}")
@@ -443,7 +443,9 @@ def initial_weights(recipe: TrainingRecipe, base: Path) -> LoadedWeights:
             widths or input size.
     """
     assert recipe.init is not None
-    path = base / Path(recipe.init).expanduser()
+    from .inference import SHIPPED
+
+    path = SHIPPED / "rope.ckpt" if recipe.init == "shipped" else base / Path(recipe.init).expanduser()
     try:
         start = load_weights(path, kind=None)
     except InputError as error:
