@@ -9,6 +9,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -65,3 +66,35 @@ def manipipe_cmd() -> Callable[..., subprocess.CompletedProcess[str]]:
                               cwd=cwd or REPO, timeout=300, check=False)
 
     return run
+
+
+def _interrupt_manipipe(args: list[str], *, ready: Callable[[], bool], cwd: Path | None = None,
+                        env: dict[str, str] | None = None, wait_s: float = 120.0, finish_s: float = 120.0,
+                        poll_s: float = 0.05, before: Callable[[subprocess.Popen[str]], None] | None = None,
+                        ) -> subprocess.CompletedProcess[str]:
+    """Run ``manipipe ARGS``; once ``ready()`` holds (at most ``wait_s``), SIGINT its main process only, as
+    Ctrl-C or ``timeout -s INT`` does, and wait for it (``finish_s``). ``before(process)`` runs just before
+    the signal (e.g. to list its workers). Fails if the command ended before it could be interrupted; a
+    command still running at the end is killed."""
+    process = subprocess.Popen([str(MANIPIPE), *args], cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                               text=True, env=env)
+    try:
+        deadline = time.monotonic() + wait_s
+        while not ready() and process.poll() is None and time.monotonic() < deadline:
+            time.sleep(poll_s)
+        assert process.poll() is None, f"manipipe {' '.join(args)} ended before it could be interrupted"
+        if before is not None:
+            before(process)
+        process.send_signal(signal.SIGINT)
+        stdout, stderr = process.communicate(timeout=finish_s)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+    return subprocess.CompletedProcess(args, process.returncode, stdout, stderr)
+
+
+@pytest.fixture(scope="session")
+def interrupt_manipipe() -> Callable[..., subprocess.CompletedProcess[str]]:
+    """:func:`_interrupt_manipipe`: a console-script run Ctrl-C'd once a condition holds."""
+    return _interrupt_manipipe

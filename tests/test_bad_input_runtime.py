@@ -12,7 +12,6 @@ from __future__ import annotations
 import json
 import pickle
 import re
-import signal
 import subprocess
 import sys
 import time
@@ -297,21 +296,10 @@ def test_a_truncated_checkpoint_and_a_foreign_recording(cli, tmp_path, monkeypat
 
 # -- 5. Ctrl-C says what is kept and how to continue ----------------------------------------------------------------
 
-def _interrupt(args: list[str], cwd: Path, ready) -> subprocess.CompletedProcess[str]:
-    """Run ``manipipe ARGS``, send SIGINT once ``ready()`` holds, and wait for it."""
-    process = subprocess.Popen([MANIPIPE, *args], cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 120
-    while not ready() and process.poll() is None and time.monotonic() < deadline:
-        time.sleep(0.05)
-    process.send_signal(signal.SIGINT)
-    out, err = process.communicate(timeout=120)
-    return subprocess.CompletedProcess(args, process.returncode, out, err)
-
-
-def test_ctrl_c_in_a_run_says_what_is_kept(tmp_path):
+def test_ctrl_c_in_a_run_says_what_is_kept(tmp_path, interrupt_manipipe):
     spec = _rope_spec(tmp_path, ROPE.replace("scenarios: 1", "scenarios: 3"))
-    done = _interrupt(["run", str(spec), "--out", "out"], tmp_path,
-                      lambda: any((tmp_path / "out").glob("*/metrics.jsonl")))  # the pipeline is built
+    done = interrupt_manipipe(["run", str(spec), "--out", "out"], cwd=tmp_path,
+                              ready=lambda: any((tmp_path / "out").glob("*/metrics.jsonl")))  # the pipeline is built
     assert done.returncode == 130, done.stderr
     [run_dir] = (tmp_path / "out").iterdir()
     last = done.stderr.strip().splitlines()[-1]
@@ -336,21 +324,21 @@ def frames(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return folder
 
 
-def test_ctrl_c_in_perception_train_prints_the_resume_command(frames):
+def test_ctrl_c_in_perception_train_prints_the_resume_command(frames, interrupt_manipipe):
     out = frames / "run"
-    done = _interrupt(["perception-train", "recipe.yaml", "--out", "run"], frames,
-                      lambda: (out / "checkpoints" / "training.ckpt").exists())
+    done = interrupt_manipipe(["perception-train", "recipe.yaml", "--out", "run"], cwd=frames,
+                              ready=lambda: (out / "checkpoints" / "training.ckpt").exists())
     assert done.returncode == 130, done.stderr
     last = done.stderr.strip().splitlines()[-1]
     assert re.search(r"interrupted; the checkpoint of step \d+ is kept; continue with: manipipe perception-train "
                      r"recipe\.yaml --out run --resume$", last), last
 
 
-def test_ctrl_c_in_perception_data_prints_the_command_that_continues(frames):
+def test_ctrl_c_in_perception_data_prints_the_command_that_continues(frames, interrupt_manipipe):
     spec = frames / "more.yaml"
     spec.write_text((frames / "data.yaml").read_text().replace("frames: 2", "frames: 200"))
-    done = _interrupt(["perception-data", "more.yaml", "--out", "more"], frames,
-                      lambda: (frames / "more" / "dataset.json").exists())
+    done = interrupt_manipipe(["perception-data", "more.yaml", "--out", "more"], cwd=frames,
+                              ready=lambda: (frames / "more" / "dataset.json").exists())
     assert done.returncode == 130, done.stderr
     last = done.stderr.strip().splitlines()[-1]
     assert re.search(r"interrupted; \d+ of 200 frames are kept in more; continue with .*: manipipe perception-data "

@@ -11,7 +11,6 @@ from __future__ import annotations
 import json
 import os
 import re
-import signal
 import subprocess
 import sys
 import time
@@ -155,25 +154,19 @@ def _journal(path: Path) -> list[dict[str, Any]]:
     return [json.loads(line) for line in path.read_text().splitlines()] if path.is_file() else []
 
 
-def test_an_interrupt_ends_the_workers_keeps_the_finished_jobs_and_resumes(uninterrupted: Path,
-                                                                           tmp_path: Path) -> None:
+def test_an_interrupt_ends_the_workers_keeps_the_finished_jobs_and_resumes(uninterrupted: Path, tmp_path: Path,
+                                                                           interrupt_manipipe) -> None:
     out = tmp_path / "tables"
-    process = subprocess.Popen([MANIPIPE, *QUICK, "--out", str(out)], stdout=subprocess.PIPE,
-                               stderr=subprocess.PIPE, text=True, env=ENV)
-    try:
-        deadline = time.monotonic() + 400
-        while len(_journal(out / "jobs.jsonl")) < 2 and process.poll() is None and time.monotonic() < deadline:
-            time.sleep(0.2)
-        assert process.poll() is None, "the reproduction ended before it could be interrupted"
-        workers = _children(process.pid)
+    workers: list[int] = []
+
+    def list_workers(process: subprocess.Popen[str]) -> None:
+        workers.extend(_children(process.pid))
         assert workers, "no worker processes"
-        process.send_signal(signal.SIGINT)  # the main process only, as `timeout -s INT` sends it
-        stdout, stderr = process.communicate(timeout=60)
-    finally:
-        if process.poll() is None:
-            process.kill()
-            process.wait()
-    assert process.returncode == 130, stderr[-2000:]
+
+    stopped = interrupt_manipipe([*QUICK, "--out", str(out)], env=ENV, wait_s=400, finish_s=60, poll_s=0.2,
+                                 ready=lambda: len(_journal(out / "jobs.jsonl")) >= 2, before=list_workers)
+    stdout, stderr = stopped.stdout, stopped.stderr
+    assert stopped.returncode == 130, stderr[-2000:]
     command = f"manipipe reproduce conveyor --simulator mujoco --quick --workers 2 --resume {out}"
     assert stderr.strip().splitlines()[-1] == f"manipipe: interrupted; continue with: {command}"
     deadline = time.monotonic() + 10

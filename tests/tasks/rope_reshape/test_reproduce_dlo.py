@@ -13,10 +13,8 @@ from __future__ import annotations
 
 import json
 import os
-import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 from typing import Any
 
@@ -32,26 +30,19 @@ def _finished(directory: Path | None) -> int:
     return sum(r["status"] == "ok" for r in state["runs"])
 
 
-def test_quick_reproduction_interrupted_then_resumed(tmp_path: Path) -> None:
-    process = subprocess.Popen([MANIPIPE, "reproduce", "dlo", "--quick", "--workers", "2", "--out", str(tmp_path)],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
-    try:
-        deadline = time.monotonic() + 600
-        directory: Path | None = None
-        while process.poll() is None and time.monotonic() < deadline:
-            made = sorted(tmp_path.glob("reproduce_dlo-ablation-*"))
-            directory = made[0] if made else None
-            if _finished(directory) >= 2:
-                break
-            time.sleep(0.5)
-        assert process.poll() is None, "the reproduction ended before it could be interrupted"
-        process.send_signal(signal.SIGINT)
-        stdout, stderr = process.communicate(timeout=120)
-    finally:
-        if process.poll() is None:
-            process.kill()
-            process.wait()
-    assert process.returncode == 130, stderr[-3000:]
+def test_quick_reproduction_interrupted_then_resumed(tmp_path: Path, interrupt_manipipe) -> None:
+    directory: Path | None = None
+
+    def two_runs_finished() -> bool:
+        nonlocal directory
+        made = sorted(tmp_path.glob("reproduce_dlo-ablation-*"))
+        directory = made[0] if made else None
+        return _finished(directory) >= 2
+
+    stopped = interrupt_manipipe(["reproduce", "dlo", "--quick", "--workers", "2", "--out", str(tmp_path)], env=ENV,
+                                 wait_s=600, poll_s=0.5, ready=two_runs_finished)
+    stdout, stderr = stopped.stdout, stopped.stderr
+    assert stopped.returncode == 130, stderr[-3000:]
     assert directory is not None
     command = f"manipipe reproduce dlo --simulator mujoco --quick --workers 2 --resume {directory}"
     assert stderr.strip().splitlines()[-1].endswith(f"continue with: {command}"), stderr[-2000:]
