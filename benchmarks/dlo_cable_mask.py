@@ -23,8 +23,8 @@ from typing import Any
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from dlo_perception import observation  # the benchmark's observation of a frame, with its camera
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run as a script: the repository root, as run.py
+from benchmarks.dlo_perception import observation  # the perception benchmark's observation of a frame
 
 
 def cable_mask_iou(data: Path, weights: Sequence[str], *, limit: int | None = None) -> dict[str, Any]:
