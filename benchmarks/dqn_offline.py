@@ -42,6 +42,8 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "release+dilated+coord": {"input_features": FEATURES, "dilations": [1, 2, 4, 8, 1], "coord_channels": True},
     "release+landing": {"input_features": FEATURES + LANDING},
     "release+landing+kernel5": {"input_features": FEATURES + LANDING, "kernel_size": 5},
+    "drag": {"input_features": ["drag_gain"]},
+    "release+drag": {"input_features": [*FEATURES, "drag_gain"]},
 }
 
 
@@ -59,7 +61,8 @@ def landing_planes(values: np.ndarray, offsets: np.ndarray) -> np.ndarray:
 def samples(path: Path) -> list[dict[str, Any]]:
     """Every recorded (state, cell, reward) of a demonstration log, acted and planned.
 
-    Each item's ``features`` stacks the :data:`FEATURES` planes, then the :data:`LANDING` planes.
+    Each item's ``planes`` holds, by name, the state's recorded feature planes (the :data:`FEATURES`, and
+    ``drag_gain`` in a log recorded with ``grid_path``'s ``drag_outcome``), then the :data:`LANDING` planes.
     """
     from manipipe.core.checkpoints import from_safe, read_checkpoint
 
@@ -70,9 +73,10 @@ def samples(path: Path) -> list[dict[str, Any]]:
             for item in [*step["planned"], *([step["acted"]] if step["acted"] is not None else [])]:
                 state = item["state"]
                 values = np.asarray(state["values"])
-                offsets = np.stack([np.asarray(state["features"][f], dtype=np.float32) for f in FEATURES])
-                out.append({"values": values, "valid": np.asarray(state["valid"], dtype=bool),
-                            "features": np.concatenate([offsets, landing_planes(values, offsets)]),
+                planes = {name: np.asarray(plane, dtype=np.float32) for name, plane in state["features"].items()}
+                offsets = np.stack([planes[f] for f in FEATURES])
+                planes |= dict(zip(LANDING, landing_planes(values, offsets), strict=True))
+                out.append({"values": values, "valid": np.asarray(state["valid"], dtype=bool), "planes": planes,
                             "action": int(item["action"]), "reward": float(item["reward"]),
                             "next_values": np.asarray(item["next_state"]["values"])})
     return out
@@ -96,7 +100,7 @@ def hindsight(items: list[dict[str, Any]]) -> list[dict[str, Any]]:
             continue
         values = 2 * rope + reached
         cell = divmod(item["action"], values.shape[1])
-        out.append({**item, "values": values, "features": np.zeros_like(item["features"]),
+        out.append({**item, "values": values, "planes": {k: np.zeros_like(v) for k, v in item["planes"].items()},
                     "reward": reshaping_reward(values, cell, 3 * reached)})
     return out
 
@@ -117,14 +121,30 @@ def mirrored(items: list[dict[str, Any]]) -> list[dict[str, Any]]:
             def flipped(plane: np.ndarray, flip_rows: bool = flip_rows, flip_cols: bool = flip_cols) -> np.ndarray:
                 return np.ascontiguousarray(plane[::-1 if flip_rows else 1, ::-1 if flip_cols else 1])
 
-            features = np.stack([flipped(plane) for plane in item["features"]])
-            features[0] *= -1.0 if flip_rows else 1.0  # release_drow
-            features[1] *= -1.0 if flip_cols else 1.0  # release_dcol
+            planes = {name: flipped(plane) for name, plane in item["planes"].items()}
+            planes["release_drow"] = planes["release_drow"] * (-1.0 if flip_rows else 1.0)
+            planes["release_dcol"] = planes["release_dcol"] * (-1.0 if flip_cols else 1.0)
             action = (rows - 1 - row if flip_rows else row) * cols + (cols - 1 - col if flip_cols else col)
             valid = flipped(item["valid"].reshape(rows, cols)).ravel()
-            out.append({**item, "values": flipped(item["values"]), "valid": valid, "features": features,
+            out.append({**item, "values": flipped(item["values"]), "valid": valid, "planes": planes,
                         "action": action})
     return out
+
+
+def stacked(item: dict[str, Any], names: Sequence[str]) -> np.ndarray:
+    """The item's planes ``names`` as one ``(F, rows, cols)`` array (a variant's ``input_features``, in order).
+
+    Raises:
+        SystemExit: a plane is not in the item (a log recorded without the feature it needs).
+    """
+    missing = [name for name in names if name not in item["planes"]]
+    if missing:
+        raise SystemExit(f"the logs' states have no plane {missing[0]!r} (they have {sorted(item['planes'])}); record "
+                         "them with the representation's feature that adds it (drag_gain: features: [release_offset, "
+                         "drag_outcome])")
+    if not names:
+        return np.zeros((0, *item["values"].shape), dtype=np.float32)
+    return np.stack([item["planes"][name] for name in names]).astype(np.float32)
 
 
 def groups(items: list[dict[str, Any]], minimum: int = 3) -> list[list[dict[str, Any]]]:
@@ -142,7 +162,7 @@ def fit(config: Any, items: list[dict[str, Any]], *, steps: int, seed: int, lr: 
     torch.manual_seed(seed)
     network = GridQNetwork(config, rows=10, cols=16)
     grids = torch.as_tensor(np.stack([i["values"] for i in items]).astype(np.int64))
-    features = torch.as_tensor(np.stack([i["features"][: len(config.input_features)] for i in items]))
+    features = torch.as_tensor(np.stack([stacked(i, config.input_features) for i in items]))
     actions = torch.as_tensor([i["action"] for i in items])
     rewards = torch.as_tensor([i["reward"] for i in items], dtype=torch.float32)
     optimizer = torch.optim.Adam(network.parameters(), lr=lr)
@@ -165,7 +185,7 @@ def score(network: torch.nn.Module, config: Any, test: list[list[dict[str, Any]]
     for group in test:
         first = group[0]
         q = network(torch.as_tensor(first["values"].astype(np.int64)),
-                    torch.as_tensor(first["features"][: len(config.input_features)]) if config.input_features else None)
+                    torch.as_tensor(stacked(first, config.input_features)) if config.input_features else None)
         rewards = {i["action"]: i["reward"] for i in group}
         pick = max(rewards, key=lambda a: float(q[a]))
         top = max(rewards.values())
@@ -186,18 +206,20 @@ def advantages(items: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 
 def reference_picks(test: list[list[dict[str, Any]]]) -> dict[str, dict[str, float]]:
-    """Untrained references on the test states: a random pick, and the cell released farthest away."""
-    out = {"random pick": {"best_pick": 0.0, "regret": 0.0}, "largest release distance": {"best_pick": 0.0,
-                                                                                          "regret": 0.0}}
+    """Untrained references on the test states: a random pick, the cell released farthest away, and (in logs
+    recorded with ``drag_outcome``) the cell of the largest ``drag_gain``: the drag model's own greedy pick."""
+    rules = {"largest release distance": "release_distance", "largest drag gain (the drag model)": "drag_gain"}
+    rules = {name: plane for name, plane in rules.items() if test and plane in test[0][0]["planes"]}
+    out = {name: {"best_pick": 0.0, "regret": 0.0} for name in ["random pick", *rules]}
     for group in test:
         rewards = np.array([i["reward"] for i in group])
         top = rewards.max()
-        distance = np.array([group[0]["features"][2].reshape(-1)[i["action"]] for i in group])
         out["random pick"]["best_pick"] += float(np.mean(rewards >= top - 1e-9))
         out["random pick"]["regret"] += float(top - rewards.mean())
-        pick = int(np.argmax(distance))
-        out["largest release distance"]["best_pick"] += float(rewards[pick] >= top - 1e-9)
-        out["largest release distance"]["regret"] += float(top - rewards[pick])
+        for name, plane in rules.items():
+            pick = int(np.argmax([group[0]["planes"][plane].reshape(-1)[i["action"]] for i in group]))
+            out[name]["best_pick"] += float(rewards[pick] >= top - 1e-9)
+            out[name]["regret"] += float(top - rewards[pick])
     n = max(1, len(test))
     return {name: {k: v / n for k, v in numbers.items()} for name, numbers in out.items()}
 
@@ -241,7 +263,7 @@ def score_policy(checkpoint: Path, test: list[list[dict[str, Any]]]) -> dict[str
     for group in test:
         first = group[0]
         state = State(values=first["values"], valid_actions=first["valid"],
-                      features={name: first["features"][i] for i, name in enumerate(FEATURES)})
+                      features=dict(first["planes"]))
         q = policy.action_values(state).reshape(-1)
         rewards = {i["action"]: i["reward"] for i in group}
         pick = max(rewards, key=lambda a: float(q[a]))

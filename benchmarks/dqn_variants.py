@@ -67,6 +67,11 @@ VARIANTS: dict[str, tuple[str, list[str]]] = {
                ["policy.params.augment=mirror"]),
     "reset_scene": ("suspect 2 alone: a target change resets the rope to a new random one (keep_scene: false; its "
                     "own demonstrations, recorded again)", ["train.keep_scene=false"]),
+    "drag": ("a model-based prior as input, beyond the paper's state: the drag_gain plane (the overlap gain a "
+             "follow-the-leader drag model of the perceived path predicts for each rope cell; grid_path features: "
+             "drag_outcome; its own demonstrations, recorded with it)",
+             ["representation.params.features=[release_offset,drag_outcome]",
+              "policy.params.input_features=[drag_gain]"]),
     "release_wide": ("release-aware input + dilated convolutions + CoordConv + avoid_repeats",
                      [RELEASE, "policy.params.dilations=[1,2,4,8,1]", "policy.params.coord_channels=true",
                       "policy.params.avoid_repeats=true"]),

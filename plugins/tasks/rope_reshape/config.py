@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import AfterValidator, Field, ValidationInfo
+from pydantic import AfterValidator, Field, ValidationInfo, field_validator
 
 from manipipe.core.config import ComponentConfig, spec_relative
 
@@ -36,6 +36,26 @@ class GridPathConfig(ComponentConfig):
         0.012, gt=0.0, le=0.2,
         description="Width (m) a target path is drawn with to make its mask (the rope's diameter).",
     )
+    features: tuple[Literal["release_offset", "drag_outcome"], ...] = Field(
+        ("release_offset",),
+        description="The feature planes every state carries (State.features; a learner's input only when told, "
+        "e.g. the dqn's input_features): release_offset (release_drow, release_dcol, release_distance: where the "
+        "projection rule releases each rope cell's grasp); drag_outcome (drag_gain: the overlap gain a "
+        "follow-the-leader drag model of the perceived path predicts for grasping each rope cell, a model-based "
+        "prior beyond the paper's state).",
+    )
+    drag_bends: tuple[Annotated[float, Field(ge=0.0, le=50.0)], ...] = Field(
+        (0.0, 2.0, 4.0), min_length=1,
+        description="drag_outcome: the drag model's stiffness widths in key points (0: plain follow-the-leader); "
+        "the predicted gain is the mean over them.",
+    )
+
+    @field_validator("features")
+    @classmethod
+    def _features_once(cls, value: tuple[str, ...]) -> tuple[str, ...]:
+        if len(set(value)) != len(value):
+            raise ValueError(f"features names a feature twice: {list(value)}")
+        return value
 
 
 class ProjectionReleaseConfig(ComponentConfig):

@@ -11,21 +11,37 @@ them only when told to: the ``dqn``'s ``input_features``; the paper's state is t
 - ``release_distance``: that displacement's length in cells over the grid's diagonal (in [0, 1]).
 
 Cells not showing the rope hold 0 in every plane (a void grasp releases where it grasped).
+
+Asked for by name (``grid_path``'s ``features``; ``release_offset`` by default), a model-based plane:
+
+- ``drag_gain`` (feature ``drag_outcome``): the relative overlap gain ``(rho' - rho) / (1 - rho)``
+  (the increment term of Eq. 3, in [-1, 1]) that grasping the cell would give if the rope followed
+  a follow-the-leader drag model of its perceived key-point path (:mod:`.dlo.drag`): the grasped key
+  point is put on its projected release point and the rest follows where pulled, spread over each
+  of ``bends`` stiffness widths and averaged. A prior a learner can correct, not the simulator's
+  outcome: the oracle's greedy pick by this model (``model: drag``) solves 23-43 % of the ``paper``
+  protocol's scenarios within 12 steps here, the one-step simulated pick 70 %.
 """
 
 from __future__ import annotations
+
+from collections.abc import Sequence
 
 import numpy as np
 
 from manipipe.core.types import FloatArray
 
-from .dlo.grid import cell_of_pixel, key_point_in_cell
+from .dlo.drag import stiff_drag
+from .dlo.grid import cell_of_pixel, key_point_in_cell, spatial_grid
+from .dlo.raster import rasterize_path, rope_width_px
 from .dlo.release import projection_index
+from .dlo.state import combine_state, overlap_score
 
-__all__ = ["FEATURE_PLANES", "release_offset_planes"]
+__all__ = ["FEATURE_PLANES", "drag_gain_plane", "release_offset_planes"]
 
 FEATURE_PLANES: dict[str, tuple[str, ...]] = {
     "release_offset": ("release_drow", "release_dcol", "release_distance"),
+    "drag_outcome": ("drag_gain",),
 }
 """Each ``grid_path`` feature name and the planes it adds to ``State.features``."""
 
@@ -54,3 +70,50 @@ def release_offset_planes(current_grid: np.ndarray, current_path: FloatArray | N
             drow[i, j], dcol[i, j] = ri - i, rj - j
     distance = np.hypot(drow, dcol) / float(np.hypot(rows, cols))
     return {"release_drow": drow / rows, "release_dcol": dcol / cols, "release_distance": distance}
+
+
+DRAG_RASTER_WIDTH = 240
+"""The drag model's predicted masks are drawn on a copy of the image this many pixels wide (or the image's own
+size when smaller), as the oracle's drag lookahead does: the grid's cells are tens of pixels wide."""
+
+
+def drag_gain_plane(current_grid: np.ndarray, target_grid: np.ndarray, current_path: FloatArray | None,
+                    current_mask: np.ndarray | None, target_path: FloatArray, *, height: int, width: int,
+                    grid_threshold: float, bends: Sequence[float]) -> dict[str, FloatArray]:
+    """The ``drag_outcome`` plane of a state (``drag_gain``; see the module docstring).
+
+    Args:
+        current_grid: ``M_t`` (rows x cols, 0/1).
+        target_grid: ``M*`` (rows x cols, 0/1).
+        current_path: the current key-point path in pixels (None or < 2 points: the plane is 0).
+        current_mask: the current rope mask (its width in pixels is area over path length; 3 px without one).
+        target_path: the target path in pixels, oriented like the current one (A* nearest A).
+        height: the camera image's height in pixels.
+        width: the camera image's width in pixels.
+        grid_threshold: ``g_Th`` of the predicted grids (the representation's own).
+        bends: the drag model's stiffness widths in key points (0: plain follow-the-leader); the gain is their mean.
+    """
+    rows, cols = current_grid.shape
+    gain = np.zeros((rows, cols))
+    if current_path is None or len(current_path) < 2 or len(target_path) < 1 or not len(bends):
+        return {"drag_gain": gain}
+    rho = overlap_score(combine_state(current_grid, target_grid))
+    if rho >= 1.0:
+        return {"drag_gain": gain}
+    path = np.asarray(current_path, dtype=np.float64)
+    segment = float(np.mean(np.linalg.norm(np.diff(path, axis=0), axis=1)))
+    scale = max(1, width // DRAG_RASTER_WIDTH)
+    small_w, small_h = max(1, width // scale), max(1, height // scale)
+    thickness = max(1.0, rope_width_px(current_mask, path) / scale)
+    n, m = len(path), len(target_path)
+    for i, j in zip(*np.nonzero(current_grid), strict=True):
+        k = key_point_in_cell(path, int(i), int(j), height=height, width=width, rows=rows, cols=cols)
+        release = np.asarray(target_path[projection_index(k, n=n, m=m)], dtype=np.float64)
+        predicted = 0.0
+        for bend in bends:
+            moved = stiff_drag(path, k, release, segment=segment, bend=float(bend)) / scale
+            grid = spatial_grid(rasterize_path(moved, width=small_w, height=small_h, thickness_px=thickness),
+                                rows=rows, cols=cols, threshold=grid_threshold)
+            predicted += overlap_score(combine_state(grid, target_grid)) / len(bends)
+        gain[i, j] = (predicted - rho) / (1.0 - rho)
+    return {"drag_gain": gain}

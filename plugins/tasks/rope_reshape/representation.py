@@ -18,7 +18,7 @@ from .dlo.path import orient_like, path_tangent
 from .dlo.raster import rasterize_path
 from .dlo.release import oriented_angle, window_line_angle
 from .dlo.state import combine_state
-from .features import release_offset_planes
+from .features import drag_gain_plane, release_offset_planes
 from .state import RopeState
 
 if TYPE_CHECKING:
@@ -148,7 +148,13 @@ class GridPathRepresentation(ShapeRepresentation):
                 spatial_grid(np.asarray(truth.cable_mask, dtype=bool), rows=rows, cols=cols,
                              threshold=self.config.grid_threshold),
                 spatial_grid(goal.true_mask, rows=rows, cols=cols, threshold=self.config.grid_threshold))
-        features = release_offset_planes(current_grid, current_path, target_px, height=height, width=width)
+        features: dict[str, FloatArray] = {}
+        if "release_offset" in self.config.features:
+            features |= release_offset_planes(current_grid, current_path, target_px, height=height, width=width)
+        if "drag_outcome" in self.config.features:
+            features |= drag_gain_plane(current_grid, target_grid, current_path, current_mask, target_px,
+                                        height=height, width=width, grid_threshold=self.config.grid_threshold,
+                                        bends=self.config.drag_bends)
         return RopeState(
             values=values,
             valid_actions=current_grid.reshape(-1).astype(bool),

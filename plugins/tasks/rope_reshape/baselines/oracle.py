@@ -75,7 +75,7 @@ from ..config import OracleConfig
 from ..dlo.drag import stiff_drag
 from ..dlo.grid import key_point_in_cell, spatial_grid
 from ..dlo.path import orient_like, self_crossings
-from ..dlo.raster import rasterize_path
+from ..dlo.raster import rasterize_path, rope_width_px
 from ..dlo.release import projection_index
 from ..dlo.state import combine_state, overlap_score
 from ..state import RopeState
@@ -87,13 +87,6 @@ if TYPE_CHECKING:
 
 __all__ = ["OracleDecision", "OraclePolicy", "displacements"]
 
-
-def _rope_width_px(state: RopeState) -> float:
-    """The rope's apparent width in pixels: mask area over path length (3 px when unknown)."""
-    if state.current_mask is None or state.current_path is None or len(state.current_path) < 2:
-        return 3.0
-    length = float(np.sum(np.linalg.norm(np.diff(state.current_path, axis=0), axis=1)))
-    return float(state.current_mask.sum()) / length if length > 0 else 3.0
 
 FloatArray = NDArray[np.float64]
 
@@ -249,7 +242,7 @@ class OraclePolicy(GraspPolicy):
         segment = float(np.mean(np.linalg.norm(np.diff(flat, axis=0), axis=1)))
         scale = max(1, camera.width // 240)
         width, height = camera.width // scale, camera.height // scale
-        thickness = max(1.0, _rope_width_px(state) / scale)
+        thickness = max(1.0, rope_width_px(state.current_mask, state.current_path) / scale)
         error_now = float(np.mean(displacements(flat, target_xy)))
         target_crossings = self_crossings(target_xy)
         scores: dict[int, tuple[float, float, int]] = {}

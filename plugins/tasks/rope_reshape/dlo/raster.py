@@ -12,7 +12,7 @@ from manipipe.core.validation import finite_float, integer
 
 from .path import as_path
 
-__all__ = ["rasterize_path"]
+__all__ = ["rasterize_path", "rope_width_px"]
 
 
 def rasterize_path(path_px: ArrayLike, *, width: int, height: int, thickness_px: float) -> NDArray[np.bool_]:
@@ -63,3 +63,20 @@ def rasterize_path(path_px: ArrayLike, *, width: int, height: int, thickness_px:
             ey = np.broadcast_to(dv, (len(vv), len(uu)))
         mask[r0 : r1 + 1, c0 : c1 + 1] |= ex * ex + ey * ey <= r2
     return mask
+
+
+def rope_width_px(mask: ArrayLike | None, path_px: ArrayLike | None, *, default: float = 3.0) -> float:
+    """A rope's apparent width in pixels: its mask's area over its key-point path's length.
+
+    Args:
+        mask: the rope's binary mask (None when unknown).
+        path_px: its ``(n, 2)`` key-point path in pixels (None or fewer than 2 points when unknown).
+        default: the width returned when either is unknown or the path has no length.
+    """
+    if mask is None or path_px is None:
+        return default
+    path = np.asarray(path_px, dtype=np.float64)
+    if path.ndim != 2 or len(path) < 2:
+        return default
+    length = float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1)))
+    return float(np.count_nonzero(mask)) / length if length > 0 else default
