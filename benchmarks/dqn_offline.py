@@ -44,6 +44,8 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "release+landing+kernel5": {"input_features": FEATURES + LANDING, "kernel_size": 5},
     "drag": {"input_features": ["drag_gain"]},
     "release+drag": {"input_features": [*FEATURES, "drag_gain"]},
+    "drag+skip": {"input_features": ["drag_gain"], "feature_skip": 0.0},
+    "drag+skip10": {"input_features": ["drag_gain"], "feature_skip": 10.0},
 }
 
 

@@ -72,6 +72,11 @@ VARIANTS: dict[str, tuple[str, list[str]]] = {
              "drag_outcome; its own demonstrations, recorded with it)",
              ["representation.params.features=[release_offset,drag_outcome]",
               "policy.params.input_features=[drag_gain]"]),
+    "drag_skip": ("the drag_gain prior with a learned skip path to the Q-values (feature_skip: 10, one reward unit "
+                  "k per unit of gain): the DQN learns a correction to the drag model's prediction (the drag "
+                  "variant's demonstrations)",
+                  ["representation.params.features=[release_offset,drag_outcome]",
+                   "policy.params.input_features=[drag_gain]", "policy.params.feature_skip=10.0"]),
     "release_wide": ("release-aware input + dilated convolutions + CoordConv + avoid_repeats",
                      [RELEASE, "policy.params.dilations=[1,2,4,8,1]", "policy.params.coord_channels=true",
                       "policy.params.avoid_repeats=true"]),

@@ -369,6 +369,23 @@ def test_a_missing_feature_plane_is_one_line_naming_what_the_state_has():
         p.act(featured_state([(1, 1)], {}), rng=np.random.default_rng(0), explore=False)
 
 
+def test_a_feature_skip_adds_the_weighted_planes_to_the_q_values_and_learns_its_weight():
+    cells = [(2, 3), (2, 4), (5, 9)]
+    plain = policy(input_features=["release_drow", "release_dcol"], batch_norm=False)
+    skip = policy(input_features=["release_drow", "release_dcol"], batch_norm=False, feature_skip=10.0)
+    skip.network.body.load_state_dict(plain.network.body.state_dict())  # the same body: only the skip differs
+    state = featured_state(cells, {(5, 9): (0.5, -0.2)})
+    difference = (skip.action_values(state) - plain.action_values(state)).reshape(10, 16)
+    expected = np.zeros((10, 16))
+    expected[5, 9] = 10.0 * (0.5 - 0.2)
+    np.testing.assert_allclose(difference, expected, atol=1e-5)
+    before = skip.network.skip.weight.detach().clone()
+    for t in transitions(12):
+        skip.learn(Transition(state=state, action=5 * 16 + 9, reward=t.reward, next_state=featured_state(cells, {}),
+                              terminated=True), updates=1)
+    assert not torch.equal(skip.network.skip.weight.detach(), before)
+
+
 def test_dilated_convolutions_and_coordinates_widen_what_a_cell_sees():
     def reach(**params: object) -> int:
         """How many columns away an input change at column 0 moves the outputs."""
@@ -390,6 +407,7 @@ def test_dilated_convolutions_and_coordinates_widen_what_a_cell_sees():
     ({"dilations": [1, 2, 0, 1, 1]}, "between 1 and 16"),
     ({"input_features": ["a", "a"]}, "names a plane twice"),
     ({"input_features": ["release_drow"], "augment": "mirror"}, "cannot be used with input_features"),
+    ({"feature_skip": 1.0}, "name them in input_features"),
 ])
 def test_bad_network_params_are_refused(params, message):
     with pytest.raises(ValueError, match=message):

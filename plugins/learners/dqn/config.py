@@ -41,6 +41,12 @@ class DQNConfig(ComponentConfig):
         description="Feature planes of the state (State.features, named by the representation: grid_path gives "
         "release_drow, release_dcol, release_distance) appended as input channels. Empty: the paper's input, the "
         "grid alone.")
+    feature_skip: float | None = Field(
+        default=None,
+        description="With input_features: a learned linear path from the feature planes straight to the Q-value "
+        "map (a 1x1 convolution added to the network's output, each plane's weight starting at this value, in "
+        "reward units per unit of the plane), so the network learns a correction to a prior such as grid_path's "
+        "drag_gain instead of having to pass it through five layers. None: no such path (the paper's network).")
     avoid_repeats: bool = Field(
         default=False,
         description="Within an episode, when the state comes back unchanged (the grid identical), do not choose an "
@@ -125,6 +131,8 @@ class DQNConfig(ComponentConfig):
     def _features_unique_and_not_mirrored(self) -> DQNConfig:
         if len(set(self.input_features)) != len(self.input_features):
             raise ValueError(f"input_features names a plane twice: {self.input_features}")
+        if self.feature_skip is not None and not self.input_features:
+            raise ValueError("feature_skip adds the input feature planes to the Q-values: name them in input_features")
         if self.input_features and self.augment == "mirror":
             raise ValueError("augment 'mirror' cannot be used with input_features (a feature plane's meaning under "
                              "a mirror is the representation's, e.g. an offset changes sign): use one of them")

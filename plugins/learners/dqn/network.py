@@ -6,7 +6,8 @@ planes (``input_features``) and two coordinate channels (``coord_channels``, Coo
 ``conv_layers - 1`` blocks of a 'same'-padded (optionally dilated) convolution, spatial batch
 normalisation and ReLU, and a last convolution to one
 channel: the Q-value map phi_Q(s_t) of the grid's size, flattened to ``rows * cols`` action values
-in row-major order (action ``a = i * cols + j`` is cell ``(i, j)``).
+in row-major order (action ``a = i * cols + j`` is cell ``(i, j)``). With ``feature_skip`` a 1x1
+convolution of the feature planes alone is added to that map (a learned prior term).
 """
 
 from __future__ import annotations
@@ -55,6 +56,10 @@ class GridQNetwork(nn.Module):
             layers.append(nn.ReLU())
             in_channels = config.channels
         self.body = nn.Sequential(*layers)
+        self.skip: nn.Conv2d | None = None
+        if config.feature_skip is not None:
+            self.skip = nn.Conv2d(self.features, 1, 1, bias=False)
+            nn.init.constant_(self.skip.weight, config.feature_skip)
         rows_axis = torch.linspace(-1.0, 1.0, rows).view(rows, 1).expand(rows, cols)
         cols_axis = torch.linspace(-1.0, 1.0, cols).view(1, cols).expand(rows, cols)
         self.register_buffer("coordinate_planes", torch.stack([rows_axis, cols_axis]), persistent=False)
@@ -83,5 +88,10 @@ class GridQNetwork(nn.Module):
         batch = grid.unsqueeze(0) if unbatched else grid
         if features is not None and unbatched:
             features = features.unsqueeze(0)
-        values: torch.Tensor = self.body(self.encode(batch, features)).flatten(1)
+        inputs = self.encode(batch, features)
+        output = self.body(inputs)
+        if self.skip is not None:
+            start = STATE_LEVELS if self.encoding == "one_hot" else 1
+            output = output + self.skip(inputs[:, start:start + self.features])
+        values: torch.Tensor = output.flatten(1)
         return values[0] if unbatched else values
