@@ -19,8 +19,8 @@ Asked for by name (``grid_path``'s ``features``; ``release_offset`` by default),
   a follow-the-leader drag model of its perceived key-point path (:mod:`.dlo.drag`): the grasped key
   point is put on its projected release point and the rest follows where pulled, spread over each
   of ``bends`` stiffness widths and averaged. A prior a learner can correct, not the simulator's
-  outcome: the oracle's greedy pick by this model (``model: drag``) solves 23-43 % of the ``paper``
-  protocol's scenarios within 12 steps here, the one-step simulated pick 70 %.
+  outcome: on recorded demonstrations its own greedy pick is the simulated best cell in 44 % of
+  unseen states, a trained network's 30-37 % (``benchmarks/results/dqn_mujoco/offline_drag.md``).
 """
 
 from __future__ import annotations
