@@ -32,8 +32,8 @@ import numpy as np
 from manipipe.core.types import FloatArray
 
 from .dlo.drag import stiff_drag
-from .dlo.grid import cell_of_pixel, key_point_in_cell, spatial_grid
-from .dlo.raster import rasterize_path, rope_width_px
+from .dlo.grid import cell_of_pixel, key_point_in_cell
+from .dlo.raster import coarse_grid, rope_width_px
 from .dlo.release import projection_index
 from .dlo.state import combine_state, overlap_score
 
@@ -72,11 +72,6 @@ def release_offset_planes(current_grid: np.ndarray, current_path: FloatArray | N
     return {"release_drow": drow / rows, "release_dcol": dcol / cols, "release_distance": distance}
 
 
-DRAG_RASTER_WIDTH = 240
-"""The drag model's predicted masks are drawn on a copy of the image this many pixels wide (or the image's own
-size when smaller), as the oracle's drag lookahead does: the grid's cells are tens of pixels wide."""
-
-
 def drag_gain_plane(current_grid: np.ndarray, target_grid: np.ndarray, current_path: FloatArray | None,
                     current_mask: np.ndarray | None, target_path: FloatArray, *, height: int, width: int,
                     grid_threshold: float, bends: Sequence[float]) -> dict[str, FloatArray]:
@@ -102,18 +97,16 @@ def drag_gain_plane(current_grid: np.ndarray, target_grid: np.ndarray, current_p
         return {"drag_gain": gain}
     path = np.asarray(current_path, dtype=np.float64)
     segment = float(np.mean(np.linalg.norm(np.diff(path, axis=0), axis=1)))
-    scale = max(1, width // DRAG_RASTER_WIDTH)
-    small_w, small_h = max(1, width // scale), max(1, height // scale)
-    thickness = max(1.0, rope_width_px(current_mask, path) / scale)
+    thickness = rope_width_px(current_mask, path)
     n, m = len(path), len(target_path)
     for i, j in zip(*np.nonzero(current_grid), strict=True):
         k = key_point_in_cell(path, int(i), int(j), height=height, width=width, rows=rows, cols=cols)
         release = np.asarray(target_path[projection_index(k, n=n, m=m)], dtype=np.float64)
         predicted = 0.0
         for bend in bends:
-            moved = stiff_drag(path, k, release, segment=segment, bend=float(bend)) / scale
-            grid = spatial_grid(rasterize_path(moved, width=small_w, height=small_h, thickness_px=thickness),
-                                rows=rows, cols=cols, threshold=grid_threshold)
+            moved = stiff_drag(path, k, release, segment=segment, bend=float(bend))
+            grid = coarse_grid(moved, width=width, height=height, thickness_px=thickness, rows=rows, cols=cols,
+                               threshold=grid_threshold)
             predicted += overlap_score(combine_state(grid, target_grid)) / len(bends)
         gain[i, j] = (predicted - rho) / (1.0 - rho)
     return {"drag_gain": gain}

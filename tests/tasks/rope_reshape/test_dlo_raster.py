@@ -85,3 +85,16 @@ def test_validation(kwargs, fragment):
     args = {"path_px": [[0.0, 0.0], [3.0, 3.0]], "width": 5, "height": 5, "thickness_px": 1.0, **kwargs}
     with pytest.raises(InvalidInputError, match=fragment):
         rasterize_path(**args)
+
+
+def test_a_coarse_grid_of_a_large_image_is_the_full_size_rasters_grid():
+    from manipipe.plugins.tasks.rope_reshape.dlo.grid import spatial_grid
+    from manipipe.plugins.tasks.rope_reshape.dlo.raster import coarse_grid
+
+    # a diagonal rope across a 960 x 600 image: drawn at 240 x 150 (a quarter), the same 10 x 16 cells
+    path = np.column_stack([np.linspace(30.0, 930.0, 40), np.linspace(40.0, 560.0, 40)])
+    full = spatial_grid(rasterize_path(path, width=960, height=600, thickness_px=12.0), rows=10, cols=16,
+                        threshold=0.1)
+    coarse = coarse_grid(path, width=960, height=600, thickness_px=12.0, rows=10, cols=16, threshold=0.1)
+    assert coarse.shape == (10, 16) and coarse.sum() >= 16
+    assert np.count_nonzero(coarse != full) <= 2  # only cells at the threshold's edge may differ

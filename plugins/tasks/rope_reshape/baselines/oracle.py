@@ -73,9 +73,9 @@ from manipipe.core.types import State
 
 from ..config import OracleConfig
 from ..dlo.drag import stiff_drag
-from ..dlo.grid import key_point_in_cell, spatial_grid
+from ..dlo.grid import key_point_in_cell
 from ..dlo.path import orient_like, self_crossings
-from ..dlo.raster import rasterize_path, rope_width_px
+from ..dlo.raster import coarse_grid, rope_width_px
 from ..dlo.release import projection_index
 from ..dlo.state import combine_state, overlap_score
 from ..state import RopeState
@@ -240,9 +240,7 @@ class OraclePolicy(GraspPolicy):
         flat = vertices[:, :2]
         target_xy = np.asarray(target, dtype=np.float64)[:, :2]
         segment = float(np.mean(np.linalg.norm(np.diff(flat, axis=0), axis=1)))
-        scale = max(1, camera.width // 240)
-        width, height = camera.width // scale, camera.height // scale
-        thickness = max(1.0, rope_width_px(state.current_mask, state.current_path) / scale)
+        thickness = rope_width_px(state.current_mask, state.current_path)
         error_now = float(np.mean(displacements(flat, target_xy)))
         target_crossings = self_crossings(target_xy)
         scores: dict[int, tuple[float, float, int]] = {}
@@ -262,9 +260,9 @@ class OraclePolicy(GraspPolicy):
             score = 0.0
             for bend in cfg.bends:
                 moved = stiff_drag(flat, grasped, release, segment=segment, bend=bend)
-                pixels = camera.project(np.column_stack([moved, vertices[:, 2]])) / scale
-                mask = rasterize_path(pixels, width=width, height=height, thickness_px=thickness)
-                grid = spatial_grid(mask, rows=rows, cols=cols, threshold=cfg.grid_threshold)
+                pixels = camera.project(np.column_stack([moved, vertices[:, 2]]))
+                grid = coarse_grid(pixels, width=camera.width, height=camera.height, thickness_px=thickness,
+                                   rows=rows, cols=cols, threshold=cfg.grid_threshold)
                 value = overlap_score(combine_state(grid, state.target_grid))
                 if error_now > 0.0:
                     error = float(np.mean(displacements(moved, target_xy)))

@@ -10,9 +10,14 @@ from numpy.typing import ArrayLike, NDArray
 
 from manipipe.core.validation import finite_float, integer
 
+from .grid import spatial_grid
 from .path import as_path
 
-__all__ = ["rasterize_path", "rope_width_px"]
+__all__ = ["COARSE_WIDTH", "coarse_grid", "rasterize_path", "rope_width_px"]
+
+COARSE_WIDTH = 240
+"""Predicted ropes are drawn on a copy of the image about this many pixels wide (by an integer factor; the image's
+own size when smaller) before they are reduced to a grid: the grid's cells are tens of pixels wide."""
 
 
 def rasterize_path(path_px: ArrayLike, *, width: int, height: int, thickness_px: float) -> NDArray[np.bool_]:
@@ -80,3 +85,17 @@ def rope_width_px(mask: ArrayLike | None, path_px: ArrayLike | None, *, default:
         return default
     length = float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1)))
     return float(np.count_nonzero(mask)) / length if length > 0 else default
+
+
+def coarse_grid(path_px: ArrayLike, *, width: int, height: int, thickness_px: float, rows: int, cols: int,
+                threshold: float) -> NDArray[np.uint8]:
+    """The spatial grid of a rope drawn along ``path_px`` (full-image pixels), drawn at :data:`COARSE_WIDTH`.
+
+    The image is reduced by the integer factor ``max(1, width // COARSE_WIDTH)``; the path and the
+    thickness are scaled by it (the thickness to at least 1 px). What a drag model's predicted rope
+    looks like on the grid, at a sixteenth of the full-size raster's cost on a 960-wide image.
+    """
+    scale = max(1, int(width) // COARSE_WIDTH)
+    mask = rasterize_path(np.asarray(path_px, dtype=np.float64) / scale, width=max(1, int(width) // scale),
+                          height=max(1, int(height) // scale), thickness_px=max(1.0, thickness_px / scale))
+    return spatial_grid(mask, rows=rows, cols=cols, threshold=threshold)
