@@ -113,6 +113,16 @@ class DloSegmentationConfig(ComponentConfig):
     min_area_px: int = Field(default=30, ge=1, description="Pieces of the mask smaller than this are dropped.")
     n_keypoints: int = Field(default=64, ge=2, le=1000, description="Key points of the skeleton path.")
     threads: int = Field(default=1, ge=0, le=256, description="torch threads for inference (0: torch's default).")
+    refine: Literal["guided", "none"] = Field(
+        default="guided",
+        description="How the network's coarse mask is brought to the frame's size. guided: the fast guided filter "
+        "(He and Sun 2015) with the frame as the colour guide, so the mask's edges follow the frame's at its "
+        "resolution; none: its logits bilinearly upsampled (the mask edges of the network's input scale).")
+    refine_radius_px: float = Field(default=8.0, gt=0.0, le=100.0,
+                                    description="The guided filter's window radius, in frame pixels.")
+    refine_eps: float = Field(default=3e-4, gt=0.0, le=1.0,
+                              description="The guided filter's regulariser (colour variance, colour in [0, 1]): "
+                              "larger follows the frame's edges less.")
 
     @field_validator("weights")
     @classmethod

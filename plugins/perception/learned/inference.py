@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import hashlib
 from functools import lru_cache
 from pathlib import Path
 
@@ -52,20 +51,21 @@ def network_output(weights: LoadedWeights, rgb: NDArray[np.uint8],
                    head: str) -> tuple[NDArray[np.float32], NDArray[np.float64]]:
     """The network's ``head`` output ``(C, h, w)`` on ``rgb`` fitted to its input size, and the frame-to-input map.
 
-    ``head``: ``segmentation`` or ``endpoints``. The last image's outputs are kept (keyed by a digest of
-    its pixels), so asking for the other head of a two-headed network on the same image runs nothing.
+    ``head``: ``segmentation`` or ``endpoints``. The last image's outputs are kept with a copy of it (a
+    comparison of the pixels is a tenth of a digest's cost), so asking for the other head of a two-headed
+    network on the same image runs nothing.
     """
     height, width = rgb.shape[:2]
     matrix = fit_matrix((width, height), weights.input_size, zoom=1.0, flip_u=False, flip_v=False)
-    key = hashlib.blake2b(np.ascontiguousarray(rgb).data, digest_size=16).hexdigest() + str(rgb.shape)
-    if weights.last is None or weights.last[0] != key:
+    last = weights.last
+    if last is None or last[0].shape != rgb.shape or not np.array_equal(last[0], rgb):
         fitted = fit_image(np.ascontiguousarray(rgb), matrix, weights.input_size,
                            str(weights.recipe.get("fit", "sampled")))  # as the weights were trained
         tensor = torch.from_numpy(np.ascontiguousarray(fitted)).permute(2, 0, 1)[None].float() / 255.0
         outputs = {name: np.ascontiguousarray(value[0].numpy(), dtype=np.float32)
                    for name, value in heads(weights.inference_network, tensor).items()}
-        weights.last = (key, outputs)
-    outputs = weights.last[1]
+        last = weights.last = (np.array(rgb, dtype=np.uint8, copy=True), outputs)
+    outputs = last[1]
     if head not in outputs:
         raise InputError(f"the {weights.kind} network has no {head} output")
     return outputs[head], matrix

@@ -14,6 +14,7 @@ from manipipe.core.types import BoolArray, Observation, Percept
 from manipipe.plugins.perception.threshold.segmenter import percept_from_mask
 
 from .config import DloSegmentationConfig
+from .guided_filter import guided_mask, working_scale
 from .inference import network_output, opencv_matrix, resolve_weights
 
 __all__ = ["DloSegmentationPerception"]
@@ -22,8 +23,9 @@ __all__ = ["DloSegmentationPerception"]
 class DloSegmentationPerception(Perception):
     """Every cable-like pixel by a network trained on self-labelled renders; the largest piece is the rope.
 
-    The image is fitted to the network's input (aspect kept), its logits mapped back to the frame
-    (bilinear) and thresholded; then, as ``threshold`` does with its mask: connected pieces, the
+    The image is fitted to the network's input (aspect kept), its probability mapped back to the
+    frame by the fast guided filter under the frame's colour (``refine: guided``; ``none``: its logits
+    bilinearly) and thresholded; then, as ``threshold`` does with its mask: connected pieces, the
     skeleton's longest trail, the ordered key points. Used under ``ariadne`` (``mask: learned``)
     every piece is kept and the walk picks the rope. Deterministic (``rng`` unused).
     """
@@ -51,15 +53,30 @@ class DloSegmentationPerception(Perception):
             torch.set_num_threads(self.config.threads)
         output, matrix = network_output(self.weights, rgb, "segmentation")
         height, width = rgb.shape[:2]
-        logits = cv2.warpAffine(output[0], opencv_matrix(matrix), (width, height),
-                                flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_REPLICATE)
-        level = float(np.log(self.config.threshold / (1.0 - self.config.threshold)))
-        return np.asarray(logits > level)
+        if self.config.refine == "none":
+            logits = cv2.warpAffine(output[0], opencv_matrix(matrix), (width, height),
+                                    flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_REPLICATE)
+            level = float(np.log(self.config.threshold / (1.0 - self.config.threshold)))
+            return np.asarray(logits > level)
+        # The probability at the frame's size divided by the integer scale nearest the network's, then the
+        # guided filter under the frame's colour brings it to the frame's size.
+        scale = working_scale((width, height), self.weights.input_size)
+        coarse = (max(1, width // scale), max(1, height // scale))
+        to_input = opencv_matrix(matrix) @ np.array([[scale, 0.0, (scale - 1) / 2.0], [0.0, scale, (scale - 1) / 2.0],
+                                                     [0.0, 0.0, 1.0]])
+        probability = 1.0 / (1.0 + np.exp(-output[0]))
+        coarse_probability = cv2.warpAffine(probability.astype(np.float32), to_input, coarse,
+                                            flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                                            borderMode=cv2.BORDER_REPLICATE)
+        return guided_mask(rgb, coarse_probability, radius_px=self.config.refine_radius_px, eps=self.config.refine_eps,
+                           level=self.config.threshold)
 
     def cable_pieces(self, rgb: np.ndarray, *, keep: str = "all") -> tuple[BoolArray, int]:
         """The mask's pieces of at least ``min_area_px`` (``keep``: ``all`` or the ``largest``) and their count."""
         mask = self.cable_mask(rgb)
-        n_labels, labels, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
+        # BBDT (Grana et al.): the same labels and stats as OpenCV's default here, in a third of its time.
+        n_labels, labels, stats, _ = cv2.connectedComponentsWithStatsWithAlgorithm(
+            mask.astype(np.uint8), 8, cv2.CV_32S, cv2.CCL_BBDT)
         areas = stats[1:n_labels, cv2.CC_STAT_AREA]
         big = np.flatnonzero(areas >= self.config.min_area_px)
         if big.size == 0:

@@ -50,8 +50,8 @@ class LoadedWeights:
         self.input_size = input_size
         self.recipe = dict(recipe)
         self.training = dict(training)
-        self.last: tuple[str, dict[str, NDArray[np.float32]]] | None = None
-        """The last image's digest and the network's outputs on it (see ``inference.network_output``)."""
+        self.last: tuple[NDArray[np.uint8], dict[str, NDArray[np.float32]]] | None = None
+        """A copy of the last image and the network's outputs on it (see ``inference.network_output``)."""
 
 
 def save_weights(path: Path, network: RopeNetwork, *, kind: str, input_size: tuple[int, int], recipe: Mapping[str, Any],
