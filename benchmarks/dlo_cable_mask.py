@@ -3,12 +3,13 @@
 Usage (from the repository root, after ``manipipe perception-data`` wrote the held-out renders)::
 
     .venv/bin/python benchmarks/dlo_cable_mask.py --data data/dlo_held_out --weights shipped runs/rope/weights.ckpt \
-        --out benchmarks/results/dlo_perception/cable_mask_iou.json
+        --refine guided none --out benchmarks/results/dlo_perception/cable_mask_iou.json
 
 ``dlo_segmentation`` with ``keep: all`` (every cable piece, not only the largest) runs each weights file
 on every frame at its full size (960x600); its mask is scored by IoU against the frame's mask of every
-cable (the rope and the other cables: what the network is taught to mark). Written: for each weights
-file and ``ENGINE/APPEARANCE``, the mean and the median IoU over the frames, and a Markdown table beside
+cable (the rope and the other cables: what the network is taught to mark), with each ``--refine`` (the
+guided filter under the frame's colour, or the logits bilinearly upsampled). Written: for each weights
+file, refinement and ``ENGINE/APPEARANCE``, the mean and the median IoU over the frames, and a Markdown table beside
 the JSON.
 """
 
@@ -27,8 +28,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run as a script:
 from benchmarks.dlo_perception import observation  # the perception benchmark's observation of a frame
 
 
-def cable_mask_iou(data: Path, weights: Sequence[str], *, limit: int | None = None) -> dict[str, Any]:
-    """``{weights: {"ENGINE/APPEARANCE": [mean IoU, median IoU, frames]}}`` over the dataset's frames."""
+def cable_mask_iou(data: Path, weights: Sequence[str], *, refines: Sequence[str] = ("guided",),
+                   limit: int | None = None) -> dict[str, Any]:
+    """``{"WEIGHTS, refine: R": {"ENGINE/APPEARANCE": [mean IoU, median IoU, frames]}}`` over the dataset's frames.
+
+    ``refines``: how the coarse mask is brought to the frame's size (``dlo_segmentation``'s ``refine``).
+    """
     from tqdm import tqdm
 
     from manipipe.plugins.perception.learned.dataset import DloDataset
@@ -37,10 +42,10 @@ def cable_mask_iou(data: Path, weights: Sequence[str], *, limit: int | None = No
     frames = DloDataset(data)
     count = len(frames) if limit is None else min(limit, len(frames))
     out: dict[str, Any] = {}
-    for name in weights:
-        segmenter = DloSegmentationPerception({"weights": name, "keep": "all"})
+    for name, refine in ((name, refine) for name in weights for refine in refines):
+        segmenter = DloSegmentationPerception({"weights": name, "keep": "all", "refine": refine})
         scores: dict[str, list[float]] = {}
-        for position in tqdm(range(count), desc=f"cable mask {name}", unit="frame", file=sys.stderr):
+        for position in tqdm(range(count), desc=f"cable mask {name} ({refine})", unit="frame", file=sys.stderr):
             frame = frames[position]
             percept = segmenter.perceive(observation(frame), rng=np.random.default_rng(0))
             mask = percept.mask if percept.found and percept.mask is not None else np.zeros_like(frame.cables)
@@ -48,7 +53,7 @@ def cable_mask_iou(data: Path, weights: Sequence[str], *, limit: int | None = No
             iou = float((mask & frame.cables).sum()) / union if union else 1.0
             key = f"{frame.meta.get('engine')}/{frame.meta.get('appearance')}"
             scores.setdefault(key, []).append(iou)
-        out[name] = {key: [round(float(np.mean(v)), 3), round(float(np.median(v)), 3), len(v)]
+        out[f"{name}, refine: {refine}"] = {key: [round(float(np.mean(v)), 3), round(float(np.median(v)), 3), len(v)]
                      for key, v in sorted(scores.items())}
     return out
 
@@ -74,9 +79,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--data", type=Path, required=True, help="a dataset folder written by perception-data")
     parser.add_argument("--weights", nargs="+", default=["shipped"], help="weights files ('shipped': the package's)")
     parser.add_argument("--out", type=Path, required=True, help="the JSON file to write (its .md beside it)")
+    parser.add_argument("--refine", nargs="+", default=["guided"], choices=["guided", "none"],
+                        help="how the coarse mask is brought to the frame's size (dlo_segmentation's refine)")
     parser.add_argument("--limit", type=int, default=None, help="score only the first N frames")
     args = parser.parse_args(argv)
-    result = cable_mask_iou(args.data, args.weights, limit=args.limit)
+    result = cable_mask_iou(args.data, args.weights, refines=args.refine, limit=args.limit)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=1) + "\n")
     args.out.with_suffix(".md").write_text(table(result))
