@@ -112,3 +112,19 @@ def test_bad_refinement_params_are_one_clear_line() -> None:
         registry.build("perception", "dlo_segmentation", {"refine_eps": 0.0})
     with pytest.raises(InputError, match="refine"):
         registry.build("perception", "ariadne", {"mask": "learned", "segmentation": {"refine": "sharpen"}})
+
+
+def test_the_shipped_segmenter_marks_a_rope_more_exactly_with_the_guided_filter() -> None:
+    from manipipe.core.testing.examples import example_camera
+    from manipipe.core.types import CameraImage, Observation
+    from manipipe.plugins.perception.learned.segmentation import DloSegmentationPerception
+
+    rgb, truth = _rope_frame(np.random.default_rng(5), size=(960, 600))  # the renders' size: a third for the net
+    observation = Observation(images={"cam": CameraImage(rgb=rgb, camera=example_camera(960, 600))})
+    scores = {}
+    for refine in ("guided", "none"):
+        percept = DloSegmentationPerception({"refine": refine}).perceive(observation, rng=np.random.default_rng(0))
+        assert percept.found and percept.mask is not None, percept.reason
+        scores[refine] = _iou(percept.mask, truth)
+    assert scores["guided"] > 0.9
+    assert scores["guided"] > scores["none"] + 0.02

@@ -62,7 +62,9 @@ class DloSegmentationPerception(Perception):
         # guided filter under the frame's colour brings it to the frame's size.
         scale = working_scale((width, height), self.weights.input_size)
         coarse = (max(1, width // scale), max(1, height // scale))
-        to_input = opencv_matrix(matrix) @ np.array([[scale, 0.0, (scale - 1) / 2.0], [0.0, scale, (scale - 1) / 2.0],
+        # coarse pixel centre (x, y) -> frame pixel centre ((x + 0.5) sx - 0.5, (y + 0.5) sy - 0.5) -> the input
+        sx, sy = width / coarse[0], height / coarse[1]
+        to_input = opencv_matrix(matrix) @ np.array([[sx, 0.0, (sx - 1) / 2.0], [0.0, sy, (sy - 1) / 2.0],
                                                      [0.0, 0.0, 1.0]])
         probability = 1.0 / (1.0 + np.exp(-output[0]))
         coarse_probability = cv2.warpAffine(probability.astype(np.float32), to_input, coarse,
