@@ -46,7 +46,10 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "release+drag": {"input_features": [*FEATURES, "drag_gain"]},
     "drag+skip": {"input_features": ["drag_gain"], "feature_skip": 0.0},
     "drag+skip10": {"input_features": ["drag_gain"], "feature_skip": 10.0},
+    "percell": {"input_features": ["drag_gain", *FEATURES, *LANDING], "kernel_size": 1},
 }
+"""``percell``: five 1x1 convolutions, so a cell's value depends on that cell's inputs alone (the drag plane,
+the release offsets and what the release cell shows): the most constrained function of those planes."""
 
 
 def landing_planes(values: np.ndarray, offsets: np.ndarray) -> np.ndarray:
