@@ -16,6 +16,7 @@ the JSON.
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import sys
 from collections.abc import Sequence
@@ -42,7 +43,7 @@ def cable_mask_iou(data: Path, weights: Sequence[str], *, refines: Sequence[str]
     frames = DloDataset(data)
     count = len(frames) if limit is None else min(limit, len(frames))
     out: dict[str, Any] = {}
-    for name, refine in ((name, refine) for name in weights for refine in refines):
+    for name, refine in itertools.product(weights, refines):
         segmenter = DloSegmentationPerception({"weights": name, "keep": "all", "refine": refine})
         scores: dict[str, list[float]] = {}
         for position in tqdm(range(count), desc=f"cable mask {name} ({refine})", unit="frame", file=sys.stderr):
