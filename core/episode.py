@@ -2,10 +2,10 @@
 
 One decision step (:meth:`DecisionStep.act`): the representation maps the policy's action to a
 grasp target, the release rule gives the release target, the task executes the decision as a
-sequence of motion primitives on the scene (and waits for the scene if it wants to), the scene
-is observed and perceived, the task computes the reward from the states and the primitives'
-results and its declared metrics. Perception failures, void grasps and simulator faults are
-recorded in the step, never raised.
+sequence of motion primitives on the scene (and waits for the scene if it wants to), perception
+hears what the action did (:class:`ActionOutcome`), the scene is observed and perceived, the
+task computes the reward from the states and the primitives' results and its declared metrics.
+Perception failures, void grasps and simulator faults are recorded in the step, never raised.
 
 One episode loop (:func:`run_episode`): training and evaluation differ only in their
 :class:`EpisodeControl` (who acts, when the episode stops, what is learned).
@@ -25,6 +25,7 @@ from .errors import InputError
 from .interfaces import GraspPolicy, MotionPrimitive, Perception, Planner, ReleaseRule, Scene, ShapeRepresentation, Task
 from .seeding import spawn_seed
 from .types import (
+    ActionOutcome,
     Goal,
     GraspTarget,
     Observation,
@@ -177,6 +178,7 @@ class DecisionStep:
         if started is not None:
             observation = with_controller(scene.observe(), started.controller)
         self.goal = scenario.goal
+        self.perception.begin_episode()
         percept, state = self.perceive(observation, scenario.goal)
         return observation, percept, state
 
@@ -184,7 +186,7 @@ class DecisionStep:
         """Start ``scenario``'s goal on the scene as it lies (no reset): the first observation, percept and state.
 
         Training changes the goal this way when it keeps the scene (``train.keep_scene``): a new goal,
-        the world as the last one left it.
+        the world as the last one left it (and perception keeps what the last goal's actions taught it).
         """
         scene = self.scene
         if self.planner is not None:
@@ -215,6 +217,11 @@ class DecisionStep:
         if fault is None and not health.ok:
             fault = health.reason
         results = dict(execution.results)
+        void_pick = any(r.failure == "void_grasp" for r in results.values())
+        if fault is None:  # what the robot knows its action did, before it looks again
+            self.perception.observe_outcome(ActionOutcome(
+                grasp=grasp, release=release, results=results, void_grasp=void_pick,
+                completed=bool(results) and all(r.success for r in results.values())))
         if fault is not None:
             # The scene is reset by the next episode; report this step as failed with the reason.
             observation = Observation()
@@ -228,7 +235,7 @@ class DecisionStep:
         metrics = task.metrics(state=state, next_state=next_state, results=results)
         terminated = fault is None and task.is_terminal(next_state)
         truncated = fault is not None or (not terminated and task.is_truncated(step=step + 1))
-        void = any(r.failure == "void_grasp" for r in results.values()) or (grasp.void and not results)
+        void = void_pick or (grasp.void and not results)
         record = StepRecord(
             step=step, action=action, cell=grasp.cell, reward=reward, metrics=metrics, void_grasp=void,
             perception_failed=not percept.found, fault=fault, terminated=terminated, truncated=truncated,

@@ -16,6 +16,7 @@ within each milestone, failures by cause.
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -159,7 +160,8 @@ class Trainer:
             "recording": self.record.episodes if self.record is not None and not self.record.end else None,
             # The scene the next episode goes on from (train.keep_scene); None where it resets.
             "scene": {"episode": self._scene_episode, "since": self._scene_since,
-                      "state": self.pipeline.scene.export_state()} if self._keep_scene else None,
+                      "state": self.pipeline.scene.export_state(),
+                      "perception": self.pipeline.stepper.perception.memory_state()} if self._keep_scene else None,
         }
 
     def restore(self, state: dict[str, Any]) -> None:
@@ -192,6 +194,7 @@ class Trainer:
             self._scene_episode, self._scene_since = int(kept["episode"]), int(kept["since"])
             self.pipeline.stepper.reset(self._scenario(self._scene_episode))
             self.pipeline.scene.import_state(kept["state"])
+            self.pipeline.stepper.perception.load_memory_state(kept.get("perception"))
         self.rng.bit_generator.state = state["rng"]["acting"]
         self.pipeline.perception_rng.bit_generator.state = state["rng"]["perception"]
         self._checkpointed = self.result.transitions
@@ -268,12 +271,14 @@ class Trainer:
         if not due:
             return
         perception = self.pipeline.perception_rng.bit_generator.state
+        memory = copy.deepcopy(self.pipeline.stepper.perception.memory_state())
         snapshot = self.pipeline.scene.save_state() if self._keep_scene else None
         records = self.evaluate_budget(self)
         if snapshot is not None:  # the evaluation reset the scene: put the kept one back
             self.pipeline.scene.restore_state(snapshot)
             self.pipeline.scene.discard_state(snapshot)
         self.pipeline.perception_rng.bit_generator.state = perception
+        self.pipeline.stepper.perception.load_memory_state(memory)
         # One evaluation serves every count this episode passed.
         self.result.budget.append({"points": due, "transitions": self.result.transitions,
                                    "planned": self.result.planned, "records": records})

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Iterator
 from contextlib import contextmanager
 
@@ -15,8 +16,9 @@ class SimulatedTransitionModel(TransitionModel):
 
     The step is the pipeline's own (:meth:`DecisionStep.act`: the task's primitives, observe,
     perceive, reward), so the prediction is exactly what acting would give. The scene is restored
-    from a snapshot (:meth:`Scene.save_state`) and the perception RNG from its saved state, so
-    predicting changes no later number of the run.
+    from a snapshot (:meth:`Scene.save_state`), the perception RNG and the perception's memory
+    (:meth:`~manipipe.core.interfaces.perception.Perception.memory_state`) from their saved states,
+    so predicting changes no later number of the run.
 
     Args:
         stepper: the decision step whose scene (one that ``supports_snapshots``) is simulated; the
@@ -45,6 +47,7 @@ class SimulatedTransitionModel(TransitionModel):
         scene = stepper.scene
         snapshot = scene.save_state()
         rng_state = stepper.perception_rng.bit_generator.state
+        memory = copy.deepcopy(stepper.perception.memory_state())
         try:
             _, _, next_state, record = stepper.act(state, int(action))
             self.predictions += 1
@@ -56,3 +59,4 @@ class SimulatedTransitionModel(TransitionModel):
             scene.restore_state(snapshot)
             scene.discard_state(snapshot)
             stepper.perception_rng.bit_generator.state = rng_state
+            stepper.perception.load_memory_state(memory)

@@ -314,6 +314,30 @@ class PrimitiveResult:
 
 
 @dataclass(frozen=True, kw_only=True)
+class ActionOutcome:
+    """What one executed decision did, as the robot itself knows it (told to perception after each step).
+
+    A robot knows where it grasped and released, and whether its gripper closed on nothing; a
+    perception that remembers this can tell the object it acts on from look-alikes that never move
+    (:meth:`~manipipe.core.interfaces.perception.Perception.observe_outcome`).
+
+    Attributes:
+        grasp: the grasp target the decision went for.
+        release: the release target.
+        results: each primitive the task ran, by name.
+        void_grasp: a primitive reported a void grasp: the gripper closed where the object was seen and
+            caught nothing (not a grasp the representation declined before anything ran).
+        completed: primitives ran and every one succeeded: the object was taken to the release target.
+    """
+
+    grasp: GraspTarget
+    release: ReleaseTarget
+    results: Mapping[str, PrimitiveResult] = field(default_factory=dict)
+    void_grasp: bool = False
+    completed: bool = False
+
+
+@dataclass(frozen=True, kw_only=True)
 class Execution:
     """What a task's :meth:`~manipipe.core.interfaces.task.Task.execute` did for one decision.
 

@@ -465,3 +465,40 @@ def test_learning_from_the_demonstrators_plans_stores_its_simulated_alternatives
         assert len(set(stored["action"].tolist())) > 2  # they cover other cells than the two acted
     finally:
         pipe.close()
+
+
+def test_perception_hears_every_action_and_a_lookahead_leaves_its_memory_as_it_was(pipeline, monkeypatch):
+    from manipipe.core.simulated_model import SimulatedTransitionModel
+    from manipipe.core.types import ActionOutcome
+
+    goal = pipeline.goals("train")[1]  # collecting a target starts an episode of the perception too
+    perception = pipeline.stepper.perception
+    heard: list[ActionOutcome] = []
+    memory = {"outcomes": 0, "episodes": 0}
+    monkeypatch.setattr(perception, "begin_episode", lambda: memory.update(outcomes=0, episodes=memory["episodes"] + 1))
+
+    def observe(outcome: ActionOutcome) -> None:
+        heard.append(outcome)
+        memory["outcomes"] += 1
+
+    monkeypatch.setattr(perception, "observe_outcome", observe)
+    monkeypatch.setattr(perception, "memory_state", lambda: dict(memory))
+    monkeypatch.setattr(perception, "load_memory_state", lambda state: memory.update(state))
+    _, _, state = pipeline.reset(Scenario(name="heard", goal=goal, seed=41))
+    assert memory == {"outcomes": 0, "episodes": 1}  # a reset starts the perception's episode
+    graspable = np.flatnonzero(state.values.reshape(-1) >= 2)
+    missed = int(np.flatnonzero(state.values.reshape(-1) == 0)[0])  # a cell with no rope in it
+    _, _, _, record = pipeline.act(state, int(graspable[0]), goal)
+    outcome = heard[-1]
+    assert outcome.grasp == record.grasp and outcome.release == record.release and memory["outcomes"] == 1
+    assert outcome.void_grasp == any(r.failure == "void_grasp" for r in record.results.values())
+    assert outcome.completed == (bool(record.results) and all(r.success for r in record.results.values()))
+    _, _, _, empty = pipeline.act(state, missed, goal)
+    assert empty.results["pick"].failure == "void_grasp"  # the gripper closed on the table
+    assert heard[-1].void_grasp and not heard[-1].completed and memory["outcomes"] == 2
+    # a simulated step is heard inside its branch and forgotten after it
+    model = SimulatedTransitionModel(pipeline.stepper)
+    before = dict(memory)
+    with model.branch(state, int(graspable[0])):
+        assert memory["outcomes"] == before["outcomes"] + 1
+    assert memory == before

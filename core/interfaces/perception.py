@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import abc
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 
 from ..errors import InvalidInputError
-from ..types import Observation, Percept
+from ..types import ActionOutcome, Observation, Percept
 from .component import Component
 
 
@@ -31,6 +31,13 @@ class Perception(Component):
     task's :attr:`~manipipe.core.interfaces.task.Task.needs` must be among them. Empty: not declared
     (not checked). A scene in which nothing is found gives ``Percept(found=False,
     reason=...)``, never an exception; malformed input raises :class:`InvalidInputError`.
+
+    A perception may also learn within an episode from what the robot's actions did (interactive
+    perception): the episode loop calls :meth:`begin_episode` whenever the scene is reset and
+    :meth:`observe_outcome` after every executed decision, before the next observation is perceived.
+    What it keeps is its memory, read and put back by :meth:`memory_state` and
+    :meth:`load_memory_state` (a simulated lookahead restores it with the scene; a checkpoint of a kept
+    scene saves it). By default a perception keeps nothing: each image is perceived on its own.
     """
 
     role: ClassVar[str] = "perception"
@@ -49,6 +56,21 @@ class Perception(Component):
         if percept.found and percept.path is not None and (percept.path.ndim != 2 or percept.path.shape[1] != 2):
             raise InvalidInputError(f"{self.registry_name}: percept path must be (n, 2), got {percept.path.shape}")
         return percept
+
+    def begin_episode(self) -> None:
+        """Forget what earlier actions taught: the scene was reset (a new episode, or a collected target)."""
+
+    def observe_outcome(self, outcome: ActionOutcome) -> None:
+        """Hear what the last executed decision did (its grasp, release and whether the gripper caught nothing)."""
+        del outcome
+
+    def memory_state(self) -> Any:
+        """What the perception has learned in this episode (plain values and arrays; None when it keeps nothing)."""
+        return None
+
+    def load_memory_state(self, state: Any) -> None:
+        """Put back a memory :meth:`memory_state` returned."""
+        del state
 
     @abc.abstractmethod
     def _perceive(self, observation: Observation, *, rng: np.random.Generator) -> Percept:

@@ -12,7 +12,15 @@ from pydantic import ValidationError
 from scipy.spatial import cKDTree
 
 from manipipe.core.camera import CameraModel
-from manipipe.core.types import CameraImage, GroundTruth, Observation, Percept
+from manipipe.core.types import (
+    ActionOutcome,
+    CameraImage,
+    GraspTarget,
+    GroundTruth,
+    Observation,
+    Percept,
+    ReleaseTarget,
+)
 from manipipe.plugins.perception.ariadne.config import AriadneConfig
 from manipipe.plugins.perception.ariadne.perception import AriadnePerception
 from manipipe.plugins.perception.ariadne.walk import (
@@ -160,6 +168,42 @@ def test_the_rope_among_the_cables_walked_is_the_longest(choose: str, rope_wins:
         assert on_rope == rope_wins
     else:  # the likeliest walk is either cable's; whichever, it is one whole cable
         assert on_rope or _iou(percept.mask, rope) < 0.2
+
+
+@pytest.mark.parametrize("feedback", ["grasps", "none"])
+def test_a_grasp_that_caught_nothing_turns_the_walk_to_another_cable_and_one_that_held_turns_it_back(
+        feedback: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    observation, rope, centre, ends = _two_cables()
+
+    def component() -> AriadnePerception:
+        made = AriadnePerception({"mask": "threshold", "endpoints": "ground_truth", "feedback": feedback})
+        monkeypatch.setattr(made, "_endpoint_candidates", lambda *args: [ends[k] for k in (3, 1, 2, 0)])
+        return made
+
+    def on_rope(perception: AriadnePerception) -> bool:
+        percept = perception.perceive(observation, rng=np.random.default_rng(0))
+        assert percept.found and percept.mask is not None, percept.reason
+        assert _iou(percept.mask, rope) > 0.7 or _iou(percept.mask, rope) < 0.2  # one whole cable or the other
+        return _iou(percept.mask, rope) > 0.7
+
+    def grasped(pixel: np.ndarray, *, release: np.ndarray | None = None) -> ActionOutcome:
+        return ActionOutcome(grasp=GraspTarget(action=0, cell=(0, 0), pixel=pixel), release=ReleaseTarget(
+            pixel=release), void_grasp=release is None, completed=release is not None)
+
+    perception = component()
+    assert on_rope(perception)  # the longest cable, as without feedback
+    perception.observe_outcome(grasped(centre[30]))  # the gripper closed on the rope and caught nothing
+    assert on_rope(perception) == (feedback == "none")
+    missed = perception.memory_state()
+    perception.observe_outcome(grasped(ends[2], release=centre[150]))  # a grasp that held was let go on the rope
+    assert on_rope(perception)
+    perception.observe_outcome(grasped(centre[175]))  # the rope has not moved since: this walk is not it
+    assert on_rope(perception) == (feedback == "none")
+    again = component()  # a memory put back gives the same choice
+    again.load_memory_state(missed)
+    assert on_rope(again) == (feedback == "none")
+    again.begin_episode()  # a reset forgets
+    assert on_rope(again) and again.memory_state() == {"void_px": [], "held_px": None, "grasps": 0}
 
 
 @pytest.mark.parametrize("known", ["rope", "cable"])

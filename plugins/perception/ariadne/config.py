@@ -56,7 +56,8 @@ class AriadneConfig(ComponentConfig):
     candidates: int = Field(
         default=10, ge=2, le=32,
         description="endpoints: detector: the strongest this many end-point candidates are paired by walks "
-        "(a greedy walk from each to the first other one it reaches: one cable per pair), then each pair walked.")
+        "(a greedy walk from each to the first other one it reaches: one cable per pair), then each pair walked; "
+        "the detector keeps at least this many (its `top_k` is raised to it).")
     choose: Literal["longest", "likeliest", "matching", "length"] = Field(
         default="longest",
         description="Of the cables walked between detected end points, the rope is the longest (other cables in "
@@ -75,6 +76,20 @@ class AriadneConfig(ComponentConfig):
         default=0.0, ge=0.0, le=1e6,
         description="choose: length: the rope's length in image pixels (a fixed camera, or images without a "
         "calibrated camera); 0: not given.")
+    feedback: Literal["grasps", "none"] = Field(
+        default="grasps",
+        description="grasps: within an episode, learn from the robot's own grasps which cable is the rope "
+        "(interactive perception; other cables never move): the rope lies where the last grasp that held let go, "
+        "so a walk through a pixel where the gripper then closed and caught nothing is not the rope, the walk "
+        "through that release point is, and one through no void grasp beats one through an older void grasp. "
+        "The closed walks are ranked by this before `choose`; forgotten at every scene reset. none: every image "
+        "on its own.",
+    )
+    feedback_radius_px: float = Field(
+        default=12.0, gt=0.0, le=200.0,
+        description="feedback: grasps: a walk passes through a grasp or release pixel when its curve comes this "
+        "close (image pixels).",
+    )
     superpixels: Literal["auto", "mask_slic", "slic"] = Field(
         default="auto",
         description="slic: scikit-image SLIC (masked by the mask if any); mask_slic: SLIC's k-means on the mask's "

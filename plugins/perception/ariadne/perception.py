@@ -21,7 +21,7 @@ from skimage.morphology import skeletonize
 
 from manipipe.core.errors import InvalidInputError
 from manipipe.core.interfaces.perception import Perception
-from manipipe.core.types import BoolArray, FloatArray, Observation, Percept
+from manipipe.core.types import ActionOutcome, BoolArray, FloatArray, Observation, Percept
 from manipipe.plugins.perception.threshold.segmenter import ThresholdPerception, resample_uniform
 
 from .config import AriadneConfig
@@ -76,6 +76,12 @@ class AriadnePerception(Perception):
         self._segmenter: Any = None
         self._detector: Any = None
         self._last: tuple[Superpixels, list[int], float] | None = None
+        self._void_px: list[tuple[int, FloatArray]] = []
+        """Where the gripper closed on nothing in this episode, each with its grasp's number (``feedback: grasps``)."""
+        self._held_px: tuple[int, FloatArray] | None = None
+        """The release pixel of the episode's last grasp that held (the rope lies there), with its number."""
+        self._grasps = 0
+        """Grasps heard of in this episode."""
         if self.config.mask == "learned":
             from manipipe.plugins.perception.learned.segmentation import DloSegmentationPerception
 
@@ -83,7 +89,40 @@ class AriadnePerception(Perception):
         if self.config.endpoints == "detector":
             from manipipe.plugins.perception.learned.endpoints import DloEndpointsPerception
 
-            self._detector = DloEndpointsPerception(self.config.detector)
+            # the detector keeps as many candidates as the walk is to pair (its own top_k if that is more)
+            detector = self.config.detector
+            self._detector = DloEndpointsPerception(detector.model_copy(
+                update={"top_k": max(detector.top_k, self.config.candidates)}))
+
+    def begin_episode(self) -> None:
+        """Forget the grasps of the last episode: the rope lies elsewhere now."""
+        self._void_px, self._held_px, self._grasps = [], None, 0
+
+    def observe_outcome(self, outcome: ActionOutcome) -> None:
+        """Remember where a grasp caught nothing (not the rope) and where the last one that held let go (the rope)."""
+        if self.config.feedback == "none":
+            return
+        if outcome.void_grasp and outcome.grasp.pixel is not None:
+            self._void_px.append((self._grasps, np.array(outcome.grasp.pixel, dtype=np.float64)[:2]))
+        elif outcome.completed and outcome.release.pixel is not None:
+            self._held_px = (self._grasps, np.array(outcome.release.pixel, dtype=np.float64)[:2])
+        self._grasps += 1
+
+    def memory_state(self) -> dict[str, Any]:
+        """The remembered grasps: ``void_px`` (``[number, u, v]`` each), ``held_px`` (the same, or None), ``grasps``."""
+        return {"void_px": [[k, *p.tolist()] for k, p in self._void_px],
+                "held_px": None if self._held_px is None else [self._held_px[0], *self._held_px[1].tolist()],
+                "grasps": self._grasps}
+
+    def load_memory_state(self, state: Any) -> None:
+        """Put back what :meth:`memory_state` returned (None: forget everything)."""
+        if state is None:
+            self.begin_episode()
+            return
+        self._void_px = [(int(k), np.array(p, dtype=np.float64)) for k, *p in state.get("void_px", [])]
+        held = state.get("held_px")
+        self._held_px = None if held is None else (int(held[0]), np.array(held[1:], dtype=np.float64))
+        self._grasps = int(state.get("grasps", 0))
 
     def trace(self, observation: Observation, *, rng: np.random.Generator) -> AriadneTrace:
         """The percept with what made it (the superpixel graph and the winning walk), for figures."""
@@ -138,7 +177,8 @@ class AriadnePerception(Perception):
                 chosen = match_cables([(i, j, r.best.score) for r, _, _, i, j in closed if r.best is not None])
                 closed = [closed[k] for k in chosen]
             length = self._rope_length_px(observation) * scale if cfg.choose == "length" else 0.0
-            result, a, b, _, _ = max(closed, key=lambda t: self._preference(graph, *t[:3], length_px=length))
+            result, a, b, _, _ = max(closed, key=lambda t: (self._grasp_evidence(graph, *t[:3], factor=factor),
+                                                            *self._preference(graph, *t[:3], length_px=length)))
         except _NoRopeError as why:
             return Percept(found=False, reason=f"no rope found: {why}", image_size=size)
         assert result.best is not None
@@ -210,6 +250,29 @@ class AriadnePerception(Perception):
             return [*rope, *(np.asarray(p, dtype=np.float64) for p in np.asarray(others).reshape(-1, 2))]
         return list(self._endpoints(observation, skeleton_ends))
 
+    def _grasp_evidence(self, graph: Superpixels, result: WalkResult, a: FloatArray, b: FloatArray, *,
+                        factor: FloatArray) -> int:
+        """What this episode's grasps say of a closed walk: larger is likelier the rope (all equal without any).
+
+        The rope lies where the last grasp that held let go, and has not moved since. So a walk through
+        a pixel where the gripper caught nothing after that grasp is not the rope (0); else a walk
+        through that release pixel is (3); else a walk through no void pixel at all (2) beats one
+        through a void pixel older than the release (1: the rope may have been dropped over it).
+        ``a``, ``b``: the walk's ends on the graph's copy.
+        """
+        if not self._void_px and self._held_px is None:
+            return 0
+        assert result.best is not None
+        curve = np.vstack([a, graph.centroids[list(result.best.nodes)], b])
+        radius = max(self.config.feedback_radius_px * float(factor[0]), graph.size_px)  # centroids: a side off
+        released = -1 if self._held_px is None else self._held_px[0]
+        missed = [k for k, p in self._void_px if _distance_to_polyline(p * factor, curve) <= radius]
+        if any(k > released for k in missed):
+            return 0
+        if self._held_px is not None and _distance_to_polyline(self._held_px[1] * factor, curve) <= radius:
+            return 3
+        return 1 if missed else 2
+
     def _preference(self, graph: Superpixels, result: WalkResult, a: FloatArray, b: FloatArray, *,
                     length_px: float = 0.0) -> tuple[float, float]:
         """How much a closed walk between ``a`` and ``b`` looks like the rope (``choose``), larger is better.
@@ -253,6 +316,16 @@ class AriadnePerception(Perception):
             raise _NoRopeError("endpoints: ground_truth needs the simulator's rope vertices in the observation")
         ends = observation.image().camera.project(np.asarray(truth.cable_vertices)[[0, -1]])
         return ends[0].astype(np.float64), ends[1].astype(np.float64)
+
+
+def _distance_to_polyline(point: FloatArray, curve: FloatArray) -> float:
+    """The distance from ``point`` ``(u, v)`` to the polyline through ``curve``'s ``(n, 2)`` points."""
+    if len(curve) == 1:
+        return float(np.linalg.norm(point - curve[0]))
+    start, step = curve[:-1], np.diff(curve, axis=0)
+    along = np.clip(np.einsum("ij,ij->i", point - start, step) / np.maximum(np.einsum("ij,ij->i", step, step),
+                                                                              1e-12), 0.0, 1.0)
+    return float(np.min(np.linalg.norm(start + along[:, None] * step - point, axis=1)))
 
 
 def _recentred(curve: FloatArray, mask: BoolArray, width_px: float, *, smoothing_px: float) -> FloatArray:

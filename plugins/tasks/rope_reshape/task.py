@@ -163,6 +163,7 @@ def goal_from_image(
         raise InvalidInputError(f"{path}: a target image needs a perception component (spec section 'perception')")
     file = Path(path)
     rgb = read_target_image(file, size=(camera.width, camera.height))
+    perception.begin_episode()  # an image of its own: no earlier action's outcome holds for it
     percept = perception.perceive(
         Observation(images={"target": CameraImage(rgb=rgb, camera=camera)}, table_height=table_height), rng=rng
     )
@@ -254,9 +255,12 @@ class RopeReshapeTask(Task):
         a :class:`ShapeGoal`, or one the scene cannot lay the rope out in, is returned as it is.
         """
         from manipipe.core.errors import InputError
+        from manipipe.core.interfaces.perception import Perception
 
         if not isinstance(goal, ShapeGoal):
             return goal
+        if isinstance(perception, Perception):  # a new layout: nothing an earlier action taught holds for it
+            perception.begin_episode()
         try:
             observation = scene.reset(seed=seed, scenario=Scenario(name=f"target-{goal.name}", goal=goal,
                                                                     initial=goal, seed=seed))
