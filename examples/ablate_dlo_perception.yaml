@@ -1,9 +1,10 @@
 # An ablation of the rope pipeline's perception (issue 16): the oracle reshapes the rope as it perceives it,
-# with the simulator's own percept, Otsu thresholding or Ariadne on the shipped RopeNet, on the cluttered and
-# the hard table, 3 seeds each (6 cells x 3 seeds = 18 ordinary runs under one ablation directory).
+# with the simulator's own percept, Otsu thresholding or Ariadne on the shipped RopeNet (learning from its own
+# grasps which cable is the rope, or not: feedback none), on the cluttered and the hard table, 3 seeds each
+# (8 cells x 3 seeds = 24 ordinary runs under one ablation directory).
 # Success is judged on the simulator's rope (success_on: ground_truth): what perception gets wrong, the
 # oracle pays for. Its size fits a session: 2 held-out scenarios of at most 6 steps per run, the oracle
-# without its second-move search (18 runs, about 21 min on one core here); the README's table is this
+# without its second-move search (24 runs, about 30 min on one core here); the README's table is this
 # example as shipped. The paper-sized sweep (6 scenarios of 18 steps; hours here, since thresholding on the
 # hard table perceives a grid full of "rope" and every step is a plateau for the oracle):
 #   -o evaluate.scenarios=6 -o task.params.max_steps=18 -o evaluate.max_steps=18 -o 'evaluate.milestones=[12,18]'
@@ -15,8 +16,8 @@ name: ablate_dlo_perception
 seed: 7
 description: >
   Oracle grasp policy with projection release on MuJoCo; perception (ground truth, thresholding,
-  Ariadne on the learned mask and end points) x table appearance (cluttered, hard) x 3 seeds,
-  evaluated on 2 held-out scenarios of at most 6 steps each.
+  Ariadne on the learned mask and end points, with and without learning from its grasps) x table
+  appearance (cluttered, hard) x 3 seeds, evaluated on 2 held-out scenarios of at most 6 steps each.
 
 simulator:
   plugin: mujoco
@@ -65,6 +66,7 @@ ablate:
         - {plugin: ground_truth}
         - {plugin: threshold, params: {method: otsu, polarity: dark}}
         - {plugin: ariadne, params: {mask: learned, endpoints: detector, bands: 3}}
+        - {plugin: ariadne, params: {mask: learned, endpoints: detector, bands: 3, feedback: none}}
     - path: task.params.scene.appearance.table
       values: [cluttered, hard]
   seeds: [7, 8, 9]

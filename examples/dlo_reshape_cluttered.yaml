@@ -1,6 +1,7 @@
 # The rope-reshaping pipeline on the hard look (issue 15): any rope and table colours, a photograph-like
 # table, other cables over and under the rope, moved lights. Perception is the paper's: Ariadne's walk on
-# the learned cable mask between the learned detector's end points (both from the shipped RopeNet).
+# the learned cable mask between the learned detector's end points (both from the shipped RopeNet), which
+# learns within each episode from the robot's own grasps which cable is the rope (feedback: grasps).
 # The oracle grasps cells of the perceived grid, so what perception gets wrong, it pays for; success is
 # judged on the simulator's rope (success_on: ground_truth), so a wrong percept cannot count as solved.
 #   .venv/bin/manipipe run examples/dlo_reshape_cluttered.yaml --out runs
@@ -9,6 +10,9 @@
 #       -o perception.params={} -o name=dlo_reshape_cluttered_ground_truth
 #   .venv/bin/manipipe run examples/dlo_reshape_cluttered.yaml --out runs -o perception.plugin=threshold \
 #       -o "perception.params={method: otsu, polarity: dark}" -o name=dlo_reshape_cluttered_threshold
+# Targets given as their key-point paths instead of perceived from their images (add to both runs):
+#       -o task.params.target_grid=drawn
+# Ariadne on each image alone:  -o perception.params.feedback=none
 name: dlo_reshape_cluttered
 seed: 7
 description: >

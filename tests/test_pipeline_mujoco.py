@@ -408,6 +408,27 @@ def test_success_on_ground_truth_judges_the_true_rope_not_what_perception_saw():
         judged.close()
 
 
+@pytest.mark.parametrize("success_on", ["perceived", "ground_truth"])
+def test_a_drawn_target_bounds_success_only_where_success_is_judged_on_it(success_on):
+    """target_grid: drawn: the in-place ceiling holds for the perceived grid, not for the simulator's collected one."""
+    spec = small_spec(task={"plugin": "rope_reshape", "params": {
+        "library_size": 4, "max_steps": 3, "success_on": success_on, "target_grid": "drawn"}})
+    pipe = Pipeline(spec)
+    try:
+        scenarios = evaluation_scenarios(pipe, spec.spec.evaluate)
+        extras = pipe.task.evaluation_extras(scenarios=scenarios, reset=lambda s: pipe.reset(s)[2], seed=5)
+        tip = extras["target_in_place"]
+        assert tip["collected"] == (success_on == "ground_truth")
+        states = [pipe.reset(Scenario(name="in-place", goal=s.goal, initial=s.goal, seed=77))[2] for s in scenarios]
+        assert all(0.0 <= r <= 1.0 for r in tip["rho"]) and len(tip["rho"]) == len(scenarios)
+        if success_on == "ground_truth":  # scored against the collected target's true mask: the rope laid in it fits
+            assert all(pipe.task.progress(state) > 0.9 for state in states)
+        note = pipe.task.report_notes({"target_in_place": tip})[0]
+        assert ("no policy can solve more" in note) == (success_on == "perceived")
+    finally:
+        pipe.close()
+
+
 def test_the_oracle_plans_with_the_simulator_and_leaves_the_scene_as_it_was(pipeline):
     from manipipe.core.simulated_model import SimulatedTransitionModel
     from manipipe.plugins.tasks.rope_reshape.baselines.oracle import OraclePolicy
@@ -502,3 +523,49 @@ def test_perception_hears_every_action_and_a_lookahead_leaves_its_memory_as_it_w
     with model.branch(state, int(graspable[0])):
         assert memory["outcomes"] == before["outcomes"] + 1
     assert memory == before
+
+
+def _remembering(perception, monkeypatch) -> dict[str, int]:
+    """Give ``perception`` a memory: the outcomes it heard since its episode began."""
+    memory = {"heard": 0}
+    monkeypatch.setattr(perception, "begin_episode", lambda: memory.update(heard=0))
+    monkeypatch.setattr(perception, "observe_outcome", lambda outcome: memory.update(heard=memory["heard"] + 1))
+    monkeypatch.setattr(perception, "memory_state", lambda: dict(memory))
+    monkeypatch.setattr(perception, "load_memory_state", lambda state: memory.update(state or {"heard": 0}))
+    return memory
+
+
+def test_a_kept_rope_keeps_the_perceptions_memory_across_goals_an_evaluation_and_a_checkpoint(monkeypatch):
+    def evaluate_budget(trainer):
+        return evaluate(trainer.pipeline, trainer.pipeline.resolved.spec.evaluate,
+                        policies={"q_learning": trainer.learner})["q_learning"].records
+
+    def heard(**changes):
+        resolved = _q_learning_spec(demonstrations=6, autonomous=0, change_target_every=3, checkpoint_every=3,
+                                    **changes)  # evaluation episodes of 2 steps: shorter than a goal's 3
+        pipe = Pipeline(resolved)
+        try:
+            memory = _remembering(pipe.stepper.perception, monkeypatch)
+            seen: list[int] = []
+            kept: list[tuple[dict, dict]] = []  # (checkpoint state, memory then) at each checkpoint on a kept rope
+
+            def checkpoint(trainer):
+                if trainer.state()["scene"] is not None:
+                    kept.append((trainer.state(), dict(memory)))
+
+            trainer = Trainer(pipe, resolved.spec.train, evaluate_budget=evaluate_budget, on_checkpoint=checkpoint,
+                              on_step=lambda *args: seen.append(memory["heard"]))
+            trainer.run()
+            assert kept, "a checkpoint must be taken on a kept rope"
+            state, then = kept[0]
+            assert state["scene"]["perception"] == then and then["heard"] > 0  # it carries the memory
+            memory.update(heard=-1)
+            trainer.restore(state)
+            assert memory == then
+            return seen
+        finally:
+            pipe.close()
+
+    straight = heard()
+    assert straight == [1, 2, 3, 4, 5, 6]  # the second goal starts on the rope as it lies: nothing is forgotten
+    assert heard(evaluate_at=[1]) == straight  # the evaluation after the first goal reset its scenes, not this

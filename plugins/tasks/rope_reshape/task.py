@@ -355,10 +355,12 @@ class RopeReshapeTask(Task):
                           seed: int) -> dict[str, Any]:
         """``target_in_place``: each scenario's target scored with the rope laid out along it and settled.
 
-        For a drawn target (no perceived mask) this bounds what any policy can reach: a scenario
-        whose in-place score is not above the success threshold cannot be solved, because the
-        settled rope's grid cells never all match the drawn target's. A collected target is itself
-        a configuration the rope held, so every scenario is solvable; re-laying the rope along its
+        The score is the one success is judged on (``success_on``). Where that grid's target is
+        drawn (no collected mask) this bounds what any policy can reach: a scenario whose in-place
+        score is not above the success threshold cannot be solved, because the settled rope's grid
+        cells never all match the drawn target's. A collected target (its perceived mask, or with
+        ``success_on: ground_truth`` its simulator mask, whatever ``target_grid`` says) is itself a
+        configuration the rope held, so every scenario is solvable; re-laying the rope along its
         path moves it by millimetres as it settles again, and the score says how sensitive the
         threshold is to that.
         """
@@ -366,10 +368,11 @@ class RopeReshapeTask(Task):
         for index, scenario in enumerate(scenarios):
             placed = Scenario(name=f"{scenario.name}-in-place", goal=scenario.goal, initial=scenario.goal,
                               seed=spawn_seed(seed, "in-place", index))
-            scores.append(float(overlap_score(reset(placed).values)))
+            scores.append(float(overlap_score(self._scored_values(reset(placed)))))
         threshold = float(self.config.success_threshold)
         solvable = sum(r > threshold for r in scores)
-        collected = all(getattr(s.goal, "mask", None) is not None for s in scenarios)
+        target_mask = "mask" if self.config.success_on == "perceived" else "true_mask"
+        collected = all(getattr(s.goal, target_mask, None) is not None for s in scenarios)
         return {"target_in_place": {"rho": [round(r, 4) for r in scores], "threshold": threshold,
                                     "solvable": solvable, "collected": collected}}
 
@@ -386,9 +389,10 @@ class RopeReshapeTask(Task):
                   f"{tip['threshold']} in {tip['solvable']}/{len(tip['rho'])} scenarios (mean rho "
                   f"{sum(tip['rho']) / max(1, len(tip['rho'])):.3f})")
         if tip.get("collected"):
-            return [f"Every target was collected from the simulated rope (a configuration it held, seen through "
-                    f"the pipeline's perception), so every scenario is solvable. As a measure of how sensitive "
-                    f"the threshold is to millimetres of settling: {relaid}.", ""]
+            seen = ", seen through the pipeline's perception" if self.config.target_grid == "perceived" else ""
+            return [f"Every target was collected from the simulated rope (a configuration it held{seen}), so every "
+                    f"scenario is solvable. As a measure of how sensitive the threshold is to millimetres of "
+                    f"settling: {relaid}.", ""]
         return [f"Reachable at best: {relaid}; no policy can solve more.", ""]
 
     def success_ceiling(self, summary: Mapping[str, Any]) -> tuple[float, str] | None:
