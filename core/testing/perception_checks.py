@@ -7,13 +7,14 @@ a check does not need the image, unless its class supplies ``contract_examples(r
 
 from __future__ import annotations
 
+import copy
 from typing import Any
 
 import numpy as np
 
 from ..errors import InvalidInputError
 from ..interfaces import Component, Perception
-from ..types import CameraImage, Observation, Percept
+from ..types import ActionOutcome, CameraImage, GraspTarget, Observation, Percept, ReleaseTarget
 from .base import (
     Check,
     SkipCheck,
@@ -31,6 +32,7 @@ __all__ = [
     "check_perception_deterministic",
     "check_perception_finds_object",
     "check_perception_leaves_input_untouched",
+    "check_perception_memory_round_trips",
     "check_perception_rejects_bad_image",
     "check_perception_reports_nothing_found",
 ]
@@ -140,9 +142,43 @@ def check_perception_rejects_bad_image(component: Component) -> None:
         _fail(component, f"an image of dtype {bad.dtype} and shape {bad.shape} was accepted; validate input")
 
 
+def check_perception_memory_round_trips(component: Component) -> None:
+    """What a perception learns from an action's outcome is its memory: put back, it perceives the same; reset, none.
+
+    The outcome heard is a grasp on the first key point of the example's percept that caught
+    nothing. Its memory (``memory_state()``) must be plain data that copies; a fresh component given
+    it (``load_memory_state``) perceives as this one does, and after ``begin_episode()`` this one
+    perceives as a fresh component.
+    """
+    perception = as_role(component, Perception)
+    observation = _observation(perception, about_the_image=False)
+    first = _perceive(perception, observation)
+    pixel = None if first.path is None or not len(first.path) else np.array(first.path[0], dtype=np.float64)
+    perception.observe_outcome(ActionOutcome(grasp=GraspTarget(action=0, cell=(0, 0), pixel=pixel),
+                                             release=ReleaseTarget(), void_grasp=True))
+    try:
+        memory = copy.deepcopy(perception.memory_state())
+    except Exception as error:
+        _fail(component, f"memory_state() must be plain data that copies; copying it raised {error}")
+        return
+    heard = _perceive(perception, observation)
+    other = fresh(perception)
+    assert isinstance(other, Perception)
+    other.load_memory_state(memory)
+    if not _same_percept(heard, _perceive(other, observation)):
+        _fail(component, "a fresh component given this one's memory_state() perceives differently; "
+              "load_memory_state() must put back everything observe_outcome() changed")
+    perception.begin_episode()
+    again = fresh(perception)
+    assert isinstance(again, Perception)
+    if not _same_percept(_perceive(perception, observation), _perceive(again, observation)):
+        _fail(component, "after begin_episode() the component must perceive as a fresh one (nothing remembered)")
+
+
 PERCEPTION_CHECKS: tuple[Check, ...] = (
     check_perception_finds_object,
     check_perception_deterministic,
+    check_perception_memory_round_trips,
     check_perception_leaves_input_untouched,
     check_perception_reports_nothing_found,
     check_perception_rejects_bad_image,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import textwrap
 from typing import ClassVar
 
@@ -267,3 +268,49 @@ def test_the_outcomes_in_a_pytest_run(pytester):
         "*XFAIL*policy:GlobalRandomPolicy-check_policy_deterministic*global RNG*",
         "*FAILED*policy:DeterministicPolicy-check_policy_deterministic*",
     ])
+
+
+def _remembering_threshold(*, restores: bool, forgets: bool) -> type:
+    """A threshold perception that, after a void grasp, reports nothing found; its memory may not round-trip."""
+    from manipipe.core.types import Observation, Percept
+    from manipipe.plugins.perception.threshold.segmenter import ThresholdPerception
+
+    class Remembering(ThresholdPerception):
+        def __init__(self, config=None) -> None:
+            super().__init__(config)
+            self.missed = 0
+
+        def begin_episode(self) -> None:
+            if forgets:
+                self.missed = 0
+
+        def observe_outcome(self, outcome) -> None:
+            self.missed += int(outcome.void_grasp)
+
+        def memory_state(self):
+            return {"missed": self.missed}
+
+        def load_memory_state(self, state) -> None:
+            if restores:
+                self.missed = 0 if state is None else int(state["missed"])
+
+        def _perceive(self, observation: Observation, *, rng: np.random.Generator) -> Percept:
+            if self.missed:
+                return Percept(found=False, reason="every cable in view was grasped in vain")
+            return super()._perceive(observation, rng=rng)
+
+    return Remembering
+
+
+@pytest.mark.parametrize(("restores", "forgets", "wrong"), [
+    (True, True, None), (False, True, "load_memory_state() must put back"), (True, False, "after begin_episode()")])
+def test_a_perception_whose_memory_does_not_round_trip_fails_the_memory_check(restores, forgets, wrong):
+    from manipipe.core.testing.base import ContractViolationError
+    from manipipe.core.testing.perception_checks import check_perception_memory_round_trips
+
+    component = _remembering_threshold(restores=restores, forgets=forgets)()
+    if wrong is None:
+        check_perception_memory_round_trips(component)
+        return
+    with pytest.raises(ContractViolationError, match=re.escape(wrong)):
+        check_perception_memory_round_trips(component)
