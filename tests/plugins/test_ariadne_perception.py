@@ -406,6 +406,25 @@ def test_inconsistent_params_are_refused_with_the_reason() -> None:
         AriadneConfig.model_validate({"choose": "matching", "candidates": 20})
 
 
+def test_bad_feedback_params_are_one_clear_line() -> None:
+    from manipipe.core.errors import InputError
+    from manipipe.registry import get_registry
+
+    registry = get_registry()
+    with pytest.raises(InputError, match=r"feedback.*grasps.*none") as caught:
+        registry.build("perception", "ariadne", {"feedback": "always"})
+    assert "\n" not in str(caught.value)
+    with pytest.raises(InputError, match="feedback_radius_px"):
+        registry.build("perception", "ariadne", {"feedback_radius_px": 0.0})
+
+
+def test_the_detector_keeps_as_many_candidates_as_the_walks_pair() -> None:
+    learned = {"mask": "learned", "endpoints": "detector"}
+    ariadne = AriadnePerception({**learned, "candidates": 10})
+    assert ariadne._detector.config.top_k == 10  # the detector's own default keeps 6
+    assert AriadnePerception({**learned, "candidates": 4, "detector": {"top_k": 8}})._detector.config.top_k == 8
+
+
 def test_without_ground_truth_the_true_end_points_are_not_found_with_a_reason() -> None:
     centre = _sine(np.linspace(0.0, 1.0, 200))
     observation, _, _ = _scene([(centre, ROPE)])
