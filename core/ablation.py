@@ -140,7 +140,26 @@ def value_label(value: Any) -> str:
 
 
 def _axis_label(labels: list[str] | None, values: list[Any], index: int) -> str:
-    return labels[index] if labels is not None else value_label(values[index])
+    """The axis's own label for value ``index``, else its :func:`value_label`, told from its twins.
+
+    Blocks of the same plugin (an axis over one component's params) would share a label: each then
+    also names its params that differ from a twin's, e.g. ``ariadne (feedback: none)``.
+    """
+    if labels is not None:
+        return labels[index]
+    value, label = values[index], value_label(values[index])
+    twins = [other for k, other in enumerate(values) if k != index and value_label(other) == label]
+    if not twins or not isinstance(value, dict):
+        return label
+    params = value.get("params") if isinstance(value.get("params"), dict) else {}
+    differing = [f"{key}: {value_label(item)}" for key, item in params.items()
+                 if any(not isinstance(twin, dict) or not isinstance(twin.get("params"), dict)
+                        or twin["params"].get(key, _MISSING) != item for twin in twins)]
+    return f"{label} ({', '.join(differing)})" if differing else label
+
+
+_MISSING = object()
+"""A param a twin block does not set (never equal to a value)."""
 
 
 def _cells_phrase(cells: Sequence[AblationCell], affected: Sequence[int]) -> str:

@@ -103,6 +103,23 @@ ablate:
         result.jobs(tmp_path)[1].overrides
 
 
+def test_blocks_of_one_plugin_are_told_apart_by_the_params_they_change(tmp_path):
+    path = write(tmp_path, """\
+ablate:
+  axes:
+    - path: planner
+      values:
+        - {plugin: ik}
+        - {plugin: ompl, params: {planner: RRTConnect, time_limit: 0.5}}
+        - {plugin: ompl, params: {planner: PRM, time_limit: 0.5}}
+        - {plugin: ompl}
+""")
+    result = plan(path)
+    assert [cell.labels["planner"] for cell in result.cells] == [
+        "ik", "ompl (planner: RRTConnect, time_limit: 0.5)", "ompl (planner: PRM, time_limit: 0.5)", "ompl"]
+    assert len({cell.slug for cell in result.cells}) == 4
+
+
 def test_bad_value_in_a_cell_is_located_where_it_is_written(tmp_path, problem_line):
     path = write(tmp_path, """\
 ablate:
