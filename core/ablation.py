@@ -151,7 +151,8 @@ def _axis_label(labels: list[str] | None, values: list[Any], index: int) -> str:
     twins = [other for k, other in enumerate(values) if k != index and value_label(other) == label]
     if not twins or not isinstance(value, dict):
         return label
-    params = value.get("params") if isinstance(value.get("params"), dict) else {}
+    raw = value.get("params")
+    params: dict[str, Any] = raw if isinstance(raw, dict) else {}
     differing = [f"{key}: {value_label(item)}" for key, item in params.items()
                  if any(not isinstance(twin, dict) or not isinstance(twin.get("params"), dict)
                         or twin["params"].get(key, _MISSING) != item for twin in twins)]

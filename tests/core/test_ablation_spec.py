@@ -88,22 +88,7 @@ ablate:
     assert result.seeds == [3], "no seeds: the spec's own"
 
 
-def test_a_whole_block_is_one_value(tmp_path):
-    path = write(tmp_path, """\
-ablate:
-  axes:
-    - path: planner
-      values:
-        - {plugin: ik}
-        - {plugin: ompl, params: {planner: RRTConnect, time_limit: 0.5}}
-""")
-    result = plan(path)
-    assert [cell.labels["planner"] for cell in result.cells] == ["ik", "ompl"]
-    assert 'planner={"plugin": "ompl", "params": {"planner": "RRTConnect", "time_limit": 0.5}}' in \
-        result.jobs(tmp_path)[1].overrides
-
-
-def test_blocks_of_one_plugin_are_told_apart_by_the_params_they_change(tmp_path):
+def test_a_whole_block_is_one_value_and_blocks_of_one_plugin_are_told_apart_by_their_params(tmp_path):
     path = write(tmp_path, """\
 ablate:
   axes:
@@ -118,6 +103,8 @@ ablate:
     assert [cell.labels["planner"] for cell in result.cells] == [
         "ik", "ompl (planner: RRTConnect, time_limit: 0.5)", "ompl (planner: PRM, time_limit: 0.5)", "ompl"]
     assert len({cell.slug for cell in result.cells}) == 4
+    assert 'planner={"plugin": "ompl", "params": {"planner": "RRTConnect", "time_limit": 0.5}}' in \
+        result.jobs(tmp_path)[1].overrides
 
 
 def test_bad_value_in_a_cell_is_located_where_it_is_written(tmp_path, problem_line):
