@@ -37,6 +37,22 @@ def repo() -> Path:
 
 
 @pytest.fixture(scope="session")
+def refused_params() -> Callable[[str, str, dict[str, object]], str]:
+    """Build a component with bad params; returns the one-line refusal (fails unless it is one InputError line)."""
+    from manipipe.core.errors import InputError
+    from manipipe.registry import get_registry
+
+    def refused(kind: str, name: str, params: dict[str, object]) -> str:
+        with pytest.raises(InputError) as caught:
+            get_registry().build(kind, name, params)
+        message = str(caught.value)
+        assert "\n" not in message, message
+        return message
+
+    return refused
+
+
+@pytest.fixture(scope="session")
 def problem_line() -> str:
     """The regular expression of one spec problem line."""
     return ONE_PROBLEM_LINE

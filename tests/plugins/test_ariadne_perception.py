@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import re
 from typing import Any
 
 import cv2
@@ -406,16 +407,9 @@ def test_inconsistent_params_are_refused_with_the_reason() -> None:
         AriadneConfig.model_validate({"choose": "matching", "candidates": 20})
 
 
-def test_bad_feedback_params_are_one_clear_line() -> None:
-    from manipipe.core.errors import InputError
-    from manipipe.registry import get_registry
-
-    registry = get_registry()
-    with pytest.raises(InputError, match=r"feedback.*grasps.*none") as caught:
-        registry.build("perception", "ariadne", {"feedback": "always"})
-    assert "\n" not in str(caught.value)
-    with pytest.raises(InputError, match="feedback_radius_px"):
-        registry.build("perception", "ariadne", {"feedback_radius_px": 0.0})
+def test_bad_feedback_params_are_one_clear_line(refused_params) -> None:
+    assert re.search(r"feedback.*grasps.*none", refused_params("perception", "ariadne", {"feedback": "always"}))
+    assert "feedback_radius_px" in refused_params("perception", "ariadne", {"feedback_radius_px": 0.0})
 
 
 def test_the_detector_keeps_as_many_candidates_as_the_walks_pair() -> None:

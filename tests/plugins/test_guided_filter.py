@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
+import re
+
 import cv2
 import numpy as np
 import pytest
 
-from manipipe.core.errors import InputError
 from manipipe.plugins.perception.learned.guided_filter import guided_mask, working_scale
-from manipipe.registry import get_registry
 
 SCALE = 3
 
@@ -103,15 +103,11 @@ def test_the_working_scale_is_the_integer_factor_to_the_networks_input() -> None
     assert working_scale((100, 60), (320, 208)) == 1
 
 
-def test_bad_refinement_params_are_one_clear_line() -> None:
-    registry = get_registry()
-    with pytest.raises(InputError, match=r"refine.*guided.*none") as caught:
-        registry.build("perception", "dlo_segmentation", {"refine": "sharpen"})
-    assert "\n" not in str(caught.value)
-    with pytest.raises(InputError, match="refine_eps"):
-        registry.build("perception", "dlo_segmentation", {"refine_eps": 0.0})
-    with pytest.raises(InputError, match="refine"):
-        registry.build("perception", "ariadne", {"mask": "learned", "segmentation": {"refine": "sharpen"}})
+def test_bad_refinement_params_are_one_clear_line(refused_params) -> None:
+    assert re.search(r"refine.*guided.*none", refused_params("perception", "dlo_segmentation", {"refine": "sharpen"}))
+    assert "refine_eps" in refused_params("perception", "dlo_segmentation", {"refine_eps": 0.0})
+    under_ariadne = {"mask": "learned", "segmentation": {"refine": "sharpen"}}
+    assert "refine" in refused_params("perception", "ariadne", under_ariadne)
 
 
 def test_the_shipped_segmenter_marks_a_rope_more_exactly_with_the_guided_filter() -> None:
