@@ -77,6 +77,9 @@ def _build_parser() -> argparse.ArgumentParser:
     run.add_argument("--demonstrations", type=Path, metavar="DIR",
                      help="record the demonstration phase into DIR, or replay it from there when DIR already holds "
                      "this spec's (keyed by everything the phase depends on; the learner's params are not part of it)")
+    run.add_argument("--workers", type=int, default=1, metavar="N",
+                     help="run the evaluation episodes in N worker processes (default 1: in this one); the numbers "
+                     "do not depend on N")
     ablate = commands.add_parser(
         "ablate", epilog=EXIT_CODES, help="run every cell x seed of the spec's ablate section, locally or on Ray")
     ablate.add_argument("spec", metavar="SPEC")
@@ -252,8 +255,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     if args.resume is not None and args.out is not None:
         raise InputError("--out and --resume: a resumed run stays in its own directory; give one of them")
+    if args.workers < 1:
+        raise InputError(f"--workers {args.workers}: the number of evaluation processes must be 1 or more")
     return run_spec(Path(args.spec), overrides=args.overrides, out=args.out or Path("runs"), block=_block_list(args),
-                    resume=args.resume, demonstrations=args.demonstrations)
+                    resume=args.resume, demonstrations=args.demonstrations, workers=args.workers)
 
 
 def _cmd_ablate(args: argparse.Namespace) -> int:

@@ -23,7 +23,7 @@ import numpy as np
 
 from .errors import InputError
 from .interfaces import GraspPolicy, MotionPrimitive, Perception, Planner, ReleaseRule, Scene, ShapeRepresentation, Task
-from .seeding import spawn_seed
+from .seeding import spawn_rng, spawn_seed
 from .types import (
     ActionOutcome,
     Goal,
@@ -141,7 +141,10 @@ class DecisionStep:
         scene: returns the live scene (built on first use by the pipeline).
         perception, representation, release, task, primitives, planner: the pipeline's components.
         perception_rng: the seeded stream perception draws from (saved and restored by checkpoints
-            and transition models).
+            and transition models). Every :meth:`reset` and :meth:`retarget` restarts it from the
+            scenario's seed, as it reseeds the planner: what an episode perceives depends on its
+            scenario only, not on the episodes before it (so evaluation episodes can run in any
+            order, in any process).
     """
 
     def __init__(self, *, scene: Callable[[], Scene], perception: Perception, representation: ShapeRepresentation,
@@ -168,11 +171,16 @@ class DecisionStep:
         percept = self.perception.perceive(observation, rng=self.perception_rng)
         return percept, self.representation.represent(percept, goal=goal, observation=observation)
 
+    def _reseed(self, scenario: Scenario) -> None:
+        """Restart the planner's and perception's streams from ``scenario``'s seed (its episode depends on it only)."""
+        if self.planner is not None:
+            self.planner.reseed(spawn_seed(scenario.seed, "planner"))
+        self.perception_rng.bit_generator.state = spawn_rng(scenario.seed, "perception").bit_generator.state
+
     def reset(self, scenario: Scenario) -> tuple[Observation, Percept, State]:
         """Reset the scene to ``scenario`` and return the first observation, percept and state."""
         scene = self.scene
-        if self.planner is not None:  # an episode's plans depend on its scenario only (resumed runs repeat them)
-            self.planner.reseed(spawn_seed(scenario.seed, "planner"))
+        self._reseed(scenario)
         observation = scene.reset(seed=scenario.seed, scenario=scenario)
         started = self.task.start_episode(scene=scene, scenario=scenario)
         if started is not None:
@@ -189,8 +197,7 @@ class DecisionStep:
         the world as the last one left it (and perception keeps what the last goal's actions taught it).
         """
         scene = self.scene
-        if self.planner is not None:
-            self.planner.reseed(spawn_seed(scenario.seed, "planner"))
+        self._reseed(scenario)
         observation = scene.observe()
         self.goal = scenario.goal
         percept, state = self.perceive(observation, scenario.goal)

@@ -17,9 +17,9 @@ within each milestone, failures by cause.
 from __future__ import annotations
 
 import copy
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -529,6 +529,44 @@ EvaluationCallback = Callable[[str, int, EpisodeResult], None]
 """Called after every evaluated episode with (policy name, scenario index, episode)."""
 
 
+@dataclass(frozen=True)
+class EvaluationEpisode:
+    """One greedy evaluation episode as plain data: the policy (by name), the scenario, how to run it.
+
+    Everything the episode draws comes from here: the acting stream from ``(seed, policy, index)``,
+    the scene reset, the planner's and perception's streams from the scenario's seed. So an
+    episode's record is the same whichever episodes ran before it, in whichever process.
+    """
+
+    policy: str
+    index: int
+    scenario: Scenario
+    seed: int
+    """The evaluation's seed (``evaluate.seed``): the acting stream is ``spawn_rng(seed, "acting", policy, index)``."""
+    max_steps: int
+    keep_frames: bool = False
+
+
+class EpisodeRunner(Protocol):
+    """Runs evaluation episodes elsewhere (worker processes) and yields each as it finishes, in any order."""
+
+    def run(self, pipeline: Pipeline, policies: Mapping[str, GraspPolicy],
+            episodes: Sequence[EvaluationEpisode]) -> Iterator[tuple[EvaluationEpisode, EpisodeResult]]:
+        """Run every one of ``episodes`` with ``policies[episode.policy]``; yield (episode, result) pairs."""
+
+
+def run_evaluation_episode(pipeline: Pipeline, policy: GraspPolicy, episode: EvaluationEpisode, *,
+                           on_step: Callable[[StepRecord], None] | None = None) -> EpisodeResult:
+    """Run ``episode`` greedily with ``policy`` on ``pipeline``; an unsolved one's failure is diagnosed by the task."""
+    rng = spawn_rng(episode.seed, "acting", episode.policy, episode.index)
+    result = pipeline.run_episode(episode.scenario, policy=policy, rng=rng, explore=False,
+                                  max_steps=episode.max_steps, keep_frames=episode.keep_frames, on_step=on_step)
+    if not result.success:
+        result.failure = pipeline.task.diagnose_failure(result.failure, scene=pipeline.scene,
+                                                        goal=episode.scenario.goal)
+    return result
+
+
 def evaluate(
     pipeline: Pipeline,
     spec: EvaluateSpec,
@@ -538,37 +576,49 @@ def evaluate(
     frames_for: str | None = None,
     on_step: StepCallback | None = None,
     on_episode: EvaluationCallback | None = None,
-    done: Mapping[str, Sequence[dict[str, Any]]] | None = None,
+    done: Mapping[str, Sequence[dict[str, Any] | None]] | None = None,
+    runner: EpisodeRunner | None = None,
 ) -> dict[str, PolicyEvaluation]:
     """Evaluate every policy greedily on the same held-out scenarios.
 
-    ``done`` maps a policy to the records of its first scenarios already evaluated (a resumed run):
-    those scenarios are not run again. Each scenario's acting RNG comes from its own seed.
+    ``done`` maps a policy to the records of scenarios already evaluated (a resumed run), by
+    scenario index (None where a scenario is still to run; a shorter list: the rest are): those
+    scenarios are not run again. Each episode draws only from its own streams
+    (:class:`EvaluationEpisode`), so with a ``runner`` (worker processes) the records are those of
+    this process, episode for episode; its episodes finish in any order, and ``on_step`` hears of
+    an episode's steps when it has finished.
     """
     scenarios = list(scenarios) if scenarios is not None else evaluation_scenarios(pipeline, spec)
-    results: dict[str, PolicyEvaluation] = {}
-    for name, policy in policies.items():
-        episodes: list[EpisodeResult] = []
-        records = [dict(r) for r in (done or {}).get(name, [])][: len(scenarios)]
-        for index, scenario in enumerate(scenarios):
-            if index < len(records):
-                continue
-            rng = spawn_rng(spec.seed, "acting", name, index)
+    records: dict[str, list[dict[str, Any] | None]] = {}
+    for name in policies:
+        earlier = [None if r is None else dict(r) for r in (done or {}).get(name, [])][: len(scenarios)]
+        records[name] = earlier + [None] * (len(scenarios) - len(earlier))
+    todo = [EvaluationEpisode(policy=name, index=index, scenario=scenario, seed=spec.seed, max_steps=spec.max_steps,
+                              keep_frames=name == frames_for and index < spec.figures)
+            for name in policies for index, scenario in enumerate(scenarios) if records[name][index] is None]
 
-            def report(record: StepRecord, scenario: Scenario = scenario, name: str = name) -> None:
-                if on_step is not None:
-                    on_step("evaluate", name, scenario, record)
+    def steps_of(episode: EvaluationEpisode) -> Callable[[StepRecord], None] | None:
+        if on_step is None:
+            return None
+        return lambda record: on_step("evaluate", episode.policy, episode.scenario, record)
 
-            episode = pipeline.run_episode(scenario, policy=policy, rng=rng, explore=False,
-                                           max_steps=spec.max_steps, keep_frames=name == frames_for
-                                           and index < spec.figures, on_step=report)
-            if not episode.success:
-                episode.failure = pipeline.task.diagnose_failure(episode.failure, scene=pipeline.scene,
-                                                                 goal=scenario.goal)
-            episodes.append(episode)
-            records.append(episode.to_json())
-            if on_episode is not None:
-                on_episode(name, index, episode)
-        results[name] = PolicyEvaluation(policy=name, records=records, milestones=spec.milestones, episodes=episodes,
-                                         progress_name=pipeline.task.progress_metric)
-    return results
+    finished: Iterator[tuple[EvaluationEpisode, EpisodeResult]]
+    if runner is None:
+        finished = ((episode, run_evaluation_episode(pipeline, policies[episode.policy], episode,
+                                                     on_step=steps_of(episode))) for episode in todo)
+    else:
+        finished = runner.run(pipeline, policies, todo)
+    results: dict[str, list[tuple[int, EpisodeResult]]] = {name: [] for name in policies}
+    for episode, result in finished:
+        if runner is not None and on_step is not None:
+            for record in result.steps:
+                on_step("evaluate", episode.policy, episode.scenario, record)
+        results[episode.policy].append((episode.index, result))
+        records[episode.policy][episode.index] = result.to_json()
+        if on_episode is not None:
+            on_episode(episode.policy, episode.index, result)
+    return {name: PolicyEvaluation(policy=name, records=[r for r in records[name] if r is not None],
+                                   milestones=spec.milestones,
+                                   episodes=[result for _, result in sorted(results[name], key=lambda x: x[0])],
+                                   progress_name=pipeline.task.progress_metric)
+            for name in policies}

@@ -24,6 +24,7 @@ from .errors import InputError
 from .interfaces import GraspPolicy
 from .pipeline import Pipeline
 from .protocols import (
+    EpisodeRunner,
     PolicyEvaluation,
     StopRequest,
     Trainer,
@@ -74,7 +75,7 @@ def _progress(total: int, description: str, unit: str) -> Any:
 
 
 def run_spec(spec_path: Path, *, overrides: Sequence[str], out: Path, block: Sequence[str],
-             resume: Path | None = None, demonstrations: Path | None = None) -> int:
+             resume: Path | None = None, demonstrations: Path | None = None, workers: int = 1) -> int:
     """Run the spec at ``spec_path`` (or continue the run in ``resume``); returns the process exit code.
 
     Raises:
@@ -108,7 +109,8 @@ def run_spec(spec_path: Path, *, overrides: Sequence[str], out: Path, block: Seq
         print(f"run directory: {run_dir}", flush=True)
     try:
         try:
-            summary = run_pipeline(resolved, run_dir, resume=resume is not None, demonstrations=demonstrations)
+            summary = run_pipeline(resolved, run_dir, resume=resume is not None, demonstrations=demonstrations,
+                                   workers=workers)
         except InputError:  # bad input found only now: a new run that computed nothing leaves no directory
             if resume is None and not computed(run_dir):
                 remove_run_dir(run_dir, made=made)
@@ -121,7 +123,8 @@ def run_spec(spec_path: Path, *, overrides: Sequence[str], out: Path, block: Seq
         blocked = [b for b in block if b not in resolved.spec.plugins.block]
         words = ["manipipe", *[w for b in blocked for w in ("-p", f"no:{b}")], "run", str(spec_path),
                  *[w for o in overrides for w in ("-o", o)], "--resume", str(run_dir),
-                 *(["--demonstrations", str(demonstrations)] if demonstrations is not None else [])]
+                 *(["--demonstrations", str(demonstrations)] if demonstrations is not None else []),
+                 *(["--workers", str(workers)] if workers != 1 else [])]
         command = " ".join(shlex.quote(w) for w in words)
         if isinstance(stopped, TrainingStopped):
             print(f"manipipe: interrupted; checkpoint written after {stopped.transitions} training transitions; "
@@ -200,7 +203,7 @@ def kept_after_interrupt(run_dir: Path) -> str | None:
     for path in sorted(checkpoints.glob("evaluation*.json")) if checkpoints.is_dir() else []:
         try:
             records = json.loads(path.read_text(encoding="utf-8")).get("records", {})
-            episodes += sum(len(r) for r in records.values())
+            episodes += sum(r is not None for rs in records.values() for r in rs)
         except (OSError, ValueError, AttributeError, TypeError):
             continue
     if episodes:
@@ -294,7 +297,8 @@ def _read_training_checkpoints(jobs: Sequence[TrainingJob]) -> list[dict[str, An
 
 def _train_jobs(resolved: ResolvedSpec, pipeline: Pipeline, jobs: Sequence[TrainingJob],
                 payloads: Sequence[dict[str, Any] | None], log: MetricsLog, *,
-                demonstrations: Path | None = None, stop: StopRequest | None = None) -> None:
+                demonstrations: Path | None = None, stop: StopRequest | None = None,
+                runner: EpisodeRunner | None = None) -> None:
     """Train every job in order, checkpointing each; a job with a payload continues from it.
 
     A finished job's payload restores it without running a transition; an unfinished one goes on
@@ -349,7 +353,7 @@ def _train_jobs(resolved: ResolvedSpec, pipeline: Pipeline, jobs: Sequence[Train
         main = job is jobs[0] and bool(spec.train.evaluate_at)
         trainer = Trainer(pipeline, spec.train, learner=job.learner, on_step=on_step, on_episode=on_episode,
                           on_checkpoint=on_checkpoint,
-                          evaluate_budget=_budget_evaluator(resolved, pipeline, job, log) if main else None,
+                          evaluate_budget=_budget_evaluator(resolved, pipeline, job, log, runner) if main else None,
                           demonstrations=replay, record=record, on_replayed_step=on_replayed_step,
                           on_recorded=on_recorded, stop=stop)
         if payload is not None:
@@ -374,7 +378,7 @@ def _evaluate_settings(resolved: ResolvedSpec) -> EvaluateSpec:
 
 
 def _budget_evaluator(resolved: ResolvedSpec, pipeline: Pipeline, job: TrainingJob,
-                      log: MetricsLog) -> Any:
+                      log: MetricsLog, runner: EpisodeRunner | None = None) -> Any:
     """The ``train.evaluate_at`` evaluation of ``job``'s learner: greedy, on the main protocol's scenarios.
 
     The main protocol is the first of ``evaluate.protocol``, whose evaluation is also the curve's last
@@ -397,7 +401,7 @@ def _budget_evaluator(resolved: ResolvedSpec, pipeline: Pipeline, job: TrainingJ
             bar.update(1)
 
         result = evaluate(pipeline, settings, policies={job.name: job.learner}, scenarios=scenarios,
-                          on_step=on_step, on_episode=on_episode)[job.name]
+                          on_step=on_step, on_episode=on_episode, runner=runner)[job.name]
         bar.close()
         return result.records
 
@@ -442,16 +446,21 @@ def _truncate(path: Path, size: int) -> None:
 
 
 def run_pipeline(resolved: ResolvedSpec, run_dir: Path, *, resume: bool = False,
-                 demonstrations: Path | None = None) -> dict[str, Any]:
+                 demonstrations: Path | None = None, workers: int = 1) -> dict[str, Any]:
     """Train and/or evaluate as the spec says, writing metrics, summary, report and figures to ``run_dir``.
 
     Training checkpoints to ``run_dir/checkpoints/training*.ckpt`` and evaluation records every
     finished episode in ``checkpoints/evaluation.json``; with ``resume`` the metrics log is cut back
     to the last checkpoint and the run continues from there with the same numbers. With
     ``demonstrations`` (a folder) the demonstration phase is replayed from the log recorded there
-    for this spec, or recorded there when there is none (:mod:`.demonstrations`).
+    for this spec, or recorded there when there is none (:mod:`.demonstrations`). With ``workers``
+    > 1 the evaluation episodes (also those of ``train.evaluate_at``) run in that many worker
+    processes (:mod:`.evaluation_pool`), with the same numbers.
     """
     from .checkpoints import CHECKPOINT_NAME
+    from .evaluation_pool import EvaluationPool
+
+    pool = EvaluationPool(resolved, workers) if workers != 1 else None
 
     spec = resolved.spec
     started = time.perf_counter()
@@ -494,7 +503,8 @@ def run_pipeline(resolved: ResolvedSpec, run_dir: Path, *, resume: bool = False,
         if jobs:
             stop.graceful = True
             try:
-                _train_jobs(resolved, pipeline, jobs, payloads, log, demonstrations=demonstrations, stop=stop)
+                _train_jobs(resolved, pipeline, jobs, payloads, log, demonstrations=demonstrations, stop=stop,
+                            runner=pool)
             finally:
                 stop.graceful = False
             training = jobs[0].result
@@ -520,7 +530,7 @@ def run_pipeline(resolved: ResolvedSpec, run_dir: Path, *, resume: bool = False,
             for index, protocol in enumerate(protocols):
                 results, episode_figures, seconds = _evaluate_with_checkpoints(
                     resolved, pipeline, {main_name: pipeline.policy, **baselines}, run_dir, log,
-                    evaluation_states[protocol], protocol=protocol, index=index)
+                    evaluation_states[protocol], protocol=protocol, index=index, runner=pool)
                 if index == 0:
                     evaluations = results
                     figures += episode_figures
@@ -552,10 +562,16 @@ def run_pipeline(resolved: ResolvedSpec, run_dir: Path, *, resume: bool = False,
                             if ref.budget is not None for m, rate in ref.success_within.items() if m in milestones})
             figures.append(str(path.relative_to(run_dir)))
         summary["figures"] = figures
+    except BaseException:
+        if pool is not None:  # an interrupted or failed run: the workers' unfinished episodes are not waited for
+            pool.terminate()
+        raise
     finally:
         signals.__exit__(None, None, None)
         log.close()
         pipeline.close()
+        if pool is not None:
+            pool.close()
     summary["wall_time_s"] = round(time.perf_counter() - started, 2)
     lines = headline(evaluations)
     if len(summary.get("evaluate_protocols", {})) > 1:  # say which protocol the first lines are
@@ -587,12 +603,12 @@ def _read_evaluation_checkpoint(path: Path) -> dict[str, Any] | None:
 
 def _evaluate_with_checkpoints(resolved: ResolvedSpec, pipeline: Pipeline, policies: dict[str, GraspPolicy],
                                run_dir: Path, log: MetricsLog, state: dict[str, Any] | None, *,
-                               protocol: str = "held_out", index: int = 0,
+                               protocol: str = "held_out", index: int = 0, runner: EpisodeRunner | None = None,
                                ) -> tuple[dict[str, PolicyEvaluation], list[str], float]:
     """Evaluate ``policies`` (the first is the main one) on ``protocol``'s scenarios, checkpointing every episode.
 
-    Every finished episode is recorded for resumption; figures are drawn only for the first
-    protocol (``index`` 0).
+    Every finished episode is recorded for resumption (by scenario index: with a ``runner`` episodes
+    finish in any order); figures are drawn only for the first protocol (``index`` 0).
 
     Returns the evaluations, the per-episode figures (written as soon as an episode ends) and the
     evaluation wall time (including what a resumed run had spent before).
@@ -602,15 +618,17 @@ def _evaluate_with_checkpoints(resolved: ResolvedSpec, pipeline: Pipeline, polic
     main = next(iter(policies)) if index == 0 else None
     checkpoint = run_dir / evaluation_checkpoint(protocol, index)
     scenarios = evaluation_scenarios(pipeline, spec.evaluate, protocol)
-    records: dict[str, list[dict[str, Any]]] = {name: [] for name in policies}
+    records: dict[str, list[dict[str, Any] | None]] = {name: [None] * len(scenarios) for name in policies}
     figures: list[str] = []
     previous = 0.0
     if state is not None:
-        records.update({name: list(r) for name, r in state["records"].items() if name in policies})
+        for name, earlier in state["records"].items():
+            if name in policies:
+                kept = list(earlier)[: len(scenarios)]
+                records[name][: len(kept)] = kept
         figures = list(state.get("figures", []))
         previous = float(state.get("wall_time_s", 0.0))
-        pipeline.perception_rng.bit_generator.state = state["perception_rng"]
-    done_count = sum(len(r) for r in records.values())
+    done_count = sum(r is not None for rs in records.values() for r in rs)
     bar = _progress(len(scenarios) * len(policies), f"evaluate ({protocol})", "episode")
     bar.update(done_count)
     started = time.perf_counter()
@@ -625,16 +643,15 @@ def _evaluate_with_checkpoints(resolved: ResolvedSpec, pipeline: Pipeline, polic
         if episode.frames:
             figures.extend(str(path.relative_to(run_dir)) for path in pipeline.task.episode_figures(
                 episode, directory=run_dir / "figures", policy=name))
-        records[name].append(episode.to_json())
+        records[name][position] = episode.to_json()
         bar.update(1)
         atomic_write_text(checkpoint, json.dumps({
             "format": "manipipe.evaluation", "records": records, "figures": figures,
-            "metrics_bytes": log.size(), "perception_rng": pipeline.perception_rng.bit_generator.state,
-            "wall_time_s": previous + time.perf_counter() - started}))
+            "metrics_bytes": log.size(), "wall_time_s": previous + time.perf_counter() - started}))
 
     checkpoint.parent.mkdir(parents=True, exist_ok=True)
     evaluations = evaluate(pipeline, spec.evaluate, policies=policies, scenarios=scenarios, frames_for=main,
-                           on_step=on_step, on_episode=on_episode, done=records)
+                           on_step=on_step, on_episode=on_episode, done=records, runner=runner)
     bar.close()
     return evaluations, figures, previous + time.perf_counter() - started
 

@@ -209,6 +209,24 @@ def test_evaluation_is_deterministic_for_a_seed():
     assert run() == run()
 
 
+def test_an_evaluation_episode_depends_on_its_scenario_only(pipeline):
+    """What ran before (other episodes, draws from perception's stream) changes no episode: each restarts every
+    stream from its scenario, so evaluation episodes can run in any order and in any process."""
+    spec = pipeline.resolved.spec.evaluate
+    scenarios = evaluation_scenarios(pipeline, spec)
+    policy = pipeline.build_policy("random")
+    both = evaluate(pipeline, spec, policies={"random": policy}, scenarios=scenarios)["random"].records
+    pipeline.perception_rng.random(1000)
+    pipeline.run_episode(scenarios[0], policy=policy, rng=spawn_rng(5, "other"), max_steps=2)
+    alone = evaluate(pipeline, spec, policies={"random": policy}, scenarios=scenarios,
+                     done={"random": [None, both[1]]})["random"]
+    assert alone.records == both and [e.scenario.name for e in alone.episodes] == [scenarios[0].name]
+    for scenario in scenarios:
+        pipeline.perception_rng.random(7)
+        pipeline.reset(scenario)
+        assert pipeline.perception_rng.bit_generator.state == spawn_rng(scenario.seed, "perception").bit_generator.state
+
+
 def test_run_writes_the_run_directory(tmp_path, cli):
     spec = tmp_path / "small.yaml"
     spec.write_text(yaml.safe_dump(SMALL))

@@ -97,7 +97,7 @@ def runs(repo: Path, tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path
     assert f"resuming dqn at transition {killed_at}" in resumed.stderr
     in_evaluation = _kill_after(repo, root / "killed-evaluation", "checkpoints/evaluation.json")
     done = json.loads((in_evaluation / "checkpoints" / "evaluation.json").read_text())["records"]
-    assert sum(len(r) for r in done.values()) < 4
+    assert sum(r is not None for rs in done.values() for r in rs) < 4
     resumed = _run(repo, "--resume", str(in_evaluation))
     assert resumed.returncode == 0, resumed.stderr
     return {"straight": _run_dir(straight.stdout), "training": in_training, "evaluation": in_evaluation}
@@ -119,6 +119,68 @@ def test_resumed_run_repeats_the_uninterrupted_numbers(runs: dict[str, Path], ki
     assert sa["train"]["budget_curve"] == sb["train"]["budget_curve"]
     assert sorted(sa["figures"]) == sorted(sb["figures"])
     assert all((resumed / f).is_file() for f in sb["figures"])
+
+
+def _children(pid: int) -> list[int]:
+    """The processes whose parent is ``pid`` (from /proc)."""
+    found = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            found.append(int(stat.parent.name))
+    return found
+
+
+def _episodes(run_dir: Path) -> list[str]:
+    """The logged rows as sorted text: with worker processes episodes finish in any order."""
+    return sorted(json.dumps(row, sort_keys=True) for row in _transitions(run_dir))
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads the worker processes from /proc")
+def test_evaluation_in_worker_processes_gives_the_same_numbers_and_resumes(runs: dict[str, Path], repo: Path,
+                                                                          tmp_path: Path) -> None:
+    """``--workers 2``: killed (SIGKILL) after its first evaluated episode, its workers end with it; resumed, the
+    evaluation, the budget curve and every logged row equal the run in one process."""
+    process = subprocess.Popen([MANIPIPE, "run", _spec(repo), *SMALL, "--workers", "2", "--out", str(tmp_path)],
+                               stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, cwd=repo, env=ENV)
+    assert process.stdout is not None
+    run_dir = _run_dir(process.stdout.readline())
+    marker = run_dir / "checkpoints" / "evaluation.json"
+    deadline = time.monotonic() + 300
+    while not marker.exists() and process.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    workers = _children(process.pid)
+    process.send_signal(signal.SIGKILL)
+    process.wait(timeout=60)
+    assert marker.exists() and not (run_dir / "summary.json").exists(), "the run must be killed in its evaluation"
+    assert len(workers) >= 2, "the evaluation runs in worker processes"
+    deadline = time.monotonic() + 20
+    while any(Path(f"/proc/{pid}").exists() for pid in workers) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not any(Path(f"/proc/{pid}").exists() for pid in workers), "a worker outlived its killed parent"
+    done = json.loads(marker.read_text())["records"]
+    assert sum(r is not None for rs in done.values() for r in rs) < 8
+    resumed = _run(repo, "--workers", "2", "--resume", str(run_dir))
+    assert resumed.returncode == 0, resumed.stderr
+    straight = runs["straight"]
+    assert _episodes(run_dir) == _episodes(straight)
+    sa = json.loads((straight / "summary.json").read_text())
+    sb = json.loads((run_dir / "summary.json").read_text())
+    assert sa["evaluate"] == sb["evaluate"] and sa["evaluate_protocols"] == sb["evaluate_protocols"]
+    assert sa["train"]["budget_curve"] == sb["train"]["budget_curve"]
+    assert sorted(sa["figures"]) == sorted(sb["figures"])
+    assert all((run_dir / f).is_file() for f in sb["figures"])
+
+
+def test_workers_must_be_one_or_more(repo: Path, tmp_path: Path) -> None:
+    refused = _run(repo, "--workers", "0", "--out", str(tmp_path))
+    assert refused.returncode == 2
+    message = "manipipe: error: --workers 0: the number of evaluation processes must be 1 or more"
+    assert refused.stderr.strip() == message
+    assert "Traceback" not in refused.stderr and not list(tmp_path.iterdir())
 
 
 def test_resume_refuses_another_spec_and_a_corrupt_checkpoint(runs: dict[str, Path], repo: Path,
