@@ -110,8 +110,11 @@ def _overrides(simulator: str, seed: int, quick: bool, scene: str = "default") -
             f"evaluate.protocol=[{','.join(PROTOCOLS)}]", *SCENES[scene][1], *(QUICK if quick else [])]
 
 
-def _command(overrides: Sequence[str], *, out: Path, demonstrations: Path) -> list[str]:
-    args = [MANIPIPE, "run", str(SPEC), "--out", str(out), "--demonstrations", str(demonstrations)]
+def _command(overrides: Sequence[str], *, out: Path, demonstrations: Path, eval_workers: int = 1,
+             resume: Sequence[str] = ()) -> list[str]:
+    """The job's ``manipipe run``; with ``resume`` (``--resume RUN_DIR``) in its own directory instead of ``out``."""
+    args = [MANIPIPE, "run", str(SPEC), *(resume or ["--out", str(out)]), "--demonstrations", str(demonstrations),
+            "--workers", str(eval_workers)]
     for override in overrides:
         args += ["-o", override]
     return args
@@ -377,7 +380,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--simulator", default="mujoco", choices=["mujoco", "pybullet"])
     parser.add_argument("--seeds", type=int, nargs="+", default=[7, 8, 9])
     parser.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=list(VARIANTS))
-    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--workers", type=int, default=2, help="jobs at once")
+    parser.add_argument("--eval-workers", type=int, default=1, metavar="N",
+                        help="each job evaluates its episodes in N processes (manipipe run --workers N; the same "
+                        "numbers): on a machine with more cores than jobs")
     parser.add_argument("--demonstrations", type=Path, default=None,
                         help="where the demonstration logs are kept (default OUT/demonstrations)")
     parser.add_argument("--quick", action="store_true", help="a smoke run: tiny rope, camera and budgets")
@@ -437,7 +443,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         seed = next(o.split("=", 1)[1] for o in overrides if o.startswith("seed="))
         log = out / "logs" / f"record-{seed}-{path.stem.rsplit('-', 1)[-1]}.log"
         # a recording stopped midway continues: its checkpoint carries the log so far
-        command = _command(overrides, out=out / "runs" / "_record", demonstrations=demonstrations) + _resume_args(log)
+        command = _command(overrides, out=out / "runs" / "_record", demonstrations=demonstrations,
+                           resume=_resume_args(log))
         code, _, wall = _run(command, log)
         print(f"demonstrations of seed {seed} ({path.name}): exit {code}, {wall:.0f} s", flush=True)
 
@@ -457,8 +464,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         overrides = [*_overrides(args.simulator, seed, args.quick, args.scene), *variant_overrides(variant),
                      f"evaluate.baselines=[{','.join(BASELINES) if baselines else ''}]"]
         log = out / "logs" / f"{variant}-{seed}.log"
-        code, run_dir, wall = _run(_command(overrides, out=out / "runs" / variant, demonstrations=demonstrations)
-                                   + _resume_args(log), log)
+        code, run_dir, wall = _run(_command(overrides, out=out / "runs" / variant, demonstrations=demonstrations,
+                                            eval_workers=args.eval_workers, resume=_resume_args(log)), log)
         if code != 0 or run_dir is None:
             print(f"{variant} seed {seed}: failed (exit {code}), see {out / 'logs' / f'{variant}-{seed}.log'}",
                   flush=True)
