@@ -207,6 +207,34 @@ def test_a_grasp_that_caught_nothing_turns_the_walk_to_another_cable_and_one_tha
     assert on_rope(again) and again.memory_state() == {"void_px": [], "held_px": None, "grasps": 0}
 
 
+@pytest.mark.parametrize("widen", ["all_pairs", "none"])
+def test_when_the_grasps_rule_out_every_paired_walk_widening_walks_the_other_pairs(
+        widen: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The pairing walked only the short cable (as where the detector's greedy pairing misses the rope's two ends);
+    after void grasps at both of its ends, widen: all_pairs walks every other pair and finds the rope."""
+    from manipipe.plugins.perception.ariadne import perception as module
+
+    observation, rope, _, ends = _two_cables()
+    short = np.column_stack([np.linspace(95.0, 150.0, 60), np.linspace(20.0, 135.0, 60)])
+    perception = AriadnePerception({"mask": "threshold", "endpoints": "ground_truth", "widen": widen})
+    monkeypatch.setattr(perception, "_endpoint_candidates", lambda *args: [ends[k] for k in (3, 1, 2, 0)])
+    monkeypatch.setattr(module, "partner_ends", lambda graph, found, params: [(0, 2)])  # the short cable's ends
+
+    def rope_iou() -> float:
+        percept = perception.perceive(observation, rng=np.random.default_rng(0))
+        assert percept.found and percept.mask is not None, percept.reason
+        return _iou(percept.mask, rope)
+
+    assert rope_iou() < 0.2  # no grasp yet: the one cable walked, whatever widen says
+    for pixel in (short[5], short[-5]):  # the gripper closed at both of its ends and caught nothing
+        perception.observe_outcome(ActionOutcome(grasp=GraspTarget(action=0, cell=(0, 0), pixel=pixel),
+                                                 release=ReleaseTarget(pixel=None), void_grasp=True, completed=False))
+    if widen == "all_pairs":
+        assert rope_iou() > 0.7
+    else:
+        assert rope_iou() < 0.2
+
+
 @pytest.mark.parametrize("known", ["rope", "cable"])
 def test_a_known_rope_length_chooses_the_cable_of_that_length(known: str, monkeypatch: pytest.MonkeyPatch) -> None:
     observation, rope, centre, ends = _two_cables()
@@ -410,6 +438,7 @@ def test_inconsistent_params_are_refused_with_the_reason() -> None:
 def test_bad_feedback_params_are_one_clear_line(refused_params) -> None:
     assert re.search(r"feedback.*grasps.*none", refused_params("perception", "ariadne", {"feedback": "always"}))
     assert "feedback_radius_px" in refused_params("perception", "ariadne", {"feedback_radius_px": 0.0})
+    assert re.search(r"widen.*none.*all_pairs", refused_params("perception", "ariadne", {"widen": "always"}))
 
 
 def test_the_detector_keeps_as_many_candidates_as_the_walks_pair() -> None:

@@ -85,6 +85,13 @@ class AriadneConfig(ComponentConfig):
         "The closed walks are ranked by this before `choose`; forgotten at every scene reset. none: every image "
         "on its own.",
     )
+    widen: Literal["none", "all_pairs"] = Field(
+        default="none",
+        description="feedback: grasps, when the grasps say the best walk is not the rope (it runs through a pixel "
+        "where the gripper since caught nothing, or a grasp that held let go where no walk runs): all_pairs: walk "
+        "every other pair of the strongest `candidates` too (as choose: matching does, but only then) and choose "
+        "again among every closed walk; none: choose among the paired walks only.",
+    )
     feedback_radius_px: float = Field(
         default=12.0, gt=0.0, le=200.0,
         description="feedback: grasps: a walk passes through a grasp or release pixel when its curve comes this "

@@ -177,8 +177,19 @@ class AriadnePerception(Perception):
                 chosen = match_cables([(i, j, r.best.score) for r, _, _, i, j in closed if r.best is not None])
                 closed = [closed[k] for k in chosen]
             length = self._rope_length_px(observation) * scale if cfg.choose == "length" else 0.0
-            result, a, b, _, _ = max(closed, key=lambda t: (self._grasp_evidence(graph, *t[:3], factor=factor),
-                                                            *self._preference(graph, *t[:3], length_px=length)))
+
+            def rank(t: tuple[WalkResult, FloatArray, FloatArray, int, int]) -> tuple[float, ...]:
+                return (self._grasp_evidence(graph, *t[:3], factor=factor),
+                        *self._preference(graph, *t[:3], length_px=length))
+
+            chosen = max(closed, key=rank)
+            if cfg.widen == "all_pairs" and not matching and self._doubts(rank(chosen)[0]):
+                walked = {(i, j) for _, i, j in tried}
+                more = [(walk_between(graph, ends[i], ends[j], params, rng=rng), i, j)
+                        for i, j in itertools.combinations(range(len(ends)), 2) if (i, j) not in walked]
+                closed += [(r, ends[i], ends[j], i, j) for r, i, j in more if r.best is not None]
+                chosen = max(closed, key=rank)
+            result, a, b, _, _ = chosen
         except _NoRopeError as why:
             return Percept(found=False, reason=f"no rope found: {why}", image_size=size)
         assert result.best is not None
@@ -272,6 +283,16 @@ class AriadnePerception(Perception):
         if self._held_px is not None and _distance_to_polyline(self._held_px[1] * factor, curve) <= radius:
             return 3
         return 1 if missed else 2
+
+    def _doubts(self, evidence: float) -> bool:
+        """Whether this episode's grasps say the best walk so far is not the rope (``widen``).
+
+        It runs through a pixel where the gripper since caught nothing (evidence 0), or a grasp that held
+        let go where no walk runs (evidence below 3): the rope is elsewhere. Never without any grasp.
+        """
+        if not self._void_px and self._held_px is None:
+            return False
+        return evidence == 0 or (self._held_px is not None and evidence < 3)
 
     def _preference(self, graph: Superpixels, result: WalkResult, a: FloatArray, b: FloatArray, *,
                     length_px: float = 0.0) -> tuple[float, float]:
