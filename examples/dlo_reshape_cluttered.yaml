@@ -5,6 +5,7 @@
 # The oracle grasps cells of the perceived grid, so what perception gets wrong, it pays for; success is
 # judged on the simulator's rope (success_on: ground_truth), so a wrong percept cannot count as solved.
 #   .venv/bin/manipipe run examples/dlo_reshape_cluttered.yaml --out runs
+# (add --workers 2 to evaluate the scenarios in two processes: the same numbers, about half the time)
 # The same scenarios with the simulator's perception and with thresholding (the baseline that falls):
 #   .venv/bin/manipipe run examples/dlo_reshape_cluttered.yaml --out runs -o perception.plugin=ground_truth \
 #       -o perception.params={} -o name=dlo_reshape_cluttered_ground_truth
