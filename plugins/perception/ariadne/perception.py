@@ -182,14 +182,14 @@ class AriadnePerception(Perception):
                 return (self._grasp_evidence(graph, *t[:3], factor=factor),
                         *self._preference(graph, *t[:3], length_px=length))
 
-            chosen = max(closed, key=rank)
-            if cfg.widen == "all_pairs" and not matching and self._doubts(rank(chosen)[0]):
-                walked = {(i, j) for _, i, j in tried}
+            best = max(closed, key=rank)
+            if cfg.widen == "all_pairs" and not matching and self._doubts(rank(best)[0]):
+                paired = {(i, j) for _, i, j in tried}
                 more = [(walk_between(graph, ends[i], ends[j], params, rng=rng), i, j)
-                        for i, j in itertools.combinations(range(len(ends)), 2) if (i, j) not in walked]
+                        for i, j in itertools.combinations(range(len(ends)), 2) if (i, j) not in paired]
                 closed += [(r, ends[i], ends[j], i, j) for r, i, j in more if r.best is not None]
-                chosen = max(closed, key=rank)
-            result, a, b, _, _ = chosen
+                best = max(closed, key=rank)
+            result, a, b, _, _ = best
         except _NoRopeError as why:
             return Percept(found=False, reason=f"no rope found: {why}", image_size=size)
         assert result.best is not None
