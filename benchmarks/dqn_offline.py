@@ -47,6 +47,7 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "drag+skip": {"input_features": ["drag_gain"], "feature_skip": 0.0},
     "drag+skip10": {"input_features": ["drag_gain"], "feature_skip": 10.0},
     "percell": {"input_features": ["drag_gain", *FEATURES, *LANDING], "kernel_size": 1},
+    "narrow": {"channels": 8},
 }
 """``percell``: five 1x1 convolutions, so a cell's value depends on that cell's inputs alone (the drag plane,
 the release offsets and what the release cell shows): the most constrained function of those planes."""
@@ -160,8 +161,12 @@ def groups(items: list[dict[str, Any]], minimum: int = 3) -> list[list[dict[str,
     return [list(cells.values()) for cells in by_state.values() if len(cells) >= minimum]
 
 
-def fit(config: Any, items: list[dict[str, Any]], *, steps: int, seed: int, lr: float) -> torch.nn.Module:
-    """The variant's network regressed on the items' rewards (MSE on the taken cell, Adam at ``lr``)."""
+def fit(config: Any, items: list[dict[str, Any]], *, steps: int, seed: int, lr: float,
+        weight_decay: float = 0.0) -> torch.nn.Module:
+    """The variant's network regressed on the items' rewards (MSE on the taken cell, Adam at ``lr``).
+
+    ``weight_decay`` > 0: AdamW's decoupled weight decay instead (a regulariser against memorising few states).
+    """
     from manipipe.plugins.learners.dqn.network import GridQNetwork
 
     torch.manual_seed(seed)
@@ -170,7 +175,8 @@ def fit(config: Any, items: list[dict[str, Any]], *, steps: int, seed: int, lr: 
     features = torch.as_tensor(np.stack([stacked(i, config.input_features) for i in items]))
     actions = torch.as_tensor([i["action"] for i in items])
     rewards = torch.as_tensor([i["reward"] for i in items], dtype=torch.float32)
-    optimizer = torch.optim.Adam(network.parameters(), lr=lr)
+    optimizer = (torch.optim.AdamW(network.parameters(), lr=lr, weight_decay=weight_decay) if weight_decay > 0
+                 else torch.optim.Adam(network.parameters(), lr=lr))
     generator = torch.Generator().manual_seed(seed)
     network.train()
     for _ in range(steps):
@@ -199,6 +205,18 @@ def score(network: torch.nn.Module, config: Any, test: list[list[dict[str, Any]]
         random_regrets += top - float(np.mean(list(rewards.values())))
     n = max(1, len(test))
     return {"states": len(test), "best_pick": best / n, "regret": regrets / n, "random_regret": random_regrets / n}
+
+
+class Ensemble(torch.nn.Module):
+    """The mean action values of several fitted networks (``--ensemble``)."""
+
+    def __init__(self, networks: Sequence[torch.nn.Module]) -> None:
+        super().__init__()
+        self.networks = torch.nn.ModuleList(networks)
+
+    def forward(self, grid: torch.Tensor, features: torch.Tensor | None = None) -> torch.Tensor:
+        """The networks' action values, averaged."""
+        return torch.stack([network(grid, features) for network in self.networks]).mean(dim=0)
 
 
 def advantages(items: list[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -309,6 +327,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--hindsight", action="store_true",
                         help="also train on every outcome relabelled with the shape it reached as its target (HER, "
                         "which the paper suggests): the paper network and others without input features only")
+    parser.add_argument("--weight-decay", type=float, default=0.0,
+                        help="AdamW's decoupled weight decay (0: plain Adam, as the DQN): a regulariser")
+    parser.add_argument("--ensemble", action="store_true",
+                        help="also score the mean of the seeds' networks' action values (an ensemble) per variant")
     parser.add_argument("--augment", default="none", choices=["none", "mirror"],
                         help="mirror: train on every state's three mirror images too (the scene's symmetry)")
     args = parser.parse_args(argv)
@@ -333,19 +355,25 @@ def main(argv: Sequence[str] | None = None) -> int:
     for name in args.variants:
         params = VARIANTS[name]
         config = DQNConfig.model_validate(params)
-        scores = [score(fit(config, train_items, steps=args.steps, seed=seed, lr=args.lr), config, test)
-                  for seed in args.seeds]
-        row = {"variant": name, "params": params, **{k: [s[k] for s in scores] for k in scores[0]}}
-        rows.append(row)
-        print(f"{name}: best pick {np.mean(row['best_pick']):.1%}, regret {np.mean(row['regret']):.2f} "
-              f"(random {np.mean(row['random_regret']):.2f})", flush=True)
+        networks = [fit(config, train_items, steps=args.steps, seed=seed, lr=args.lr, weight_decay=args.weight_decay)
+                    for seed in args.seeds]
+        scores = [score(network, config, test) for network in networks]
+        named = [(name, scores)]
+        if args.ensemble:
+            named.append((f"{name} (ensemble of {len(networks)})", [score(Ensemble(networks), config, test)]))
+        for label, numbers in named:
+            row = {"variant": label, "params": params, **{k: [s[k] for s in numbers] for k in numbers[0]}}
+            rows.append(row)
+            print(f"{label}: best pick {np.mean(row['best_pick']):.1%}, regret {np.mean(row['regret']):.2f} "
+                  f"(random {np.mean(row['random_regret']):.2f})", flush=True)
     lines = ["# Offline: which grasp cell is best? (`benchmarks/dqn_offline.py`)", "",
              f"Trained on {len(train_items)} simulated (state, cell, reward) outcomes of "
              f"{', '.join(p.name for p in args.train)}; tested on the {len(test)} states of {args.test.name} with at "
              f"least three simulated cells; regressed on the {args.target}"
              f"{' with every state mirrored three ways' if args.augment == 'mirror' else ''}"
-             f"{note}; {args.steps} Adam "
-             f"steps at {args.lr:g}, "
+             f"{note}; {args.steps} {'AdamW' if args.weight_decay > 0 else 'Adam'} "
+             f"steps at {args.lr:g}"
+             f"{f' (weight decay {args.weight_decay:g})' if args.weight_decay > 0 else ''}, "
              f"mean over network seeds "
              f"{args.seeds} [min, max].", "",
              "| network | best cell picked | regret (reward units) | a random pick's regret |",

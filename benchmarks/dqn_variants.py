@@ -41,6 +41,9 @@ SPEC = ROOT / "examples" / "dlo_reshape_dqn.yaml"
 MANIPIPE = str(Path(sys.executable).with_name("manipipe"))
 RELEASE = "policy.params.input_features=[release_drow,release_dcol,release_distance]"
 
+UNTRAINED = "train=null"
+"""A variant with this override trains nothing: it replays no demonstrations, and none are recorded for it."""
+
 VARIANTS: dict[str, tuple[str, list[str]]] = {
     "paper": ("the paper's method and protocol (no terminal at the threshold, the rope kept across targets)", []),
     "terminal_threshold": ("suspect 1 as before: reaching the threshold is a terminal transition",
@@ -77,6 +80,14 @@ VARIANTS: dict[str, tuple[str, list[str]]] = {
                   "variant's demonstrations)",
                   ["representation.params.features=[release_offset,drag_outcome]",
                    "policy.params.input_features=[drag_gain]", "policy.params.feature_skip=10.0"]),
+    "drag_greedy": ("no learning, the prior the drag variants are handed: each step grasps the cell of the largest "
+                    "drag-model gain, the drag_gain plane's model (policy oracle, model: drag, bends: [0, 2, 4], no "
+                    "plateau branches, no shape term; train: null)",
+                    ["policy.plugin=oracle", "policy.params={model: drag, bends: [0.0, 2.0, 4.0], "
+                     "plateau_branches: 0, shape_weight: 0.0}", UNTRAINED]),
+    "drag_greedy_ftl": ("the same with plain follow-the-leader (bends: [0], the oracle's default drag model)",
+                        ["policy.plugin=oracle", "policy.params={model: drag, plateau_branches: 0, shape_weight: 0.0}",
+                         UNTRAINED]),
     "release_wide": ("release-aware input + dilated convolutions + CoordConv + avoid_repeats",
                      [RELEASE, "policy.params.dilations=[1,2,4,8,1]", "policy.params.coord_channels=true",
                       "policy.params.avoid_repeats=true"]),
@@ -260,12 +271,13 @@ def _stats(values: list[float]) -> str:
 def aggregate(records: list[dict[str, Any]]) -> dict[tuple[str, str], dict[str, Any]]:
     """Per (policy, protocol): the seeds, success rates per milestone, final rhos and repeat counts of ``records``.
 
-    The DQN's rows are named by their variant, a baseline's by its policy (measured once per seed).
+    The variant's own policy's rows (the DQN's, or another policy a variant runs instead) are named by the
+    variant, a baseline's by its policy (measured once per seed).
     """
     rows: dict[tuple[str, str], dict[str, Any]] = {}
     for record in records:
         for policy, by_protocol in record["results"].items():
-            name = record["variant"] if policy == "dqn" else policy
+            name = policy if policy in BASELINES else record["variant"]
             for protocol, numbers in by_protocol.items():
                 row = rows.setdefault((name, protocol), {"seeds": [], **{m: [] for m in MILESTONES}, "rho": [],
                                                          "repeated": 0, "unchanged": 0, "steps": 0})
@@ -473,7 +485,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         result = job_record(variant, seed, run_dir if run_dir.is_absolute() else ROOT / run_dir, wall, args.scene)
         with journal.open("a") as handle:
             handle.write(json.dumps(result) + "\n")
-        dqn = result["results"].get("dqn", {})
+        dqn = next((r for policy, r in result["results"].items() if policy not in BASELINES), {})
         rates = [f"{p} " + "/".join(f"{dqn[p]['success_within'].get(m, 0):.0%}" for m in MILESTONES) for p in dqn]
         print(f"{variant} seed {seed}: " + "; ".join(rates) + f" ({wall:.0f} s)", flush=True)
         return result
@@ -482,9 +494,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         order = [(v, s) for v in args.variants for s in args.seeds] if args.variant_major else \
             [(v, s) for s in args.seeds for v in args.variants]
         todo = [job for job in order if job not in done]
+        todo_trained = [job for job in todo if UNTRAINED not in VARIANTS[job[0]][1]]
         # one recording per demonstration log the pending jobs replay and that is missing (a variant that changes
         # what the demonstrations are, such as train.keep_scene, has its own)
-        recordings = {path: overrides for path, overrides in map(recording, todo)}
+        recordings = {path: overrides for path, overrides in map(recording, todo_trained)}
         with ThreadPoolExecutor(max_workers=args.workers) as pool:
             list(pool.map(lambda item: record_demonstrations(*item), recordings.items()))
             for result in pool.map(lambda job: variant_job(*job), todo):

@@ -235,6 +235,54 @@ def test_when_the_grasps_rule_out_every_paired_walk_widening_walks_the_other_pai
         assert rope_iou() < 0.2
 
 
+def _moved_rope(shift: float) -> tuple[Observation, np.ndarray, np.ndarray]:
+    """A short rope crossing a longer cable (a sine), the rope shifted right by ``shift`` px; every end point."""
+    rope = np.column_stack([np.linspace(80.0 + shift, 130.0 + shift, 60), np.linspace(20.0, 135.0, 60)])
+    cable = _sine(np.linspace(0.0, 1.0, 200))
+    observation, mask, _ = _scene([(rope, ROPE), (cable, OTHER)], seed=2)  # the same table: only the rope moved
+    return observation, mask, np.array([rope[0], rope[-1], cable[0], cable[-1]])
+
+
+@pytest.mark.parametrize("motion", ["difference", "none"])
+def test_after_a_grasp_that_held_the_walk_where_the_image_changed_is_the_rope(
+        motion: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Nothing but the rope moves: a grasp that held moved it, so the walk over what changed since is the rope,
+    though the other cable is longer (``choose: longest``); without ``motion`` the longer cable wins."""
+    before, _, ends_before = _moved_rope(0.0)
+    after, rope, ends_after = _moved_rope(25.0)
+    ends = {"now": ends_before}
+
+    def component() -> AriadnePerception:
+        made = AriadnePerception({"mask": "threshold", "endpoints": "ground_truth", "feedback": "none",
+                                  "motion": motion})
+        monkeypatch.setattr(made, "_endpoint_candidates", lambda *args: [ends["now"][k] for k in (3, 1, 2, 0)])
+        return made
+
+    def rope_iou(perception: AriadnePerception, observation: Observation) -> float:
+        percept = perception.perceive(observation, rng=np.random.default_rng(0))
+        assert percept.found and percept.mask is not None, percept.reason
+        return _iou(percept.mask, rope)
+
+    perception = component()
+    perception.perceive(before, rng=np.random.default_rng(0))  # the image before the grasp
+    perception.observe_outcome(ActionOutcome(grasp=GraspTarget(action=0, cell=(0, 0), pixel=ends_before[0]),
+                                             release=ReleaseTarget(pixel=ends_after[0]), completed=True))
+    ends["now"] = ends_after
+    chosen = rope_iou(perception, after)
+    assert chosen > 0.7 if motion == "difference" else chosen < 0.2
+    memory = perception.memory_state()  # plain data: a fresh component given it chooses the same
+    again = component()
+    again.load_memory_state(memory)
+    assert (rope_iou(again, after) > 0.7) == (motion == "difference")
+    again.begin_episode()  # a reset forgets the images: the longer cable again
+    assert rope_iou(again, after) < 0.2
+
+
+def test_bad_motion_params_are_one_clear_line(refused_params) -> None:
+    assert re.search(r"motion.*none.*difference", refused_params("perception", "ariadne", {"motion": "optical"}))
+    assert "motion_threshold" in refused_params("perception", "ariadne", {"motion_threshold": 0.0})
+
+
 @pytest.mark.parametrize("known", ["rope", "cable"])
 def test_a_known_rope_length_chooses_the_cable_of_that_length(known: str, monkeypatch: pytest.MonkeyPatch) -> None:
     observation, rope, centre, ends = _two_cables()

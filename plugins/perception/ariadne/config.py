@@ -92,6 +92,21 @@ class AriadneConfig(ComponentConfig):
         "every other pair of the strongest `candidates` too (as choose: matching does, but only then) and choose "
         "again among every closed walk; none: choose among the paired walks only.",
     )
+    motion: Literal["none", "difference"] = Field(
+        default="none",
+        description="difference: within an episode, also rank the closed walks (after feedback's grasps, before "
+        "`choose`) by how much of them lies where the image changed since the last grasp that held: nothing else "
+        "on the table moves, so what changed is where that grasp moved the rope. none: no image is remembered.",
+    )
+    motion_threshold: float = Field(
+        default=30.0, gt=0.0, le=255.0,
+        description="motion: difference: a pixel changed when a colour channel of the image's area-averaged copy "
+        "(at most `motion_width_px` wide) moved by more than this (0-255).",
+    )
+    motion_width_px: int = Field(
+        default=320, ge=32, le=4096,
+        description="motion: difference: the width of the copy the images are compared on (and remembered at).",
+    )
     feedback_radius_px: float = Field(
         default=12.0, gt=0.0, le=200.0,
         description="feedback: grasps: a walk passes through a grasp or release pixel when its curve comes this "

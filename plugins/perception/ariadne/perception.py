@@ -82,6 +82,10 @@ class AriadnePerception(Perception):
         """The release pixel of the episode's last grasp that held (the rope lies there), with its number."""
         self._grasps = 0
         """Grasps heard of in this episode."""
+        self._latest: NDArray[np.uint8] | None = None
+        """The last image perceived, as the copy images are compared on (``motion: difference``)."""
+        self._before: NDArray[np.uint8] | None = None
+        """The image perceived before the episode's last grasp that held (``motion: difference``)."""
         if self.config.mask == "learned":
             from manipipe.plugins.perception.learned.segmentation import DloSegmentationPerception
 
@@ -95,11 +99,18 @@ class AriadnePerception(Perception):
                 update={"top_k": max(detector.top_k, self.config.candidates)}))
 
     def begin_episode(self) -> None:
-        """Forget the grasps of the last episode: the rope lies elsewhere now."""
+        """Forget the grasps and images of the last episode: the rope lies elsewhere now."""
         self._void_px, self._held_px, self._grasps = [], None, 0
+        self._latest = self._before = None
 
     def observe_outcome(self, outcome: ActionOutcome) -> None:
-        """Remember where a grasp caught nothing (not the rope) and where the last one that held let go (the rope)."""
+        """Remember where a grasp caught nothing (not the rope) and where the last one that held let go (the rope).
+
+        With ``motion: difference``, a grasp that held also keeps the image perceived before it: what changes
+        from it is where the grasp moved the rope.
+        """
+        if self.config.motion == "difference" and outcome.completed and not outcome.void_grasp:
+            self._before = self._latest
         if self.config.feedback == "none":
             return
         if outcome.void_grasp and outcome.grasp.pixel is not None:
@@ -109,10 +120,19 @@ class AriadnePerception(Perception):
         self._grasps += 1
 
     def memory_state(self) -> dict[str, Any]:
-        """The remembered grasps: ``void_px`` (``[number, u, v]`` each), ``held_px`` (the same, or None), ``grasps``."""
-        return {"void_px": [[k, *p.tolist()] for k, p in self._void_px],
-                "held_px": None if self._held_px is None else [self._held_px[0], *self._held_px[1].tolist()],
-                "grasps": self._grasps}
+        """The remembered grasps and images.
+
+        ``void_px`` (``[number, u, v]`` each), ``held_px`` (the same, or None), ``grasps``; with ``motion:
+        difference`` also ``motion_latest`` and ``motion_before`` (uint8 images of the comparison copy, or None).
+        """
+        memory: dict[str, Any] = {
+            "void_px": [[k, *p.tolist()] for k, p in self._void_px],
+            "held_px": None if self._held_px is None else [self._held_px[0], *self._held_px[1].tolist()],
+            "grasps": self._grasps}
+        if self.config.motion == "difference":
+            memory["motion_latest"] = None if self._latest is None else self._latest.copy()
+            memory["motion_before"] = None if self._before is None else self._before.copy()
+        return memory
 
     def load_memory_state(self, state: Any) -> None:
         """Put back what :meth:`memory_state` returned (None: forget everything)."""
@@ -123,6 +143,9 @@ class AriadnePerception(Perception):
         held = state.get("held_px")
         self._held_px = None if held is None else (int(held[0]), np.array(held[1:], dtype=np.float64))
         self._grasps = int(state.get("grasps", 0))
+        latest, before = state.get("motion_latest"), state.get("motion_before")
+        self._latest = None if latest is None else np.array(latest, dtype=np.uint8)
+        self._before = None if before is None else np.array(before, dtype=np.uint8)
 
     def trace(self, observation: Observation, *, rng: np.random.Generator) -> AriadneTrace:
         """The percept with what made it (the superpixel graph and the winning walk), for figures."""
@@ -139,6 +162,7 @@ class AriadnePerception(Perception):
         height, width = rgb.shape[:2]
         size = (int(width), int(height))
         cfg = self.config
+        changed = self._changed(rgb) if cfg.motion == "difference" else None
         try:
             mask, skeleton_ends, width_px = self._mask(observation)
             ends = self._endpoint_candidates(observation, skeleton_ends)
@@ -180,6 +204,7 @@ class AriadnePerception(Perception):
 
             def rank(t: tuple[WalkResult, FloatArray, FloatArray, int, int]) -> tuple[float, ...]:
                 return (self._grasp_evidence(graph, *t[:3], factor=factor),
+                        self._motion_evidence(graph, *t[:3], factor=factor, changed=changed, width_px=width_px),
                         *self._preference(graph, *t[:3], length_px=length))
 
             best = max(closed, key=rank)
@@ -283,6 +308,43 @@ class AriadnePerception(Perception):
         if self._held_px is not None and _distance_to_polyline(self._held_px[1] * factor, curve) <= radius:
             return 3
         return 1 if missed else 2
+
+    def _changed(self, rgb: NDArray[np.uint8]) -> BoolArray | None:
+        """Where ``rgb`` differs from the image before the last grasp that held, on the comparison copy (or None).
+
+        Remembers ``rgb`` (its copy) as the latest image. None before any grasp held in this episode, or
+        when the two images differ in size.
+        """
+        height, width = rgb.shape[:2]
+        step = max(1, int(np.ceil(width / self.config.motion_width_px)))
+        small = rgb if step == 1 else cv2.resize(rgb, (max(1, width // step), max(1, height // step)),
+                                                 interpolation=cv2.INTER_AREA)
+        self._latest = np.ascontiguousarray(small, dtype=np.uint8).copy()
+        if self._before is None or self._before.shape != self._latest.shape:
+            return None
+        difference = np.abs(self._latest.astype(np.int16) - self._before.astype(np.int16)).max(axis=2)
+        moved = (difference > self.config.motion_threshold).astype(np.uint8)
+        return np.asarray(cv2.dilate(moved, np.ones((3, 3), np.uint8)) > 0)
+
+    def _motion_evidence(self, graph: Superpixels, result: WalkResult, a: FloatArray, b: FloatArray, *,
+                         factor: FloatArray, changed: BoolArray | None, width_px: float) -> int:
+        """How much of a closed walk lies where the image changed since the last grasp that held (``motion``).
+
+        Its length over changed pixels, in units of two rope widths (so walks that both follow the moved
+        part tie, and ``choose`` decides between them); 0 for every walk without a changed image.
+        ``a``, ``b``: the walk's ends on the graph's copy; ``width_px``: the rope's width in image pixels.
+        """
+        if changed is None or not changed.any():
+            return 0
+        assert result.best is not None
+        curve = np.vstack([a, graph.centroids[list(result.best.nodes)], b]) / factor  # image pixels
+        to_copy = changed.shape[1] * float(factor[0]) / graph.labels.shape[1]  # the comparison copy per image px
+        _, length = resample_uniform(curve, 2)
+        dense, _ = resample_uniform(curve * to_copy, max(2, int(np.ceil(length * to_copy))))
+        rows = np.clip(np.floor(dense[:, 1]).astype(int), 0, changed.shape[0] - 1)
+        cols = np.clip(np.floor(dense[:, 0]).astype(int), 0, changed.shape[1] - 1)
+        over = float(np.mean(changed[rows, cols])) * length  # image pixels of the walk over changed pixels
+        return int(over // max(2.0 * width_px, 1.0))
 
     def _doubts(self, evidence: float) -> bool:
         """Whether this episode's grasps say the best walk so far is not the rope (``widen``).
