@@ -28,6 +28,7 @@ from manipipe.plugins.perception.ariadne.walk import (
     WalkParams,
     match_cables,
     partner_ends,
+    spline_path,
     superpixels,
     walk_between,
 )
@@ -120,6 +121,41 @@ def test_at_a_crossing_the_walk_keeps_to_the_rope_between_its_true_end_points(ba
     on_other = cKDTree(crossing).query(percept.path)[0] < 3.0
     assert on_other.sum() <= 4  # only where the two cross
     assert _iou(percept.mask, rope) > 0.7
+
+
+@pytest.mark.parametrize("kappa", [None, 4.0])
+def test_a_rope_bent_sharply_is_walked_round_its_bend(kappa: float | None) -> None:
+    """A V with a turn of about 100 deg at its apex: the default turn likelihood walks it end to end; kappa 4 (the
+    earlier default) made every turn over 75 deg fall below min_likelihood, and the walk never closed."""
+    corners = np.array([(30.0, 40.0), (120.0, 110.0), (140.0, 20.0)])
+    lengths = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(corners, axis=0), axis=1))]
+    along = np.linspace(0.0, lengths[-1], 200)
+    centre = np.column_stack([np.interp(along, lengths, corners[:, 0]), np.interp(along, lengths, corners[:, 1])])
+    observation, rope, _ = _scene([(centre, ROPE)], seed=1)
+    percept = _perceive(observation, mask="threshold", endpoints="ground_truth",
+                        **({} if kappa is None else {"kappa": kappa}))
+    if kappa is None:
+        assert percept.found, percept.reason
+        assert _path_error(percept, centre) < 1.5
+        assert percept.mask is not None and _iou(percept.mask, rope) > 0.7
+    else:
+        assert not percept.found and "no walk joined the end points" in percept.reason
+
+
+def test_the_smoothed_path_stays_by_the_walk_where_a_nearly_interpolating_spline_swings_out() -> None:
+    """28 walked centroids (from a MuJoCo episode) on which splprep's fit at the default smoothing passes its points
+    and swings some 21,000 px out between them; the path must stay by the walk."""
+    points = np.array([
+        (213.47, 48.81), (210.57, 50.8), (205.7, 57.7), (201.01, 58.59), (194.92, 65.14), (192.24, 71.45),
+        (187.95, 72.45), (181.97, 80.92), (174.42, 88.82), (173.0, 94.47), (165.68, 99.16), (160.67, 105.12),
+        (151.75, 114.54), (152.5, 117.12), (145.42, 122.44), (138.84, 129.21), (131.81, 134.53), (124.57, 140.96),
+        (119.7, 145.93), (112.68, 150.68), (104.57, 156.59), (98.1, 162.7), (91.92, 171.24), (90.91, 175.73),
+        (85.07, 176.93), (77.44, 179.6), (69.41, 182.87), (67.35, 183.67),
+    ])
+    curve = spline_path(points, smoothing_px=1.0 / 3.0)
+    assert np.array_equal(curve[0], points[0]) and np.array_equal(curve[-1], points[-1])
+    dense = np.vstack([np.linspace(a, b, 20) for a, b in itertools.pairwise(points)])
+    assert cKDTree(dense).query(curve)[0].max() < 5.0
 
 
 def _two_cables() -> tuple[Observation, np.ndarray, np.ndarray, np.ndarray]:

@@ -153,7 +153,12 @@ class AriadneConfig(ComponentConfig):
     )
     new_band_likelihood: float = Field(
         default=0.2, gt=0.0, le=1.0, description="bands > 1: the visual likelihood of a colour not walked yet.")
-    kappa: float = Field(default=4.0, ge=0.0, le=100.0, description="von Mises concentration of the turn likelihood.")
+    kappa: float = Field(
+        default=1.0, ge=0.0, le=100.0,
+        description="von Mises concentration of the turn likelihood exp(kappa (cos(turn) - 1)): at 1 a 90 deg turn "
+        "keeps 0.37 of a straight step's likelihood (at 4, 0.018: every turn over 75 deg fell below "
+        "min_likelihood, so a kinked rope was not walked).",
+    )
     max_turn_deg: float = Field(default=90.0, gt=0.0, le=180.0, description="Largest turn between two steps.")
     gap_px: float = Field(
         default=-1.0, ge=-1.0, le=500.0,

@@ -248,7 +248,7 @@ class WalkParams:
     walks: int = 8
     greedy_agreement: float = 0.8
     color_sigma: float = 12.0
-    kappa: float = 4.0
+    kappa: float = 1.0
     max_turn_deg: float = 90.0
     gap_px: float = 0.0
     end_radius_px: float = 0.0
@@ -495,13 +495,25 @@ def spline_path(points: FloatArray, *, smoothing_px: float, samples: int = 400) 
     ``smoothing_px`` is the allowed root-mean-square distance of the points from the curve; the end
     points are kept. Fewer than 4 distinct points are returned as they are (a lower-degree spline
     would add nothing).
+
+    A nearly interpolating fit can pass its points and still swing far out between unevenly spaced
+    ones (tens of thousands of pixels, found on a walk of 28 centroids): a curve that leaves the
+    points' bounding box, grown by their longest step, is fitted again with ten times the smoothing
+    (up to three times), and otherwise the points themselves are the path.
     """
     points = np.asarray(points, dtype=np.float64)
     keep = np.concatenate([[True], np.linalg.norm(np.diff(points, axis=0), axis=1) > 1e-6])
     points = points[keep]
     if len(points) < 4:
         return points
-    tck, _ = splprep(points.T, s=len(points) * smoothing_px ** 2, k=3)
-    curve = np.column_stack(splev(np.linspace(0.0, 1.0, samples), tck))
-    curve[0], curve[-1] = points[0], points[-1]
-    return np.asarray(curve, dtype=np.float64)
+    reach = float(np.max(np.linalg.norm(np.diff(points, axis=0), axis=1)))
+    low, high = points.min(axis=0) - reach, points.max(axis=0) + reach
+    smoothing = len(points) * smoothing_px ** 2
+    for _ in range(4):
+        tck, _ = splprep(points.T, s=smoothing, k=3)
+        curve = np.column_stack(splev(np.linspace(0.0, 1.0, samples), tck))
+        if np.all(np.isfinite(curve)) and np.all(curve >= low) and np.all(curve <= high):
+            curve[0], curve[-1] = points[0], points[-1]
+            return np.asarray(curve, dtype=np.float64)
+        smoothing = max(10.0 * smoothing, float(len(points)))
+    return points
